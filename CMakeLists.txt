@@ -1,4 +1,5 @@
-# coahrs: C99 core (core/) and its Python extension module coahrs._core (nanobind).
+# coahrs: C99 core (core/) and its Python extension modules coahrs._core (double) and
+# coahrs._core_f (float, COAHRS_USE_FLOAT), both nanobind, both from python/coahrs/_core.cpp.
 #
 #   pip install .                                   # scikit-build-core: core + module, no C tests
 #   cmake -S . -B build -G Ninja -DCOAHRS_BUILD_PYTHON=OFF && cmake --build build && ctest --test-dir build
@@ -49,13 +50,37 @@ if(COAHRS_BUILD_PYTHON)
   endif()
   find_package(nanobind CONFIG REQUIRED)
 
+  # Two modules from one binding source: coahrs._core on the double core, coahrs._core_f on the
+  # float core (coahrs_core_f carries COAHRS_USE_FLOAT to its users; _core.cpp picks the module
+  # name and its `real` type from it). coahrs.estimate(..., dtype=numpy.float32) selects _core_f.
   # NB_STATIC: libnanobind linked into the module; NOMINSIZE: -O3 rather than -Os for the binding.
-  nanobind_add_module(_core NB_STATIC NOMINSIZE python/coahrs/_core.cpp)
-  target_link_libraries(_core PRIVATE coahrs_core)
-  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-    target_compile_options(_core PRIVATE -Wall -Wextra)
+  foreach(_module IN ITEMS _core _core_f)
+    if(_module STREQUAL "_core")
+      set(_lib coahrs_core)
+    else()
+      set(_lib coahrs_core_f)
+    endif()
+    nanobind_add_module(${_module} NB_STATIC NOMINSIZE python/coahrs/_core.cpp)
+    target_link_libraries(${_module} PRIVATE ${_lib})
+    if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+      target_compile_options(${_module} PRIVATE -Wall -Wextra)
+    endif()
+    # Both modules hold a copy of the core under the same C names: keep them private to each
+    # module (no symbol exported from the static library, no interposition between the two).
+    if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+      target_link_options(${_module} PRIVATE "LINKER:--exclude-libs,ALL")
+    endif()
+    # scikit-build-core installs into the wheel's platlib: coahrs/_core*.so next to the Python files.
+    install(TARGETS ${_module} LIBRARY DESTINATION coahrs)
+  endforeach()
+  # In the modules the core's functions are internal: hidden visibility lets the compiler call
+  # lma.c from observer.c directly (no PLT). The static libraries' own users are unaffected.
+  set_target_properties(coahrs_core coahrs_core_f PROPERTIES C_VISIBILITY_PRESET hidden)
+  # sqrt, exp, ... need not set errno (nothing reads it): sqrt becomes the bare instruction, without
+  # the branch to the library for negative arguments, and sin/cos pairs may share one sincos call.
+  # The results are the same, bit for bit (bench/README.md, "Speed").
+  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(coahrs_core PRIVATE -fno-math-errno)
+    target_compile_options(coahrs_core_f PRIVATE -fno-math-errno)
   endif()
-
-  # scikit-build-core installs into the wheel's platlib: coahrs/_core.*.so next to the Python files.
-  install(TARGETS _core LIBRARY DESTINATION coahrs)
 endif()

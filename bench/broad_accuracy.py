@@ -142,10 +142,16 @@ SIX_D = frozenset({"coahrs 6D", "VQF 6D"})
 # Ablation of coahrs extended: each entry switches one extension off (or the rejection on).
 ABLATIONS = {
     "no acc filter": dict(acc_filter_tau_s=0.0),
+    # The defaults' gains are tuned for the filtered accelerometer; the raw one needs its own (the
+    # in-motion bias integral follows every linear acceleration, so it is off too).
+    "raw acc, own gains": dict(acc_filter_tau_s=0.0, k_lin_incl=0.1, k_sat_incl=0.005, bias_in_motion=False),
+    "raw acc, own gains, rejection": dict(acc_filter_tau_s=0.0, k_lin_incl=0.1, k_sat_incl=0.005,
+                                          bias_in_motion=False, acc_rejection=True),
     "acc rejection on": dict(acc_rejection=True),
     "no rest bias": dict(bias_at_rest=False),
     "no motion bias": dict(bias_in_motion=False),
     "no mag rejection": dict(mag_rejection=False),
+    "hard-iron tracking on": dict(mag_hard_iron_tracking=True),
 }
 
 # group: (BROAD group names in trials.json, file-name substrings used when trials.json lacks the trial)
@@ -379,7 +385,7 @@ def main(argv=None):
         ablation = evaluate(args.data, table=ablation_table(), recordings=recordings)
         print()
         print_blocks("ablation of coahrs extended (one change each, else defaults): group means, RMSE in degrees",
-                     group_rows(ablation, members), gcols)
+                     group_rows(ablation, members), list(members) + ["all"])
         print("\n" + _wrapped("ablations:", [f"{n} = {', '.join(f'{k}={v!r}' for k, v in p.items())}"
                                               for n, p in ABLATIONS.items()]))
 

@@ -22,6 +22,27 @@ option(COAHRS_BUILD_TESTS "Build the C unit tests and register them with CTest" 
 # Warnings are errors in the tests build only (users' compilers may warn differently).
 option(COAHRS_WARNINGS_AS_ERRORS "Treat compiler warnings as errors (default: with the tests)" ${COAHRS_BUILD_TESTS})
 
+# Proof builds (both OFF by default; see core/fuzz/README.md):
+# - COAHRS_SANITIZE: everything (core, unit tests, the fuzz corpus replay) with AddressSanitizer and
+#   UndefinedBehaviorSanitizer, any report fatal. GCC or Clang. Use its own build directory.
+# - COAHRS_FUZZ: the libFuzzer harnesses fuzz_observer_double / fuzz_observer_float (core/fuzz).
+#   Clang only: -DCMAKE_C_COMPILER=clang.
+option(COAHRS_SANITIZE "Build with -fsanitize=address,undefined -fno-sanitize-recover=all" OFF)
+option(COAHRS_FUZZ "Build the libFuzzer harnesses in core/fuzz (needs Clang)" OFF)
+set(COAHRS_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+if(COAHRS_SANITIZE)
+  if(NOT CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    message(FATAL_ERROR "coahrs: COAHRS_SANITIZE needs GCC or Clang (not ${CMAKE_C_COMPILER_ID})")
+  endif()
+  # Directory-wide, so that every target below (libraries, tests, replay) is instrumented alike.
+  add_compile_options(${COAHRS_SANITIZER_FLAGS})
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(COAHRS_FUZZ AND NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "coahrs: COAHRS_FUZZ needs Clang with libFuzzer (-DCMAKE_C_COMPILER=clang; "
+                      "Debian: apt-get install clang libclang-rt-dev)")
+endif()
+
 file(GLOB COAHRS_CORE_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/*.c")
 if(NOT COAHRS_CORE_SOURCES)
   message(FATAL_ERROR "coahrs: no sources found in ${CMAKE_CURRENT_SOURCE_DIR}/src")
@@ -76,7 +97,7 @@ endforeach()
 
 if(COAHRS_BUILD_TESTS)
   enable_testing()
-  set(COAHRS_TESTS quaternion lma observer)
+  set(COAHRS_TESTS quaternion lma observer extended)
   foreach(_name IN LISTS COAHRS_TESTS)
     foreach(_precision IN ITEMS double float)
       set(_exe test_${_name}_${_precision})
@@ -91,6 +112,48 @@ if(COAHRS_BUILD_TESTS)
       set_tests_properties(${_name}_${_precision} PROPERTIES TIMEOUT 120 LABELS "${_precision}")
     endforeach()
   endforeach()
+
+  # The sanitizers must be able to fail: canaries with a heap overflow and a signed overflow. The
+  # second one must also stop there (-fno-sanitize-recover), not print "survived".
+  if(COAHRS_SANITIZE)
+    set(_asan_src "${CMAKE_CURRENT_BINARY_DIR}/coahrs_asan_canary.c")
+    file(WRITE "${_asan_src}"
+      "#include <stdlib.h>\nint main(void) { volatile int i = 8; char *p = malloc(8); int r;\n"
+      "  p[i] = 1; r = p[0]; free(p); return r; }\n")
+    set(_ubsan_src "${CMAKE_CURRENT_BINARY_DIR}/coahrs_ubsan_canary.c")
+    file(WRITE "${_ubsan_src}"
+      "#include <limits.h>\n#include <stdio.h>\nint main(void) { volatile int i = INT_MAX; int j = i + 1;\n"
+      "  printf(\"survived %d\\n\", j); return 0; }\n")
+    foreach(_canary IN ITEMS asan ubsan)
+      add_executable(coahrs_${_canary}_canary "${CMAKE_CURRENT_BINARY_DIR}/coahrs_${_canary}_canary.c")
+      add_test(NAME sanitizer_${_canary}_canary COMMAND coahrs_${_canary}_canary)
+    endforeach()
+    set_tests_properties(sanitizer_asan_canary PROPERTIES
+      PASS_REGULAR_EXPRESSION "AddressSanitizer: heap-buffer-overflow")
+    set_tests_properties(sanitizer_ubsan_canary PROPERTIES
+      PASS_REGULAR_EXPRESSION "runtime error: signed integer overflow" FAIL_REGULAR_EXPRESSION "survived")
+  endif()
+
+  # The fuzz harness's seed corpus and regression inputs (core/fuzz), replayed once each through
+  # its standalone driver (any compiler, no libFuzzer needed): part of the sanitizer build's suite.
+  if(COAHRS_SANITIZE)
+    file(GLOB _fuzz_inputs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/*"
+                                             "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/*")
+    list(FILTER _fuzz_inputs EXCLUDE REGEX "\\.(md|txt)$")
+    foreach(_precision IN ITEMS double float)
+      set(_exe fuzz_replay_${_precision})
+      add_executable(${_exe} fuzz/fuzz_observer.c)
+      coahrs_c99(${_exe})
+      target_compile_definitions(${_exe} PRIVATE COAHRS_FUZZ_STANDALONE)
+      if(_precision STREQUAL "double")
+        target_link_libraries(${_exe} PRIVATE coahrs_core)
+      else()
+        target_link_libraries(${_exe} PRIVATE coahrs_core_f)
+      endif()
+      add_test(NAME fuzz_replay_${_precision} COMMAND ${_exe} ${_fuzz_inputs})
+      set_tests_properties(fuzz_replay_${_precision} PROPERTIES TIMEOUT 300 LABELS "${_precision}")
+    endforeach()
+  endif()
 
   # No heap, no stdio, no process control in the core: inspect the undefined symbols of both
   # static libraries with nm.
@@ -120,4 +183,24 @@ if(COAHRS_BUILD_TESTS)
   else()
     message(WARNING "coahrs: nm not found; the no-heap symbol test is not registered")
   endif()
+endif()
+
+# libFuzzer harnesses: the core's sources compiled into each harness with coverage instrumentation.
+#   ./fuzz_observer_double -max_total_time=60 corpus_dir   (corpus_dir: a copy of core/fuzz/corpus)
+if(COAHRS_FUZZ)
+  foreach(_precision IN ITEMS double float)
+    set(_exe fuzz_observer_${_precision})
+    add_executable(${_exe} fuzz/fuzz_observer.c ${COAHRS_CORE_SOURCES})
+    target_include_directories(${_exe} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+    coahrs_c99(${_exe})
+    target_compile_options(${_exe} PRIVATE -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+                                           -fno-omit-frame-pointer -g)
+    target_link_options(${_exe} PRIVATE -fsanitize=fuzzer,address,undefined)
+    if(_precision STREQUAL "float")
+      target_compile_definitions(${_exe} PRIVATE COAHRS_USE_FLOAT)
+    endif()
+    if(COAHRS_HAVE_LIBM)
+      target_link_libraries(${_exe} PRIVATE m)
+    endif()
+  endforeach()
 endif()

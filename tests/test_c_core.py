@@ -24,5 +24,6 @@ def test_c_core_builds_standalone_and_its_ctest_suite_passes(tmp_path):
     # Every unit test ran in both precisions, plus the no-heap check.
     assert "100% tests passed" in run.stdout
     for name in ("quaternion_double", "quaternion_float", "lma_double", "lma_float",
-                 "observer_double", "observer_float", "core_no_heap_no_stdio"):
+                 "observer_double", "observer_float", "extended_double", "extended_float",
+                 "core_no_heap_no_stdio"):
         assert name in run.stdout

@@ -323,7 +323,7 @@ def test_parameters_are_validated_with_clear_messages(kwargs, match):
     (lambda z: coahrs.estimate(z, z, None), r"exactly one of rate_hz and timestamps_s"),
     (lambda z: coahrs.estimate(z, z, None, rate_hz=-5), r"rate_hz must be a positive"),
     (lambda z: coahrs.estimate(z, z, None, timestamps_s=np.arange(4.0)), r"timestamps_s must be shaped \(5,\)"),
-    (lambda z: coahrs.estimate(z, z, [["a"] * 3] * 5, rate_hz=1.0), r"mag must be an array of numbers"),
+    (lambda z: coahrs.estimate(z, z, [["a"] * 3] * 5, rate_hz=1.0), r"mag must be an array of real numbers.*got list"),
     (lambda z: coahrs.estimate(z, z, None, rate_hz=1.0, initial_quat=[0, 0, 0, 0]), r"initial_quat must be"),
 ])
 def test_inputs_are_validated_with_clear_messages(call, match):

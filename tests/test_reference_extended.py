@@ -111,6 +111,16 @@ def bad_samples_recording(frame, seed):
     return rec
 
 
+def hard_iron_recording(frame, seed):
+    """Fast rotation with a sensor-fixed offset of 60 % of the field from 4 s on (a magnet attached):
+    the online hard-iron fit restarts when the samples leave the first sphere and adopts the new
+    offset once the rotation has spread them over the second."""
+    rec = sim.make_recording("random", duration_s=DURATION_S, rate_hz=RATE_HZ, frame=frame, seed=seed,
+                             max_rate_dps=300.0)
+    d = np.random.default_rng([seed, 9]).standard_normal(3)
+    return sim.add_mag_disturbance(rec, 0.6 * rec.field_norm * d / np.linalg.norm(d), 4.0, DURATION_S, axes="sensor")
+
+
 def random_rotation_matrix(rng):
     return quat_to_matrix(quat_normalize(rng.normal(size=4)))
 
@@ -141,8 +151,10 @@ CASES = {
                            ["MAG_DISTURBED"]),
     "mag_new_field": (mag_disturbed_recording, {"mag_new_field_time": 1.0, "mag_recover_time": 0.5},
                       ["MAG_DISTURBED", "MAG_NEW_FIELD"]),
+    "mag_hard_iron": (hard_iron_recording, {"mag_hard_iron_tracking": True, "mag_hard_iron_tau": 2.0,
+                                            "mag_hard_iron_min_spread": 0.01, "mag_hard_iron_max_error": 0.2}, []),
 }
-MAG_ONLY = {"mag_disturbance", "mag_no_rejection", "mag_disturbed_gain", "mag_new_field"}
+MAG_ONLY = {"mag_disturbance", "mag_no_rejection", "mag_disturbed_gain", "mag_new_field", "mag_hard_iron"}
 PARAMS = [(case, frame, with_mag) for case in CASES for frame in ("NED", "ENU") for with_mag in (True, False)
           if with_mag or case not in MAG_ONLY]
 
@@ -176,6 +188,8 @@ def test_c_core_matches_twin_extended(case, frame, with_mag):
         assert not np.any(core[2]) and not np.any(twin[2])
     # Every state field, at the end.
     s_c, s_t = core[3].get_state(), twin[3].get_state()
+    if params["mag_hard_iron_tracking"]:
+        assert np.linalg.norm(s_c["mag_hard_iron"]) > 0.1 * rec.field_norm, f"{case}: no offset adopted"
     assert s_c.keys() == s_t.keys()
     for key, v in s_c.items():
         if isinstance(v, np.ndarray):

@@ -77,11 +77,30 @@ void coahrs_lma_step(const coahrs_real q[4], const coahrs_real acc[3], const coa
             b[2] += COAHRS_R(2.0) * w2 * hm[2];
         }
     }
-    a[0] += lambda;
-    a[4] += lambda;
-    a[8] += lambda;
+    /* JᵀJ is singular along f^N when the magnetometer is absent (gravity says nothing about the
+     * rotation about it), so there A's smallest eigenvalue is λ itself. A λ below the round-off of
+     * JᵀJ's entries (4 (1 + w²) ε) leaves the solve numerically singular: the adjugate's
+     * determinant comes out of the noise with any sign (NaN or a garbage step). Such a λ is raised
+     * to 64 times that round-off: never in the double build (it stays below λ's lower bound 1e-9
+     * for any valid mag_weight ≤ 100), to about 3e-5 (gravity only) in the float build. */
+    {
+        const coahrs_real w2 = mag != NULL ? settings->mag_weight * settings->mag_weight : COAHRS_R(0.0);
+        const coahrs_real lambda_min = COAHRS_R(256.0) * COAHRS_EPS * (COAHRS_R(1.0) + w2);
+        const coahrs_real l = lambda > lambda_min ? lambda : lambda_min;
+        a[0] += l;
+        a[4] += l;
+        a[8] += l;
+    }
 
     solve_sym3(a, b, e + 1); /* step 6: q_er = α O* z */
+    if (!(isfinite(e[1]) && isfinite(e[2]) && isfinite(e[3]))) {
+        /* Not expected after the floor above; a measurement that cannot be solved corrects nothing. */
+        q_m[0] = q_in[0];
+        q_m[1] = q_in[1];
+        q_m[2] = q_in[2];
+        q_m[3] = q_in[3];
+        return;
+    }
     e[0] = COAHRS_R(1.0);
     e[1] *= settings->alpha;
     e[2] *= settings->alpha;

@@ -12,9 +12,9 @@
 
 /* Extended-variant gains (earth-frame axes: inclination, heading). */
 #define COAHRS_EXT_K_SAT_INCL COAHRS_R(0.02395)
-#define COAHRS_EXT_K_SAT_HEAD COAHRS_R(0.001398)
+#define COAHRS_EXT_K_SAT_HEAD COAHRS_R(0.001458)
 #define COAHRS_EXT_K_LIN_INCL COAHRS_R(66.14)
-#define COAHRS_EXT_K_LIN_HEAD COAHRS_R(0.02401)
+#define COAHRS_EXT_K_LIN_HEAD COAHRS_R(0.02556)
 #define COAHRS_EXT_BOUNDARY_LAYER COAHRS_R(3.046e-05)
 
 /* Fields after `variant`, shared by both default instances (paper mode ignores them). */
@@ -31,14 +31,25 @@
     COAHRS_R(6.107), /* bias_rest_tau, s */                                            \
     1,                           /* bias_in_motion */                                              \
     COAHRS_R(5.752), /* bias_gain, 1/s² */                                             \
+    COAHRS_R(0.0003),            /* bias_gain_head, 1/s² (chosen by hand: docs/algorithm.md) */   \
     COAHRS_R(0.03490658503988659), /* bias_max, rad/s (2 deg/s) */                                   \
     1,                           /* mag_rejection */                                               \
-    COAHRS_R(0.2402), /* mag_norm_tol */                                                \
-    COAHRS_R(0.28064894372068816), /* mag_dip_tol, rad (16.08 deg) */                                   \
+    COAHRS_R(0.2527), /* mag_norm_tol */                                                \
+    COAHRS_R(0.4270820679630124), /* mag_dip_tol, rad (24.47 deg) */                                    \
     COAHRS_R(20.0),              /* mag_ref_tau, s */                                              \
-    COAHRS_R(0.2819), /* mag_disturbed_gain */                                          \
-    COAHRS_R(0.9262), /* mag_recover_time, s */                                         \
-    COAHRS_R(20.0)               /* mag_new_field_time, s */
+    COAHRS_R(0.01456), /* mag_disturbed_gain */                                          \
+    COAHRS_R(1.705), /* mag_recover_time, s */                                         \
+    COAHRS_R(20.0),              /* mag_new_field_time, s */                                       \
+    0,                           /* mag_hard_iron_tracking */                                      \
+    COAHRS_R(60.0),              /* mag_hard_iron_tau, s */                                        \
+    COAHRS_R(0.03),              /* mag_hard_iron_min_spread, fraction of F (RMS ‖m‖) */           \
+    COAHRS_R(0.05),              /* mag_hard_iron_max_error, fraction of F */                      \
+    COAHRS_R(0.05)               /* mag_hard_iron_max_residual, fraction of F² (mean ‖m‖²) */
+
+/* Fields after the extended ones, used by both variants (docs/robustness.md). */
+#define COAHRS_BAD_DATA_FIELDS_DEFAULT                                                              \
+    COAHRS_R(0.0),               /* gyr_range, rad/s: unknown */                                  \
+    COAHRS_R(1.0)                /* max_dt, s */
 
 /* Defaults: chosen by bench/tune_defaults.py (one set for all BROAD trials, with the paper's robot
  * result on the simulator as a constraint); see docs/algorithm.md, "Defaults". */
@@ -58,6 +69,7 @@ const CoahrsParams coahrs_params_default = {
     COAHRS_IDENTITY3,
     COAHRS_VARIANT_PAPER,
     COAHRS_EXTENDED_FIELDS_DEFAULT,
+    COAHRS_BAD_DATA_FIELDS_DEFAULT,
 };
 
 /* The extended variant's defaults: chosen by `coahrs tune` (command and data in docs/algorithm.md,
@@ -78,6 +90,7 @@ const CoahrsParams coahrs_params_extended_default = {
     COAHRS_IDENTITY3,
     COAHRS_VARIANT_EXTENDED,
     COAHRS_EXTENDED_FIELDS_DEFAULT,
+    COAHRS_BAD_DATA_FIELDS_DEFAULT,
 };
 
 static CoahrsParamCheck check_range(const char *name, double value, double lo, double hi) {
@@ -168,6 +181,7 @@ CoahrsParamCheck coahrs_params_check(const CoahrsParams *p) {
     COAHRS_CHECK("bias_rest_tau", p->bias_rest_tau, 1e-6, 1e5);
     COAHRS_CHECK("bias_in_motion", p->bias_in_motion, 0.0, 1.0);
     COAHRS_CHECK("bias_gain", p->bias_gain, 0.0, 1e3);
+    COAHRS_CHECK("bias_gain_head", p->bias_gain_head, 0.0, 1e3);
     COAHRS_CHECK("bias_max", p->bias_max, 1e-9, 100.0);
     COAHRS_CHECK("mag_rejection", p->mag_rejection, 0.0, 1.0);
     COAHRS_CHECK("mag_norm_tol", p->mag_norm_tol, 1e-6, 100.0);
@@ -176,6 +190,13 @@ CoahrsParamCheck coahrs_params_check(const CoahrsParams *p) {
     COAHRS_CHECK("mag_disturbed_gain", p->mag_disturbed_gain, 0.0, 1.0);
     COAHRS_CHECK("mag_recover_time", p->mag_recover_time, 0.0, 1e6);
     COAHRS_CHECK("mag_new_field_time", p->mag_new_field_time, 0.0, 1e6);
+    COAHRS_CHECK("mag_hard_iron_tracking", p->mag_hard_iron_tracking, 0.0, 1.0);
+    COAHRS_CHECK("mag_hard_iron_tau", p->mag_hard_iron_tau, 1e-6, 1e7);
+    COAHRS_CHECK("mag_hard_iron_min_spread", p->mag_hard_iron_min_spread, 0.0, 1.0);
+    COAHRS_CHECK("mag_hard_iron_max_error", p->mag_hard_iron_max_error, 1e-9, 1.0);
+    COAHRS_CHECK("mag_hard_iron_max_residual", p->mag_hard_iron_max_residual, 1e-9, 100.0);
+    COAHRS_CHECK("gyr_range", p->gyr_range, 0.0, 1e6);
+    COAHRS_CHECK("max_dt", p->max_dt, 0.0, 1e9);
 #undef COAHRS_CHECK
     return c;
 }
@@ -212,7 +233,11 @@ static void reference_vectors(CoahrsFrame frame, coahrs_real inclination, coahrs
     }
 }
 
-int coahrs_observer_set_params(CoahrsObserver *obs, const CoahrsParams *params) {
+static void butterworth_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real coef[5]);
+
+/* Parameters and derived coefficients, the state untouched (and not read: init calls this on an
+ * observer whose state is not set yet). */
+static int apply_params(CoahrsObserver *obs, const CoahrsParams *params) {
     CoahrsCoeffs *c;
     if (obs == NULL) {
         return COAHRS_ERR_NULL;
@@ -236,8 +261,17 @@ int coahrs_observer_set_params(CoahrsObserver *obs, const CoahrsParams *params) 
     return COAHRS_OK;
 }
 
+int coahrs_observer_set_params(CoahrsObserver *obs, const CoahrsParams *params) {
+    const int status = apply_params(obs, params);
+    /* The accelerometer filter's coefficients in the state were computed for the old τ. */
+    if (status == COAHRS_OK && obs->state.acc_filter_dt > COAHRS_R(0.0)) {
+        butterworth_coeffs(obs->params.acc_filter_tau, obs->state.acc_filter_dt, obs->state.acc_filter_coef);
+    }
+    return status;
+}
+
 int coahrs_observer_init(CoahrsObserver *obs, const CoahrsParams *params) {
-    int status = coahrs_observer_set_params(obs, params);
+    int status = apply_params(obs, params);
     if (status != COAHRS_OK) {
         return status;
     }
@@ -290,8 +324,21 @@ int coahrs_observer_reset(CoahrsObserver *obs, const coahrs_real *quat0) {
     s->mag_cand_time = COAHRS_R(0.0);
     s->mag_ok_time = COAHRS_R(1e30); /* no disturbance seen yet */
     s->acc_filter_dt = COAHRS_R(0.0);
+    for (i = 0; i < 5; ++i) {
+        s->acc_filter_coef[i] = COAHRS_R(0.0);
+    }
     s->rest_dev[0] = COAHRS_R(0.0);
     s->rest_dev[1] = COAHRS_R(0.0);
+    for (i = 0; i < 3; ++i) {
+        s->mag_hard_iron[i] = COAHRS_R(0.0);
+    }
+    s->mag_hi_scale = COAHRS_R(0.0);
+    s->mag_hi_radius = COAHRS_R(0.0);
+    s->acc_elapsed = COAHRS_R(0.0);
+    s->mag_elapsed = COAHRS_R(0.0);
+    for (i = 0; i < 15; ++i) {
+        s->mag_hi_sums[i] = COAHRS_R(0.0);
+    }
     return COAHRS_OK;
 }
 
@@ -334,6 +381,22 @@ static int rotation_increment(const coahrs_real omega[3], coahrs_real dt, coahrs
     return isfinite(dq[0]) && isfinite(dq[1]) && isfinite(dq[2]) && isfinite(dq[3]);
 }
 
+/* The unit field direction h_b; 0 when there is none, or when it is parallel to the specific force
+ * f_b (given when known): then it says nothing about heading. */
+static int mag_direction(const coahrs_real mag[3], const coahrs_real *f_b, coahrs_real h_b[3]) {
+    if (!coahrs_vec_normalize(mag, h_b)) {
+        return 0;
+    }
+    if (f_b != NULL) {
+        coahrs_real x[3];
+        coahrs_vec_cross(f_b, h_b, x);
+        if (coahrs_vec_norm(x) < COAHRS_PARALLEL_TOL) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 /* Both variants start alike: the mounted sensor vectors, the unit directions of acc and mag, and
  * which of them are usable (a magnetometer parallel to the accelerometer gives no heading).
  * Returns the NO_ACC / NO_MAG flags; mag and h_b are written only when mag_s is given. */
@@ -343,20 +406,18 @@ static uint32_t read_sensors(const CoahrsObserver *obs, const coahrs_real gyr_s[
     const CoahrsParams *p = &obs->params;
     const CoahrsCoeffs *c = &obs->coeffs;
     uint32_t flags = 0;
+    if (p->gyr_range > COAHRS_R(0.0) &&
+        (COAHRS_FABS(gyr_s[0]) >= p->gyr_range || COAHRS_FABS(gyr_s[1]) >= p->gyr_range ||
+         COAHRS_FABS(gyr_s[2]) >= p->gyr_range)) {
+        flags |= COAHRS_FLAG_GYR_SATURATED;
+    }
     mount(p->mount_gyr, c->mount_identity[0], gyr_s, gyr);
     mount(p->mount_acc, c->mount_identity[1], acc_s, acc);
     *have_acc = coahrs_vec_normalize(acc, f_b);
     *have_mag = 0;
     if (mag_s != NULL) {
         mount(p->mount_mag, c->mount_identity[2], mag_s, mag);
-        *have_mag = coahrs_vec_normalize(mag, h_b);
-        if (*have_mag && *have_acc) {
-            coahrs_real x[3];
-            coahrs_vec_cross(f_b, h_b, x);
-            if (coahrs_vec_norm(x) < COAHRS_PARALLEL_TOL) {
-                *have_mag = 0;
-            }
-        }
+        *have_mag = mag_direction(mag, *have_acc ? f_b : NULL, h_b);
     }
     if (!*have_mag) {
         flags |= COAHRS_FLAG_NO_MAG;
@@ -379,6 +440,7 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
     coahrs_real f_b[3];
     coahrs_real h_b[3];
     coahrs_real q[4];
+    coahrs_real dt_acc;
     int have_acc;
     int have_mag;
     int i;
@@ -419,6 +481,10 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
         s->last_flags = flags;
         return flags;
     }
+    /* A correction stands for the whole time since the previous accelerometer sample (one with a
+     * slower accelerometer, or after missing samples), so its gains use that interval. */
+    dt_acc = s->acc_elapsed + dt;
+    s->acc_elapsed = have_acc ? COAHRS_R(0.0) : dt_acc;
     for (i = 0; i < 4; ++i) {
         q[i] = s->quat[i];
     }
@@ -459,8 +525,10 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
             if (COAHRS_FABS(v) > p->boundary_layer) {
                 flags |= COAHRS_FLAG_SATURATED;
             }
-            d1[i + 1] = p->k_sat[i] * dt * saturation(v * c->inv_boundary_layer);
-            d2[i + 1] = p->k_lin[i] * dt * v;
+            /* k·dt capped at 1 (the whole error in one sample), for the first sample after a long
+             * accelerometer outage; a no-op at any ordinary rate. */
+            d1[i + 1] = clamp(p->k_sat[i] * dt_acc, COAHRS_R(0.0), COAHRS_R(1.0)) * saturation(v * c->inv_boundary_layer);
+            d2[i + 1] = clamp(p->k_lin[i] * dt_acc, COAHRS_R(0.0), COAHRS_R(1.0)) * v;
             s->last_error[i] = v;
         }
         (void)coahrs_quat_normalize(d1);
@@ -528,42 +596,189 @@ static coahrs_real heading_error(const CoahrsObserver *obs, const coahrs_real m_
 }
 
 /* Second-order Butterworth low-pass (bilinear transform, transposed direct form II) with corner
- * frequency √2/(2πτ), so that the non-oscillating part of its step response has time constant τ;
- * coefficients from this sample's dt. z holds two states per axis. */
-static void butterworth_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real b[3], coahrs_real a[2]) {
+ * frequency √2/(2πτ), so that the non-oscillating part of its step response has time constant τ.
+ * coef = [b0, b1, b2, a1, a2] for a step of dt; z holds two states per axis. */
+static void butterworth_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real coef[5]) {
     const coahrs_real sqrt2 = COAHRS_R(1.4142135623730951);
     const coahrs_real fc = sqrt2 / (COAHRS_R(2.0) * (coahrs_real)COAHRS_PI * tau);
     const coahrs_real cc = COAHRS_TAN((coahrs_real)COAHRS_PI * fc * dt);
     const coahrs_real d = cc * cc + sqrt2 * cc + COAHRS_R(1.0);
-    b[0] = cc * cc / d;
-    b[1] = COAHRS_R(2.0) * b[0];
-    b[2] = b[0];
-    a[0] = COAHRS_R(2.0) * (cc * cc - COAHRS_R(1.0)) / d;
-    a[1] = (COAHRS_R(1.0) - sqrt2 * cc + cc * cc) / d;
+    coef[0] = cc * cc / d;
+    coef[1] = COAHRS_R(2.0) * coef[0];
+    coef[2] = coef[0];
+    coef[3] = COAHRS_R(2.0) * (cc * cc - COAHRS_R(1.0)) / d;
+    coef[4] = (COAHRS_R(1.0) - sqrt2 * cc + cc * cc) / d;
 }
 
-static void acc_filter_step(coahrs_real tau, coahrs_real dt, const coahrs_real x[3], coahrs_real z[6], coahrs_real y[3]) {
-    coahrs_real b[3];
-    coahrs_real a[2];
+static void acc_filter_step(const coahrs_real coef[5], const coahrs_real x[3], coahrs_real z[6], coahrs_real y[3]) {
     int i;
-    butterworth_coeffs(tau, dt, b, a);
     for (i = 0; i < 3; ++i) {
-        y[i] = b[0] * x[i] + z[i];
-        z[i] = b[1] * x[i] - a[0] * y[i] + z[3 + i];
-        z[3 + i] = b[2] * x[i] - a[1] * y[i];
+        y[i] = coef[0] * x[i] + z[i];
+        z[i] = coef[1] * x[i] - coef[3] * y[i] + z[3 + i];
+        z[3 + i] = coef[2] * x[i] - coef[4] * y[i];
     }
 }
 
 /* The filter's states for a steady input x (output x from the first sample on). */
-static void acc_filter_init(coahrs_real tau, coahrs_real dt, const coahrs_real x[3], coahrs_real z[6]) {
-    coahrs_real b[3];
-    coahrs_real a[2];
+static void acc_filter_init(const coahrs_real coef[5], const coahrs_real x[3], coahrs_real z[6]) {
     int i;
-    butterworth_coeffs(tau, dt, b, a);
     for (i = 0; i < 3; ++i) {
-        z[i] = x[i] * (COAHRS_R(1.0) - b[0]);
-        z[3 + i] = x[i] * (b[2] - a[1]);
+        z[i] = x[i] * (COAHRS_R(1.0) - coef[0]);
+        z[3 + i] = x[i] * (coef[2] - coef[4]);
     }
+}
+
+/* Online hard-iron tracking (docs/algorithm.md, "Online hard-iron tracking"). An offset b fixed to
+ * the sensor puts the field samples on a sphere ‖m − b‖ = r, i.e. ‖m‖² = 2 m·b + c with
+ * c = r² − ‖b‖²: linear least squares in (b, c), here exponentially weighted. It is solved in its
+ * centred form, b = ½ Cov(m)⁻¹ Cov(m, ‖m‖²), with m in units of the first field's norm, so that
+ * every sum stays near 1 and the float build keeps its digits. The fit is adopted only when the
+ * samples lie on a sphere (an earth-fixed disturbance or soft iron does not) and its residual,
+ * spread over the direction the motion explored least (the smallest Cholesky pivot of Cov(m)),
+ * leaves b well determined; that direction must also be explored at all (a cloud of noise about
+ * one orientation fits any sphere). */
+static void hard_iron_track(CoahrsObserver *obs, const coahrs_real mag[3], coahrs_real dt) {
+    const CoahrsParams *p = &obs->params;
+    CoahrsState *s = &obs->state;
+    coahrs_real *S = s->mag_hi_sums;
+    coahrs_real m[3];
+    coahrs_real mean[3];
+    coahrs_real cmy[3];
+    coahrs_real b[3];
+    coahrs_real y;
+    coahrs_real f;
+    coahrs_real w;
+    coahrs_real inv_w;
+    coahrs_real y_mean;
+    coahrs_real l00, l10, l11, l20, l21, l22; /* Cholesky factor of Cov(m); pivots are their squares */
+    coahrs_real p0, p1, p2;
+    coahrs_real r2;
+    coahrs_real res;
+    int i;
+    if (s->mag_hi_scale <= COAHRS_R(0.0)) {
+        s->mag_hi_scale = coahrs_vec_norm(mag);
+    }
+    for (i = 0; i < 3; ++i) {
+        m[i] = mag[i] / s->mag_hi_scale;
+    }
+    y = coahrs_vec_dot(m, m);
+    f = COAHRS_EXP(-dt / p->mag_hard_iron_tau);
+    w = dt;
+    for (i = 0; i < 15; ++i) {
+        S[i] *= f;
+    }
+    S[0] += w;
+    S[1] += w * m[0];
+    S[2] += w * m[1];
+    S[3] += w * m[2];
+    S[4] += w * m[0] * m[0];
+    S[5] += w * m[0] * m[1];
+    S[6] += w * m[0] * m[2];
+    S[7] += w * m[1] * m[1];
+    S[8] += w * m[1] * m[2];
+    S[9] += w * m[2] * m[2];
+    S[10] += w * y * m[0];
+    S[11] += w * y * m[1];
+    S[12] += w * y * m[2];
+    S[13] += w * y;
+    S[14] += w * y * y;
+    for (i = 0; i < 15; ++i) {
+        if (!isfinite(S[i])) {
+            /* A reading or step so large that a sum overflowed: start the fit again. */
+            for (i = 0; i < 15; ++i) {
+                S[i] = COAHRS_R(0.0);
+            }
+            s->mag_hi_radius = COAHRS_R(0.0);
+            return;
+        }
+    }
+
+    inv_w = COAHRS_R(1.0) / S[0];
+    for (i = 0; i < 3; ++i) {
+        mean[i] = S[1 + i] * inv_w;
+    }
+    y_mean = S[13] * inv_w;
+    for (i = 0; i < 3; ++i) {
+        cmy[i] = S[10 + i] * inv_w - y_mean * mean[i];
+    }
+    p0 = S[4] * inv_w - mean[0] * mean[0];
+    if (!(p0 > COAHRS_EPS)) {
+        return;
+    }
+    l00 = COAHRS_SQRT(p0);
+    l10 = (S[5] * inv_w - mean[0] * mean[1]) / l00;
+    l20 = (S[6] * inv_w - mean[0] * mean[2]) / l00;
+    p1 = S[7] * inv_w - mean[1] * mean[1] - l10 * l10;
+    if (!(p1 > COAHRS_EPS)) {
+        return;
+    }
+    l11 = COAHRS_SQRT(p1);
+    l21 = (S[8] * inv_w - mean[1] * mean[2] - l20 * l10) / l11;
+    p2 = S[9] * inv_w - mean[2] * mean[2] - l20 * l20 - l21 * l21;
+    if (!(p2 > COAHRS_EPS)) {
+        return;
+    }
+    l22 = COAHRS_SQRT(p2);
+    /* Cov(m) · 2b = Cov(m, y): forward, then back substitution. */
+    b[0] = cmy[0] / l00;
+    b[1] = (cmy[1] - l10 * b[0]) / l11;
+    b[2] = (cmy[2] - l20 * b[0] - l21 * b[1]) / l22;
+    b[2] = b[2] / l22;
+    b[1] = (b[1] - l21 * b[2]) / l11;
+    b[0] = (b[0] - l10 * b[1] - l20 * b[2]) / l00;
+    for (i = 0; i < 3; ++i) {
+        b[i] *= COAHRS_R(0.5);
+    }
+    /* r² = c + ‖b‖², c = mean(y) − 2 mean(m)·b; the residual variance is Var(y) − 2 b·Cov(m, y). */
+    r2 = y_mean - COAHRS_R(2.0) * coahrs_vec_dot(mean, b) + coahrs_vec_dot(b, b);
+    res = S[14] * inv_w - y_mean * y_mean - COAHRS_R(2.0) * coahrs_vec_dot(b, cmy);
+    if (!(r2 > COAHRS_R(0.0))) {
+        return;
+    }
+    {
+        const coahrs_real min_pivot = p0 < p1 ? (p0 < p2 ? p0 : p2) : (p1 < p2 ? p1 : p2);
+        /* Scales from the mean squared field ‖m‖² (not the fitted r², which a cloud of noise about
+         * one orientation makes as small as it likes). */
+        const coahrs_real max_res = p->mag_hard_iron_max_residual * y_mean;
+        const coahrs_real max_err = p->mag_hard_iron_max_error;
+        if (!(res <= max_res * max_res)) {
+            /* Not one sphere: the offset changed within the window. Start the fit again from the
+             * next sample; forgetting alone would leave a mixture of both spheres for several τ. */
+            for (i = 0; i < 15; ++i) {
+                S[i] = COAHRS_R(0.0);
+            }
+            s->mag_hi_radius = COAHRS_R(0.0);
+            return;
+        }
+        /* An error δy in ‖m‖² moves b by about δy/(2σ) along a direction of standard deviation σ:
+         * with res ≤ (2 max_err)² ‖m‖² min_pivot the likely error is at most max_err·‖m‖. */
+        if (min_pivot < p->mag_hard_iron_min_spread * p->mag_hard_iron_min_spread * y_mean ||
+            res > COAHRS_R(4.0) * max_err * max_err * y_mean * min_pivot) {
+            return;
+        }
+        if (s->mag_hi_radius > COAHRS_R(0.0)) {
+            /* Since the last restart an offset has been adopted: this sample must lie on its sphere.
+             * At the start of a change the window still passes as one sphere, pulled towards the
+             * newest samples, which do not. */
+            coahrs_real u[3];
+            const coahrs_real r_a = s->mag_hi_radius / s->mag_hi_scale;
+            for (i = 0; i < 3; ++i) {
+                u[i] = m[i] - s->mag_hard_iron[i] / s->mag_hi_scale;
+            }
+            if (COAHRS_FABS(coahrs_vec_dot(u, u) - r_a * r_a) > COAHRS_R(3.0) * max_res) {
+                return;
+            }
+        }
+    }
+    if (s->mag_hi_radius <= COAHRS_R(0.0)) {
+        /* A new sphere, not a drift of the old one: the field's norm and dip are learned again
+         * from the corrected samples (the old ones describe the uncorrected field). */
+        s->mag_norm_ref = COAHRS_R(0.0);
+    }
+    for (i = 0; i < 3; ++i) {
+        s->mag_hard_iron[i] = b[i] * s->mag_hi_scale;
+    }
+    s->mag_hi_radius = COAHRS_SQRT(r2) * s->mag_hi_scale;
 }
 
 static void init_extended(CoahrsObserver *obs, const coahrs_real acc[3], coahrs_real acc_norm, const coahrs_real f_b[3],
@@ -574,11 +789,15 @@ static void init_extended(CoahrsObserver *obs, const coahrs_real acc[3], coahrs_
     coahrs_real mag_dir[3];
     coahrs_real a_i[3];
     int i;
+    /* After a gap (the field and ‖g‖ already learned) they are kept: the gap did not change them. */
+    const int relearn = s->mag_norm_ref <= COAHRS_R(0.0);
     if (mag != NULL) {
-        if (obs->params.mag_inclination_from_data) {
+        if (obs->params.mag_inclination_from_data && relearn) {
             s->mag_dip_ref = COAHRS_ASIN(clamp(-coahrs_vec_dot(f_b, h_b), COAHRS_R(-1.0), COAHRS_R(1.0)));
         }
-        s->mag_norm_ref = mag_norm;
+        if (relearn) {
+            s->mag_norm_ref = mag_norm;
+        }
         reference_vectors(obs->params.frame, s->mag_dip_ref, a_i, mag_dir);
         (void)coahrs_attitude_from_vectors(f_b, h_b, c->acc_ref, mag_dir, s->quat);
     } else {
@@ -590,13 +809,16 @@ static void init_extended(CoahrsObserver *obs, const coahrs_real acc[3], coahrs_
     coahrs_quat_rotate(s->quat_gyr, acc, a_i);
     if (obs->params.acc_filter_tau > COAHRS_R(0.0)) {
         s->acc_filter_dt = dt > COAHRS_R(0.0) ? dt : COAHRS_R(0.01);
-        acc_filter_init(obs->params.acc_filter_tau, s->acc_filter_dt, a_i, s->acc_lp);
+        butterworth_coeffs(obs->params.acc_filter_tau, s->acc_filter_dt, s->acc_filter_coef);
+        acc_filter_init(s->acc_filter_coef, a_i, s->acc_lp);
     }
     for (i = 0; i < 3; ++i) {
         s->rest_acc_lp[i] = acc[i];
         s->rest_gyr_lp[i] = all_finite3(gyr) ? gyr[i] : COAHRS_R(0.0);
     }
-    s->acc_norm_ref = acc_norm;
+    if (s->acc_norm_ref <= COAHRS_R(0.0)) {
+        s->acc_norm_ref = acc_norm;
+    }
     s->initialised = 1;
 }
 
@@ -616,16 +838,29 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     coahrs_real e[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
     coahrs_real acc_norm;
     coahrs_real mag_norm;
+    coahrs_real dt_acc; /* time since the previous accelerometer sample: the inclination's interval */
+    coahrs_real dt_mag; /* the same for the magnetometer: the heading's */
     int have_gyr;
     int have_acc;
     int have_mag;
     int incl_ok;
     int head_ok = 0;
+    int head_trusted = 0; /* heading corrected at full gain: the field agrees with the reference */
     coahrs_real head_scale = COAHRS_R(1.0);
     int at_rest = 0;
     int i;
 
     flags = read_sensors(obs, gyr_s, acc_s, mag_s, gyr, acc, mag, f_b, h_b, &have_acc, &have_mag);
+    if (p->mag_hard_iron_tracking && mag_s != NULL && all_finite3(mag)) {
+        if (isfinite(dt) && dt > COAHRS_R(0.0) && coahrs_vec_norm(mag) > COAHRS_R(0.0)) {
+            hard_iron_track(obs, mag, dt);
+        }
+        for (i = 0; i < 3; ++i) {
+            mag[i] -= s->mag_hard_iron[i];
+        }
+        have_mag = mag_direction(mag, have_acc ? f_b : NULL, h_b);
+        flags = have_mag ? (flags & ~(uint32_t)COAHRS_FLAG_NO_MAG) : (flags | COAHRS_FLAG_NO_MAG);
+    }
     have_gyr = all_finite3(gyr);
     acc_norm = have_acc ? coahrs_vec_norm(acc) : COAHRS_R(0.0);
     mag_norm = have_mag ? coahrs_vec_norm(mag) : COAHRS_R(0.0);
@@ -648,6 +883,12 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     if (s->acc_norm_ref <= COAHRS_R(0.0) && have_acc) {
         s->acc_norm_ref = acc_norm; /* initialised from an explicit quaternion */
     }
+    /* Sensors slower than the gyroscope (or missing samples) give NaN rows in between: each
+     * correction, filter and timer of a sensor then steps over the time since its previous sample. */
+    dt_acc = s->acc_elapsed + dt;
+    dt_mag = s->mag_elapsed + dt;
+    s->acc_elapsed = have_acc ? COAHRS_R(0.0) : dt_acc;
+    s->mag_elapsed = have_mag ? COAHRS_R(0.0) : dt_mag;
 
     /* Prediction (eq. 1) with the bias-corrected rate, for the estimate and the inertial frame. */
     for (i = 0; i < 4; ++i) {
@@ -674,10 +915,17 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
      * rate alone lags, so the bias does not learn from the first samples of a movement) and a
      * low-passed rate that is small. */
     if (have_gyr && have_acc) {
-        const coahrs_real k = lowpass_gain(dt, p->rest_filter_tau);
+        const coahrs_real k = lowpass_gain(dt_acc, p->rest_filter_tau);
         coahrs_real dev_g[3];
         coahrs_real dev_a[3];
         coahrs_real th_a;
+        coahrs_real saved[8];
+        for (i = 0; i < 3; ++i) {
+            saved[i] = s->rest_gyr_lp[i];
+            saved[3 + i] = s->rest_acc_lp[i];
+        }
+        saved[6] = s->rest_dev[0];
+        saved[7] = s->rest_dev[1];
         for (i = 0; i < 3; ++i) {
             s->rest_gyr_lp[i] += k * (gyr[i] - s->rest_gyr_lp[i]);
             s->rest_acc_lp[i] += k * (acc[i] - s->rest_acc_lp[i]);
@@ -688,24 +936,37 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
          * rest, and the test does not depend on the sampling rate. */
         s->rest_dev[0] += k * (coahrs_vec_dot(dev_g, dev_g) - s->rest_dev[0]);
         s->rest_dev[1] += k * (coahrs_vec_dot(dev_a, dev_a) - s->rest_dev[1]);
+        if (!(isfinite(s->rest_dev[0]) && isfinite(s->rest_dev[1]) && all_finite3(s->rest_gyr_lp) &&
+              all_finite3(s->rest_acc_lp))) {
+            /* A reading so large that its square overflows: not rest, and the filters keep their
+             * values (an Inf in them would never wash out). */
+            for (i = 0; i < 3; ++i) {
+                s->rest_gyr_lp[i] = saved[i];
+                s->rest_acc_lp[i] = saved[3 + i];
+            }
+            s->rest_dev[0] = saved[6];
+            s->rest_dev[1] = saved[7];
+        }
         th_a = p->rest_acc_th * s->acc_norm_ref;
         if (s->rest_dev[0] < p->rest_gyr_th * p->rest_gyr_th && coahrs_vec_norm(s->rest_gyr_lp) < p->rest_gyr_th &&
             s->rest_dev[1] < th_a * th_a) {
-            s->rest_time += dt;
+            s->rest_time += dt_acc;
         } else {
             s->rest_time = COAHRS_R(0.0);
         }
-        /* rest_time > 0: the conditions hold on this sample too (matters when rest_min_time is 0). */
-        at_rest = s->rest_time > COAHRS_R(0.0) && s->rest_time >= p->rest_min_time;
-    } else {
+    } else if (!have_gyr) {
         s->rest_time = COAHRS_R(0.0);
-    }
+    } /* else no accelerometer on this sample: the rest state holds until the next one */
+    /* rest_time > 0: the conditions hold on this sample too (matters when rest_min_time is 0). */
+    at_rest = s->rest_time > COAHRS_R(0.0) && s->rest_time >= p->rest_min_time;
     if (at_rest) {
-        const coahrs_real k = lowpass_gain(dt, p->bias_rest_tau);
         flags |= COAHRS_FLAG_REST;
+    }
+    if (at_rest && have_acc) {
+        const coahrs_real k = lowpass_gain(dt_acc, p->bias_rest_tau);
         /* At rest the specific force is g: a better estimate of its norm than the first sample's. */
         s->acc_norm_ref += k * (acc_norm - s->acc_norm_ref);
-        if (p->bias_at_rest) {
+        if (p->bias_at_rest && !(flags & COAHRS_FLAG_GYR_SATURATED)) {
             for (i = 0; i < 3; ++i) {
                 s->gyr_bias[i] = clamp(s->gyr_bias[i] + k * (s->rest_gyr_lp[i] - s->gyr_bias[i]), -p->bias_max,
                                        p->bias_max);
@@ -729,15 +990,35 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         coahrs_real a_i[3];
         coahrs_real a_f[3];
         coahrs_quat_rotate(s->quat_gyr, acc, a_i);
-        /* The filter's states hold only for the coefficients they were built with: when dt changes
-         * by more than 10 % (a gap, a new rate) it restarts from this sample; a step beyond the
-         * bilinear transform's range (dt ≥ 2.2 τ) leaves nothing to filter. */
-        if (dt > COAHRS_R(1.1) * s->acc_filter_dt || dt < s->acc_filter_dt / COAHRS_R(1.1) ||
-            dt >= COAHRS_R(2.0) * p->acc_filter_tau) {
-            acc_filter_init(p->acc_filter_tau, dt, a_i, s->acc_lp);
-            s->acc_filter_dt = dt;
+        /* Coefficients for this step, computed again only when the step changes. Jitter and a
+         * missing sample or two (within a factor 2.5) keep the states: the filter goes on. A larger
+         * change (a new rate, the first step after an initialisation) re-seeds them, steady, at the
+         * level the filter holds, z0/(1 − b0) (exact when steady): the filtered gravity does not
+         * restart from a raw sample. */
+        if (dt_acc != s->acc_filter_dt) {
+            const int jitter = dt_acc < COAHRS_R(2.5) * s->acc_filter_dt && dt_acc > s->acc_filter_dt / COAHRS_R(2.5);
+            coahrs_real level[3];
+            for (i = 0; i < 3; ++i) {
+                /* Never seeded (started from an explicit attitude): from this sample. */
+                level[i] = s->acc_filter_dt > COAHRS_R(0.0) ? s->acc_lp[i] / (COAHRS_R(1.0) - s->acc_filter_coef[0])
+                                                            : a_i[i];
+            }
+            butterworth_coeffs(p->acc_filter_tau, dt_acc, s->acc_filter_coef);
+            s->acc_filter_dt = dt_acc;
+            if (!jitter) {
+                acc_filter_init(s->acc_filter_coef, level, s->acc_lp);
+            }
         }
-        acc_filter_step(p->acc_filter_tau, s->acc_filter_dt, a_i, s->acc_lp, a_f);
+        if (dt_acc >= COAHRS_R(2.0) * p->acc_filter_tau) {
+            /* Beyond the bilinear transform's useful range (its coefficients turn unstable near
+             * 3 τ): nothing to filter, and the filter waits at this sample. */
+            acc_filter_init(s->acc_filter_coef, a_i, s->acc_lp);
+            for (i = 0; i < 3; ++i) {
+                a_f[i] = a_i[i];
+            }
+        } else {
+            acc_filter_step(s->acc_filter_coef, a_i, s->acc_lp, a_f);
+        }
         rotate_inverse(s->quat_gyr, a_f, a_i);
         if (!coahrs_vec_normalize(a_i, f_b)) {
             incl_ok = 0;
@@ -787,18 +1068,19 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
                         COAHRS_FABS(dip - s->mag_dip_ref) > p->mag_dip_tol;
         }
         if (!disturbed) {
-            s->mag_ok_time += dt;
+            s->mag_ok_time += dt_mag;
             s->mag_cand_time = COAHRS_R(0.0);
         } else {
             s->mag_ok_time = COAHRS_R(0.0);
         }
         if (!disturbed && s->mag_ok_time >= p->mag_recover_time) {
-            const coahrs_real k = lowpass_gain(dt, p->mag_ref_tau);
+            const coahrs_real k = lowpass_gain(dt_mag, p->mag_ref_tau);
             s->mag_norm_ref += k * (mag_norm - s->mag_norm_ref);
             if (p->mag_inclination_from_data) {
                 s->mag_dip_ref += k * (dip - s->mag_dip_ref);
             }
             head_ok = 1;
+            head_trusted = 1;
         } else if (!disturbed) {
             flags |= COAHRS_FLAG_MAG_DISTURBED; /* still recovering */
         } else {
@@ -812,12 +1094,12 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
                 if (!consistent) {
                     s->mag_cand_norm = mag_norm;
                     s->mag_cand_dip = dip;
-                    s->mag_cand_time = dt;
+                    s->mag_cand_time = dt_mag;
                 } else {
-                    const coahrs_real k = lowpass_gain(dt, p->mag_ref_tau);
+                    const coahrs_real k = lowpass_gain(dt_mag, p->mag_ref_tau);
                     s->mag_cand_norm += k * (mag_norm - s->mag_cand_norm);
                     s->mag_cand_dip += k * (dip - s->mag_cand_dip);
-                    s->mag_cand_time += dt;
+                    s->mag_cand_time += dt_mag;
                 }
                 if (s->mag_cand_time >= p->mag_new_field_time) {
                     s->mag_norm_ref = s->mag_cand_norm;
@@ -828,6 +1110,7 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
                     s->mag_ok_time = COAHRS_R(1e30);
                     flags |= COAHRS_FLAG_MAG_NEW_FIELD;
                     head_ok = 1;
+                    head_trusted = 1;
                 }
             }
         }
@@ -845,17 +1128,34 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         coahrs_real d1[4];
         coahrs_real d2[4];
         coahrs_real e_b[3];
+        coahrs_real k1[3];
+        coahrs_real rho[3];
+        coahrs_real e_incl; /* norm of the inclination error */
         d1[0] = COAHRS_R(1.0);
         d2[0] = COAHRS_R(1.0);
         for (i = 0; i < 3; ++i) {
-            if (COAHRS_FABS(e[i]) > p->boundary_layer) {
-                flags |= COAHRS_FLAG_SATURATED;
-            }
             /* k·dt is capped at 1 (the whole error in one sample): with the large inclination gain
              * the tuning chose, a low sampling rate would otherwise overshoot. */
-            d1[i + 1] = clamp(p->k_sat[i] * dt, COAHRS_R(0.0), COAHRS_R(1.0)) * saturation(e[i] * c->inv_boundary_layer);
-            d2[i + 1] = clamp(p->k_lin[i] * dt, COAHRS_R(0.0), COAHRS_R(1.0)) * e[i];
+            const coahrs_real dt_i = i < 2 ? dt_acc : dt_mag;
+            k1[i] = clamp(p->k_sat[i] * dt_i, COAHRS_R(0.0), COAHRS_R(1.0));
+            d2[i + 1] = clamp(p->k_lin[i] * dt_i, COAHRS_R(0.0), COAHRS_R(1.0)) * e[i];
+            /* The boundary layer is at least one sample's switching step: inside it the correction
+             * k1·e/ρ must not exceed e, or the sliding mode chatters at the sampling rate. */
+            rho[i] = k1[i] > p->boundary_layer ? k1[i] : p->boundary_layer;
         }
+        /* Eq. 13 on the inclination error as one horizontal vector (its norm clipped, not each
+         * axis): a heading change turns that vector about the vertical, and the correction turns
+         * with it, so the magnetometer, which moves only the heading, cannot move the tilt. */
+        e_incl = COAHRS_SQRT(e[0] * e[0] + e[1] * e[1]);
+        if (e_incl > p->boundary_layer || COAHRS_FABS(e[2]) > p->boundary_layer) {
+            flags |= COAHRS_FLAG_SATURATED;
+        }
+        {
+            const coahrs_real scale = e_incl > rho[0] ? k1[0] / e_incl : k1[0] / rho[0];
+            d1[1] = scale * e[0];
+            d1[2] = scale * e[1];
+        }
+        d1[3] = k1[2] * saturation(e[2] / rho[2]);
         d1[3] *= head_scale;
         d2[3] *= head_scale;
         (void)coahrs_quat_normalize(d1);
@@ -866,17 +1166,26 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         for (i = 0; i < 3; ++i) {
             s->last_error[i] = e_b[i];
         }
-        if (p->bias_in_motion && !at_rest && have_gyr && incl_ok) {
-            /* Integral action on the inclination error only: a bias b makes the prediction run
-             * ahead by b·dt per sample, which the error (half-angle vector, body axes) shows as −b/2
-             * per second. The heading error is left out: after a magnetic disturbance it is large
-             * and would wind the integrator up; the bias about the vertical is observable through
-             * the inclination as soon as the body turns, and at rest. */
-            const coahrs_real e_h[3] = {e[0], e[1], COAHRS_R(0.0)};
-            const coahrs_real k = COAHRS_R(2.0) * p->bias_gain * dt;
-            rotate_inverse(q, e_h, e_b);
+        if (p->bias_in_motion && !at_rest && have_gyr && (incl_ok || head_trusted) &&
+            !(flags & COAHRS_FLAG_GYR_SATURATED)) {
+            /* Integral action on the observer error: a bias b makes the prediction run ahead by
+             * b·dt per sample, which the error (half-angle vector) shows as −b/2 per second. The
+             * inclination error sees the horizontal part of the bias; the heading error, with its
+             * own gain and only while the field agrees with the reference (a disturbance would wind
+             * the integrator up), the vertical part, which the inclination sees only as far as the
+             * body turns it away from the vertical. Each step covers at most 0.2 s: after an
+             * outage the error holds the drift of the whole outage, not a bias. */
+            const coahrs_real dt_i = dt_acc < COAHRS_R(0.2) ? dt_acc : COAHRS_R(0.2);
+            const coahrs_real dt_h = dt_mag < COAHRS_R(0.2) ? dt_mag : COAHRS_R(0.2);
+            const coahrs_real k_i = incl_ok ? COAHRS_R(2.0) * p->bias_gain * dt_i : COAHRS_R(0.0);
+            const coahrs_real k_h = head_trusted ? COAHRS_R(2.0) * p->bias_gain_head * dt_h : COAHRS_R(0.0);
+            const coahrs_real step_e[3] = {k_i * e[0], k_i * e[1], k_h * e[2]};
+            rotate_inverse(q, step_e, e_b);
             for (i = 0; i < 3; ++i) {
-                s->gyr_bias[i] = clamp(s->gyr_bias[i] - k * e_b[i], -p->bias_max, p->bias_max);
+                const coahrs_real b = clamp(s->gyr_bias[i] - e_b[i], -p->bias_max, p->bias_max);
+                if (isfinite(b)) { /* clamp lets NaN through */
+                    s->gyr_bias[i] = b;
+                }
             }
         }
     }
@@ -891,10 +1200,21 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
 
 uint32_t coahrs_observer_update(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
                                 const coahrs_real *mag_s, coahrs_real dt) {
-    if (obs->params.variant == COAHRS_VARIANT_EXTENDED) {
-        return update_extended(obs, gyr_s, acc_s, mag_s, dt);
+    uint32_t gap = 0;
+    uint32_t flags;
+    if (obs->params.max_dt > COAHRS_R(0.0) && isfinite(dt) && dt > obs->params.max_dt && obs->state.initialised) {
+        /* Over a gap the held rate says nothing about the rotation: start again from the vectors
+         * (the gyro bias and the learned field stay; they do not depend on the gap). */
+        obs->state.initialised = 0;
+        gap = COAHRS_FLAG_GAP;
     }
-    return update_paper(obs, gyr_s, acc_s, mag_s, dt);
+    if (obs->params.variant == COAHRS_VARIANT_EXTENDED) {
+        flags = update_extended(obs, gyr_s, acc_s, mag_s, dt);
+    } else {
+        flags = update_paper(obs, gyr_s, acc_s, mag_s, dt);
+    }
+    obs->state.last_flags = flags | gap;
+    return flags | gap;
 }
 
 int coahrs_observer_update_batch(CoahrsObserver *obs, const coahrs_real *gyr, const coahrs_real *acc,
@@ -949,7 +1269,7 @@ CoahrsDiagnostics coahrs_observer_diagnostics(const CoahrsObserver *obs) {
     const coahrs_real *e = obs->state.last_error;
     const coahrs_real n = coahrs_vec_norm(e);
     const coahrs_real w = COAHRS_SQRT(COAHRS_R(1.0) - (n < COAHRS_R(1.0) ? n * n : COAHRS_R(1.0)));
-    d.error_angle = COAHRS_R(2.0) * (coahrs_real)atan2((double)n, (double)w);
+    d.error_angle = COAHRS_R(2.0) * COAHRS_ATAN2(n, w);
     d.error[0] = e[0];
     d.error[1] = e[1];
     d.error[2] = e[2];

@@ -357,6 +357,26 @@ static inline void check_quat_mul_d(const double a[4], const double b[4], double
     r[3] = z;
 }
 
+/* q ← normalise(q ⊗ exp(½ ω dt)): eq. 1 with the rate held over dt, in double (the truth). */
+static inline void check_quat_integrate_d(double q[4], const double w[3], double dt) {
+    double dq[4];
+    double qn[4];
+    const double rv[3] = {w[0] * dt, w[1] * dt, w[2] * dt};
+    const double a = sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2]);
+    const double s = a > 0.0 ? sin(0.5 * a) / a : 0.5;
+    double nn;
+    int i;
+    dq[0] = cos(0.5 * a);
+    dq[1] = s * rv[0];
+    dq[2] = s * rv[1];
+    dq[3] = s * rv[2];
+    check_quat_mul_d(q, dq, qn);
+    nn = sqrt(qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2] + qn[3] * qn[3]);
+    for (i = 0; i < 4; ++i) {
+        q[i] = qn[i] / nn;
+    }
+}
+
 /** Quaternion of angle (rad) about a unit axis, in double. */
 static inline void check_quat_axis_angle_d(const double axis[3], double angle, double q[4]) {
     const double s = sin(0.5 * angle);

@@ -80,7 +80,6 @@ static void make_motion(Motion *mo, size_t n, uint64_t seed, int frame, int defe
     mo->n = n;
     for (k = 0; k < n; ++k) {
         double dt = 0.01 * (1.0 + 0.2 * check_rng_range(&rng, -1.0, 1.0));
-        double rv[3], dq[4], qn[4];
         coahrs_real acc[3], mag[3];
         if (k % 50 == 0) {
             for (i = 0; i < 3; ++i) {
@@ -112,24 +111,7 @@ static void make_motion(Motion *mo, size_t n, uint64_t seed, int frame, int defe
             }
         }
         /* integrate the true attitude with the rate held over dt (the observer's own model) */
-        for (i = 0; i < 3; ++i) {
-            rv[i] = w[i] * dt;
-        }
-        {
-            const double a = sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2]);
-            const double s = a > 0.0 ? sin(0.5 * a) / a : 0.5;
-            dq[0] = cos(0.5 * a);
-            dq[1] = s * rv[0];
-            dq[2] = s * rv[1];
-            dq[3] = s * rv[2];
-        }
-        check_quat_mul_d(q, dq, qn);
-        {
-            const double nn = sqrt(qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2] + qn[3] * qn[3]);
-            for (i = 0; i < 4; ++i) {
-                q[i] = qn[i] / nn;
-            }
-        }
+        check_quat_integrate_d(q, w, dt);
     }
 }
 

@@ -30,7 +30,7 @@ from .frames import (
 from .magnetic import geomagnetic_field, inclination_from_data, mag_reference
 from .metrics import attitude_errors, error_summary, rmse_deg
 from .motion import dynamic_body_acceleration, linear_acceleration, odba, static_acceleration, vedba
-from .observer import FRAMES, VARIANTS, Estimate, Observer, default_params, estimate
+from .observer import FRAMES, VARIANTS, Estimate, Observer, default_params, estimate, estimate_many
 
 FLAG_INITIALISED = _core.FLAG_INITIALISED
 FLAG_NO_ACC = _core.FLAG_NO_ACC
@@ -43,11 +43,14 @@ FLAG_REST = _core.FLAG_REST
 FLAG_ACC_DISTURBED = _core.FLAG_ACC_DISTURBED
 FLAG_MAG_DISTURBED = _core.FLAG_MAG_DISTURBED
 FLAG_MAG_NEW_FIELD = _core.FLAG_MAG_NEW_FIELD
+FLAG_GYR_SATURATED = _core.FLAG_GYR_SATURATED
+FLAG_GAP = _core.FLAG_GAP
 
 __version__ = "0.1.0"
 
 __all__ = [
     "estimate",
+    "estimate_many",
     "Observer",
     "default_params",
     "crossover_hz",
@@ -81,6 +84,8 @@ __all__ = [
     "FLAG_ACC_DISTURBED",
     "FLAG_MAG_DISTURBED",
     "FLAG_MAG_NEW_FIELD",
+    "FLAG_GYR_SATURATED",
+    "FLAG_GAP",
     "Estimate",
     "linear_acceleration",
     "static_acceleration",

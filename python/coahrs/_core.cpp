@@ -1,17 +1,25 @@
-// coahrs._core: low-level nanobind binding of the C99 core (double precision build).
+// coahrs._core and coahrs._core_f: low-level nanobind binding of the C99 core.
+//
+// The same source builds two modules (top-level CMakeLists.txt): coahrs._core on the double
+// precision core (coahrs_core) and coahrs._core_f on the single precision one (coahrs_core_f,
+// COAHRS_USE_FLOAT). `real` below is the core's coahrs_real: double in _core, float in _core_f.
 //
 // This module mirrors the C API closely; the user-facing wrappers (coahrs.estimate,
 // coahrs.Observer) live in the pure-Python package and are built on it.
 //
 //  * Parameters travel as dicts keyed by the CoahrsParams field names. Vectors may be given as
 //    lists, tuples or arrays (k_sat/k_lin also as one scalar for all axes; mount_* as 9 values or
-//    3x3, row-major); they come back as float64 arrays.
-//  * Observer.update is the streaming call: its fast path takes C-contiguous float64 arrays and
-//    does no dict work; other array-likes go through numpy.ascontiguousarray.
-//  * Observer.update_batch takes C-contiguous float64 arrays (others are converted by nanobind),
-//    checks the shapes (ValueError naming the argument) and releases the GIL around the C loop.
-//    One Observer must not be used from two threads at once: a call made while update_batch runs
-//    in another thread raises RuntimeError instead of racing.
+//    3x3, row-major); they come back as float64 arrays (in _core_f: the float values, exactly).
+//  * Observer.update is the streaming call: its fast path takes C-contiguous float64 (or float32)
+//    arrays and does no dict work; other array-likes go through numpy.ascontiguousarray.
+//  * Observer.update_batch takes C-contiguous arrays of the core's type, float64 in _core and
+//    float32 in _core_f (others are converted by nanobind), checks the shapes (ValueError naming
+//    the argument) and releases the GIL around the C loop; its quat and gyr_bias outputs have the
+//    core's type too. Several Observers may run update_batch in several threads at once (that is
+//    what coahrs.estimate_many does); one Observer must not be used from two threads at once: a
+//    call made while update_batch runs in another thread raises RuntimeError instead of racing.
+//  * Small outputs (quat, state and parameter vectors, diagnostics) are float64 arrays in both
+//    modules: a float converts to double exactly, so a state saved from _core_f restores bit for bit.
 
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -22,7 +30,9 @@
 #include <cstddef>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
+#include <new>
 #include <optional>
 #include <string>
 
@@ -36,13 +46,20 @@ extern "C" {
 namespace nb = nanobind;
 using namespace nb::literals;
 
-static_assert(sizeof(coahrs_real) == sizeof(double), "the Python module is built on the double-precision core");
+// A named namespace per precision: both modules may be loaded in one process.
+#ifdef COAHRS_USE_FLOAT
+#define COAHRS_BINDING_NS coahrs_binding_f
+#define COAHRS_REAL_NAME "float32"
+#else
+#define COAHRS_BINDING_NS coahrs_binding_d
+#define COAHRS_REAL_NAME "float64"
+#endif
 
-namespace {
+namespace COAHRS_BINDING_NS {
 
-using InArray = nb::ndarray<const double, nb::c_contig, nb::device::cpu>;
-template <typename T>
-using OutArray = nb::ndarray<nb::numpy, T>; // owned output arrays (update_batch)
+using real = coahrs_real;
+using InArray = nb::ndarray<const double, nb::c_contig, nb::device::cpu>; // parameters, converted input
+using RealArray = nb::ndarray<const real, nb::c_contig, nb::device::cpu>; // update_batch input
 
 // ------------------------------------------------------------------------------------------------
 // Small helpers
@@ -50,7 +67,8 @@ using OutArray = nb::ndarray<nb::numpy, T>; // owned output arrays (update_batch
 
 [[noreturn]] void raise_value_error(const std::string &msg) { throw nb::value_error(msg.c_str()); }
 
-std::string shape_str(const InArray &a) {
+template <typename Array>
+std::string shape_str(const Array &a) {
     std::string s = "(";
     for (size_t i = 0; i < a.ndim(); ++i) {
         if (i) {
@@ -66,7 +84,7 @@ std::string shape_str(const InArray &a) {
 
 // A new 1-D float64 numpy array holding a copy of src[0:n]. Made by numpy.empty and filled through
 // the buffer protocol: several times cheaper than exporting an owned ndarray (matters for .quat).
-nb::object vec_out(const double *src, size_t n) {
+nb::object vec_out(const real *src, size_t n) {
     static PyObject *np_empty = nullptr; // one deliberate, never released reference
     if (np_empty == nullptr) {
         np_empty = nb::object(nb::module_::import_("numpy").attr("empty")).release().ptr();
@@ -79,14 +97,39 @@ nb::object vec_out(const double *src, size_t n) {
     if (PyObject_GetBuffer(arr.ptr(), &view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) != 0) {
         throw nb::python_error();
     }
-    std::memcpy(view.buf, src, n * sizeof(double));
+    double *dst = static_cast<double *>(view.buf);
+    for (size_t i = 0; i < n; ++i) {
+        dst[i] = static_cast<double>(src[i]); // exact for float
+    }
     PyBuffer_Release(&view);
     return arr;
 }
 
-// Fast path for small input vectors: a C-contiguous float64 buffer of exactly n values (numpy
-// arrays, array.array('d'), memoryviews) is copied directly. Anything else returns false.
-bool try_read_buffer(PyObject *o, double *out, size_t n) {
+// A new C-contiguous numpy array of shape (n,) (cols 0) or (n, cols), dtype `dtype`, from
+// numpy.empty (or numpy.zeros); *data receives its buffer, valid while the array lives.
+nb::object new_array(size_t n, size_t cols, const char *dtype, bool zero, void **data) {
+    static PyObject *np_empty_fn = nullptr; // deliberate, never released references
+    static PyObject *np_zeros_fn = nullptr;
+    if (np_empty_fn == nullptr) {
+        nb::module_ np = nb::module_::import_("numpy");
+        np_empty_fn = nb::object(np.attr("empty")).release().ptr();
+        np_zeros_fn = nb::object(np.attr("zeros")).release().ptr();
+    }
+    nb::object shape = cols ? nb::object(nb::make_tuple(n, cols)) : nb::object(nb::make_tuple(n));
+    nb::object arr = nb::borrow(zero ? np_zeros_fn : np_empty_fn)(shape, nb::str(dtype));
+    Py_buffer view;
+    if (PyObject_GetBuffer(arr.ptr(), &view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) != 0) {
+        throw nb::python_error();
+    }
+    *data = view.buf; // numpy never moves an array's data: the pointer outlives the view
+    PyBuffer_Release(&view);
+    return arr;
+}
+
+// Fast path for small input vectors: a C-contiguous float64 or float32 buffer of exactly n values
+// (numpy arrays, array.array('d'), memoryviews) is copied directly (converted to real: in _core_f
+// a float64 value is rounded to float as the C cast does). Anything else returns false.
+bool try_read_buffer(PyObject *o, real *out, size_t n) {
     if (!PyObject_CheckBuffer(o)) {
         return false;
     }
@@ -97,19 +140,29 @@ bool try_read_buffer(PyObject *o, double *out, size_t n) {
     }
     const char *f = view.format ? view.format : "B";
     if (*f == '<' || *f == '=' || *f == '@') {
-        ++f; // native little-endian double on every platform we build for
+        ++f; // native little-endian IEEE types on every platform we build for
     }
-    const bool ok = view.itemsize == static_cast<Py_ssize_t>(sizeof(double)) && f[0] == 'd' && f[1] == '\0' &&
-                    view.ndim == 1 && view.shape[0] == static_cast<Py_ssize_t>(n);
-    if (ok) {
-        std::memcpy(out, view.buf, n * sizeof(double));
+    const bool shape_ok = view.ndim == 1 && view.shape[0] == static_cast<Py_ssize_t>(n) && f[0] != '\0' && f[1] == '\0';
+    const bool is_d = shape_ok && f[0] == 'd' && view.itemsize == static_cast<Py_ssize_t>(sizeof(double));
+    const bool is_f = shape_ok && f[0] == 'f' && view.itemsize == static_cast<Py_ssize_t>(sizeof(float));
+    if (is_d) {
+        const double *src = static_cast<const double *>(view.buf);
+        for (size_t i = 0; i < n; ++i) {
+            out[i] = static_cast<real>(src[i]);
+        }
+    } else if (is_f) {
+        const float *src = static_cast<const float *>(view.buf);
+        for (size_t i = 0; i < n; ++i) {
+            out[i] = static_cast<real>(src[i]);
+        }
     }
+    const bool ok = is_d || is_f;
     PyBuffer_Release(&view);
     return ok;
 }
 
 // Second fast path: a list or tuple of exactly n Python floats/ints.
-bool try_read_sequence(PyObject *o, double *out, size_t n) {
+bool try_read_sequence(PyObject *o, real *out, size_t n) {
     if (!(PyList_CheckExact(o) || PyTuple_CheckExact(o)) || PySequence_Fast_GET_SIZE(o) != static_cast<Py_ssize_t>(n)) {
         return false;
     }
@@ -117,13 +170,14 @@ bool try_read_sequence(PyObject *o, double *out, size_t n) {
     for (size_t i = 0; i < n; ++i) {
         PyObject *it = items[i];
         if (PyFloat_CheckExact(it)) {
-            out[i] = PyFloat_AS_DOUBLE(it);
+            out[i] = static_cast<real>(PyFloat_AS_DOUBLE(it));
         } else if (PyLong_CheckExact(it)) {
-            out[i] = PyLong_AsDouble(it);
-            if (out[i] == -1.0 && PyErr_Occurred()) {
+            const double x = PyLong_AsDouble(it);
+            if (x == -1.0 && PyErr_Occurred()) {
                 PyErr_Clear();
                 return false;
             }
+            out[i] = static_cast<real>(x);
         } else {
             return false; // numpy scalars, strings, nested lists: the general path decides
         }
@@ -151,7 +205,7 @@ InArray to_array(nb::handle obj, const char *name) {
 }
 
 // Read exactly n values: shape (n,), or (3, 3) when n == 9 and allow_matrix.
-void read_vec(nb::handle obj, const char *name, double *out, size_t n, bool allow_matrix = false) {
+void read_vec(nb::handle obj, const char *name, real *out, size_t n, bool allow_matrix = false) {
     if (try_read_buffer(obj.ptr(), out, n) || try_read_sequence(obj.ptr(), out, n)) {
         return;
     }
@@ -162,7 +216,10 @@ void read_vec(nb::handle obj, const char *name, double *out, size_t n, bool allo
         raise_value_error(std::string(name) + " must have shape (" + std::to_string(n) + ",)" +
                           (allow_matrix && n == 9 ? " or (3, 3)" : "") + ", got " + shape_str(a));
     }
-    std::memcpy(out, a.data(), n * sizeof(double));
+    const double *src = a.data();
+    for (size_t i = 0; i < n; ++i) {
+        out[i] = static_cast<real>(src[i]);
+    }
 }
 
 double read_real(nb::handle v, const char *name) {
@@ -217,11 +274,16 @@ const ScalarField kScalarFields[] = {
     COAHRS_FIELD(bias_at_rest, Switch),    COAHRS_FIELD(rest_gyr_th, Real),
     COAHRS_FIELD(rest_acc_th, Real),       COAHRS_FIELD(rest_min_time, Real),
     COAHRS_FIELD(rest_filter_tau, Real),   COAHRS_FIELD(bias_rest_tau, Real),
-    COAHRS_FIELD(bias_in_motion, Switch),  COAHRS_FIELD(bias_gain, Real),
+    COAHRS_FIELD(bias_in_motion, Switch),  COAHRS_FIELD(bias_gain, Real), COAHRS_FIELD(bias_gain_head, Real),
     COAHRS_FIELD(bias_max, Real),          COAHRS_FIELD(mag_rejection, Switch),
     COAHRS_FIELD(mag_norm_tol, Real),      COAHRS_FIELD(mag_dip_tol, Real),
     COAHRS_FIELD(mag_ref_tau, Real),       COAHRS_FIELD(mag_disturbed_gain, Real),
     COAHRS_FIELD(mag_recover_time, Real),  COAHRS_FIELD(mag_new_field_time, Real),
+    COAHRS_FIELD(mag_hard_iron_tracking, Switch), COAHRS_FIELD(mag_hard_iron_tau, Real),
+    COAHRS_FIELD(mag_hard_iron_min_spread, Real),
+    COAHRS_FIELD(mag_hard_iron_max_error, Real), COAHRS_FIELD(mag_hard_iron_max_residual, Real),
+    // both variants
+    COAHRS_FIELD(gyr_range, Real),         COAHRS_FIELD(max_dt, Real),
 };
 #undef COAHRS_FIELD
 
@@ -267,7 +329,7 @@ nb::dict params_to_dict(const CoahrsParams &p) {
     for (const ScalarField &f : kScalarFields) {
         switch (f.kind) {
         case Kind::Real:
-            d[f.name] = *field_at<double>(copy, f);
+            d[f.name] = static_cast<double>(*field_at<real>(copy, f));
             break;
         case Kind::Switch:
             d[f.name] = *field_at<int>(copy, f) != 0;
@@ -280,14 +342,14 @@ nb::dict params_to_dict(const CoahrsParams &p) {
     return d;
 }
 
-void read_gains(nb::handle v, const char *name, double out[3]) {
+void read_gains(nb::handle v, const char *name, real out[3]) {
     if (PyFloat_Check(v.ptr()) || PyLong_Check(v.ptr())) {
-        out[0] = out[1] = out[2] = read_real(v, name); // one gain for all axes
+        out[0] = out[1] = out[2] = static_cast<real>(read_real(v, name)); // one gain for all axes
         return;
     }
     InArray a = to_array(v, name);
     if (a.ndim() == 0) {
-        out[0] = out[1] = out[2] = a.data()[0];
+        out[0] = out[1] = out[2] = static_cast<real>(a.data()[0]);
         return;
     }
     read_vec(v, name, out, 3);
@@ -346,7 +408,7 @@ void params_update(CoahrsParams &p, nb::handle obj) {
         } else if (const ScalarField *f = find_field(key)) {
             switch (f->kind) {
             case Kind::Real:
-                *field_at<double>(p, *f) = read_real(v, k);
+                *field_at<real>(p, *f) = static_cast<real>(read_real(v, k));
                 break;
             case Kind::Switch:
                 *field_at<int>(p, *f) = read_switch(v, k);
@@ -406,7 +468,7 @@ CoahrsParams params_from(nb::handle obj, const CoahrsParams &base) {
 // State <-> dict
 // ------------------------------------------------------------------------------------------------
 
-// State fields of the extended variant: name, offset, number of doubles (scalars are n = 1 and
+// State fields of the extended variant: name, offset, number of reals (scalars are n = 1 and
 // travel as 1-element arrays so that every value is restored bit for bit).
 struct StateVector {
     const char *name;
@@ -415,10 +477,12 @@ struct StateVector {
 };
 #define COAHRS_STATE_FIELD(f, n) {#f, offsetof(CoahrsState, f), n}
 const StateVector kStateVectors[] = {
-    COAHRS_STATE_FIELD(gyr_bias, 3),      COAHRS_STATE_FIELD(quat_gyr, 4),      COAHRS_STATE_FIELD(acc_lp, 6), COAHRS_STATE_FIELD(acc_filter_dt, 1),
+    COAHRS_STATE_FIELD(gyr_bias, 3),      COAHRS_STATE_FIELD(quat_gyr, 4),      COAHRS_STATE_FIELD(acc_lp, 6), COAHRS_STATE_FIELD(acc_filter_dt, 1), COAHRS_STATE_FIELD(acc_filter_coef, 5),
     COAHRS_STATE_FIELD(rest_gyr_lp, 3),   COAHRS_STATE_FIELD(rest_acc_lp, 3),   COAHRS_STATE_FIELD(rest_time, 1), COAHRS_STATE_FIELD(rest_dev, 2),
     COAHRS_STATE_FIELD(acc_norm_ref, 1),  COAHRS_STATE_FIELD(mag_norm_ref, 1),  COAHRS_STATE_FIELD(mag_dip_ref, 1),
     COAHRS_STATE_FIELD(mag_cand_norm, 1), COAHRS_STATE_FIELD(mag_cand_dip, 1),  COAHRS_STATE_FIELD(mag_cand_time, 1), COAHRS_STATE_FIELD(mag_ok_time, 1),
+    COAHRS_STATE_FIELD(mag_hard_iron, 3), COAHRS_STATE_FIELD(mag_hi_scale, 1), COAHRS_STATE_FIELD(mag_hi_radius, 1),  COAHRS_STATE_FIELD(mag_hi_sums, 15),
+    COAHRS_STATE_FIELD(acc_elapsed, 1),   COAHRS_STATE_FIELD(mag_elapsed, 1),
 };
 #undef COAHRS_STATE_FIELD
 
@@ -431,7 +495,7 @@ nb::dict state_to_dict(const CoahrsState &s) {
     d["last_error"] = vec_out(s.last_error, 3);
     d["last_flags"] = s.last_flags;
     for (const StateVector &f : kStateVectors) {
-        d[f.name] = vec_out(reinterpret_cast<const double *>(reinterpret_cast<const char *>(&s) + f.offset), f.n);
+        d[f.name] = vec_out(reinterpret_cast<const real *>(reinterpret_cast<const char *>(&s) + f.offset), f.n);
     }
     return d;
 }
@@ -494,7 +558,7 @@ void state_update(CoahrsState &s, nb::handle obj) {
             bool found = false;
             for (const StateVector &f : kStateVectors) {
                 if (key == f.name) {
-                    read_vec(v, f.name, reinterpret_cast<double *>(reinterpret_cast<char *>(&s) + f.offset), f.n);
+                    read_vec(v, f.name, reinterpret_cast<real *>(reinterpret_cast<char *>(&s) + f.offset), f.n);
                     found = true;
                     break;
                 }
@@ -525,14 +589,14 @@ struct PyObserver {
         }
     }
 
-    uint32_t update(const double *gyr, const double *acc, const double *mag, double dt) {
+    uint32_t update(const real *gyr, const real *acc, const real *mag, double dt) {
         check_idle();
-        return coahrs_observer_update(&obs, gyr, acc, mag, dt);
+        return coahrs_observer_update(&obs, gyr, acc, mag, static_cast<real>(dt));
     }
 };
 
-nb::tuple update_batch(PyObserver &self, const InArray &gyr, const InArray &acc, std::optional<InArray> mag,
-                       std::optional<InArray> dt, std::optional<double> dt_fixed) {
+nb::tuple update_batch(PyObserver &self, const RealArray &gyr, const RealArray &acc, std::optional<RealArray> mag,
+                       std::optional<RealArray> dt, std::optional<double> dt_fixed) {
     self.check_idle();
     if (gyr.ndim() != 2 || gyr.shape(1) != 3) {
         raise_value_error("gyr must have shape (N, 3), got " + shape_str(gyr));
@@ -559,38 +623,55 @@ nb::tuple update_batch(PyObserver &self, const InArray &gyr, const InArray &acc,
         fixed = *dt_fixed; // ignored by the core when dt is given
     }
 
-    double *q_out = new double[n == 0 ? 4 : 4 * n];
-    nb::capsule q_owner(q_out, [](void *p) noexcept { delete[] static_cast<double *>(p); });
-    uint32_t *f_out = new uint32_t[n == 0 ? 1 : n];
-    nb::capsule f_owner(f_out, [](void *p) noexcept { delete[] static_cast<uint32_t *>(p); });
-    double *b_out = new double[n == 0 ? 3 : 3 * n];
-    nb::capsule b_owner(b_out, [](void *p) noexcept { delete[] static_cast<double *>(p); });
+    // The outputs are NumPy's own arrays (numpy.empty: plain ndarrays owning their data, with
+    // NumPy's allocator and its huge-page hint for large ones). The bias is constant where the core
+    // never changes it (paper mode): zero there, from numpy.zeros (pages nobody writes), and the
+    // loop is asked for no bias.
+    const real *sb = self.obs.state.gyr_bias;
+    const bool zero_bias = self.obs.params.variant == COAHRS_VARIANT_PAPER && sb[0] == 0 && sb[1] == 0 && sb[2] == 0;
+    void *q_ptr = nullptr, *f_ptr = nullptr, *b_ptr = nullptr;
+    nb::object quat = new_array(n, 4, COAHRS_REAL_NAME, false, &q_ptr);
+    nb::object flags = new_array(n, 0, "uint32", false, &f_ptr);
+    nb::object bias = new_array(n, 3, COAHRS_REAL_NAME, zero_bias, &b_ptr);
+    real *q_out = static_cast<real *>(q_ptr);
+    uint32_t *f_out = static_cast<uint32_t *>(f_ptr);
+    real *b_out = static_cast<real *>(b_ptr);
 
-    const double *g = gyr.data();
-    const double *a = acc.data();
-    const double *m = mag ? mag->data() : nullptr;
-    const double *d = dt ? dt->data() : nullptr;
+    const real *g = gyr.data();
+    const real *a = acc.data();
+    const real *m = mag ? mag->data() : nullptr;
+    const real *d = dt ? dt->data() : nullptr;
     int rc;
     self.busy = true;
     {
+        // The C loop touches only this Observer and the arrays above (kept alive by the caller's
+        // references): other threads may run Python, or other Observers, meanwhile.
         nb::gil_scoped_release release;
-        rc = coahrs_observer_update_batch_bias(&self.obs, g, a, m, d, fixed, n, q_out, f_out, b_out);
+        rc = coahrs_observer_update_batch_bias(&self.obs, g, a, m, d, static_cast<real>(fixed), n, q_out, f_out,
+                                               zero_bias ? nullptr : b_out);
     }
     self.busy = false;
     if (rc != COAHRS_OK) {
         throw std::runtime_error("coahrs_observer_update_batch failed with status " + std::to_string(rc));
     }
-    OutArray<double> quat(q_out, {n, 4}, q_owner);
-    OutArray<uint32_t> flags(f_out, {n}, f_owner);
-    OutArray<double> bias(b_out, {n, 3}, b_owner);
     return nb::make_tuple(quat, flags, bias);
 }
 
-} // namespace
+} // namespace COAHRS_BINDING_NS
 
+using namespace COAHRS_BINDING_NS;
+
+#ifdef COAHRS_USE_FLOAT
+NB_MODULE(_core_f, m) {
+    m.doc() = "Low-level binding of the coahrs C core built in single precision (COAHRS_USE_FLOAT): the same API "
+              "as coahrs._core, with float32 batch arrays. See coahrs.estimate(..., dtype=numpy.float32).";
+#else
 NB_MODULE(_core, m) {
     m.doc() = "Low-level binding of the coahrs C core (double precision). See coahrs.Observer for the "
               "user-facing API.";
+#endif
+    m.attr("REAL_DTYPE") = COAHRS_REAL_NAME; // numpy dtype name of the core's coahrs_real
+    m.attr("REAL_EPS") = static_cast<double>(COAHRS_EPS);
 
     // Flag bits and frames.
     m.attr("FLAG_INITIALISED") = static_cast<uint32_t>(COAHRS_FLAG_INITIALISED);
@@ -604,6 +685,8 @@ NB_MODULE(_core, m) {
     m.attr("FLAG_ACC_DISTURBED") = static_cast<uint32_t>(COAHRS_FLAG_ACC_DISTURBED);
     m.attr("FLAG_MAG_DISTURBED") = static_cast<uint32_t>(COAHRS_FLAG_MAG_DISTURBED);
     m.attr("FLAG_MAG_NEW_FIELD") = static_cast<uint32_t>(COAHRS_FLAG_MAG_NEW_FIELD);
+    m.attr("FLAG_GYR_SATURATED") = static_cast<uint32_t>(COAHRS_FLAG_GYR_SATURATED);
+    m.attr("FLAG_GAP") = static_cast<uint32_t>(COAHRS_FLAG_GAP);
     m.attr("VARIANT_PAPER") = static_cast<int>(COAHRS_VARIANT_PAPER);
     m.attr("VARIANT_EXTENDED") = static_cast<int>(COAHRS_VARIANT_EXTENDED);
     m.attr("FRAME_NED") = static_cast<int>(COAHRS_FRAME_NED);
@@ -656,7 +739,7 @@ NB_MODULE(_core, m) {
                 if (quat0.is_none()) {
                     rc = coahrs_observer_reset(&self.obs, nullptr);
                 } else {
-                    double q[4];
+                    real q[4];
                     read_vec(quat0, "quat0", q, 4);
                     rc = coahrs_observer_reset(&self.obs, q);
                 }
@@ -675,7 +758,7 @@ NB_MODULE(_core, m) {
             [](PyObserver &self, nb::handle gyr, nb::handle acc, nb::handle mag, double dt) {
                 // read_vec copies C-contiguous float64 vectors straight from their buffer; other
                 // array-likes (lists, float32, views) go through numpy.ascontiguousarray.
-                double g[3], a[3], h[3];
+                real g[3], a[3], h[3];
                 read_vec(gyr, "gyr", g, 3);
                 read_vec(acc, "acc", a, 3);
                 const bool has_mag = !mag.is_none();
@@ -689,16 +772,35 @@ NB_MODULE(_core, m) {
                     "mag: numpy.typing.ArrayLike | None, dt: float) -> int"),
             "Process one sample: gyr (rad/s), acc (any unit), mag (any unit) or None, dt (s); 3-vectors. "
             "Returns the FLAG_* bits of this sample.")
+        .def(
+            "step",
+            [](PyObserver &self, nb::handle gyr, nb::handle acc, nb::handle mag, double dt) {
+                // update() and quat in one call: the streaming path of coahrs.Observer.update.
+                real g[3], a[3], h[3], q[4];
+                read_vec(gyr, "gyr", g, 3);
+                read_vec(acc, "acc", a, 3);
+                const bool has_mag = !mag.is_none();
+                if (has_mag) {
+                    read_vec(mag, "mag", h, 3);
+                }
+                const uint32_t flags = self.update(g, a, has_mag ? h : nullptr, dt);
+                coahrs_observer_get_quat(&self.obs, q);
+                return nb::make_tuple(flags, vec_out(q, 4));
+            },
+            "gyr"_a, "acc"_a, "mag"_a.none(), "dt"_a,
+            nb::sig("def step(self, gyr: numpy.typing.ArrayLike, acc: numpy.typing.ArrayLike, "
+                    "mag: numpy.typing.ArrayLike | None, dt: float) -> tuple[int, numpy.typing.NDArray[numpy.float64]]"),
+            "update() and then quat in one call: returns (flags, quat [w, x, y, z] float64, a new array).")
         .def("update_batch", &update_batch, "gyr"_a, "acc"_a, "mag"_a.none() = nb::none(),
              "dt"_a.none() = nb::none(), "dt_fixed"_a.none() = nb::none(),
              "Process N samples: gyr, acc (N, 3), mag (N, 3) or None, dt (N,) or None to use dt_fixed. "
-             "Returns (quat (N, 4) float64, flags (N,) uint32, gyr_bias (N, 3) float64 rad/s). Releases the "
-             "GIL during the loop.")
+             "Returns (quat (N, 4), flags (N,) uint32, gyr_bias (N, 3) rad/s), quat and gyr_bias of the core's "
+             "type (REAL_DTYPE: " COAHRS_REAL_NAME "). Releases the GIL during the loop.")
         .def_prop_ro(
             "quat",
             [](PyObserver &self) {
                 self.check_idle();
-                double q[4];
+                real q[4];
                 coahrs_observer_get_quat(&self.obs, q);
                 return vec_out(q, 4);
             },
@@ -750,7 +852,7 @@ NB_MODULE(_core, m) {
                 self.check_idle();
                 const CoahrsDiagnostics d = coahrs_observer_diagnostics(&self.obs);
                 nb::dict r;
-                r["error_angle"] = d.error_angle;
+                r["error_angle"] = static_cast<double>(d.error_angle);
                 r["error"] = vec_out(d.error, 3);
                 r["flags"] = d.flags;
                 return r;
@@ -761,7 +863,7 @@ NB_MODULE(_core, m) {
         "lma_step",
         [](nb::handle q, nb::handle acc, nb::handle mag, nb::handle acc_ref, nb::handle mag_ref, double lambda_,
            double alpha, double mag_weight) {
-            double qv[4], a[3], h[3], ar[3], mr[3] = {0.0, 0.0, 0.0}, out[4];
+            real qv[4], a[3], h[3], ar[3], mr[3] = {0, 0, 0}, out[4];
             read_vec(q, "q", qv, 4);
             read_vec(acc, "acc", a, 3);
             read_vec(acc_ref, "acc_ref", ar, 3);
@@ -775,9 +877,9 @@ NB_MODULE(_core, m) {
                 raise_value_error("mag_ref is required when mag is given");
             }
             CoahrsLmaSettings st;
-            st.lambda = lambda_;
-            st.alpha = alpha;
-            st.mag_weight = mag_weight;
+            st.lambda = static_cast<real>(lambda_);
+            st.alpha = static_cast<real>(alpha);
+            st.mag_weight = static_cast<real>(mag_weight);
             coahrs_lma_step(qv, a, has_mag ? h : nullptr, ar, mr, &st, out);
             return vec_out(out, 4);
         },
@@ -787,7 +889,7 @@ NB_MODULE(_core, m) {
     m.def(
         "attitude_from_vectors",
         [](nb::handle acc, nb::handle mag, nb::handle acc_ref, nb::handle mag_ref) {
-            double a[3], h[3], ar[3], mr[3] = {0.0, 0.0, 0.0}, q[4];
+            real a[3], h[3], ar[3], mr[3] = {0, 0, 0}, q[4];
             read_vec(acc, "acc", a, 3);
             read_vec(acc_ref, "acc_ref", ar, 3);
             const bool has_mag = !mag.is_none();
@@ -814,7 +916,8 @@ NB_MODULE(_core, m) {
     m.def(
         "crossover_rad_s",
         [](double k_sat, double k_lin, double boundary_layer) {
-            return coahrs_crossover_rad_s(k_sat, k_lin, boundary_layer);
+            return static_cast<double>(coahrs_crossover_rad_s(static_cast<real>(k_sat), static_cast<real>(k_lin),
+                                                              static_cast<real>(boundary_layer)));
         },
         "k_sat"_a, "k_lin"_a, "boundary_layer"_a,
         "Crossover angular frequency K = k_sat/rho + k_lin of the linearised observer (rad/s).");
@@ -822,7 +925,7 @@ NB_MODULE(_core, m) {
     m.def(
         "quat_mul",
         [](nb::handle a, nb::handle b) {
-            double qa[4], qb[4], r[4];
+            real qa[4], qb[4], r[4];
             read_vec(a, "a", qa, 4);
             read_vec(b, "b", qb, 4);
             coahrs_quat_mul(qa, qb, r);
@@ -832,7 +935,7 @@ NB_MODULE(_core, m) {
     m.def(
         "quat_rotate",
         [](nb::handle q, nb::handle v) {
-            double qv[4], vv[3], r[3];
+            real qv[4], vv[3], r[3];
             read_vec(q, "q", qv, 4);
             read_vec(v, "v", vv, 3);
             coahrs_quat_rotate(qv, vv, r);
@@ -842,7 +945,7 @@ NB_MODULE(_core, m) {
     m.def(
         "quat_from_rotvec",
         [](nb::handle rv) {
-            double r[3], q[4];
+            real r[3], q[4];
             read_vec(rv, "rv", r, 3);
             coahrs_quat_from_rotvec(r, q);
             return vec_out(q, 4);
@@ -851,7 +954,7 @@ NB_MODULE(_core, m) {
     m.def(
         "quat_from_matrix",
         [](nb::handle mat) {
-            double mm[9], q[4];
+            real mm[9], q[4];
             read_vec(mat, "m", mm, 9, true);
             coahrs_quat_from_matrix(mm, q);
             return vec_out(q, 4);

@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
 
 from . import _core
 
-__all__ = ["estimate", "Observer", "Estimate", "default_params", "time_steps", "VARIANTS", "FRAMES"]
+__all__ = ["estimate", "estimate_many", "Observer", "Estimate", "default_params", "time_steps", "VARIANTS", "FRAMES",
+           "DTYPES"]
 
 #: ``paper``: the observer of Fourati et al. 2014 as published. ``extended``: the same structure
 #: with gyro-bias estimation, accelerometer filtering and magnetic-disturbance rejection (causal,
@@ -23,6 +26,28 @@ __all__ = ["estimate", "Observer", "Estimate", "default_params", "time_steps", "
 #: whole recording, the two directions averaged (uses future samples; batch only).
 VARIANTS = ("paper", "extended", "offline")
 FRAMES = ("NED", "ENU")
+#: ``dtype`` of :func:`estimate` and :class:`Observer`: the precision of the C core that runs
+#: (``float64``: coahrs._core; ``float32``: coahrs._core_f, the core built with COAHRS_USE_FLOAT,
+#: as on a microcontroller) and the dtype of the batch outputs (``quat``, ``gyr_bias``).
+DTYPES = ("float64", "float32")
+
+
+def _precision(dtype):
+    """``(numpy dtype, core module)`` for a ``dtype`` argument (ValueError naming it otherwise)."""
+    try:
+        dt = np.dtype(dtype)
+    except TypeError:
+        dt = None
+    if dt is None or dt.name not in DTYPES or dtype is None:
+        raise ValueError(f"dtype must be numpy.float64 or numpy.float32 (or their names), got {dtype!r}")
+    if dt.name == "float64":
+        return dt, _core
+    try:
+        from . import _core_f
+    except ImportError as exc:  # a build from an older CMakeLists.txt
+        raise RuntimeError("dtype=float32 needs coahrs._core_f, the single-precision build of the core, "
+                           "which this installation lacks (reinstall coahrs)") from exc
+    return dt, _core_f
 
 # User-facing parameter names (units in the name where they have one) and what they mean.
 _PARAM_DOC = {
@@ -59,7 +84,9 @@ _EXTENDED = {
     "rest_filter_tau_s": ("rest_filter_tau", 1.0, "real", "time constant of the rest detector's filters (s)"),
     "bias_rest_tau_s": ("bias_rest_tau", 1.0, "real", "time constant of the bias average at rest (s)"),
     "bias_in_motion": ("bias_in_motion", 1, "switch", "integral action on the observer error in motion"),
-    "bias_gain": ("bias_gain", 1.0, "real", "integral gain of the bias in motion (1/s^2)"),
+    "bias_gain": ("bias_gain", 1.0, "real", "integral gain of the bias in motion, on the inclination error (1/s^2)"),
+    "bias_gain_head": ("bias_gain_head", 1.0, "real",
+                       "the same on the heading error, while the field agrees with the reference (1/s^2)"),
     "bias_max_dps": ("bias_max", _DEG, "real", "bound on each gyro-bias component (deg/s)"),
     "mag_rejection": ("mag_rejection", 1, "switch", "no heading correction while the field is disturbed"),
     "mag_norm_tol": ("mag_norm_tol", 1.0, "real", "tolerated | |m|/|m_ref| - 1 | (dimensionless)"),
@@ -71,9 +98,30 @@ _EXTENDED = {
                            "after a disturbance, the field must agree this long (s) before heading corrections resume"),
     "mag_new_field_time_s": ("mag_new_field_time", 1.0, "real",
                              "a self-consistent disturbance lasting this long (s) becomes the reference; 0 = never"),
+    "mag_hard_iron_tracking": ("mag_hard_iron_tracking", 1, "switch",
+                               "track a hard-iron offset online (sphere fit of the field) and subtract it"),
+    "mag_hard_iron_tau_s": ("mag_hard_iron_tau", 1.0, "real", "forgetting time constant of the hard-iron fit (s)"),
+    "mag_hard_iron_min_spread": ("mag_hard_iron_min_spread", 1.0, "real",
+                                 "hard-iron fit adopted only when the field's standard deviation in the "
+                                 "least-explored direction is at least this fraction of its norm"),
+    "mag_hard_iron_max_error": ("mag_hard_iron_max_error", 1.0, "real",
+                                "hard-iron fit adopted only when its likely error along the least-explored "
+                                "direction is below this fraction of the field norm"),
+    "mag_hard_iron_max_residual": ("mag_hard_iron_max_residual", 1.0, "real",
+                                   "... and the RMS of (|m - b|^2 - r^2)/r^2 is below this"),
+}
+#: Parameters of every variant that live in the same kind of table (bad-data handling).
+_COMMON = {
+    "gyr_range_dps": ("gyr_range", _DEG, "real",
+                      "gyroscope measuring range (deg/s): readings at or beyond it are flagged GYR_SATURATED; 0 = unknown"),
+    "max_dt_s": ("max_dt", 1.0, "real",
+                 "longest time step integrated (s): a larger one is a gap, flagged GAP, and the attitude is "
+                 "initialised again from acc/mag; 0 = no limit"),
 }
 for _name, (_c, _f, _k, _doc) in _EXTENDED.items():
     _PARAM_DOC[_name] = _doc + " [extended, offline]"
+for _name, (_c, _f, _k, _doc) in _COMMON.items():
+    _PARAM_DOC[_name] = _doc
 _PARAM_DOC["k_sat"] += " [paper]"
 _PARAM_DOC["k_lin"] += " [paper]"
 _PARAM_DOC["mag_weight"] += " [paper]"
@@ -106,6 +154,8 @@ def default_params(variant: str = "paper") -> dict:
         "mount_acc": None,
         "mount_mag": None,
     }
+    for name, (field, factor, _kind, _doc) in _COMMON.items():
+        d[name] = float(c[field]) / factor
     if variant != "paper":
         for key in _PAPER_ONLY:
             del d[key]
@@ -175,8 +225,8 @@ def _core_params(frame: str, params: dict, variant: str = "paper") -> dict:
     c = _core.default_params(_core_variant(variant))
     c["frame"] = _core.FRAME_NED if frame == "NED" else _core.FRAME_ENU
     for key, value in params.items():
-        if key in _EXTENDED:
-            field, factor, kind, _doc = _EXTENDED[key]
+        if key in _EXTENDED or key in _COMMON:
+            field, factor, kind, _doc = _EXTENDED[key] if key in _EXTENDED else _COMMON[key]
             if kind == "gain":
                 try:
                     v = float(value)
@@ -205,7 +255,10 @@ def _core_params(frame: str, params: dict, variant: str = "paper") -> dict:
             if value is None:
                 c["mag_inclination_from_data"] = True
             else:
-                v = float(value)
+                try:
+                    v = float(value)
+                except (TypeError, ValueError):
+                    raise ValueError(f"mag_inclination_deg must be a number in [-90, 90] or None, got {value!r}") from None
                 if not (-90.0 <= v <= 90.0):
                     raise ValueError(f"mag_inclination_deg must be in [-90, 90] or None, got {value!r}")
                 c["mag_inclination"] = math.radians(v)
@@ -232,7 +285,7 @@ def _user_message(msg: str) -> str:
     if field.startswith("k_sat[") or field.startswith("k_lin["):
         axis = "head" if field.endswith("[2]") else "incl"
         return f"{field[:5]}_{axis}: {msg}"
-    for name, (f, factor, kind, _doc) in _EXTENDED.items():
+    for name, (f, factor, kind, _doc) in list(_EXTENDED.items()) + list(_COMMON.items()):
         if kind == "gain":
             continue
         if f == field and factor != 1.0 and factor != 1:
@@ -242,16 +295,34 @@ def _user_message(msg: str) -> str:
     return msg
 
 
-def _vectors(name: str, value, n: int | None = None) -> np.ndarray:
+def _describe(value) -> str:
+    """A short description of a bad argument for an error message: its value, or dtype and shape."""
+    if isinstance(value, np.ndarray):
+        return f"an array of dtype {value.dtype} shaped {value.shape}"
+    text = repr(value)
+    return text if len(text) <= 60 else f"{type(value).__name__} {text[:57]}..."
+
+
+def _vectors(name: str, value, n: int | None = None, dtype=np.float64) -> np.ndarray:
+    raw = value if isinstance(value, np.ndarray) else None
+    if raw is None:
+        try:
+            raw = np.asarray(value)
+        except (TypeError, ValueError):
+            raw = None
+    # Complex numbers would lose their imaginary part and None would become NaN: neither is a reading.
+    if (raw is None or raw.dtype.kind in "cVMm"
+            or (raw.dtype.kind == "O" and any(v is None for v in raw.ravel().tolist()))):
+        raise ValueError(f"{name} must be an array of real numbers shaped (N, 3), got {_describe(value)}")
     try:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
+        arr = raw.astype(dtype, copy=False)  # keeps the shape (ascontiguousarray makes a scalar 1-D)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of numbers shaped (N, 3), got {type(value).__name__}") from None
+        raise ValueError(f"{name} must be an array of real numbers shaped (N, 3), got {_describe(value)}") from None
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must be shaped (N, 3), got shape {arr.shape}")
     if n is not None and arr.shape[0] != n:
         raise ValueError(f"{name} has {arr.shape[0]} samples but gyr has {n}")
-    return arr
+    return np.ascontiguousarray(arr)
 
 
 def _quat0(value):
@@ -296,6 +367,11 @@ class Observer:
     initial_quat : array_like, optional
         Initial attitude ``[w, x, y, z]`` (sensor → earth). By default the first usable
         accelerometer/magnetometer sample sets it (closed form), so the output is right at once.
+    dtype : {numpy.float64, numpy.float32}
+        Precision of the C core: ``float32`` runs the single-precision build (coahrs._core_f, as
+        on a microcontroller's FPU); :meth:`process` then returns float32 ``quat`` and ``gyr_bias``.
+        :meth:`update`, :attr:`quat` and :attr:`state` give float64 arrays in both (a float32
+        value converts exactly). Default float64.
     **params
         Algorithm parameters (see :func:`default_params` and ``docs/algorithm.md``): ``k_sat``,
         ``k_lin`` (1/s), ``boundary_layer``, ``lma_lambda``, ``lma_alpha``, ``lma_iterations``,
@@ -309,8 +385,10 @@ class Observer:
     ...     q = obs.update(g, a, m)
     """
 
-    def __init__(self, rate_hz=None, *, frame: str = "NED", variant: str = "paper", initial_quat=None, **params):
+    def __init__(self, rate_hz=None, *, frame: str = "NED", variant: str = "paper", initial_quat=None,
+                 dtype=np.float64, **params):
         _check_variant(variant)
+        self._dtype, core = _precision(dtype)
         if variant == "offline":
             raise ValueError("variant='offline' uses future samples and needs the whole recording: "
                              "use coahrs.estimate(..., variant='offline'); the streaming Observer runs "
@@ -320,7 +398,7 @@ class Observer:
         self._frame = frame
         self._variant = variant
         self._user_params = dict(params)
-        self._core = _core.Observer(_core_params(frame, params, variant))
+        self._core = core.Observer(_core_params(frame, params, variant))
         self._bias = None
         self._initial_quat = _quat0(initial_quat)
         self._core.reset(self._initial_quat)
@@ -342,6 +420,11 @@ class Observer:
         return self._variant
 
     @property
+    def dtype(self) -> np.dtype:
+        """Precision of the C core (numpy.float64 or numpy.float32)."""
+        return self._dtype
+
+    @property
     def params(self) -> dict:
         """The full parameter set in effect (defaults merged with the ones given)."""
         p = default_params(self._variant)
@@ -354,7 +437,10 @@ class Observer:
             if self._dt is None:
                 raise ValueError("dt_s is required when the Observer was created without rate_hz")
             return self._dt
-        return float(dt_s)
+        try:
+            return float(dt_s)
+        except (TypeError, ValueError):
+            raise ValueError(f"dt_s must be a number of seconds, got {_describe(dt_s)}") from None
 
     def update(self, gyr, acc, mag=None, dt_s=None) -> np.ndarray:
         """Process one sample and return the attitude ``[w, x, y, z]`` after it (a copy).
@@ -362,13 +448,11 @@ class Observer:
         ``gyr`` in rad/s, ``acc`` specific force (m/s²; only its direction is used), ``mag`` in any
         unit or None; ``dt_s`` the time since the previous sample (default ``1/rate_hz``).
         """
-        self._flags = self._core.update(
-            np.asarray(gyr, dtype=np.float64),
-            np.asarray(acc, dtype=np.float64),
-            None if mag is None else np.asarray(mag, dtype=np.float64),
-            self._dt_or_default(dt_s),
-        )
-        return self._core.quat
+        # One call into the binding, which converts any array-like itself (float64/float32 arrays
+        # and lists without a NumPy call): the streaming path, timed in bench/speed.py.
+        dt = self._dt if dt_s is None and self._dt is not None else self._dt_or_default(dt_s)
+        self._flags, quat = self._core.step(gyr, acc, mag, dt)
+        return quat
 
     def process(self, gyr, acc, mag=None, *, dt_s=None, return_flags: bool = False, full_output: bool = False):
         """Process a block of samples, continuing from the current state (chunked processing).
@@ -377,23 +461,26 @@ class Observer:
         Returns the ``(N, 4)`` attitudes (and the ``(N,)`` uint32 flags with ``return_flags``), or
         an :class:`Estimate` with ``full_output``.
         """
-        g = _vectors("gyr", gyr)
+        g = _vectors("gyr", gyr, dtype=self._dtype)
         n = g.shape[0]
-        a = _vectors("acc", acc, n)
-        m = None if mag is None else _vectors("mag", mag, n)
+        a = _vectors("acc", acc, n, self._dtype)
+        m = None if mag is None else _vectors("mag", mag, n, self._dtype)
         dt_arr = None
         dt_fixed = 0.0
         if dt_s is None or np.ndim(dt_s) == 0:
-            dt_fixed = self._dt_or_default(None if dt_s is None else float(dt_s))
+            dt_fixed = self._dt_or_default(dt_s)
         else:
-            dt_arr = np.ascontiguousarray(dt_s, dtype=np.float64)
+            try:
+                dt_arr = np.ascontiguousarray(dt_s, dtype=self._dtype)
+            except (TypeError, ValueError):
+                raise ValueError(f"dt_s must be a scalar or an array of seconds, got {_describe(dt_s)}") from None
             if dt_arr.shape != (n,):
                 raise ValueError(f"dt_s must be a scalar or shaped ({n},), got shape {dt_arr.shape}")
         quat, flags, bias = self._core.update_batch(g, a, m, dt_arr, dt_fixed)
         if n:
             self._flags = int(flags[-1])
         if full_output:
-            return Estimate(quat, flags, bias, a, self._frame)
+            return Estimate(quat, flags, bias, a, self._frame, mag_hard_iron=self.mag_hard_iron)
         return (quat, flags) if return_flags else quat
 
     def reset(self, initial_quat=None) -> None:
@@ -411,6 +498,12 @@ class Observer:
     def gyr_bias(self) -> np.ndarray:
         """Current gyroscope-bias estimate (rad/s, body axes; zero in paper mode)."""
         return np.asarray(self._core.get_state()["gyr_bias"], dtype=float)
+
+    @property
+    def mag_hard_iron(self) -> np.ndarray:
+        """Hard-iron offset subtracted from the magnetometer (its unit, body axes; zero unless
+        ``mag_hard_iron_tracking`` is on and the fit has been adopted)."""
+        return np.asarray(self._core.get_state()["mag_hard_iron"], dtype=float)
 
     @property
     def flags(self) -> int:
@@ -452,12 +545,13 @@ class Observer:
             "variant": self._variant,
             "params": self._user_params,
             "initial_quat": self._initial_quat,
+            "dtype": self._dtype.name,
             "state": self.state,
         }
 
     def __setstate__(self, d: dict) -> None:
         self.__init__(d["rate_hz"], frame=d["frame"], variant=d["variant"], initial_quat=d["initial_quat"],
-                      **d["params"])
+                      dtype=d.get("dtype", "float64"), **d["params"])
         self.state = d["state"]
 
     def __repr__(self) -> str:
@@ -468,7 +562,7 @@ def _dt_from_timestamps(timestamps_s, n: int) -> np.ndarray:
     try:
         t = np.asarray(timestamps_s, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError("timestamps_s must be an array of numbers (s)") from None
+        raise ValueError(f"timestamps_s must be an array of numbers (s), got {_describe(timestamps_s)}") from None
     if t.shape != (n,):
         raise ValueError(f"timestamps_s must be shaped ({n},) like gyr, got shape {t.shape}")
     if not np.all(np.isfinite(t)):
@@ -507,14 +601,18 @@ class Estimate:
         ``coahrs.FLAG_*`` bits per sample.
     gyr_bias : ndarray, shape (N, 3)
         Gyroscope bias in effect after each sample (rad/s, sensor axes; zero in paper mode).
+    mag_hard_iron : ndarray, shape (3,)
+        Hard-iron offset tracked online, at the end of the recording (magnetometer unit, body
+        axes; zero unless ``mag_hard_iron_tracking`` is on and its fit was adopted).
     frame : str
         Earth frame of ``quat``.
     """
 
-    def __init__(self, quat, flags, gyr_bias, acc, frame):
+    def __init__(self, quat, flags, gyr_bias, acc, frame, mag_hard_iron=None):
         self.quat = quat
         self.flags = flags
         self.gyr_bias = gyr_bias
+        self.mag_hard_iron = np.zeros(3) if mag_hard_iron is None else np.asarray(mag_hard_iron, dtype=float)
         self.frame = frame
         self._acc = acc
 
@@ -569,7 +667,7 @@ def _negate_rates(state: dict) -> dict:
     return st
 
 
-def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params) -> Estimate:
+def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params, dtype=np.float64) -> Estimate:
     """Forward, backward and forward again; the last two averaged.
 
     The first pass only warms the state up (bias, learned field, filters), so that the backward
@@ -580,10 +678,10 @@ def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params) -> Estimate:
     n = g.shape[0]
     if dt is None:
         dt = np.full(n, 1.0 / rate_hz)
-    obs = Observer(None, frame=frame, variant="extended", initial_quat=initial_quat, **params)
+    obs = Observer(None, frame=frame, variant="extended", initial_quat=initial_quat, dtype=dtype, **params)
     obs.process(g, a, m, dt_s=dt)
     if n == 0:
-        return Estimate(np.empty((0, 4)), np.empty(0, np.uint32), np.empty((0, 3)), a, frame)
+        return Estimate(np.empty((0, 4), obs.dtype), np.empty(0, np.uint32), np.empty((0, 3), obs.dtype), a, frame)
     # Backwards, sample j is original k = n-1-j and is reached from k+1 by −ω[k+1] over dt[k+1];
     # the first backward sample is where the state already is (no rotation).
     g_b = np.empty_like(g)
@@ -598,15 +696,15 @@ def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params) -> Estimate:
     g_f = g.copy()
     g_f[0] = 0.0
     fwd = obs.process(g_f, a, m, dt_s=dt, full_output=True)
-    quat = _average_quat(fwd.quat, back.quat[::-1])
+    quat = _average_quat(fwd.quat, back.quat[::-1]).astype(obs.dtype, copy=False)
     bias = 0.5 * (fwd.gyr_bias - back.gyr_bias[::-1])
     flags = fwd.flags | back.flags[::-1]
-    return Estimate(quat, flags, bias, a, frame)
+    return Estimate(quat, flags, bias, a, frame, mag_hard_iron=fwd.mag_hard_iron)
 
 
 def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str = "NED",
              variant: str = "paper", initial_quat=None, return_flags: bool = False,
-             full_output: bool = False, mag_calibration=None, **params):
+             full_output: bool = False, mag_calibration=None, dtype=np.float64, **params):
     """Estimate the attitude over a whole recording (the batch loop runs in C, GIL released).
 
     Parameters
@@ -638,27 +736,32 @@ def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str 
         linear acceleration) instead of the bare quaternions.
     mag_calibration : MagCalibration, path or dict, optional
         Hard/soft-iron calibration (``coahrs calibrate-mag``) applied to ``mag`` first.
+    dtype : {numpy.float64, numpy.float32}
+        Precision of the C core that runs, and dtype of the outputs ``quat`` and ``gyr_bias``.
+        ``float32`` runs the single-precision build of the same C code (coahrs._core_f, what a
+        microcontroller runs); the inputs are rounded to float32 first. Default float64.
     **params
         Algorithm parameters, see :func:`default_params` and :class:`Observer`.
 
     Returns
     -------
     quat : ndarray, shape (N, 4)
-        ``[w, x, y, z]`` sensor → earth quaternions, float64 (and ``flags`` with ``return_flags``;
-        an :class:`Estimate` with ``full_output``).
+        ``[w, x, y, z]`` sensor → earth quaternions, of ``dtype`` (float64 by default; and
+        ``flags``, uint32, with ``return_flags``; an :class:`Estimate` with ``full_output``).
     """
     if (rate_hz is None) == (timestamps_s is None):
         raise ValueError("give exactly one of rate_hz and timestamps_s")
     _check_variant(variant)
-    g = _vectors("gyr", gyr)
-    a = _vectors("acc", acc, g.shape[0])
-    m = None if mag is None else _vectors("mag", mag, g.shape[0])
+    dtype, _ = _precision(dtype)
+    g = _vectors("gyr", gyr, dtype=dtype)
+    a = _vectors("acc", acc, g.shape[0], dtype)
+    m = None if mag is None else _vectors("mag", mag, g.shape[0], dtype)
     if mag_calibration is not None:
         if m is None:
             raise ValueError("mag_calibration was given but mag is None")
         from .calibration import as_calibration
 
-        m = np.ascontiguousarray(as_calibration(mag_calibration).apply(m), dtype=np.float64)
+        m = np.ascontiguousarray(as_calibration(mag_calibration).apply(m), dtype=dtype)
     dt = None
     if rate_hz is None:
         dt = _dt_from_timestamps(timestamps_s, g.shape[0])
@@ -666,10 +769,148 @@ def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str 
         rate_hz = _check_rate(rate_hz)
     if variant == "offline":
         _core_params(frame, params, variant)  # validate before any work
-        est = _offline(rate_hz, dt, g, a, m, frame, _quat0(initial_quat), params)
+        est = _offline(rate_hz, dt, g, a, m, frame, _quat0(initial_quat), params, dtype)
     else:
-        obs = Observer(rate_hz, frame=frame, variant=variant, initial_quat=initial_quat, **params)
+        obs = Observer(rate_hz, frame=frame, variant=variant, initial_quat=initial_quat, dtype=dtype, **params)
         est = obs.process(g, a, m, dt_s=dt, full_output=True)
     if full_output:
         return est
     return (est.quat, est.flags) if return_flags else est.quat
+
+
+#: Keys of a recording given as a dict to :func:`estimate_many`.
+_RECORDING_KEYS = ("gyr", "acc", "mag", "rate_hz", "timestamps_s")
+
+
+def _recording_args(i: int, rec) -> dict:
+    """The data and timing of ``recordings[i]`` as keyword arguments of :func:`estimate`."""
+    where = f"recordings[{i}]"
+    if isinstance(rec, dict):
+        unknown = sorted(str(k) for k in rec if k not in _RECORDING_KEYS)
+        if unknown:
+            raise ValueError(f"{where} has unknown key {unknown[0]!r}; a recording dict has the keys "
+                             f"{', '.join(_RECORDING_KEYS)}")
+        missing = [k for k in ("gyr", "acc") if k not in rec]
+        if missing:
+            raise ValueError(f"{where} lacks the key {missing[0]!r} (a recording dict needs gyr and acc)")
+        args = {k: rec[k] for k in _RECORDING_KEYS if k in rec}
+    elif isinstance(rec, (tuple, list)):
+        if not 2 <= len(rec) <= 4:
+            raise ValueError(f"{where} must be (gyr, acc), (gyr, acc, mag) or (gyr, acc, mag, rate_hz or "
+                             f"timestamps_s), got a {type(rec).__name__} of {len(rec)} items")
+        args = dict(zip(("gyr", "acc", "mag"), rec[:3]))
+        if len(rec) == 4:
+            timing = rec[3]
+            if np.ndim(timing) == 0:
+                args["rate_hz"] = timing
+            else:
+                args["timestamps_s"] = timing
+    elif hasattr(rec, "gyr") and hasattr(rec, "acc"):  # coahrs.io.Recording and look-alikes
+        args = {"gyr": rec.gyr, "acc": rec.acc, "mag": getattr(rec, "mag", None)}
+        if getattr(rec, "rate_hz", None) is not None:
+            args["rate_hz"] = rec.rate_hz
+    else:
+        raise ValueError(f"{where} must be a dict (gyr, acc, mag, rate_hz or timestamps_s), a tuple "
+                         f"(gyr, acc[, mag[, rate_hz or timestamps_s]]) or a Recording, got {type(rec).__name__}")
+    if "rate_hz" in args and "timestamps_s" in args:
+        raise ValueError(f"{where} gives both rate_hz and timestamps_s; give one")
+    return args
+
+
+def estimate_many(recordings, *, threads=None, errors: str = "raise", **kwargs) -> list:
+    """Run :func:`estimate` on many recordings at once, in threads (the C loops release the GIL).
+
+    Parameters
+    ----------
+    recordings : sequence
+        The recordings, each one of
+
+        - a dict with the keys ``gyr``, ``acc`` (required), ``mag``, and ``rate_hz`` or
+          ``timestamps_s`` (each as in :func:`estimate`);
+        - a tuple ``(gyr, acc)``, ``(gyr, acc, mag)`` or ``(gyr, acc, mag, timing)``, where
+          ``timing`` is a number (``rate_hz``) or an array (``timestamps_s``); ``mag`` may be None;
+        - an object with the attributes ``gyr``, ``acc``, ``mag`` and ``rate_hz``, such as a
+          :class:`coahrs.io.Recording` (its fixed ``rate_hz`` is used; for its time stamps pass
+          ``dict(gyr=r.gyr, acc=r.acc, mag=r.mag, timestamps_s=r.t_s)``).
+    threads : int, optional
+        Worker threads; default ``os.cpu_count()``, never more than there are recordings. ``1``
+        runs the recordings one after the other in the calling thread.
+    errors : {"raise", "return"}
+        ``"raise"``: if a recording fails, the recordings not yet started are skipped and the
+        error of the first failed recording (lowest index) is raised, its message starting with
+        ``recordings[i]:`` (a ValueError for invalid input; other errors as RuntimeError), chained
+        to the original. ``"return"``: every recording is processed and a failed one's place in
+        the result holds that exception instead of a result.
+    **kwargs
+        Keyword arguments of :func:`estimate`, the same for every recording: ``rate_hz`` (or
+        ``timestamps_s``), ``frame``, ``variant``, ``initial_quat``, ``return_flags``,
+        ``full_output``, ``mag_calibration``, ``dtype`` and the algorithm parameters. A recording's
+        own ``rate_hz`` or ``timestamps_s`` replaces the shared ones.
+
+    Returns
+    -------
+    list
+        One entry per recording, in input order: what :func:`estimate` returns for it with these
+        arguments — bit for bit, since each recording runs the same code on its own observer.
+
+    Raises
+    ------
+    ValueError
+        ``recordings``, ``threads`` or ``errors`` is malformed, a recording has the wrong form
+        (checked for all of them before any work starts), or, with ``errors="raise"``, a
+        recording's data or an argument is invalid.
+
+    Examples
+    --------
+    >>> recs = [coahrs.io.read_broad(p) for p in sorted(Path("broad").glob("*.hdf5"))]
+    >>> quats = coahrs.estimate_many(recs, threads=2, frame="ENU", variant="extended")
+    """
+    if isinstance(recordings, (dict, np.ndarray, str, bytes)) or not hasattr(recordings, "__iter__"):
+        raise ValueError(f"recordings must be a list of recordings (dicts, tuples or Recording objects), got "
+                         f"{type(recordings).__name__}; wrap a single recording in a list")
+    recordings = list(recordings)
+    if threads is None:
+        threads = os.cpu_count() or 1
+    elif isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
+        raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+    if errors not in ("raise", "return"):
+        raise ValueError(f"errors must be 'raise' or 'return', got {errors!r}")
+    for key in ("gyr", "acc", "mag"):
+        if key in kwargs:
+            raise ValueError(f"{key} belongs in each recording, not in the shared arguments of estimate_many")
+    jobs = [_recording_args(i, rec) for i, rec in enumerate(recordings)]
+    shared = dict(kwargs)
+
+    def run(i: int):
+        args = dict(shared)
+        if "rate_hz" in jobs[i] or "timestamps_s" in jobs[i]:
+            args.pop("rate_hz", None)
+            args.pop("timestamps_s", None)
+        args.update(jobs[i])
+        try:
+            return estimate(args.pop("gyr"), args.pop("acc"), args.pop("mag", None), **args)
+        except Exception as exc:  # noqa: BLE001 - reported per recording below
+            cls = ValueError if isinstance(exc, ValueError) else RuntimeError
+            wrapped = cls(f"recordings[{i}]: {exc}")
+            wrapped.__cause__ = exc
+            wrapped.index = i
+            return wrapped
+
+    results: list = []
+    threads = max(1, min(int(threads), len(jobs)))
+    # Results are collected in input order, so the first failure met is the lowest failed index.
+    if threads == 1:
+        for i in range(len(jobs)):
+            results.append(run(i))
+            if errors == "raise" and isinstance(results[i], Exception):
+                raise results[i] from results[i].__cause__
+    else:
+        with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="coahrs") as pool:
+            futures = [pool.submit(run, i) for i in range(len(jobs))]
+            for i, fut in enumerate(futures):
+                results.append(fut.result())
+                if errors == "raise" and isinstance(results[i], Exception):
+                    for later in futures[i + 1:]:
+                        later.cancel()  # those not started; the running ones finish first
+                    raise results[i] from results[i].__cause__
+    return results

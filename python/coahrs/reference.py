@@ -67,6 +67,8 @@ FLAG_REST = 1 << 7
 FLAG_ACC_DISTURBED = 1 << 8
 FLAG_MAG_DISTURBED = 1 << 9
 FLAG_MAG_NEW_FIELD = 1 << 10
+FLAG_GYR_SATURATED = 1 << 11
+FLAG_GAP = 1 << 12
 
 #: Sine of the angle below which two directions count as parallel (the C core's COAHRS_PARALLEL_TOL).
 PARALLEL_TOL = 1e-6
@@ -180,8 +182,9 @@ def correction_quaternions(q_e, k_sat, k_lin, boundary_layer, dt):
     """
     v = q_e[1:]
     s = saturation(v / boundary_layer)
-    chi1 = np.concatenate([[1.0], np.asarray(k_sat) * dt * s])
-    chi2 = np.concatenate([[1.0], np.asarray(k_lin) * dt * v])
+    # k·dt capped at 1 (the whole error in one sample) for the first sample after a long outage.
+    chi1 = np.concatenate([[1.0], np.clip(np.asarray(k_sat) * dt, 0.0, 1.0) * s])
+    chi2 = np.concatenate([[1.0], np.clip(np.asarray(k_lin) * dt, 0.0, 1.0) * v])
     saturated = bool(np.any(np.abs(v) > boundary_layer))
     return quat_normalize(chi1), quat_normalize(chi2), saturated
 
@@ -213,6 +216,24 @@ class ReferenceParams:
     mount_gyr: np.ndarray = field(default_factory=lambda: np.eye(3))
     mount_acc: np.ndarray = field(default_factory=lambda: np.eye(3))
     mount_mag: np.ndarray = field(default_factory=lambda: np.eye(3))
+    gyr_range: float = 0.0
+    max_dt: float = 1.0
+
+
+def gyr_saturated(gyr, gyr_range) -> bool:
+    """A raw (sensor-axes) gyro reading at or beyond the measuring range on any axis (0: no test)."""
+    return gyr_range > 0.0 and bool(np.any(np.abs(np.asarray(gyr, dtype=float)) >= gyr_range))
+
+
+def gap_restart(observer, dt) -> int:
+    """``coahrs_observer_update``'s gap test, before either variant: a finite dt above ``max_dt`` (s,
+    0: no limit; a non-finite one is BAD_DT) on an initialised observer clears ``initialised`` (the attitude is set again from this
+    sample's vectors) and returns ``FLAG_GAP``."""
+    max_dt = observer.p["max_dt"] if isinstance(observer.p, dict) else observer.p.max_dt
+    if max_dt > 0.0 and math.isfinite(dt) and dt > max_dt and observer.initialised:
+        observer.initialised = False
+        return FLAG_GAP
+    return 0
 
 
 class ReferenceObserver:
@@ -225,6 +246,7 @@ class ReferenceObserver:
 
     def reset(self, quat0=None):
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
+        self.acc_elapsed = 0.0
         self.initialised = quat0 is not None
         if quat0 is not None:
             self.quat = quat_normalize(np.asarray(quat0, dtype=float))
@@ -238,8 +260,12 @@ class ReferenceObserver:
         self.mag_ref_set = True
 
     def update(self, gyr, acc, mag, dt):
+        gap = gap_restart(self, dt)
+        return self._update(gyr, acc, mag, dt) | gap
+
+    def _update(self, gyr, acc, mag, dt):
         p = self.p
-        flags = 0
+        flags = FLAG_GYR_SATURATED if gyr_saturated(gyr, p.gyr_range) else 0
         gyr = p.mount_gyr @ np.asarray(gyr, dtype=float)
         acc = p.mount_acc @ np.asarray(acc, dtype=float)
         f_b = _unit(acc)
@@ -271,6 +297,9 @@ class ReferenceObserver:
             # Without a time step neither the integration nor the per-sample gains k·dt exist.
             self.quat = q
             return flags | FLAG_BAD_DT
+        # A correction stands for the whole time since the previous accelerometer sample.
+        dt_acc = self.acc_elapsed + dt
+        self.acc_elapsed = 0.0 if f_b is not None else dt_acc
         q_pred = predict(q, gyr, dt) if np.all(np.isfinite(gyr)) else None
         if q_pred is not None and np.all(np.isfinite(q_pred)):
             q = q_pred
@@ -283,7 +312,7 @@ class ReferenceObserver:
                 q_m = lma_step(q_m, f_b, h_b, self.acc_ref, self.mag_ref, lma_lambda=p.lma_lambda,
                                lma_alpha=p.lma_alpha, mag_weight=p.mag_weight)
             q_e = error_quaternion(q, q_m)
-            d1, d2, sat = correction_quaternions(q_e, p.k_sat, p.k_lin, p.boundary_layer, dt)
+            d1, d2, sat = correction_quaternions(q_e, p.k_sat, p.k_lin, p.boundary_layer, dt_acc)
             if sat:
                 flags |= FLAG_SATURATED
             q = quat_mul(quat_mul(q, d1), d2)                   # eq. 7 on the side where q_e lives
@@ -322,11 +351,14 @@ EPS = float(np.finfo(float).eps)
 EXTENDED_PARAM_FIELDS = (
     "acc_filter_tau", "acc_rejection", "acc_rejection_norm", "acc_rejection_gyr",
     "bias_at_rest", "rest_gyr_th", "rest_acc_th", "rest_min_time", "rest_filter_tau", "bias_rest_tau",
-    "bias_in_motion", "bias_gain", "bias_max",
+    "bias_in_motion", "bias_gain", "bias_gain_head", "bias_max",
     "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau", "mag_disturbed_gain",
     "mag_recover_time", "mag_new_field_time",
+    "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error", "mag_hard_iron_max_residual",
+    "gyr_range", "max_dt",
 )
-_SWITCH_FIELDS = ("mag_inclination_from_data", "acc_rejection", "bias_at_rest", "bias_in_motion", "mag_rejection")
+_SWITCH_FIELDS = ("mag_inclination_from_data", "acc_rejection", "bias_at_rest", "bias_in_motion", "mag_rejection",
+                  "mag_hard_iron_tracking")
 _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_lambda", "lma_alpha",
                  "lma_iterations", "mag_weight", "mag_inclination", "mag_inclination_from_data",
                  "mount_gyr", "mount_acc", "mount_mag") + EXTENDED_PARAM_FIELDS
@@ -335,9 +367,10 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 #: 1 is a scalar, carried as a 1-element array in the state dict as the binding does.
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "last_error": 3, "last_flags": None,
-    "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 6, "acc_filter_dt": 1, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
+    "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 6, "acc_filter_dt": 1, "acc_filter_coef": 5, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
-    "mag_cand_time": 1, "mag_ok_time": 1,
+    "mag_cand_time": 1, "mag_ok_time": 1, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
+    "acc_elapsed": 1, "mag_elapsed": 1,
 }
 
 
@@ -472,61 +505,68 @@ def earth_error_quaternion(q, q_m):
     return -q_e if q_e[0] < 0.0 else q_e
 
 
-def earth_correction_quaternions(e, k_sat, k_lin, inv_boundary_layer, dt, head_scale):
-    """Eqs. 9–11 and 13 on the earth-frame error ``e = [incl_x, incl_y, heading]``.
+def earth_correction_quaternions(e, k_sat, k_lin, boundary_layer, dt, head_scale):
+    """Eqs. 9–11 and 13 on the earth-frame error ``e = [incl_x, incl_y, heading]``; ``dt`` is a scalar
+    or one interval per component (the accelerometer's for inclination, the magnetometer's for heading).
 
-    ``χ1 = [1, k_sat Δt ⊙ saturation(e/ρ)]``, ``χ2 = [1, k_lin Δt ⊙ e]`` (gains per earth axis:
-    inclination, inclination, heading), the heading component of both scaled by ``head_scale``
-    (``mag_disturbed_gain`` while the field is disturbed, else 1), forced normalisation.  They are
-    applied from the left, where an earth-frame error lives: ``q ← δ_K2 ⊗ δ_K1 ⊗ q``.  Returns
-    ``(δ_K1, δ_K2)``; the ``SATURATED`` flag is tested by the caller on ``|e_i| > ρ``.
+    ``χ2 = [1, k_lin Δt ⊙ e]`` (gains per earth axis: inclination, inclination, heading, each
+    ``k Δt`` capped at 1 against overshoot at low rates).  The switching term ``χ1`` takes eq. 13 on
+    the inclination error as one horizontal vector, ``k1 Δt · e_h / max(‖e_h‖, ρ')`` (its norm
+    clipped, not each axis, so that a heading change, which turns ``e_h`` about the vertical, turns
+    the correction with it and the magnetometer cannot move the tilt), and on the heading error as
+    ``k3 Δt · sat(e_3/ρ')``; the boundary layer ``ρ' = max(ρ, k Δt)`` is at least one sample's
+    switching step, so that inside it the correction does not exceed the error (no chattering at
+    the sampling rate).  The heading components of both are scaled by ``head_scale``
+    (``mag_disturbed_gain`` while the field is disturbed, else 1); forced normalisation.  Applied
+    from the left, where an earth-frame error lives: ``q ← δ_K2 ⊗ δ_K1 ⊗ q``.  Returns
+    ``(δ_K1, δ_K2)``; the ``SATURATED`` flag is the caller's (``‖e_h‖ > ρ`` or ``|e_3| > ρ``).
     """
-    # k·Δt capped at 1 (the whole error in one sample) against overshoot at low rates.
-    chi1 = np.concatenate([[1.0], np.clip(np.asarray(k_sat) * dt, 0.0, 1.0) * saturation(e * inv_boundary_layer)])
+    k1 = np.clip(np.asarray(k_sat, dtype=float) * dt, 0.0, 1.0)
+    rho = np.where(k1 > boundary_layer, k1, boundary_layer)
     chi2 = np.concatenate([[1.0], np.clip(np.asarray(k_lin) * dt, 0.0, 1.0) * e])
+    e_incl = math.sqrt(e[0] * e[0] + e[1] * e[1])
+    scale = k1[0] / e_incl if e_incl > rho[0] else k1[0] / rho[0]
+    chi1 = np.array([1.0, scale * e[0], scale * e[1], k1[2] * saturation(e[2] / rho[2])])
     chi1[3] *= head_scale
     chi2[3] *= head_scale
     return quat_normalize(chi1), quat_normalize(chi2)
 
 
-def butterworth_coeffs(tau, dt):
+def butterworth_coeffs(tau, dt) -> np.ndarray:
     """Second-order Butterworth low-pass by the bilinear transform, corner frequency
     ``f_c = √2/(2πτ)`` (so that the non-oscillating part of its step response has time constant τ),
     from this sample's ``Δt``: with ``c = tan(π f_c Δt)`` and ``d = c² + √2 c + 1``,
     ``b = [c², 2c², c²]/d``, ``a = [2(c² − 1), 1 − √2 c + c²]/d``.
 
-    Extended variant, accelerometer filter (τ = ``acc_filter_tau``).  Returns ``(b, a)``.
+    Extended variant, accelerometer filter (τ = ``acc_filter_tau``).  Returns the C
+    ``acc_filter_coef``, ``[b0, b1, b2, a1, a2]``.
     """
     sqrt2 = 1.4142135623730951
     fc = sqrt2 / (2.0 * math.pi * tau)
     cc = math.tan(math.pi * fc * dt)
     d = cc * cc + sqrt2 * cc + 1.0
     b0 = cc * cc / d
-    b = (b0, 2.0 * b0, b0)
-    a = (2.0 * (cc * cc - 1.0) / d, (1.0 - sqrt2 * cc + cc * cc) / d)
-    return b, a
+    return np.array([b0, 2.0 * b0, b0, 2.0 * (cc * cc - 1.0) / d, (1.0 - sqrt2 * cc + cc * cc) / d])
 
 
-def acc_filter_step(tau, dt, x, z):
+def acc_filter_step(coef, x, z):
     """One sample of the accelerometer's Butterworth filter (:func:`butterworth_coeffs`) in transposed
     direct form II, per axis: ``y = b0 x + z0``, ``z0 ← b1 x − a0 y + z1``, ``z1 ← b2 x − a1 y``.
 
     ``z`` is the C ``acc_lp``: ``z0`` of the three axes, then ``z1``.  Returns ``(y, z)``.
     """
-    b, a = butterworth_coeffs(tau, dt)
     z0, z1 = z[:3], z[3:]
-    y = b[0] * x + z0
-    new_z0 = b[1] * x - a[0] * y + z1
-    new_z1 = b[2] * x - a[1] * y
+    y = coef[0] * x + z0
+    new_z0 = coef[1] * x - coef[3] * y + z1
+    new_z1 = coef[2] * x - coef[4] * y
     return y, np.concatenate([new_z0, new_z1])
 
 
-def acc_filter_init(tau, dt, x):
+def acc_filter_init(coef, x):
     """The states of :func:`acc_filter_step` for a steady input ``x`` (output ``x`` from the first
     sample on): ``z0 = x (1 − b0)``, ``z1 = x (b2 − a1)``, with the coefficients of ``Δt`` (0.01 s
     when ``Δt`` is not positive).  Extended variant, initialisation."""
-    b, a = butterworth_coeffs(tau, dt)
-    return np.concatenate([x * (1.0 - b[0]), x * (b[2] - a[1])])
+    return np.concatenate([x * (1.0 - coef[0]), x * (coef[2] - coef[4])])
 
 
 class ExtendedReferenceObserver:
@@ -580,7 +620,6 @@ class ExtendedReferenceObserver:
         self.p = p
         # Derived coefficients (the C CoahrsCoeffs, set by coahrs_observer_set_params).
         self.acc_ref, self.mag_ref_fixed = reference_vectors(p["frame"], p["mag_inclination"])
-        self.inv_boundary_layer = 1.0 / p["boundary_layer"]
         self.mount_identity = {name: bool(np.array_equal(p[name], np.eye(3)))
                                for name in ("mount_gyr", "mount_acc", "mount_mag")}
         self.reset(quat0)
@@ -607,6 +646,7 @@ class ExtendedReferenceObserver:
         self.quat_gyr = q.copy()
         self.acc_lp = np.zeros(6)
         self.acc_filter_dt = 0.0
+        self.acc_filter_coef = np.zeros(5)
         self.rest_time = 0.0
         self.rest_dev = np.zeros(2)
         self.acc_norm_ref = 0.0
@@ -616,6 +656,12 @@ class ExtendedReferenceObserver:
         self.mag_cand_dip = 0.0
         self.mag_cand_time = 0.0
         self.mag_ok_time = 1e30  # no disturbance seen yet
+        self.mag_hard_iron = np.zeros(3)
+        self.mag_hi_scale = 0.0
+        self.mag_hi_radius = 0.0
+        self.mag_hi_sums = np.zeros(15)
+        self.acc_elapsed = 0.0
+        self.mag_elapsed = 0.0
 
     def get_state(self) -> dict:
         """The state as ``coahrs._core.Observer.get_state()`` returns it (scalars as 1-element arrays)."""
@@ -659,10 +705,12 @@ class ExtendedReferenceObserver:
         filters at this sample; ``‖g‖`` at ``‖acc‖``.
         """
         p = self.p
+        relearn = self.mag_norm_ref <= 0.0  # after a gap the learned field and |g| are kept
         if mag is not None:
-            if p["mag_inclination_from_data"]:
+            if p["mag_inclination_from_data"] and relearn:
                 self.mag_dip_ref = math.asin(clamp(-float(f_b @ h_b), -1.0, 1.0))
-            self.mag_norm_ref = mag_norm
+            if relearn:
+                self.mag_norm_ref = mag_norm
             mag_dir = reference_vectors(p["frame"], self.mag_dip_ref)[1]
             self.quat = attitude_from_vectors(f_b, h_b, self.acc_ref, mag_dir)
         else:
@@ -671,10 +719,12 @@ class ExtendedReferenceObserver:
         a_i = _rotate(self.quat_gyr, acc)
         if p["acc_filter_tau"] > 0.0:
             self.acc_filter_dt = dt if dt > 0.0 else 0.01
-            self.acc_lp = acc_filter_init(p["acc_filter_tau"], self.acc_filter_dt, a_i)
+            self.acc_filter_coef = butterworth_coeffs(p["acc_filter_tau"], self.acc_filter_dt)
+            self.acc_lp = acc_filter_init(self.acc_filter_coef, a_i)
         self.rest_acc_lp = acc.copy()
         self.rest_gyr_lp = gyr.copy() if np.all(np.isfinite(gyr)) else np.zeros(3)
-        self.acc_norm_ref = acc_norm
+        if self.acc_norm_ref <= 0.0:
+            self.acc_norm_ref = acc_norm
         self.initialised = True
 
     def predict(self, q, gyr, dt):
@@ -701,12 +751,17 @@ class ExtendedReferenceObserver:
         (``rest_time > 0``).  Returns ``at_rest``."""
         p = self.p
         k = lowpass_gain(dt, p["rest_filter_tau"])
+        saved = (self.rest_gyr_lp, self.rest_acc_lp, self.rest_dev)
         self.rest_gyr_lp = self.rest_gyr_lp + k * (gyr - self.rest_gyr_lp)
         self.rest_acc_lp = self.rest_acc_lp + k * (acc - self.rest_acc_lp)
         dev_g = gyr - self.rest_gyr_lp
         dev_a = acc - self.rest_acc_lp
         # Mean squared deviations over the same τ: one noisy sample does not end a rest.
         self.rest_dev = self.rest_dev + k * (np.array([float(dev_g @ dev_g), float(dev_a @ dev_a)]) - self.rest_dev)
+        if not (np.all(np.isfinite(self.rest_dev)) and np.all(np.isfinite(self.rest_gyr_lp))
+                and np.all(np.isfinite(self.rest_acc_lp))):
+            # A reading so large that its square overflows: not rest; the filters keep their values.
+            self.rest_gyr_lp, self.rest_acc_lp, self.rest_dev = saved
         th_a = p["rest_acc_th"] * self.acc_norm_ref
         if (self.rest_dev[0] < p["rest_gyr_th"] ** 2 and _norm(self.rest_gyr_lp) < p["rest_gyr_th"]
                 and self.rest_dev[1] < th_a * th_a):
@@ -715,13 +770,14 @@ class ExtendedReferenceObserver:
             self.rest_time = 0.0
         return self.rest_time > 0.0 and self.rest_time >= p["rest_min_time"]
 
-    def learn_at_rest(self, acc_norm, dt):
+    def learn_at_rest(self, acc_norm, dt, gyr_saturated=False):
         """At rest the specific force is g and the rate is the bias: ``‖g‖`` (``acc_norm_ref``) follows
         ``‖acc‖`` and, with ``bias_at_rest``, the bias follows the rest detector's low-passed rate, both
-        with τ = ``bias_rest_tau``; each bias component bounded by ``bias_max``."""
+        with τ = ``bias_rest_tau``; each bias component bounded by ``bias_max``; no bias from a
+        saturated gyro sample."""
         p = self.p
         self.acc_norm_ref += lowpass_gain(dt, p["bias_rest_tau"]) * (acc_norm - self.acc_norm_ref)
-        if p["bias_at_rest"]:
+        if p["bias_at_rest"] and not gyr_saturated:
             k = lowpass_gain(dt, p["bias_rest_tau"])
             self.gyr_bias = clamp(self.gyr_bias + k * (self.rest_gyr_lp - self.gyr_bias), -p["bias_max"],
                                   p["bias_max"])
@@ -741,12 +797,23 @@ class ExtendedReferenceObserver:
         unit direction, or None."""
         a_i = _rotate(self.quat_gyr, acc)
         tau = self.p["acc_filter_tau"]
-        # The states hold only for their coefficients: restart when Δt changes by > 10 % (a gap)
-        # or leaves the bilinear transform's range.
-        if dt > 1.1 * self.acc_filter_dt or dt < self.acc_filter_dt / 1.1 or dt >= 2.0 * tau:
-            self.acc_lp = acc_filter_init(tau, dt, a_i)
+        # Coefficients for this step, computed again when the step changes. Jitter and a missing
+        # sample or two (within a factor 2.5) keep the states; a larger change re-seeds them, steady, at the level the filter
+        # holds, z0/(1 − b0).
+        if dt != self.acc_filter_dt:
+            jitter = dt < 2.5 * self.acc_filter_dt and dt > self.acc_filter_dt / 2.5
+            # never seeded (started from an explicit attitude): from this sample
+            level = self.acc_lp[:3] / (1.0 - self.acc_filter_coef[0]) if self.acc_filter_dt > 0.0 else a_i
+            self.acc_filter_coef = butterworth_coeffs(tau, dt)
             self.acc_filter_dt = dt
-        a_f, self.acc_lp = acc_filter_step(tau, self.acc_filter_dt, a_i, self.acc_lp)
+            if not jitter:
+                self.acc_lp = acc_filter_init(self.acc_filter_coef, level)
+        if dt >= 2.0 * tau:
+            # Beyond the bilinear transform's useful range: nothing to filter; wait at this sample.
+            self.acc_lp = acc_filter_init(self.acc_filter_coef, a_i)
+            a_f = a_i
+        else:
+            a_f, self.acc_lp = acc_filter_step(self.acc_filter_coef, a_i, self.acc_lp)
         return _vec_normalize(rotate_inverse(self.quat_gyr, a_f))
 
     def inclination_error(self, q, f_b):
@@ -767,8 +834,9 @@ class ExtendedReferenceObserver:
         ``mag_dip_tol``); learn them (τ = ``mag_ref_tau``) while the field agrees, and after a disturbance wait ``mag_recover_time``; a disturbance that agrees with
         its own running mean for ``mag_new_field_time`` becomes the new reference.
 
-        Returns ``(head_ok, head_scale, flags)``: whether the heading is corrected on this sample and
-        with which fraction of its gains (``mag_disturbed_gain`` when it would not be).
+        Returns ``(head_ok, head_scale, flags, head_trusted)``: whether the heading is corrected on
+        this sample, with which fraction of its gains (``mag_disturbed_gain`` when it would not be),
+        and whether at full gain because the field agrees with the reference.
         """
         p = self.p
         flags = 0
@@ -822,32 +890,120 @@ class ExtendedReferenceObserver:
                     self.mag_ok_time = 1e30
                     flags |= FLAG_MAG_NEW_FIELD
                     head_ok = True
+        head_trusted = head_ok
         if not head_ok and p["mag_disturbed_gain"] > 0.0:
             head_ok = True
             head_scale = p["mag_disturbed_gain"]
-        return head_ok, head_scale, flags
+        return head_ok, head_scale, flags, head_trusted
 
-    def bias_in_motion(self, q, e, dt):
-        """Integral action on the inclination error only (``bias_in_motion``, outside rest): a bias
-        ``b`` makes the prediction run ahead by ``b·Δt`` per sample, which the error (half-angle
-        vector, body axes) shows as ``−b/2`` per second, so ``b ← b − 2 k_b Δt R(q)ᵀ [e_x, e_y, 0]``,
-        each component bounded by ``bias_max``.  The heading error is left out (it is large after a
-        magnetic disturbance and would wind the integrator up)."""
+    def bias_in_motion(self, q, e, dt_acc, dt_mag, incl_ok, head_trusted):
+        """Integral action on the observer error (``bias_in_motion``, outside rest): a bias ``b`` makes
+        the prediction run ahead by ``b·Δt`` per sample, which the error (half-angle vector) shows
+        as ``−b/2`` per second, so ``b ← b − R(q)ᵀ [2 k_b Δt_i e_x, 2 k_b Δt_i e_y, 2 k_h Δt_h e_3]``
+        (``k_b`` = ``bias_gain`` when the inclination was corrected, ``k_h`` = ``bias_gain_head``
+        when the field agrees with the reference, else 0; each Δt capped at 0.2 s: after an outage
+        the error holds the drift of the outage, not a bias), each component bounded by ``bias_max``."""
         p = self.p
-        e_h = np.array([e[0], e[1], 0.0])
-        k = 2.0 * p["bias_gain"] * dt
-        e_b = rotate_inverse(q, e_h)
-        self.gyr_bias = clamp(self.gyr_bias - k * e_b, -p["bias_max"], p["bias_max"])
+        dt_i = dt_acc if dt_acc < 0.2 else 0.2
+        dt_h = dt_mag if dt_mag < 0.2 else 0.2
+        k_i = 2.0 * p["bias_gain"] * dt_i if incl_ok else 0.0
+        k_h = 2.0 * p["bias_gain_head"] * dt_h if head_trusted else 0.0
+        e_b = rotate_inverse(q, np.array([k_i * e[0], k_i * e[1], k_h * e[2]]))
+        b = clamp(self.gyr_bias - e_b, -p["bias_max"], p["bias_max"])
+        self.gyr_bias = np.where(np.isfinite(b), b, self.gyr_bias)  # clamp lets NaN through
+
+    def track_hard_iron(self, mag, dt):
+        """Online hard-iron tracking (``hard_iron_track``; docs/algorithm.md, "Online hard-iron
+        tracking"): samples on the sphere ``‖m − b‖ = r`` satisfy ``‖m‖² = 2 m·b + c``; exponentially
+        weighted least squares (weight ``Δt``, forgetting ``mag_hard_iron_tau``) in the centred form
+        ``2 Cov(m) b = Cov(m, ‖m‖²)``, m in units of the first field's norm.  ``mag_hard_iron`` is
+        replaced only when, with ``F² = mean ‖m‖²``, the residual RMS is at most
+        ``mag_hard_iron_max_residual·F²`` (the samples lie on a sphere; otherwise the fit starts again), the smallest Cholesky pivot of ``Cov(m)`` is at least ``(mag_hard_iron_min_spread·F)²``
+        (every direction explored), the likely error ``RMS/(2 sqrt(min pivot))`` is at most
+        ``mag_hard_iron_max_error·F``; once one is adopted (``mag_hi_radius`` > 0, cleared by a
+        restart), only on samples within three times the residual bound of its sphere."""
+        p = self.p
+        if self.mag_hi_scale <= 0.0:
+            self.mag_hi_scale = _norm(mag)
+        m = mag / self.mag_hi_scale
+        y = float(m @ m)
+        w = dt
+        x = np.array([1.0, m[0], m[1], m[2], m[0] * m[0], m[0] * m[1], m[0] * m[2], m[1] * m[1], m[1] * m[2],
+                      m[2] * m[2], y * m[0], y * m[1], y * m[2], y, y * y])
+        with np.errstate(over="ignore", invalid="ignore"):
+            self.mag_hi_sums = self.mag_hi_sums * math.exp(-dt / p["mag_hard_iron_tau"]) + w * x
+        if not np.all(np.isfinite(self.mag_hi_sums)):
+            # A reading or step so large that a sum overflowed: start the fit again.
+            self.mag_hi_sums = np.zeros(15)
+            self.mag_hi_radius = 0.0
+            return
+        S = self.mag_hi_sums * (1.0 / self.mag_hi_sums[0])
+        mean = S[1:4]
+        y_mean = S[13]
+        cmy = S[10:13] - y_mean * mean
+        cov = np.array([[S[4], S[5], S[6]], [S[5], S[7], S[8]], [S[6], S[8], S[9]]]) - np.outer(mean, mean)
+        # Cholesky by hand, pivot by pivot, to stop where C stops (a pivot at or below eps).
+        pivots = []
+        L = np.zeros((3, 3))
+        for j in range(3):
+            d = cov[j, j] - float(L[j, :j] @ L[j, :j])
+            if not d > EPS:
+                return
+            pivots.append(d)
+            L[j, j] = math.sqrt(d)
+            for i in range(j + 1, 3):
+                L[i, j] = (cov[i, j] - float(L[i, :j] @ L[j, :j])) / L[j, j]
+        z = np.zeros(3)
+        for i in range(3):
+            z[i] = (cmy[i] - float(L[i, :i] @ z[:i])) / L[i, i]
+        b = np.zeros(3)
+        for i in (2, 1, 0):
+            b[i] = (z[i] - float(L[i + 1:, i] @ b[i + 1:])) / L[i, i]
+        b = 0.5 * b
+        r2 = y_mean - 2.0 * float(mean @ b) + float(b @ b)
+        res = S[14] - y_mean * y_mean - 2.0 * float(b @ cmy)
+        if not r2 > 0.0:
+            return
+        max_res = p["mag_hard_iron_max_residual"] * y_mean  # scales from mean ‖m‖², not the fitted r²
+        if not res <= max_res * max_res:
+            # Not one sphere (the offset changed): start the fit again from the next sample.
+            self.mag_hi_sums = np.zeros(15)
+            self.mag_hi_radius = 0.0
+            return
+        if (min(pivots) < p["mag_hard_iron_min_spread"] ** 2 * y_mean
+                or res > 4.0 * p["mag_hard_iron_max_error"] ** 2 * y_mean * min(pivots)):
+            return
+        if self.mag_hi_radius > 0.0:
+            # An offset adopted since the last restart: this sample must lie on its sphere (at the
+            # start of a change the window still passes as one sphere, pulled towards the newest
+            # samples, which do not).
+            r_a = self.mag_hi_radius / self.mag_hi_scale
+            u = m - self.mag_hard_iron / self.mag_hi_scale
+            if abs(float(u @ u) - r_a * r_a) > 3.0 * max_res:
+                return
+        if self.mag_hi_radius <= 0.0:
+            # A new sphere, not a drift of the old one: learn the field's norm and dip again.
+            self.mag_norm_ref = 0.0
+        self.mag_hard_iron = b * self.mag_hi_scale
+        self.mag_hi_radius = math.sqrt(r2) * self.mag_hi_scale
 
     def update(self, gyr, acc, mag, dt):
-        """One sample of ``update_extended``; returns its ``FLAG_*`` bits (also in ``last_flags``)."""
+        """One sample of ``coahrs_observer_update`` (the gap test, then ``update_extended``); returns its
+        ``FLAG_*`` bits (also in ``last_flags``)."""
+        gap = gap_restart(self, float(dt))
+        self.last_flags = self._update(gyr, acc, mag, dt) | gap
+        return self.last_flags
+
+    def _update(self, gyr, acc, mag, dt):
+        """``update_extended``."""
         p = self.p
-        flags = 0
+        flags = FLAG_GYR_SATURATED if gyr_saturated(gyr, p["gyr_range"]) else 0
         dt = float(dt)
         omega = np.zeros(3)
         e = np.zeros(3)
         head_ok = False
         head_scale = 1.0
+        head_trusted = False
         at_rest = False
 
         # Step 1, mounting; which measurements are usable.
@@ -862,6 +1018,10 @@ class ExtendedReferenceObserver:
         mag_norm = 0.0
         if mag is not None:
             mag = _mount(p["mount_mag"], self.mount_identity["mount_mag"], mag)
+            if p["mag_hard_iron_tracking"] and np.all(np.isfinite(mag)):
+                if math.isfinite(dt) and dt > 0.0 and _norm(mag) > 0.0:
+                    self.track_hard_iron(mag, dt)
+                mag = mag - self.mag_hard_iron
             h_b = _vec_normalize(mag)
             have_mag = h_b is not None
             if have_mag and have_acc and _norm(_cross(f_b, h_b)) < PARALLEL_TOL:
@@ -888,6 +1048,12 @@ class ExtendedReferenceObserver:
             return flags
         if self.acc_norm_ref <= 0.0 and have_acc:
             self.acc_norm_ref = acc_norm  # initialised from an explicit quaternion
+        # Slower sensors (NaN rows between their samples) and missing samples: each sensor's
+        # corrections, filters and timers step over the time since its previous sample.
+        dt_acc = self.acc_elapsed + dt
+        dt_mag = self.mag_elapsed + dt
+        self.acc_elapsed = 0.0 if have_acc else dt_acc
+        self.mag_elapsed = 0.0 if have_mag else dt_mag
 
         # Step 3, prediction (eq. 1) with the bias-corrected rate, for the estimate and the frame.
         q = self.quat.copy()
@@ -898,12 +1064,15 @@ class ExtendedReferenceObserver:
 
         # Rest detection, and what is learned at rest.
         if have_gyr and have_acc:
-            at_rest = self.detect_rest(gyr, acc, dt)
-        else:
+            self.detect_rest(gyr, acc, dt_acc)
+        elif not have_gyr:
             self.rest_time = 0.0
+        # (no accelerometer on this sample: the rest state holds until the next one)
+        at_rest = self.rest_time > 0.0 and self.rest_time >= p["rest_min_time"]
         if at_rest:
             flags |= FLAG_REST
-            self.learn_at_rest(acc_norm, dt)
+        if at_rest and have_acc:
+            self.learn_at_rest(acc_norm, dt_acc, bool(flags & FLAG_GYR_SATURATED))
 
         # Inclination: the LMA on the accelerometer alone (rejected, filtered).
         incl_ok = have_acc
@@ -911,7 +1080,7 @@ class ExtendedReferenceObserver:
             incl_ok = False
             flags |= FLAG_ACC_DISTURBED
         if have_acc and p["acc_filter_tau"] > 0.0:
-            f_b = self.filter_acc(acc, dt)
+            f_b = self.filter_acc(acc, dt_acc)
             if f_b is None:
                 incl_ok = False
         if incl_ok:
@@ -920,22 +1089,23 @@ class ExtendedReferenceObserver:
         # Heading: the magnetometer, checked against the learned field.
         if have_mag:
             m_e = _rotate(q, mag)  # for the disturbance test and the heading alike
-            head_ok, head_scale, mag_flags = self.check_field(m_e, mag_norm, dt)
+            head_ok, head_scale, mag_flags, head_trusted = self.check_field(m_e, mag_norm, dt_mag)
             flags |= mag_flags
             if head_ok:
                 e[2] = heading_error(p["frame"], m_e)
 
         # Steps 6–7 on the earth-frame error (eqs. 9–11, 13), applied from the left.
         if incl_ok or head_ok:
-            if np.any(np.abs(e) > p["boundary_layer"]):
+            if math.sqrt(e[0] * e[0] + e[1] * e[1]) > p["boundary_layer"] or abs(e[2]) > p["boundary_layer"]:
                 flags |= FLAG_SATURATED
-            d1, d2 = earth_correction_quaternions(e, p["k_sat"], p["k_lin"], self.inv_boundary_layer, dt,
-                                                  head_scale)
+            d1, d2 = earth_correction_quaternions(e, p["k_sat"], p["k_lin"], p["boundary_layer"],
+                                                  np.array([dt_acc, dt_acc, dt_mag]), head_scale)
             q = _qmul(d1, q)
             q = _qmul(d2, q)                                 # q ← δ_K2 ⊗ δ_K1 ⊗ q⁻
             self.last_error = rotate_inverse(q, e)
-            if p["bias_in_motion"] and not at_rest and have_gyr and incl_ok:
-                self.bias_in_motion(q, e, dt)
+            if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_ok or head_trusted)
+                    and not flags & FLAG_GYR_SATURATED):
+                self.bias_in_motion(q, e, dt_acc, dt_mag, incl_ok, head_trusted)
         q, ok = _quat_normalize_or_keep(q)
         if ok:
             self.quat = q

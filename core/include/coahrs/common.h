@@ -72,7 +72,12 @@ enum {
     COAHRS_FLAG_REST = 1u << 7,           /**< rest detected: the gyro bias is learned from the raw rate. */
     COAHRS_FLAG_ACC_DISTURBED = 1u << 8,  /**< accelerometer rejected (norm far from g or fast rotation). */
     COAHRS_FLAG_MAG_DISTURBED = 1u << 9,  /**< magnetic field departs from the learned one: no heading correction. */
-    COAHRS_FLAG_MAG_NEW_FIELD = 1u << 10  /**< a lasting, self-consistent new field was accepted as reference. */
+    COAHRS_FLAG_MAG_NEW_FIELD = 1u << 10, /**< a lasting, self-consistent new field was accepted as reference. */
+    /* Both variants: */
+    COAHRS_FLAG_GYR_SATURATED = 1u << 11, /**< a gyro axis reads at or beyond gyr_range: the prediction is
+                                               unreliable; no gyro bias is learned from this sample. */
+    COAHRS_FLAG_GAP = 1u << 12            /**< dt above max_dt: not integrated; the attitude is initialised
+                                               again from this sample (or the next usable one). */
 };
 
 /** Algorithm variant run by the observer. */

@@ -58,7 +58,10 @@ typedef struct {
     coahrs_real rest_filter_tau;   /**< time constant of the rest detector's low-pass filters (s, > 0). */
     coahrs_real bias_rest_tau;     /**< time constant of the bias average while at rest (s, > 0). */
     int bias_in_motion;            /**< 1: integral action on the observer error outside rest. */
-    coahrs_real bias_gain;         /**< integral gain of that action (1/s²: rad/s of bias per rad of error per s). */
+    coahrs_real bias_gain;         /**< integral gain of that action on the inclination error (1/s²: rad/s
+                                        of bias per rad of error per s). */
+    coahrs_real bias_gain_head;    /**< the same on the heading error, while the field agrees with the
+                                        reference (1/s²; 0: the vertical bias only from inclination). */
     coahrs_real bias_max;          /**< bound on each bias component (rad/s, > 0). */
     int mag_rejection;             /**< 1: no heading correction while the field departs from the learned one. */
     coahrs_real mag_norm_tol;      /**< tolerated | ‖m‖/‖m_ref‖ − 1 | (dimensionless, > 0). */
@@ -71,6 +74,29 @@ typedef struct {
     coahrs_real mag_new_field_time;/**< a disturbance whose norm and dip stay within the tolerances of
                                         their own running mean this long (s) becomes the new
                                         reference; 0: never. */
+    int mag_hard_iron_tracking;    /**< 1: track a hard-iron offset online (sphere fit of the field),
+                                        subtracted from m before everything else. Default 0. */
+    coahrs_real mag_hard_iron_tau; /**< forgetting time constant of that fit (s, > 0). Default 60. */
+    /* The fit b is adopted when, with F² the window's mean ‖m‖² and σ_min² the smallest Cholesky
+     * pivot of Cov(m) (the spread in the direction the motion explored least), all three hold: */
+    coahrs_real mag_hard_iron_min_spread;   /**< σ_min ≥ this·F (≥ 0; default 0.03). */
+    coahrs_real mag_hard_iron_max_error;    /**< likely error of b there, ρ/(2σ_min) ≤ this·F (> 0;
+                                                 default 0.05), ρ the residual RMS below. */
+    coahrs_real mag_hard_iron_max_residual; /**< the samples lie on a sphere: ρ, the RMS of
+                                                 ‖m − b‖² − r², ≤ this·F² (> 0; default 0.05).
+                                                 When not, the offset changed within the window:
+                                                 the fit starts again from the next sample. Once
+                                                 a fit is adopted, a new one replaces it only on
+                                                 samples within 3 × this·F² of its sphere. */
+
+    /* ---- Both variants: bad data. ---- */
+    coahrs_real gyr_range;         /**< the gyroscope's measuring range (rad/s, ≥ 0): a raw axis reading
+                                        with |ω_i| ≥ this is flagged COAHRS_FLAG_GYR_SATURATED; 0: unknown
+                                        (no test). Default 0. */
+    coahrs_real max_dt;            /**< longest time step integrated (s, ≥ 0): a larger finite dt is a gap in
+                                        the data, flagged COAHRS_FLAG_GAP, and the attitude is initialised
+                                        again from the accelerometer/magnetometer; 0: no limit.
+                                        Default 1 s. */
 } CoahrsParams;
 
 /** Derived coefficients: a pure function of the parameters (never saved with the state). */
@@ -88,6 +114,9 @@ typedef struct {
     coahrs_real mag_ref[3];        /**< unit earth-frame field direction in use. */
     int initialised;               /**< 1 once the attitude is set (from data or explicitly). */
     int mag_ref_set;               /**< 1 once mag_ref is known (fixed θ, or learned). */
+    coahrs_real acc_elapsed;       /**< time (s) since the last usable accelerometer sample, before this one:
+                                        a correction stands for the whole interval (slower sensors, gaps). */
+    coahrs_real mag_elapsed;       /**< the same for the magnetometer (extended variant). */
     coahrs_real last_error[3];     /**< q_e vector part of the last corrected sample (diagnostic). */
     uint32_t last_flags;           /**< flags of the last sample (diagnostic). */
 
@@ -96,6 +125,8 @@ typedef struct {
     coahrs_real quat_gyr[4];       /**< gyro-only attitude: the almost inertial frame of the acc filter. */
     coahrs_real acc_lp[6];         /**< states of the acc filter (2nd-order Butterworth), in that frame. */
     coahrs_real acc_filter_dt;     /**< time step (s) the filter's coefficients are computed for. */
+    coahrs_real acc_filter_coef[5];/**< those coefficients, [b0, b1, b2, a1, a2] (a cache of τ and dt:
+                                        coahrs_observer_set_params computes them again for a new τ). */
     coahrs_real rest_gyr_lp[3];    /**< rest detector: low-passed rate (rad/s). */
     coahrs_real rest_acc_lp[3];    /**< rest detector: low-passed accelerometer. */
     coahrs_real rest_dev[2];       /**< rest detector: low-passed squared deviations of rate, acc. */
@@ -107,6 +138,14 @@ typedef struct {
     coahrs_real mag_cand_dip;      /**< running mean dip of that candidate (rad). */
     coahrs_real mag_cand_time;     /**< how long the candidate has stayed self-consistent (s). */
     coahrs_real mag_ok_time;       /**< how long the field has agreed with the reference (s). */
+    coahrs_real mag_hard_iron[3];  /**< adopted hard-iron offset (magnetometer unit, body axes). */
+    coahrs_real mag_hi_scale;      /**< the fit's unit: norm of the first field seen (0: none yet). */
+    coahrs_real mag_hi_radius;     /**< radius r of the adopted fit (magnetometer unit); 0: none adopted
+                                        since the fit last (re)started. */
+    coahrs_real mag_hi_sums[15];   /**< exponentially weighted sums of the fit (weight dt, forgetting
+                                        mag_hard_iron_tau), m in units of mag_hi_scale, y = ‖m‖²:
+                                        Σw, Σw m (3), Σw m mᵀ (6: xx xy xz yy yz zz), Σw y m (3),
+                                        Σw y, Σw y². */
 } CoahrsState;
 
 /** The observer object: allocate it anywhere (stack, static, struct member). */

@@ -16,6 +16,25 @@
 extern "C" {
 #endif
 
+/* Below this norm the squares summed by the norms below are subnormal (they lose digits or vanish):
+ * coahrs_quat_normalize and coahrs_vec_normalize then scale by the largest component first, so
+ * that what they return is unit. Above it nothing changes. */
+#ifdef COAHRS_USE_FLOAT
+#define COAHRS_NORM_TINY COAHRS_R(1e-15)
+#else
+#define COAHRS_NORM_TINY 1e-140
+#endif
+
+static inline coahrs_real coahrs_max_abs_(const coahrs_real *v, int n) {
+    coahrs_real m = COAHRS_R(0.0);
+    int i;
+    for (i = 0; i < n; ++i) {
+        const coahrs_real a = COAHRS_FABS(v[i]);
+        m = a > m ? a : m;
+    }
+    return m;
+}
+
 /** Hamilton product r = a ⊗ b (paper eq. 3). r may alias a or b. */
 static inline void coahrs_quat_mul(const coahrs_real a[4], const coahrs_real b[4], coahrs_real r[4]) {
     const coahrs_real w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
@@ -43,9 +62,17 @@ static inline coahrs_real coahrs_quat_norm(const coahrs_real q[4]) {
 
 /** Forced normalisation (ref. [30]) in place. @return 0 when the norm is zero or not finite (q unchanged). */
 static inline int coahrs_quat_normalize(coahrs_real q[4]) {
-    const coahrs_real n = coahrs_quat_norm(q);
+    coahrs_real n = coahrs_quat_norm(q);
     if (!(n > COAHRS_R(0.0)) || !isfinite(n)) {
         return 0;
+    }
+    if (n < COAHRS_NORM_TINY) {
+        const coahrs_real m = coahrs_max_abs_(q, 4); /* > 0: n > 0 */
+        q[0] /= m;
+        q[1] /= m;
+        q[2] /= m;
+        q[3] /= m;
+        n = coahrs_quat_norm(q); /* in [1, 2] */
     }
     q[0] /= n;
     q[1] /= n;
@@ -76,9 +103,20 @@ static inline coahrs_real coahrs_vec_norm(const coahrs_real v[3]) {
 
 /** r = v / |v|. @return 0 when |v| is zero or not finite (r unchanged). r may alias v. */
 static inline int coahrs_vec_normalize(const coahrs_real v[3], coahrs_real r[3]) {
-    const coahrs_real n = coahrs_vec_norm(v);
+    coahrs_real n = coahrs_vec_norm(v);
     if (!(n > COAHRS_R(0.0)) || !isfinite(n)) {
         return 0;
+    }
+    if (n < COAHRS_NORM_TINY) {
+        const coahrs_real m = coahrs_max_abs_(v, 3); /* > 0: n > 0 */
+        r[0] = v[0] / m;
+        r[1] = v[1] / m;
+        r[2] = v[2] / m;
+        n = coahrs_vec_norm(r); /* in [1, √3] */
+        r[0] /= n;
+        r[1] /= n;
+        r[2] /= n;
+        return 1;
     }
     r[0] = v[0] / n;
     r[1] = v[1] / n;
