@@ -11,10 +11,11 @@ A thin layer over the Python API (:mod:`coahrs.observer`, :mod:`coahrs.io`,
     coahrs demo [-o OUTDIR]                 the whole job on the example recording shipped with coahrs
     coahrs calibrate-mag INPUT -o CAL.json  magnetometer hard-/soft-iron calibration (ellipsoid fit)
     coahrs tune DATA... -o PARAMS.json      fit the parameters to recordings with a reference
+    coahrs batch INPUT... -o OUTDIR         coahrs run on many recordings, in parallel on Dask
 
-Exit status: 0 success, 1 failed input (unreadable or malformed file, data the library rejects),
-2 usage error (bad options, parameter names or values). Errors print one line
-``coahrs: error: ...`` on stderr; ``--debug`` adds the traceback.
+Exit status: 0 success, 1 failed input (unreadable or malformed file, data the library rejects;
+for ``batch``: any file failed), 2 usage error (bad options, parameter names or values). Errors
+print one line ``coahrs: error: ...`` on stderr; ``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
@@ -686,6 +687,13 @@ def _extra_outputs(args) -> list:
 
 
 def cmd_run(args) -> int:
+    print(_run_file(args)[1])
+    return EXIT_OK
+
+
+def _run_file(args):
+    """What ``coahrs run`` does for one INPUT/OUTPUT, without printing: ``(estimator, summary text)``.
+    ``coahrs batch`` runs it for each file (in worker processes)."""
     from . import io as cio
 
     opts = _estimation_options(args)
@@ -717,8 +725,7 @@ def cmd_run(args) -> int:
             writer.write(quat, t_s=t, errors=columns or None)
             bar.update(len(blk))
     cols = "time, quaternion, roll/pitch/yaw" + "".join(", " + c for c in (ERROR_COLUMNS if has_ref else ()) + extra_cols)
-    print(est.summary(str(path), written=f"{args.output} ({cols})"))
-    return EXIT_OK
+    return est, est.summary(str(path), written=f"{args.output} ({cols})")
 
 
 _ORIENTATION_SUFFIXES = (".csv", ".parquet", ".pq", ".h5", ".hdf5")
@@ -947,7 +954,7 @@ def cmd_tune(args) -> int:
             bar.update(done - bar.n)
 
         result = tuning.tune(paths, variant=variant, space=space, start=start, workers=args.workers,
-                             max_evals=args.max_evals,
+                             max_evals=args.max_evals, scheduler=_scheduler(args),
                              folds=folds, objective=args.objective, progress=progress,
                              read_options=_reader_options(args))
     command = shlex.join(str(a) for a in getattr(args, "command_line", None) or [PROG, "tune", *paths])
@@ -955,6 +962,26 @@ def cmd_tune(args) -> int:
     print(tuning.format_summary(result))
     print(f"wrote {args.output}")
     return EXIT_OK
+
+
+def _scheduler(args):
+    """``--scheduler``, checked to need dask.distributed (a usage error without it), or None."""
+    address = getattr(args, "scheduler", None)
+    if not address:
+        return None
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise UsageError("--scheduler needs dask.distributed: pip install 'dask[distributed]' "
+                         "(or: pip install 'coahrs[batch]')") from None
+    return address
+
+
+def cmd_batch(args) -> int:
+    from .batch import run_batch
+
+    _scheduler(args)
+    return run_batch(args)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -973,6 +1000,7 @@ examples:
   coahrs bode --set k_lin=0.5 -o bode.png        crossover frequencies and the Bode plot of F1, F2
   coahrs calibrate-mag tumble.csv -o cal.json    magnetometer calibration for run --mag-calibration
   coahrs tune trials/*.hdf5 -o tuned.json        fit the parameters; then: coahrs run X --params tuned.json
+  coahrs batch trials/*.hdf5 -o out/             coahrs run on every file, in parallel (Dask), resumable
 
 Run 'coahrs COMMAND --help' for the options of a command.
 Exit status: 0 success, 1 failed input, 2 usage error. --debug shows the traceback of an error.
@@ -1270,6 +1298,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--workers", type=_positive_int, default=1, metavar="N",
                    help="processes scoring recordings in parallel (default: %(default)s); the result does "
                         "not depend on it")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="score on the workers of this Dask cluster instead of local processes (--workers "
+                        "is then not used; the workers need coahrs and the DATA files at the same paths); "
+                        "the result does not depend on it")
     g.add_argument("--max-evals", type=_positive_int, default=200, metavar="N",
                    help="most parameter sets scored per fit (default: %(default)s)")
     g.add_argument("--folds", choices=("split-half", "loo", "none"), default="split-half",
@@ -1282,6 +1314,49 @@ def build_parser() -> argparse.ArgumentParser:
                    help="search only these parameters of the variant's search space (see docs/tuning.md); "
                         "the others stay at their start values")
     p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser(
+        "batch", parents=[common, reading, estimation], formatter_class=_Formatter,
+        help="coahrs run on many recordings, in parallel on Dask, resumable",
+        description=_fill("Run 'coahrs run' (the same options, outputs and messages) on every INPUT, in "
+                    "parallel on Dask: on a local cluster of --workers processes, or on the cluster of "
+                    "--scheduler. Each INPUT is written to OUTDIR/STEM.FORMAT, atomically, with a sidecar "
+                    "STEM.FORMAT.coahrs.json recording the input's size and modification time and the "
+                    "options; a rerun skips the files whose output is complete and up to date, and does "
+                    "again those whose input, options or output changed. A file that fails is reported "
+                    "with its reason and the others go on; a worker that dies is replaced and its file "
+                    "done again elsewhere. Prints a line per finished file on stderr, then a table of "
+                    "every file's status (done, skipped, failed and why), samples and seconds, also "
+                    "written to OUTDIR/summary.json (or --summary-json).\n\n"
+                    "Exit status: 0 when every file is done or skipped, 1 when any file failed, 2 for "
+                    "a usage error (then nothing is processed). Needs dask.distributed "
+                    "(pip install 'coahrs[batch]')."),
+        epilog="examples:\n"
+               "  coahrs batch trials/*.hdf5 -o out/\n"
+               "  coahrs batch tags/*.csv -o out/ --variant extended --outputs bias,vedba --workers 8\n"
+               "  coahrs batch data/*/*.csv -o out/ --keep-tree --output-format csv\n"
+               "  coahrs batch trials/*.hdf5 -o out/ --scheduler tcp://10.0.0.5:8786 --params tuned.json\n\n"
+               + params_epilog)
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="recordings (CSV, Xsens export, BROAD HDF5, "
+                                                               "Parquet, NPZ)")
+    p.add_argument("-o", "--output-dir", required=True, metavar="OUTDIR", help="folder for the outputs")
+    p.add_argument("--outputs", metavar="NAME,...", default="",
+                   help="extra columns, as for 'coahrs run': " + ", ".join(EXTRA_OUTPUTS))
+    g = p.add_argument_group("batch")
+    g.add_argument("--output-format", choices=("parquet", "csv", "h5"), default="parquet",
+                   help="format of the orientation files (default: %(default)s)")
+    g.add_argument("--workers", type=_positive_int, metavar="N",
+                   help="worker processes of the local cluster (default: the number of CPUs, at most one "
+                        "per file to do)")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run on this Dask cluster instead (its workers need coahrs, and the inputs and "
+                        "OUTDIR at the same paths)")
+    g.add_argument("--summary-json", metavar="FILE", help="write the summary here (default: OUTDIR/summary.json)")
+    g.add_argument("--force", action="store_true", help="process every file, complete or not")
+    g.add_argument("--keep-tree", action="store_true",
+                   help="write each output in the folders of its input below their common folder (for "
+                        "inputs with the same name in several folders)")
+    p.set_defaults(func=cmd_batch)
     return parser
 
 

@@ -12,8 +12,8 @@ attitude (BROAD trials, optical motion capture, a simulation):
   ``max_evals`` parameter sets per fit;
 - against over-fitting, ``folds="split-half"`` or ``"loo"`` fits again on part of the recordings
   and scores the recordings left out (the *held-out* scores);
-- recordings run in worker processes (``workers=N``) or on any ``concurrent.futures``-like
-  executor; the result does not depend on either.
+- recordings run in worker processes (``workers=N``), on a Dask cluster (``scheduler=``) or on
+  any ``concurrent.futures``-like executor; the result does not depend on any of them.
 
 :func:`save_params` writes the result as a parameter file (JSON, with provenance) that
 :func:`load_params` and ``coahrs run --params`` read; ``coahrs tune`` does all of it from the
@@ -461,6 +461,26 @@ class _Runner:
         return np.array([[self.cache[(_key(p), i)] for i in indices] for p in param_sets], dtype=float)
 
 
+class _DaskExecutor:
+    """The ``submit``/``shutdown`` of an executor over a ``distributed.Client`` of the cluster at
+    ``address`` (every submission a task of its own: ``pure=False``)."""
+
+    def __init__(self, address: str):
+        from .batch import dask_client
+
+        self._context = dask_client(address)
+        self.client = self._context.__enter__()
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+    def scatter(self, data):
+        return self.client.scatter(data, broadcast=True)
+
+    def shutdown(self):
+        self._context.__exit__(None, None, None)
+
+
 def _mean(row) -> float:
     row = np.asarray(row, dtype=float)
     if not np.all(np.isfinite(row)):
@@ -716,7 +736,7 @@ def _fold_sets(n: int, folds) -> List[Tuple[List[int], List[int]]]:
 def tune(recordings, *, variant: str = "paper", space=None, start=None, workers: int = 1,
          max_evals: int = DEFAULT_MAX_EVALS, folds="split-half", objective: str = "total",
          progress: Optional[Callable[[int, int], None]] = None, executor=None, method: str = "Nelder-Mead",
-         read_options: Optional[dict] = None) -> TuneResult:
+         read_options: Optional[dict] = None, scheduler: Optional[str] = None) -> TuneResult:
     """Fit the parameters of ``variant`` to recordings with a reference attitude.
 
     Parameters
@@ -733,7 +753,8 @@ def tune(recordings, *, variant: str = "paper", space=None, start=None, workers:
         Start values of tuned parameters (default: the variant's defaults, clipped into the
         space); entries not in the space are fixed parameters passed to every estimate.
     workers : int
-        Processes scoring recordings in parallel (1: in this process).  Ignored with ``executor``.
+        Processes scoring recordings in parallel (1: in this process).  Ignored with ``executor``
+        or ``scheduler``.
     max_evals : int
         Most parameter sets scored per fit (design and local search together).
     folds : {"split-half", "loo", None}
@@ -750,6 +771,11 @@ def tune(recordings, *, variant: str = "paper", space=None, start=None, workers:
         The local optimiser.
     read_options : dict, optional
         Keywords of ``read_recording`` (``rate_hz``, ``gyr_unit``, ...) for the paths.
+    scheduler : str, optional
+        Address of a Dask scheduler (``"tcp://HOST:PORT"``): the recordings are scored on its
+        workers (needs ``dask[distributed]``; the workers need coahrs and the recordings' paths,
+        each worker process reads a recording once; Recordings given as objects are sent to the
+        workers once).  Ignored with ``executor``.
 
     Returns
     -------
@@ -765,6 +791,8 @@ def tune(recordings, *, variant: str = "paper", space=None, start=None, workers:
     folds = _folds(folds)
     space, x0, fixed = validate(variant, space, start, objective=objective, folds=folds, workers=workers,
                                 max_evals=max_evals, method=method)
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
+        raise ValueError(f"scheduler must be the address of a Dask scheduler, e.g. 'tcp://HOST:PORT'; got {scheduler!r}")
     items = _load(recordings, read_options)
     fold_sets = _fold_sets(len(items), folds)
     sp = _Space(space, _defaults(variant))
@@ -778,6 +806,10 @@ def tune(recordings, *, variant: str = "paper", space=None, start=None, workers:
     own_pool = None
     if executor is not None:
         keys = [it.path if it.path is not None else it.rec for it in items]
+    elif scheduler is not None:
+        own_pool = _DaskExecutor(scheduler)
+        executor = own_pool
+        keys = [it.path if it.path is not None else own_pool.scatter(it.rec) for it in items]
     elif workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
@@ -916,6 +948,10 @@ def load_params(path) -> Tuple[Optional[str], dict]:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ParamsFileError(p, f"not valid JSON: {exc.msg}", exc.lineno, exc.colno, syntax=True) from None
+    except RecursionError:
+        raise ParamsFileError(p, "JSON nested too deeply: not a parameter file", syntax=True) from None
+    except ValueError as exc:  # e.g. an integer literal beyond Python's digit limit
+        raise ParamsFileError(p, f"not valid JSON: {exc}", syntax=True) from None
     if not isinstance(data, dict):
         raise ParamsFileError(p, f"a parameter file holds one JSON object {{\"name\": value, ...}}, got a JSON "
                                  f"{type(data).__name__}", 1, 1)
