@@ -115,6 +115,9 @@ def crossover_hz(k_sat=None, k_lin=None, boundary_layer=None) -> float:
     ks = d["k_sat"][0] if k_sat is None else float(k_sat)
     kl = d["k_lin"][0] if k_lin is None else float(k_lin)
     rho = d["boundary_layer"] if boundary_layer is None else float(boundary_layer)
-    if not (rho > 0):
+    for name, value, given in (("k_sat", ks, k_sat), ("k_lin", kl, k_lin)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a finite gain >= 0 (1/s), got {given!r}")
+    if not (math.isfinite(rho) and rho > 0):
         raise ValueError(f"boundary_layer must be > 0, got {boundary_layer!r}")
     return _core.crossover_rad_s(ks, kl, rho) / (2.0 * math.pi)

@@ -322,7 +322,7 @@ def _check_parts(offset, matrix, radius, fail):
     """``(offset, matrix, radius)`` as float64 copies, or ``fail(problem)`` for a bad one."""
     try:
         o = np.array(offset, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return fail("offset must be 3 numbers")
     if o.shape != (3,):
         return fail(f"offset must be 3 numbers; got shape {o.shape}")
@@ -330,7 +330,7 @@ def _check_parts(offset, matrix, radius, fail):
         return fail("offset must be finite")
     try:
         m = np.array(matrix, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return fail("matrix must be 3 rows of 3 numbers")
     if m.shape != (3, 3):
         return fail(f"matrix must be 3 rows of 3 numbers; got shape {m.shape}")
@@ -339,14 +339,20 @@ def _check_parts(offset, matrix, radius, fail):
     scale = float(np.max(np.abs(m)))
     if scale == 0.0 or np.max(np.abs(m - m.T)) > _SYM_TOL * scale:
         return fail("matrix is not symmetric" if scale else "matrix is zero")
-    m = 0.5 * (m + m.T)              # exactly symmetric, so that eigvalsh sees the matrix as given
-    ev = np.linalg.eigvalsh(m)
+    with np.errstate(over="ignore", invalid="ignore"):
+        m = 0.5 * (m + m.T)          # exactly symmetric, so that eigvalsh sees the matrix as given
+    if not np.all(np.isfinite(m)):
+        return fail("matrix entries are too large (they overflow)")
+    try:
+        ev = np.linalg.eigvalsh(m)
+    except np.linalg.LinAlgError:
+        return fail("matrix has no eigenvalues that can be computed (too large?)")
     if not ev[0] > 0.0:
         return fail(f"matrix is not positive definite (eigenvalues {', '.join(f'{v:.6g}' for v in ev)})")
     try:
         r = float(radius)
-    except (TypeError, ValueError):
-        return fail(f"radius must be a positive number; got {radius!r}")
+    except (TypeError, ValueError, OverflowError):
+        return fail(f"radius must be a positive number; got {str(radius)[:40]}")
     if not (math.isfinite(r) and r > 0.0):
         return fail(f"radius must be a positive number; got {radius!r}")
     return o, m, r
@@ -690,6 +696,10 @@ def load_mag_calibration(path) -> MagCalibration:
         data = json.loads(text, parse_constant=no_constant)
     except json.JSONDecodeError as exc:
         raise CalibrationError(p, f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
+    except RecursionError:
+        raise CalibrationError(p, "JSON nested too deeply: not a calibration file") from None
+    except ValueError as exc:  # e.g. an integer literal beyond Python's digit limit
+        raise CalibrationError(p, f"not valid JSON: {exc}") from None
     return _from_mapping(data, p, strict=True)
 
 

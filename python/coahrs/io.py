@@ -30,6 +30,14 @@ Every problem with a file raises :class:`RecordingError`, whose message starts w
 line and column only where known).  Data that contradict the declared or assumed unit give a
 :class:`UnitWarning`.
 
+An empty or ``NaN`` cell of a sensor column is a missing value: NaN in the arrays, a sample the
+observer skips (flags ``NO_ACC``, ``NO_MAG``, ``BAD_GYR``); in a quaternion column, a NaN row of
+``reference``.  ``inf`` (and a number past the float64 range) reads as infinite, which the observer
+treats alike.  Anything else is a :class:`RecordingError`: text in a number column, a time stamp
+that is missing, not finite or not increasing, a row with fewer fields than the columns in use or
+with more than the header (beyond empty ones: a trailing delimiter), a rate in the file that is
+not a positive number, arrays of the wrong shape or dtype in a binary file, a damaged file.
+
 Writing
 -------
 :func:`write_recording` (``.npz``, ``.parquet``), :func:`write_orientation` and the chunked
@@ -42,11 +50,14 @@ it into place, so a crash never leaves a half-written file.
 from __future__ import annotations
 
 import json
+import lzma
 import math
 import os
 import re
 import secrets
 import warnings
+import zipfile
+import zlib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -535,6 +546,21 @@ def _detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
 # ---------------------------------------------------------------------------------------------
 
 
+def _short(value) -> str:
+    text = repr(value.tolist() if isinstance(value, (np.ndarray, np.generic)) else value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _file_rate(path, value, what) -> float:
+    """A sampling rate stored in a file: one positive, finite number, else RecordingError naming ``what``."""
+    v = None if isinstance(value, (str, bytes)) else np.asarray(value)
+    ok = v is not None and v.shape == () and v.dtype.kind in "iuf"
+    rate = float(v) if ok else math.nan
+    if not (math.isfinite(rate) and rate > 0):
+        raise RecordingError(path, f"{what} is not a positive number: {_short(value)}")
+    return rate
+
+
 def _fmt(v) -> str:
     v = float(v)
     if v.is_integer() and abs(v) < 1e16:
@@ -562,6 +588,7 @@ class _Clock:
                                            "in the header; pass rate_hz (--rate-hz)")
             self.rate = float(rate_hz)
         self.prev_raw = None   # last raw value (float or int)
+        self.prev_s = None     # last time in seconds (plain)
         self.prev_u = None     # last unwrapped counter value
 
     def _fail(self, problem, j, raw):
@@ -577,16 +604,27 @@ class _Clock:
             j = int(np.argmax(bad))
             self._fail("time is missing or not finite", j, raw)
         if self.kind == "plain":
+            # Checked in seconds: a step that overflows, or vanishes in the unit conversion, is bad too.
+            t = v * self.scale if self.scale != 1.0 else v.copy()
             full = v if self.prev_raw is None else np.concatenate(([self.prev_raw], v))
-            back = np.flatnonzero(~(np.diff(full) > 0))
+            full_s = t if self.prev_s is None else np.concatenate(([self.prev_s], t))
+            with np.errstate(over="ignore", invalid="ignore"):
+                step = np.diff(full_s)
+            back = np.flatnonzero(~((step > 0) & np.isfinite(step)))
             if back.size:
                 k = int(back[0])
                 j = k + (0 if self.prev_raw is None else -1) + 1
-                self._fail(f"time does not increase ({_fmt(full[k + 1])} after {_fmt(full[k])})", j, raw)
-            self.prev_raw = float(v[-1])
-            return v * self.scale if self.scale != 1.0 else v.copy()
-        if np.any(v != np.floor(v)) or np.any(v < 0):
-            j = int(np.argmax((v != np.floor(v)) | (v < 0)))
+                a, b = _fmt(full[k + 1]), _fmt(full[k])
+                if step[k] > 0:
+                    self._fail(f"time step too long to be a number ({a} after {b})", j, raw)
+                if full[k + 1] > full[k]:
+                    self._fail(f"time step too short to be told in seconds ({a} after {b})", j, raw)
+                self._fail(f"time does not increase ({a} after {b})", j, raw)
+            self.prev_raw, self.prev_s = float(v[-1]), float(t[-1])
+            return t
+        bad = (v != np.floor(v)) | (v < 0) | (v >= 2.0 ** 53)
+        if np.any(bad):
+            j = int(np.argmax(bad))
             self._fail(f"{self.column} is not a counter: {_fmt(v[j])}", j, raw)
         mod = self._MODULUS[self.kind]
         r = v.astype(np.int64)
@@ -615,6 +653,7 @@ class _Clock:
 class _Sniff:
     skip: int                  # lines before the column header
     comments: List[str]        # the comment lines among them
+    comment_lines: List[int]   # their 1-based line numbers
     header: str                # the column header line
     sep: str                   # delimiter for pandas
     decimal: str
@@ -647,13 +686,14 @@ def _sniff_text(path, encoding) -> _Sniff:
         raise RecordingError(path, f"cannot read the file ({exc.strerror or exc})") from None
     if size == 0 or not head.strip():
         raise RecordingError(path, "empty file")
-    lines = head.splitlines()
-    comments, skip, header = [], 0, None
+    lines = head.split("\n")          # as readline() and pandas split (newlines are translated)
+    comments, comment_lines, skip, header = [], [], 0, None
     for i, line in enumerate(lines):
         s = line.strip()
         if not s or s.startswith("//") or s.startswith("#"):
             if s:
                 comments.append(s)
+                comment_lines.append(i + 1)
             continue
         skip, header = i, line
         break
@@ -675,8 +715,8 @@ def _sniff_text(path, encoding) -> _Sniff:
         decimal = ","
     keys = {_key(n) for n in re.split(r"[\t;,\s]+", header)}
     xsens = any(c.startswith("//") for c in comments) or bool(keys & {"packetcounter", "sampletimefine"})
-    return _Sniff(skip=skip, comments=comments, header=header, sep=sep, decimal=decimal, xsens=xsens,
-                  data_lines=data)
+    return _Sniff(skip=skip, comments=comments, comment_lines=comment_lines, header=header, sep=sep,
+                  decimal=decimal, xsens=xsens, data_lines=data)
 
 
 def _count_fields(line: str, sep: str) -> int:
@@ -714,6 +754,32 @@ def _line_number(path, offset) -> int:
     return newlines + 1
 
 
+class _LineCursor:
+    """The lines of a text file by their 1-based number, read forward (numbers must not decrease)."""
+
+    def __init__(self, path, encoding):
+        self.path, self.encoding = path, encoding
+        self.fh, self.number, self.text = None, 0, ""
+
+    def line(self, number) -> str:
+        if self.fh is None:
+            self.fh = _open_text(self.path, self.encoding)
+        while self.number < number:
+            self.text = self.fh.readline()
+            self.number += 1
+            if not self.text:
+                break
+        return self.text
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.fh is not None:
+            self.fh.close()
+        return False
+
+
 class _TextSource:
     """Generic CSV/TSV and Xsens MT Manager exports, read with pandas."""
 
@@ -737,7 +803,9 @@ class _TextSource:
             with _open_text(path, self.encoding) as fh:
                 for _ in range(sn.skip):
                     fh.readline()
-                sample = pd.read_csv(fh, nrows=1000, **self.read_kw)
+                with warnings.catch_warnings():       # rows longer than the header: see chunks()
+                    warnings.simplefilter("ignore", pd.errors.ParserWarning)
+                    sample = pd.read_csv(fh, nrows=1000, **self.read_kw)
         except (pd.errors.ParserError, ValueError) as exc:
             raise self._parser_error(exc) from None
         except pd.errors.EmptyDataError:
@@ -746,7 +814,7 @@ class _TextSource:
         self.names = names
         numeric = {str(c) for c in sample.columns if sample[c].dtype.kind in "fiub"}
         empty = {str(c) for c in sample.columns if len(sample) and sample[c].isna().all()}
-        self.meta = self._header_meta(sn.comments) if self.xsens else {}
+        self.meta = self._header_meta(sn.comments, sn.comment_lines) if self.xsens else {}
         defaults = {"gyr": ("rad/s", "Xsens export"), "acc": ("m/s2", "Xsens export"),
                     "mag": ("a.u.", "Xsens export")} if self.xsens else None
         self.layout = _detect(path, names, opts, xsens=self.xsens, numeric=numeric, empty=empty,
@@ -754,22 +822,30 @@ class _TextSource:
         self.rate_hz = self.meta.get("rate_hz")
         self.reference_frame = self.meta.get("frame", "ENU")
         self.name = Path(path).stem
+        L = self.layout
+        used = set(L.roles.values()) | set(L.extra.values()) | set(L.euler or ()) | ({L.time[0]} if L.time else set())
+        # Fields a row needs: pandas fills the fields missing from a short row with NaN, as if empty.
+        self.need = max((i + 1 for i, n in enumerate(names) if n in used), default=0)
         self._check_last_line()
 
     # -- header and errors ------------------------------------------------------------------
-    def _header_meta(self, comments) -> dict:
+    def _header_meta(self, comments, lines) -> dict:
         meta = {}
-        for c in comments:
+        for c, line in zip(comments, lines):
             text = c.lstrip("/#").strip()
             m = re.match(r"update\s*rate\s*:\s*([0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*(hz)?", text, re.I)
             if m:
-                meta["rate_hz"] = float(m.group(1))
+                rate = float(m.group(1))
+                if not (math.isfinite(rate) and rate > 0):
+                    raise RecordingError(self.path, f"the update rate in the header is not a positive number: "
+                                                    f"{m.group(1)!r}", line=line)
+                meta["rate_hz"] = rate
             m = re.match(r"coordinate\s*system\s*:\s*(\w+)", text, re.I)
             if m:
                 frame = m.group(1).upper()
                 if frame not in FRAMES:
                     raise RecordingError(self.path, f"unknown coordinate system {m.group(1)!r} in the header "
-                                                    f"(known: {', '.join(FRAMES)})")
+                                                    f"(known: {', '.join(FRAMES)})", line=line)
                 meta["frame"] = frame
         return meta
 
@@ -781,8 +857,61 @@ class _TextSource:
                                   line=self.sniff.skip + int(m.group(2)))
         m = re.search(r"line (\d+)", msg)
         line = self.sniff.skip + int(m.group(1)) if m else None
+        m = re.search(r"starting at row (\d+)", msg)           # an unclosed quote: rows count from 0
+        if m and line is None:
+            line = self.sniff.skip + int(m.group(1)) + 1
         return RecordingError(self.path, f"cannot parse the file: {msg.splitlines()[-1] if msg else exc!r}",
                               line=line)
+
+    def _check_short_rows(self, df, lines, cursor):
+        """RecordingError for a row with fewer fields than the columns in use (pandas fills them with
+        NaN): only the rows whose last column in use is empty are looked at again in the file."""
+        cand = df[self.names[self.need - 1]].isna().to_numpy()
+        for line_no in lines[cand]:
+            self._check_fields(cursor.line(int(line_no)), int(line_no), long=False)
+
+    def _check_fields(self, text, line_no, long=True):
+        """RecordingError for a line with fewer fields than the columns in use or (``long``) with more
+        fields than the header, beyond empty ones (a trailing delimiter)."""
+        sep = self.sniff.sep
+        text = text.rstrip("\r\n")
+        got = _count_fields(text, sep)
+        want = _count_fields(self.sniff.header, sep)
+        if got < self.need and text:
+            raise RecordingError(self.path, f"too few fields ({got}; the header has {want})", line=line_no)
+        if long and got > want and (sep == r"\s+" or _count_fields(text.rstrip(sep + " "), sep) > want):
+            if sep != r"\s+":                      # count again, minding quotes
+                import csv
+
+                try:
+                    fields = next(csv.reader([text], delimiter=sep))
+                except csv.Error:                    # a NUL byte before Python 3.11
+                    fields = text.split(sep)
+                got = len(fields)
+                if not any(f.strip() for f in fields[want:]):
+                    return
+            raise RecordingError(self.path, f"too many fields ({got}; the header has {want})", line=line_no)
+
+    def _lost_fields(self, reader) -> Iterator[tuple]:
+        """``(chunk, lost)`` for the chunks of a pandas reader; ``lost``: pandas warned that it dropped
+        fields beyond the header's, which ``index_col=False`` does, silently but for a ParserWarning,
+        in every row once a row is longer than the header (made for a trailing delimiter)."""
+        import pandas as pd
+
+        it = iter(reader)
+        while True:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                df = next(it, None)
+            lost = False
+            for w in caught:
+                if issubclass(w.category, pd.errors.ParserWarning) and "index_col=False" in str(w.message):
+                    lost = True
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            if df is None:
+                return
+            yield df, lost
 
     def _check_last_line(self):
         last, offset = _last_line(self.path)
@@ -811,19 +940,26 @@ class _TextSource:
         import pandas as pd
 
         L = self.layout
-        with _open_text(self.path, self.encoding) as fh:
+        cursor = _LineCursor(self.path, self.encoding)
+        with _open_text(self.path, self.encoding) as fh, cursor:
             for _ in range(self.sniff.skip):
                 fh.readline()
             try:
                 reader = pd.read_csv(fh, chunksize=chunk_samples or _DEFAULT_CHUNK, **self.read_kw)
                 start = 0
-                for df in reader:
+                for df, lost in self._lost_fields(reader):
+                    if lost and len(df):              # every line again: too long, or too short
+                        for line_no in range(self.header_line + 1 + int(df.index[0]),
+                                             self.header_line + 2 + int(df.index[-1])):
+                            self._check_fields(cursor.line(line_no), line_no)
                     blank = df.isna().all(axis=1).to_numpy()
                     if blank.any():
                         df = df[~blank]
                     if len(df) == 0:
                         continue
                     lines = self.header_line + 1 + df.index.to_numpy()
+                    if self.need and not lost:
+                        self._check_short_rows(df, lines, cursor)
                     raw = {"n": len(df), "lines": lines, "start": start}
                     start += len(df)
 
@@ -848,8 +984,7 @@ class _TextSource:
                     else:
                         raw["mask"] = None
                     raw["time"] = get(L.time[0]) if L.time else None
-                    raw["extra"] = {k: pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=np.float64)
-                                    for k, c in L.extra.items()}
+                    raw["extra"] = {k: get(c) for k, c in L.extra.items()}
                     yield raw
             except (pd.errors.ParserError, UnicodeDecodeError) as exc:
                 raise self._parser_error(exc) from None
@@ -894,7 +1029,7 @@ class _ParquetSource:
         try:
             self.pf = pq.ParquetFile(str(path))
         except (OSError, pa.ArrowException) as exc:
-            raise RecordingError(path, f"not a readable Parquet file ({exc})") from None
+            raise RecordingError(path, f"not a readable Parquet file ({_one_line(exc)})") from None
         schema = self.pf.schema_arrow
         names = list(schema.names)
         self.names = names
@@ -904,6 +1039,9 @@ class _ParquetSource:
                 meta = json.loads(schema.metadata[b"coahrs"].decode())
             except ValueError:
                 meta = {}
+        meta = meta if isinstance(meta, dict) else {}
+        if meta.get("kind") == "recording":
+            _check_parquet_meta(path, meta)
         self.meta = meta
         numeric = {f.name for f in schema if pa.types.is_integer(f.type) or pa.types.is_floating(f.type)
                    or pa.types.is_boolean(f.type)}
@@ -929,17 +1067,32 @@ class _ParquetSource:
         if self.layout.time and self.layout.time[0] not in numeric:
             col = self.layout.time[0]
             raise RecordingError(path, f"not a number column ({schema.field(col).type})", column=col)
-        self.rate_hz = meta.get("rate_hz")
+        for col in self.layout.extra.values():
+            if col not in numeric:
+                raise RecordingError(path, f"not a number column ({schema.field(col).type})", column=col)
+        rate = meta.get("rate_hz")
+        self.rate_hz = None if rate is None else _file_rate(path, rate, "rate_hz in the coahrs metadata")
         self.reference_frame = meta.get("reference_frame", "ENU")
-        self.name = meta.get("name", Path(path).stem)
+        self.name = str(meta.get("name", Path(path).stem))
         self.mag_unit = meta.get("units", {}).get("mag")
+
+    def _batches(self, size, columns):
+        """The record batches, one reader per row group: one reader over the whole file keeps the
+        data of every row group it has read (pyarrow 26), so the memory grew with the file."""
+        import pyarrow as pa
+
+        try:
+            for group in range(self.pf.num_row_groups):
+                yield from self.pf.iter_batches(batch_size=size, columns=columns, row_groups=[group])
+        except (OSError, pa.ArrowException) as exc:    # data pages that do not decode
+            raise RecordingError(self.path, f"not a readable Parquet file ({_one_line(exc)})") from None
 
     def chunks(self, chunk_samples) -> Iterator[dict]:
         L = self.layout
         wanted = list(dict.fromkeys(list(L.roles.values()) + list(L.extra.values())
                                     + ([L.time[0]] if L.time else [])))
         start = 0
-        for batch in self.pf.iter_batches(batch_size=chunk_samples or _DEFAULT_CHUNK, columns=wanted):
+        for batch in self._batches(chunk_samples or _DEFAULT_CHUNK, wanted):
             if batch.num_rows == 0:
                 continue
             names = batch.schema.names
@@ -965,7 +1118,45 @@ class _ParquetSource:
         return RecordingError(self.path, "no samples")
 
 
+def _one_line(exc) -> str:
+    text = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)   # no repr quotes
+    return " ".join(text.split()) or type(exc).__name__
+
+
+def _check_parquet_meta(path, meta) -> None:
+    """RecordingError for coahrs metadata of a recording that :func:`write_recording` cannot have written."""
+    def fail(what):
+        raise RecordingError(path, f"the coahrs metadata is malformed: {what}")
+
+    def str_map(key):
+        v = meta.get(key, {})
+        if not (isinstance(v, dict) and all(isinstance(a, str) and isinstance(b, str) for a, b in v.items())):
+            fail(f"{key!r} must map names to names; got {_short(v)}")
+        return v
+
+    cols = str_map("columns")
+    str_map("extra")
+    units = str_map("units")
+    bad = [r for r in cols if r not in ROLES]
+    if bad:
+        fail(f"unknown role {bad[0]!r} in 'columns'")
+    for group, parts in (("gyr", "xyz"), ("acc", "xyz"), ("mag", "xyz"), ("quat", "wxyz")):
+        have = [f"{group}_{p}" in cols for p in parts]
+        if (group in ("gyr", "acc") or any(have)) and not all(have):
+            fail(f"'columns' lacks the {_GROUP_TITLE[group]} ({', '.join(f'{group}_{p}' for p in parts)})")
+    for group, known in (("gyr", _GYR_SCALE), ("acc", _ACC_SCALE)):
+        if units.get(group, next(iter(known))) not in known:
+            fail(f"unknown {_GROUP_TITLE[group]} unit {units[group]!r}")
+    if meta.get("reference_frame", "ENU") not in FRAMES:
+        fail(f"'reference_frame' must be one of {', '.join(FRAMES)}; got {_short(meta['reference_frame'])}")
+
+
 _BROAD_DATASETS = ("imu_gyr", "imu_acc", "imu_mag", "opt_quat", "movement")
+# What h5py raises for a damaged file once it is open (KeyError: an object header that does not
+# decode; OSError: a chunk that does not decompress; RuntimeError, ValueError: other damage).
+_HDF5_ERRORS = (KeyError, OSError, RuntimeError, ValueError, TypeError)
+# What reading a damaged .npz (a zip of .npy files) raises.
+_NPZ_ERRORS = (OSError, ValueError, EOFError, KeyError, RuntimeError, zipfile.BadZipFile, zlib.error, lzma.LZMAError)
 
 
 class _BroadSource:
@@ -981,22 +1172,13 @@ class _BroadSource:
             f = h5py.File(path, "r")
         except OSError as exc:
             raise RecordingError(path, f"not a readable HDF5 file ({exc})") from None
-        with f:
-            missing = [k for k in _BROAD_DATASETS if k not in f]
-            if missing or "sampling_rate" not in f.attrs:
-                what = ", ".join(missing + ([] if "sampling_rate" in f.attrs else ["attribute sampling_rate"]))
-                raise RecordingError(path, f"not a BROAD trial, missing {what}")
-            self.n = int(f["imu_gyr"].shape[0])
-            shapes = {"imu_gyr": 3, "imu_acc": 3, "imu_mag": 3, "opt_quat": 4}
-            for key in _BROAD_DATASETS:
-                ds = f[key]
-                want = (self.n, shapes[key]) if key in shapes else (self.n,)
-                if ds.shape != want:
-                    raise RecordingError(path, f"dataset {key} has shape {ds.shape}, expected {want}")
-            self.rate_hz = float(f.attrs["sampling_rate"])
-            self.extra_keys = [k for k in f if k not in _BROAD_DATASETS and isinstance(f[k], h5py.Dataset)
-                               and f[k].shape[:1] == (self.n,) and f[k].ndim <= 2 and f[k].dtype.kind in "fiub"]
-            self.extra_width = {k: (f[k].shape[1] if f[k].ndim == 2 else 0) for k in self.extra_keys}
+        try:
+            with f:
+                self._check(f, h5py)
+        except RecordingError:
+            raise
+        except _HDF5_ERRORS as exc:     # a damaged object header, B-tree or heap
+            raise RecordingError(path, f"not a readable HDF5 file ({_one_line(exc)})") from None
         g, a = opts.get("gyr_unit"), opts.get("acc_unit")
         self.layout = _Layout(roles={}, units={"gyr": (g, "option") if g else ("rad/s", "file"),
                                                "acc": (a, "option") if a else ("m/s2", "file")})
@@ -1004,7 +1186,39 @@ class _BroadSource:
         self.name = Path(path).stem
         self.mag_unit = "uT"
 
+    def _check(self, f, h5py):
+        path = self.path
+        missing = [k for k in _BROAD_DATASETS if k not in f]
+        if missing or "sampling_rate" not in f.attrs:
+            what = ", ".join(missing + ([] if "sampling_rate" in f.attrs else ["attribute sampling_rate"]))
+            raise RecordingError(path, f"not a BROAD trial, missing {what}")
+        shapes = {"imu_gyr": 3, "imu_acc": 3, "imu_mag": 3, "opt_quat": 4}
+        for key in _BROAD_DATASETS:
+            ds = f[key]
+            if not isinstance(ds, h5py.Dataset):
+                raise RecordingError(path, f"{key} is a {type(ds).__name__.lower()}, not a dataset")
+            if ds.dtype.kind not in ("biuf" if key == "movement" else "iuf"):
+                raise RecordingError(path, f"dataset {key} does not hold numbers (dtype {ds.dtype})")
+            if key == "imu_gyr":
+                self.n = int(ds.shape[0]) if ds.ndim else -1
+            want = (self.n, shapes[key]) if key in shapes else (self.n,)
+            if ds.shape != want:
+                raise RecordingError(path, f"dataset {key} has shape {ds.shape}, expected "
+                                           f"{want if self.n >= 0 else '(N, 3)'}")
+        self.rate_hz = _file_rate(path, f.attrs["sampling_rate"], "attribute sampling_rate")
+        self.extra_keys = [k for k in f if k not in _BROAD_DATASETS and isinstance(f[k], h5py.Dataset)
+                           and f[k].shape[:1] == (self.n,) and f[k].ndim <= 2 and f[k].dtype.kind in "fiub"]
+        self.extra_width = {k: (f[k].shape[1] if f[k].ndim == 2 else 0) for k in self.extra_keys}
+
     def chunks(self, chunk_samples) -> Iterator[dict]:
+        try:
+            yield from self._chunks(chunk_samples)
+        except RecordingError:
+            raise
+        except _HDF5_ERRORS as exc:     # data chunks that do not decompress
+            raise RecordingError(self.path, f"not a readable HDF5 file ({_one_line(exc)})") from None
+
+    def _chunks(self, chunk_samples) -> Iterator[dict]:
         import h5py
 
         step = chunk_samples or max(self.n, 1)
@@ -1051,8 +1265,8 @@ class _NpzSource:
             raise ValueError("columns= applies to CSV, Xsens and Parquet files only")
         try:
             d = np.load(path, allow_pickle=False)
-        except (OSError, ValueError, EOFError) as exc:
-            raise RecordingError(path, f"not a readable .npz file ({exc})") from None
+        except _NPZ_ERRORS as exc:
+            raise RecordingError(path, f"not a readable .npz file ({_one_line(exc)})") from None
         if not hasattr(d, "files"):
             raise RecordingError(path, "not a readable .npz file (a single .npy array)")
         with d:
@@ -1061,26 +1275,39 @@ class _NpzSource:
                 raise RecordingError(path, f"not a coahrs recording, missing {', '.join(missing)}")
             try:
                 arrays = {k: d[k] for k in d.files}
-            except (OSError, ValueError, EOFError) as exc:
-                raise RecordingError(path, f"not a readable .npz file ({exc})") from None
+            except _NPZ_ERRORS as exc:
+                raise RecordingError(path, f"not a readable .npz file ({_one_line(exc)})") from None
         self.arrays = arrays
         self.n = int(arrays["gyr"].shape[0]) if arrays["gyr"].ndim == 2 else -1
         for key, width in (("gyr", 3), ("acc", 3), ("mag", 3), ("reference", 4), ("mask", 0), ("t_s", 0)):
             if key in arrays:
+                if arrays[key].dtype.kind not in ("biuf" if key == "mask" else "iuf"):
+                    raise RecordingError(path, f"array {key} does not hold numbers (dtype {arrays[key].dtype})")
                 want = (self.n, width) if width else (self.n,)
                 if arrays[key].shape != want:
                     raise RecordingError(path, f"array {key} has shape {arrays[key].shape}, expected "
                                                f"{want if self.n >= 0 else '(N, 3)'}")
+        for key, v in arrays.items():
+            if key.startswith("extra.") and (v.dtype.kind not in "biuf" or v.shape[:1] != (self.n,)):
+                raise RecordingError(path, f"array {key} must be numbers, one row per sample ({self.n}); got "
+                                           f"dtype {v.dtype}, shape {v.shape}")
         try:
             units = dict(json.loads(str(arrays["units"]))) if "units" in arrays else {}
         except (ValueError, TypeError):
             raise RecordingError(path, "the units entry is not a JSON object") from None
+        for group, known in (("gyr", _GYR_SCALE), ("acc", _ACC_SCALE), ("mag", None)):
+            u = units.get(group)
+            if u is not None and (not isinstance(u, str) or (known is not None and u not in known)):
+                raise RecordingError(path, f"the units entry gives an unknown {_GROUP_TITLE[group]} unit {u!r}")
         g, a = opts.get("gyr_unit"), opts.get("acc_unit")
         self.layout = _Layout(roles={}, units={"gyr": (g, "option") if g else (units.get("gyr", "rad/s"), "file"),
                                                "acc": (a, "option") if a else (units.get("acc", "m/s2"), "file")},
                               time=("t_s", "plain", 1.0) if "t_s" in arrays else None)
-        self.rate_hz = float(arrays["rate_hz"])
+        self.rate_hz = _file_rate(path, arrays["rate_hz"], "rate_hz")
         self.reference_frame = str(arrays["reference_frame"]) if "reference_frame" in arrays else "ENU"
+        if self.reference_frame not in FRAMES:
+            raise RecordingError(path, f"reference_frame must be one of {', '.join(FRAMES)}; got "
+                                       f"{_short(self.reference_frame)}")
         self.name = str(arrays["name"]) if "name" in arrays else Path(path).stem
         self.mag_unit = units.get("mag")
         self.extra = {k[len("extra."):]: v for k, v in arrays.items() if k.startswith("extra.")}
@@ -1094,9 +1321,12 @@ class _NpzSource:
             def cut(key):
                 return a[key][i:j] if key in a else None
 
+            mask = cut("mask")
+            if mask is not None and mask.dtype != bool:    # numbers: nonzero counts, as in a CSV
+                mask = np.nan_to_num(mask.astype(np.float64), nan=0.0) != 0
             yield {"n": j - i, "lines": None, "start": i, "time": cut("t_s"),
                    "gyr": cut("gyr"), "acc": cut("acc"), "mag": cut("mag"), "reference": cut("reference"),
-                   "mask": cut("mask"), "extra": {k: v[i:j] for k, v in self.extra.items()}}
+                   "mask": mask, "extra": {k: v[i:j] for k, v in self.extra.items()}}
 
     def no_data(self) -> RecordingError:
         return RecordingError(self.path, "no samples")
@@ -1253,7 +1483,12 @@ class _Reader:
             if t.size < 2:
                 raise RecordingError(self.src.path, "a single sample: cannot infer the sampling rate from the time "
                                                     "stamps; pass rate_hz (--rate-hz)")
-            self.rate = float(1.0 / np.median(np.diff(t)))
+            step = float(np.median(np.diff(t)))
+            with np.errstate(over="ignore", divide="ignore"):
+                self.rate = float(1.0 / step)
+            if not (math.isfinite(self.rate) and self.rate > 0):
+                raise RecordingError(self.src.path, f"cannot infer the sampling rate from the time stamps (median "
+                                                    f"step {step:.3g} s); pass rate_hz (--rate-hz)")
         out, t_before = [], None
         nbuf = sum(p["n"] for p in buffer)
         for part in buffer:
@@ -1390,7 +1625,9 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     semicolon (with decimal comma where the data have one), tab or whitespace, taken from the
     header line.  Names are matched case-insensitively, ignoring ``_``, spaces and dots, with an
     optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go
-    to ``extra`` as float64.  Blank lines are skipped.
+    to ``extra`` as float64 (text in one of them later in the file is an error, as in any column
+    read).  Blank lines are skipped; every other row has the header's fields (a trailing
+    delimiter is fine), an empty cell being a missing value (NaN).
     """
     opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit)
     src = _open_source(path, format, opts)
@@ -1968,73 +2205,13 @@ def read_orientation(path) -> dict:
     suffix = Path(path).suffix.lower()
     if not os.path.exists(path):
         raise RecordingError(path, "no such file")
-    frame, rate, cols = None, None, {}
+    if os.path.isdir(path):
+        raise RecordingError(path, "is a folder, not a file")
+    lines = None
     if suffix in (".csv", ".tsv", ".txt"):
-        import pandas as pd
-
-        comments = []
-        with _open_text(path) as fh:
-            head = fh.read(1 << 16)
-        if not head.strip():
-            raise RecordingError(path, "empty file")
-        for line in head.splitlines():
-            if line.startswith("#"):
-                comments.append(line)
-            else:
-                break
-        for c in comments:
-            m = re.search(r"frame\s*=\s*(\w+)", c)
-            if m and m.group(1).upper() in FRAMES:
-                frame = m.group(1).upper()
-            m = re.search(r"rate_hz\s*=\s*([0-9.eE+-]+)", c)
-            if m:
-                rate = float(m.group(1))
-        kw = dict(sep="," if suffix == ".csv" else None, index_col=False, skip_blank_lines=True,
-                  engine="c" if suffix == ".csv" else "python")
-        try:
-            with _open_text(path) as fh:
-                for _ in comments:
-                    fh.readline()
-                _require_orientation_columns(path, [str(c) for c in pd.read_csv(fh, nrows=0, **kw).columns])
-                fh.seek(0)
-                for _ in comments:
-                    fh.readline()
-                df = pd.read_csv(fh, **kw)
-        except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
-            raise RecordingError(path, f"cannot parse the file: {str(exc).strip().splitlines()[-1]}") from None
-        header_line = len(comments) + 1
-        for c in df.columns:
-            s = df[c]
-            if s.dtype.kind not in "fiub":
-                v = pd.to_numeric(s, errors="coerce")
-                bad = v.isna().to_numpy() & s.notna().to_numpy()
-                if bad.any():
-                    j = int(np.argmax(bad))
-                    raise RecordingError(path, f"not a number: {str(s.iloc[j]).strip()!r}",
-                                         line=header_line + 1 + int(df.index[j]), column=str(c))
-                s = v
-            cols[str(c)] = s.to_numpy(dtype=np.float64)
+        frame, rate, cols, lines = _read_orientation_text(path, suffix)
     elif suffix in (".parquet", ".pq"):
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        try:
-            _require_orientation_columns(path, pq.read_schema(path).names)
-            table = pq.read_table(path)
-        except (OSError, pa.ArrowException) as exc:
-            raise RecordingError(path, f"not a readable Parquet file ({exc})") from None
-        md = table.schema.metadata or {}
-        if b"coahrs" in md:
-            try:
-                meta = json.loads(md[b"coahrs"].decode())
-            except ValueError:
-                meta = {}
-            frame, rate = meta.get("frame"), meta.get("rate_hz")
-        for name in table.column_names:
-            col = table.column(name)
-            if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
-                raise RecordingError(path, f"not a number column ({col.type})", column=name)
-            cols[name] = _arrow_np(col.combine_chunks() if col.num_chunks != 1 else col.chunk(0))
+        frame, rate, cols = _read_orientation_parquet(path)
     elif suffix in (".h5", ".hdf5"):
         import h5py
 
@@ -2042,18 +2219,26 @@ def read_orientation(path) -> dict:
             f = h5py.File(path, "r")
         except OSError as exc:
             raise RecordingError(path, f"not a readable HDF5 file ({exc})") from None
-        with f:
-            frame = f.attrs.get("frame")
-            frame = frame.decode() if isinstance(frame, bytes) else (str(frame) if frame is not None else None)
-            rate = float(f.attrs["rate_hz"]) if "rate_hz" in f.attrs else None
-            order = json.loads(f.attrs["columns"]) if "columns" in f.attrs else list(f.keys())
-            _require_orientation_columns(path, [k for k in order if k in f])
-            for name in order:
-                if name in f and isinstance(f[name], h5py.Dataset) and f[name].ndim == 1:
-                    cols[name] = np.asarray(f[name][:], dtype=np.float64)
+        try:
+            with f:
+                frame, rate, cols = _read_orientation_hdf5(path, f, h5py)
+        except RecordingError:
+            raise
+        except _HDF5_ERRORS as exc:
+            raise RecordingError(path, f"not a readable HDF5 file ({_one_line(exc)})") from None
     else:
         raise RecordingError(path, f"unknown orientation file type {suffix or '(no suffix)'!r} "
                                    f"(.csv, .parquet, .h5, .hdf5)")
+    n = cols["time_s"].shape[0]
+    for name, v in cols.items():
+        if v.shape != (n,):
+            raise RecordingError(path, f"{v.shape[0]} values, but time_s has {n}", column=name)
+    bad = ~np.isfinite(cols["time_s"])
+    if bad.any():
+        j = int(np.argmax(bad))
+        if lines is not None:
+            raise RecordingError(path, "time is missing or not finite", line=int(lines[j]), column="time_s")
+        raise RecordingError(path, f"time is missing or not finite at sample {j + 1}", column="time_s")
     quat = np.column_stack([cols.pop(c) for c in ("q_w", "q_x", "q_y", "q_z")])
     if all(c in cols for c in ("roll_deg", "pitch_deg", "yaw_deg")):
         euler = np.column_stack([cols.pop(c) for c in ("roll_deg", "pitch_deg", "yaw_deg")])
@@ -2062,3 +2247,137 @@ def read_orientation(path) -> dict:
     out = {"time_s": cols.pop("time_s"), "quat": quat, "euler_deg": euler, "frame": frame, "rate_hz": rate}
     out.update(cols)
     return out
+
+
+def _orientation_frame(path, frame, line=None):
+    """``frame`` as stored in an orientation file: None, or one of FRAMES (else RecordingError)."""
+    if isinstance(frame, bytes):
+        frame = frame.decode("utf-8", errors="replace")
+    if frame is None or (isinstance(frame, str) and frame.upper() in FRAMES):
+        return None if frame is None else frame.upper()
+    raise RecordingError(path, f"the frame must be one of {', '.join(FRAMES)}; got {_short(frame)}", line=line)
+
+
+def _read_orientation_text(path, suffix):
+    import csv
+
+    import pandas as pd
+
+    frame, rate, comments = None, None, []
+    with _open_text(path) as fh:
+        head = fh.read(1 << 16)
+    if not head.strip():
+        raise RecordingError(path, "empty file")
+    for line in head.split("\n"):
+        if line.startswith("#"):
+            comments.append(line)
+        else:
+            break
+    for i, c in enumerate(comments):
+        m = re.search(r"frame\s*=\s*(\w+)", c)
+        if m:
+            frame = _orientation_frame(path, m.group(1), line=i + 1)
+        m = re.search(r"rate_hz\s*=\s*([0-9.eE+-]+)", c)
+        if m:
+            try:
+                rate = float(m.group(1))
+            except ValueError:
+                rate = math.nan
+            if not (math.isfinite(rate) and rate > 0):
+                raise RecordingError(path, f"rate_hz in the header is not a positive number: {m.group(1)!r}",
+                                     line=i + 1)
+    csv_file = suffix == ".csv"
+    kw = dict(sep="," if csv_file else None, index_col=False, skip_blank_lines=False,
+              engine="c" if csv_file else "python")
+    try:
+        with _open_text(path) as fh:
+            for _ in comments:
+                fh.readline()
+            names = [str(c) for c in pd.read_csv(fh, nrows=0, **kw).columns]
+    except (pd.errors.ParserError, ValueError, csv.Error) as exc:
+        raise RecordingError(path, f"cannot parse the file: {_one_line(exc)}") from None
+    _require_orientation_columns(path, names)
+    try:
+        with _open_text(path) as fh:
+            for _ in comments:
+                fh.readline()
+            df = pd.read_csv(fh, **kw)
+    except (pd.errors.ParserError, ValueError, csv.Error) as exc:
+        raise RecordingError(path, f"cannot parse the file: {_one_line(exc)}") from None
+    df = df[~df.isna().all(axis=1).to_numpy()]              # blank lines
+    header_line = len(comments) + 1
+    lines = header_line + 1 + df.index.to_numpy()
+    if csv_file and len(df.columns):
+        # pandas fills the fields missing from a short (cut) row with NaN, as if they were empty.
+        want = len(df.columns)
+        with _LineCursor(path, "utf-8-sig") as cursor:
+            for line_no in lines[df[df.columns[-1]].isna().to_numpy()]:
+                got = _count_fields(cursor.line(int(line_no)).rstrip("\r\n"), ",")
+                if got < want:
+                    raise RecordingError(path, f"too few fields ({got}; the header has {want})", line=int(line_no))
+    cols = {}
+    for c in df.columns:
+        s = df[c]
+        if s.dtype.kind not in "fiub":
+            v = pd.to_numeric(s, errors="coerce")
+            bad = v.isna().to_numpy() & s.notna().to_numpy()
+            if bad.any():
+                j = int(np.argmax(bad))
+                raise RecordingError(path, f"not a number: {str(s.iloc[j]).strip()!r}",
+                                     line=int(lines[j]), column=str(c))
+            s = v
+        cols[str(c)] = s.to_numpy(dtype=np.float64)
+    return frame, rate, cols, lines
+
+
+def _read_orientation_parquet(path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        _require_orientation_columns(path, pq.read_schema(path).names)
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise RecordingError(path, f"not a readable Parquet file ({_one_line(exc)})") from None
+    frame, rate, cols = None, None, {}
+    md = table.schema.metadata or {}
+    if b"coahrs" in md:
+        try:
+            meta = json.loads(md[b"coahrs"].decode())
+        except ValueError:
+            meta = {}
+        meta = meta if isinstance(meta, dict) else {}
+        frame = _orientation_frame(path, meta.get("frame"))
+        rate = None if meta.get("rate_hz") is None else _file_rate(path, meta["rate_hz"], "rate_hz in the metadata")
+    for name in table.column_names:
+        col = table.column(name)
+        if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
+            raise RecordingError(path, f"not a number column ({col.type})", column=name)
+        cols[name] = _arrow_np(col.combine_chunks() if col.num_chunks != 1 else col.chunk(0))
+    return frame, rate, cols
+
+
+def _read_orientation_hdf5(path, f, h5py):
+    frame = _orientation_frame(path, f.attrs.get("frame"))
+    rate = _file_rate(path, f.attrs["rate_hz"], "attribute rate_hz") if "rate_hz" in f.attrs else None
+    if "columns" in f.attrs:
+        try:
+            order = json.loads(f.attrs["columns"])
+        except (ValueError, TypeError):
+            order = None
+        if not (isinstance(order, list) and all(isinstance(c, str) for c in order)):
+            raise RecordingError(path, f"attribute columns is not a JSON list of column names: "
+                                       f"{_short(f.attrs['columns'])}")
+    else:
+        order = list(f.keys())
+    _require_orientation_columns(path, [k for k in order if k in f])
+    cols = {}
+    for name in order:
+        if name not in f:
+            continue
+        obj = f[name]
+        if isinstance(obj, h5py.Dataset) and obj.ndim == 1 and obj.dtype.kind in "iuf":
+            cols[name] = np.asarray(obj[:], dtype=np.float64)
+        elif name in ORIENTATION_COLUMNS[:5]:
+            raise RecordingError(path, "not a 1-D dataset of numbers", column=name)
+    return frame, rate, cols

@@ -63,7 +63,10 @@ def rmse_deg(err_rad, mask=None) -> float:
     x = np.asarray(err_rad, dtype=float)
     sel = np.isfinite(x)
     if mask is not None:
-        sel &= np.asarray(mask, dtype=bool)
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != x.shape:
+            raise ValueError(f"mask must be shaped {x.shape} like the errors, got shape {m.shape}")
+        sel &= m
     if not np.any(sel):
         return float("nan")
     return float(np.degrees(np.sqrt(np.mean(x[sel] ** 2))))
