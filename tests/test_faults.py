@@ -1,0 +1,731 @@
+"""Bad data: what the observer does with non-finite, zero, missing, slow, saturated or mistimed samples.
+
+Property tests (hypothesis, bounded) over simulated recordings (:mod:`coahrs.sim`, MTi-class noise
+and 1 °/s gyro bias at 100 Hz, kinds ``random``, ``human`` and ``robot``, both earth frames) with
+faults injected at random positions and lengths. What is checked (docs/robustness.md has the
+table):
+
+* every output quaternion is finite and of unit norm: within 1e-12 in float64, 1e-6 in float32;
+* flags are **sample-exact** — the bit is on every injected sample and on no clean one — for
+  BAD_GYR, NO_ACC, NO_MAG, BAD_DT, GAP, GYR_SATURATED, UNINITIALISED and INITIALISED, in the
+  causal variants. Exceptions, by construction of the code: BAD_GYR and BAD_DT are only tested
+  once the observer is initialised (the initialising sample uses neither gyro nor dt), so faults
+  are injected from sample 1 on; the offline variant ORs a backward pass whose gyro sample k is
+  ``−gyr[k+1]``, so there BAD_GYR is on the stretch *and the sample before it* (NO_ACC and NO_MAG
+  stay exact). SATURATED (eq. 13's switching term), REST and the *_DISTURBED flags depend on the
+  state, not on the sample, and are not asserted;
+* after a fault ends, the error against the truth returns below the clean run's worst error over
+  the same samples (plus a margin) within a stated time.
+
+Each bound carries the value measured with the defaults of 2026-12-12 (``python
+tests/test_faults.py`` reruns the measurements and prints them). Where the code does not do what
+docs/robustness.md would want, an ``xfail(strict=True)`` test states the requirement and the
+measured value, so that it turns into a failure (XPASS) once fixed.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import coahrs
+from coahrs import _core, sim
+from coahrs.metrics import attitude_errors
+
+# Values such as 1e300 overflow to inf when rounded to float32: that is the point.
+pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")
+
+RATE = 100.0
+DT = 1.0 / RATE
+KINDS = ("random", "human", "robot")
+SEEDS = (0, 1, 2)
+FRAMES = ("NED", "ENU")
+DTYPES = (np.float64, np.float32)
+NORM_TOL = {np.float64: 1e-12, np.float32: 1e-6}
+FLAG_DUR_S = 30.0               # recordings of the flag properties
+REC_DUR_S = 90.0                # recordings of the recovery and slow-magnetometer properties
+WARM_S = 5.0                    # start-up left out of the clean run's statistics
+
+prop = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+few = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+# ----------------------------------------------------------------------------------------------
+# Bounds, measured by `python tests/test_faults.py` (worst case over its random trials; the
+# property tests draw from the same distributions).
+# ----------------------------------------------------------------------------------------------
+
+# Recovery after a fault stretch that starts 10-20 s into a 90 s recording: from t seconds after
+# its last sample on, the worst inclination / heading error is at most the clean run's worst over
+# the same samples plus a margin. Stretch lengths (samples) per fault type:
+REC_LEN = {"gyr": (1, 20), "acc": (1, 300), "mag": (1, 300), "sat": (1, 300)}
+SAT_FRACTION = (0.5, 0.95)      # the range, as a fraction of the stretch's peak |omega_i|
+RECOVERY = {  # (variant, fault): (t_incl s, margin_incl deg, t_head s, margin_head deg)
+    # measured: worst excess at those times over 1400-2800 random trials (deg)
+    ("paper", "gyr"): (20.0, 1.0, 45.0, 1.0),     # incl 0.43, head 0.19 (1.58 at 30 s)
+    ("paper", "acc"): (15.0, 1.0, 20.0, 1.5),     # incl 0.40, head 0.91
+    ("paper", "mag"): (0.0, 1.0, 15.0, 0.5),      # incl 0.58, head 0.24
+    ("paper", "sat"): (15.0, 1.0, 30.0, 1.5),     # incl 0.25, head 0.78
+    ("extended", "gyr"): (45.0, 1.5, 60.0, 6.0),  # incl 0.64, head 3.57 (heading gain 0.026/s: slow,
+                                                  # and a perturbed bias estimate settles slowly)
+    ("extended", "mag"): (0.0, 0.5, 0.0, 0.5),    # incl 0.00, head 0.26
+}
+# Not in the property: the extended variant after an accelerometer outage (two xfail tests below:
+# bias step, filter restart) and after a gyro saturation episode (xfail: the error does not come
+# back within a minute).
+
+# Magnetometer slower than the gyro (every k-th row, NaN rows between), extended and offline:
+# RMS total error over [WARM_S, end] at most this above the full-rate run's. measured, k = 2..10:
+# extended 0.013, offline 0.007 (paper: up to 28.8, see the xfail test).
+SLOW_MAG_RMS_DEG = 0.05
+# Paper variant, 4x slower magnetometer: the requirement (xfail), and what is measured.
+PAPER_SLOW_MAG_REQ_DEG = 0.5    # measured: RMS 2.6-5.7 deg at full rate, 3.8-20.5 deg at 1/4 rate
+
+# After a gap: the error at the re-initialised sample equals the accelerometer/magnetometer-only
+# attitude's (TRIAD) error, to GAP_EQ_DEG (measured 2.7e-14). That error can be large (a sample
+# during linear acceleration: up to 47 deg on "human"); over the next GAP_AFTER_S the error stays
+# below max(that error, the clean run's worst) + GAP_START_MARGIN_DEG (measured excess: 2.60 worst
+# over 1600 trials, 99th percentile 1.4). Paper variant: from GAP_REC_S after the gap on, within
+# the clean run's worst over the same samples + GAP_REC_MARGIN_DEG (measured 1.27; 2.5 at 45 s,
+# 5.6 at 30 s: convergence from a large error is slow). The extended variant's heading takes
+# longer (measured excess up to 11 deg at 55 s, 32 at 30 s; not asserted).
+GAP_AFTER_S = 5.0
+GAP_START_MARGIN_DEG = 4.0
+GAP_REC_S = 55.0
+GAP_REC_MARGIN_DEG = 2.0
+GAP_EQ_DEG = 1e-9
+
+
+# ----------------------------------------------------------------------------------------------
+# Data
+# ----------------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=None)
+def recording(kind: str, seed: int, frame: str, duration_s: float) -> sim.Marg:
+    return sim.make_recording(kind, duration_s, RATE, frame=frame, seed=seed)
+
+
+@functools.lru_cache(maxsize=None)
+def clean_errors(kind, seed, frame, duration_s, variant):
+    """(inclination, heading, total) errors (deg) of the clean run."""
+    r = recording(kind, seed, frame, duration_s)
+    return errors_deg(coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=RATE, frame=frame, variant=variant), r)
+
+
+def errors_deg(quat, r):
+    e = attitude_errors(np.asarray(quat, dtype=float), r.quat)
+    return np.degrees(e.inclination), np.degrees(e.heading), np.degrees(e.total)
+
+
+def bits(flags, bit) -> np.ndarray:
+    return (np.asarray(flags) & np.uint32(bit)) != 0
+
+
+def assert_unit(quat, dtype):
+    q = np.asarray(quat, dtype=np.float64)
+    assert np.all(np.isfinite(q))
+    dev = np.abs(np.linalg.norm(q, axis=1) - 1.0)
+    assert dev.max() <= NORM_TOL[dtype], dev.max()
+
+
+def assert_exact(flags, bit, expected, name):
+    got = bits(flags, bit)
+    wrong = np.flatnonzero(got != expected)
+    assert wrong.size == 0, (f"{name}: flag wrong on {wrong.size} samples, first {wrong[:5]} "
+                             f"(expected {expected[wrong[:5]]})")
+
+
+recordings = st.tuples(st.sampled_from(KINDS), st.sampled_from(SEEDS), st.sampled_from(FRAMES))
+
+SENSOR_FAULTS = ("gyr_bad", "acc_bad", "acc_zero", "mag_bad", "mag_zero", "mag_missing", "mag_parallel")
+#: Non-finite values, and finite ones whose norm (or ω·dt angle) is not representable.
+GYR_VALUES = (np.nan, np.inf, -np.inf, 1e300)
+VEC_VALUES = (np.nan, np.inf, -np.inf, 1e200)
+
+
+@st.composite
+def sensor_faults(draw, n, max_faults=4, max_len=200):
+    """A list of (kind, start, length, axes, value) with start ≥ 1."""
+    out = []
+    for _ in range(draw(st.integers(1, max_faults))):
+        kind = draw(st.sampled_from(SENSOR_FAULTS))
+        start = draw(st.integers(1, n - 1))
+        length = draw(st.integers(1, max_len))
+        axes = draw(st.lists(st.integers(0, 2), min_size=1, max_size=3, unique=True))
+        value = draw(st.sampled_from(GYR_VALUES if kind == "gyr_bad" else VEC_VALUES))
+        out.append((kind, start, length, tuple(axes), value))
+    return out
+
+
+def inject(r, faults):
+    """Copies of gyr/acc/mag with the faults in, and the rows each sensor is unusable on."""
+    g, a, m = r.gyr.copy(), r.acc.copy(), r.mag.copy()
+    n = g.shape[0]
+    bad = {"gyr": np.zeros(n, bool), "acc": np.zeros(n, bool), "mag": np.zeros(n, bool)}
+    parallel = np.zeros(n, bool)
+    # Parallel magnetometer rows first (a later fault on the same row replaces them).
+    for kind, start, length, axes, value in sorted(faults, key=lambda f: f[0] != "mag_parallel"):
+        sl = slice(start, min(start + length, n))
+        if kind == "mag_parallel":
+            m[sl] = 0.05 * r.acc[sl]
+            parallel[sl] = True
+        elif kind in ("gyr_bad", "acc_bad", "mag_bad"):
+            arr = {"g": g, "a": a, "m": m}[kind[0]]
+            for ax in axes:
+                arr[sl, ax] = value
+            bad[kind[:3]][sl] = True
+        elif kind == "mag_missing":
+            m[sl] = np.nan
+            bad["mag"][sl] = True
+        else:  # zero vector
+            (a if kind == "acc_zero" else m)[sl] = 0.0
+            bad[kind[:3]][sl] = True
+    parallel &= ~bad["mag"]
+    # A magnetometer parallel to an unusable accelerometer is not known to be parallel: usable.
+    no_mag = bad["mag"] | (parallel & ~bad["acc"])
+    return g, a, m, bad, no_mag
+
+
+# ----------------------------------------------------------------------------------------------
+# 1. Non-finite and zero inputs: flags exact, output finite and unit.
+# ----------------------------------------------------------------------------------------------
+
+
+@prop
+@given(rec=recordings, variant=st.sampled_from(["paper", "extended"]), dtype=st.sampled_from(DTYPES),
+       data=st.data())
+def test_sensor_faults_are_flagged_exactly_and_the_output_stays_unit(rec, variant, dtype, data):
+    r = recording(*rec, FLAG_DUR_S)
+    faults = data.draw(sensor_faults(len(r)))
+    g, a, m, bad, no_mag = inject(r, faults)
+    est = coahrs.estimate(g, a, m, rate_hz=RATE, frame=rec[2], variant=variant, dtype=dtype, full_output=True)
+    assert_unit(est.quat, dtype)
+    assert_exact(est.flags, coahrs.FLAG_BAD_GYR, bad["gyr"], "BAD_GYR")
+    assert_exact(est.flags, coahrs.FLAG_NO_ACC, bad["acc"], "NO_ACC")
+    assert_exact(est.flags, coahrs.FLAG_NO_MAG, no_mag, "NO_MAG")
+    assert not np.any(bits(est.flags, coahrs.FLAG_UNINITIALISED | coahrs.FLAG_BAD_DT | coahrs.FLAG_GAP))
+    assert_exact(est.flags, coahrs.FLAG_INITIALISED, np.arange(len(r)) == 0, "INITIALISED")
+    if variant == "extended":
+        # No bias is learned from a sample without gyro, or without both accelerometer and
+        # magnetometer (the heading error alone feeds the vertical part): it is held exactly.
+        held = (bad["gyr"] | (bad["acc"] & no_mag))[1:]
+        b = np.asarray(est.gyr_bias, dtype=np.float64)
+        np.testing.assert_array_equal(b[1:][held], b[:-1][held])
+
+
+@few
+@given(rec=recordings, dtype=st.sampled_from(DTYPES), data=st.data())
+def test_offline_variant_with_sensor_faults(rec, dtype, data):
+    r = recording(*rec, FLAG_DUR_S)
+    faults = data.draw(sensor_faults(len(r)))
+    g, a, m, bad, no_mag = inject(r, faults)
+    q, flags = coahrs.estimate(g, a, m, rate_hz=RATE, frame=rec[2], variant="offline", dtype=dtype,
+                               return_flags=True)
+    assert_unit(q, dtype)
+    assert_exact(flags, coahrs.FLAG_NO_ACC, bad["acc"], "NO_ACC")
+    assert_exact(flags, coahrs.FLAG_NO_MAG, no_mag, "NO_MAG")
+    # Backward pass: its sample k carries −gyr[k+1], so the sample before a stretch is flagged too.
+    expected = bad["gyr"].copy()
+    expected[:-1] |= bad["gyr"][1:]
+    assert_exact(flags, coahrs.FLAG_BAD_GYR, expected, "BAD_GYR (offline)")
+
+
+def test_non_finite_gyro_holds_the_attitude_and_corrections_go_on():
+    """Paper variant: a NaN/Inf gyro sample is exactly a sample without rotation (zero rate)."""
+    r = recording("human", 0, "NED", FLAG_DUR_S)
+    for value in (np.nan, np.inf, 1e300):
+        g_bad, g_zero = r.gyr.copy(), r.gyr.copy()
+        g_bad[1000:1050, 1] = value
+        g_zero[1000:1050] = 0.0
+        q_bad, f = coahrs.estimate(g_bad, r.acc, r.mag, rate_hz=RATE, return_flags=True)
+        q_zero = coahrs.estimate(g_zero, r.acc, r.mag, rate_hz=RATE)
+        np.testing.assert_array_equal(q_bad, q_zero)
+        assert np.all(bits(f[1000:1050], coahrs.FLAG_BAD_GYR))
+        # The corrections still act: the attitude moves on the faulty samples.
+        assert np.all(np.any(q_bad[1000:1050] != q_bad[999:1049], axis=1))
+    # A finite rate whose angle ω·dt is representable is used, however absurd (no flag).
+    g = r.gyr.copy()
+    g[1000, 0] = 1e150
+    q, f = coahrs.estimate(g, r.acc, r.mag, rate_hz=RATE, return_flags=True)
+    assert not bits(f[1000], coahrs.FLAG_BAD_GYR)
+    assert_unit(q, np.float64)
+
+
+# ----------------------------------------------------------------------------------------------
+# 2. Recovery after a fault.
+# ----------------------------------------------------------------------------------------------
+
+
+def recovery_excess(variant, fault, rec, i0, length, axis, value, fraction, times):
+    """Worst error of the faulty run minus the clean run's worst, over [end + T, end of recording],
+    for each T in ``times``: (inclination excesses, heading excesses), deg."""
+    r = recording(*rec, REC_DUR_S)
+    g, a, m = r.gyr.copy(), r.acc.copy(), r.mag.copy()
+    i1 = i0 + length
+    kw = {}
+    if fault == "gyr":
+        g[i0:i1, axis] = value
+    elif fault == "acc":
+        a[i0:i1] = value
+    elif fault == "mag":
+        m[i0:i1] = value
+    else:  # the gyroscope saturates on the stretch: readings clipped at its range
+        rng = fraction * np.abs(g[i0:i1]).max()
+        g[i0:i1] = np.clip(g[i0:i1], -rng, rng)
+        kw["gyr_range_dps"] = np.degrees(rng)
+    q = coahrs.estimate(g, a, m, rate_hz=RATE, frame=rec[2], variant=variant, **kw)
+    fi, fh, _ = errors_deg(q, r)
+    ci, ch, _ = clean_errors(*rec, REC_DUR_S, variant)
+    out = []
+    for f_err, c_err in ((fi, ci), (fh, ch)):
+        out.append([f_err[i1 + int(round(t * RATE)):].max() - c_err[i1 + int(round(t * RATE)):].max()
+                    for t in times])
+    return out
+
+
+@prop
+@given(rec=recordings, variant=st.sampled_from(["paper", "extended"]), data=st.data())
+def test_error_returns_below_the_clean_bound_after_a_fault(rec, variant, data):
+    fault = data.draw(st.sampled_from([f for (v, f) in RECOVERY if v == variant]))
+    length = data.draw(st.integers(*REC_LEN[fault]))
+    i0 = data.draw(st.integers(int(10 * RATE), int(20 * RATE)))
+    axis = data.draw(st.integers(0, 2))
+    value = data.draw(st.sampled_from([np.nan, np.inf, 0.0] if fault != "gyr" else [np.nan, np.inf, -np.inf]))
+    fraction = data.draw(st.floats(*SAT_FRACTION))
+    t_incl, margin_incl, t_head, margin_head = RECOVERY[(variant, fault)]
+    xi, xh = recovery_excess(variant, fault, rec, i0, length, axis, value, fraction, [t_incl, t_head])
+    assert xi[0] <= margin_incl, (fault, length, xi[0])
+    assert xh[1] <= margin_head, (fault, length, xh[1])
+
+
+# ----------------------------------------------------------------------------------------------
+# 3. Magnetometer slower than the gyroscope, missing magnetometer: NaN rows.
+# ----------------------------------------------------------------------------------------------
+
+
+def slow_mag(m, k, phase=0):
+    out = np.full_like(m, np.nan)
+    out[phase::k] = m[phase::k]
+    return out
+
+
+@few
+@given(rec=recordings, variant=st.sampled_from(["extended", "offline"]), k=st.integers(2, 10))
+def test_a_slower_magnetometer_gives_nearly_the_full_rate_accuracy(rec, variant, k):
+    # The first sample carries a magnetometer reading (see the xfail test below for when it does not).
+    r = recording(*rec, REC_DUR_S)
+    m = slow_mag(r.mag, k)
+    q, f = coahrs.estimate(r.gyr, r.acc, m, rate_hz=RATE, frame=rec[2], variant=variant, return_flags=True)
+    assert_unit(q, np.float64)
+    assert_exact(f, coahrs.FLAG_NO_MAG, np.isnan(m[:, 0]), "NO_MAG")
+    w = int(WARM_S * RATE)
+    rms = np.sqrt(np.mean(errors_deg(q, r)[2][w:] ** 2))
+    rms_full = np.sqrt(np.mean(clean_errors(*rec, REC_DUR_S, variant)[2][w:] ** 2))
+    assert rms <= rms_full + SLOW_MAG_RMS_DEG, (rms, rms_full)
+
+
+@pytest.mark.xfail(strict=True, reason="both variants: when the first usable sample has no magnetometer the "
+                   "attitude is initialised 6D (heading arbitrary) and the first magnetometer sample does not "
+                   "re-initialise the heading; it converges at the heading gain's pace: human seed 0, 32.5 deg "
+                   "at the start, still 12.6 deg (paper) and 23.6 deg (extended) after 10 s")
+@pytest.mark.parametrize("variant", ["paper", "extended"])
+def test_first_sample_without_magnetometer_heading_converges_within_10_s(variant):
+    r = recording("human", 0, "NED", REC_DUR_S)
+    m = r.mag.copy()
+    m[0] = np.nan
+    h = errors_deg(coahrs.estimate(r.gyr, r.acc, m, rate_hz=RATE, variant=variant), r)[1]
+    h_clean = clean_errors("human", 0, "NED", REC_DUR_S, variant)[1]
+    assert h[int(10 * RATE):].max() <= h_clean[int(10 * RATE):].max() + 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="paper variant: the joint acc/mag correction steps over the "
+                   "accelerometer's interval only (no mag_elapsed), so a magnetometer at 1/k of the rate "
+                   "gets 1/k of the heading gain; measured RMS 2.6-5.7 deg at full rate, 3.8-20.5 deg at 1/4 rate "
+                   "(worst increase 16.8 deg)")
+def test_paper_slower_magnetometer_gives_nearly_the_full_rate_accuracy():
+    worst = 0.0
+    w = int(WARM_S * RATE)
+    for kind in KINDS:
+        for seed in SEEDS:
+            r = recording(kind, seed, "NED", REC_DUR_S)
+            q = coahrs.estimate(r.gyr, r.acc, slow_mag(r.mag, 4), rate_hz=RATE)
+            rms = np.sqrt(np.mean(errors_deg(q, r)[2][w:] ** 2))
+            rms_full = np.sqrt(np.mean(clean_errors(kind, seed, "NED", REC_DUR_S, "paper")[2][w:] ** 2))
+            worst = max(worst, rms - rms_full)
+    assert worst <= PAPER_SLOW_MAG_REQ_DEG, worst
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("variant", ["paper", "extended"])
+def test_nan_magnetometer_rows_in_batch_equal_streaming_without_magnetometer(variant, dtype):
+    r = recording("robot", 1, "NED", FLAG_DUR_S)
+    rng = np.random.default_rng(7)
+    m = r.mag.copy()
+    missing = np.zeros(len(r), bool)
+    for start in rng.integers(1, len(r) - 300, 12):
+        missing[start:start + rng.integers(1, 300)] = True
+    missing |= rng.random(len(r)) < 0.05
+    missing[0] = False
+    m[missing] = np.nan
+    q_batch, f_batch = coahrs.estimate(r.gyr, r.acc, m, rate_hz=RATE, variant=variant, dtype=dtype,
+                                       return_flags=True)
+    obs = coahrs.Observer(RATE, variant=variant, dtype=dtype)
+    q_stream = np.empty((len(r), 4))
+    f_stream = np.empty(len(r), np.uint32)
+    for i in range(len(r)):
+        q_stream[i] = obs.update(r.gyr[i].astype(dtype), r.acc[i].astype(dtype),
+                                 None if missing[i] else m[i].astype(dtype))
+        f_stream[i] = obs.flags
+    np.testing.assert_array_equal(q_batch.astype(np.float64), q_stream)
+    np.testing.assert_array_equal(f_batch, f_stream)
+    assert np.array_equal(bits(f_batch, coahrs.FLAG_NO_MAG), missing)
+
+
+# ----------------------------------------------------------------------------------------------
+# 4. Bad time steps: repeated timestamps, time going back, NaN/Inf dt, gaps.
+# ----------------------------------------------------------------------------------------------
+
+
+@prop
+@given(rec=recordings, variant=st.sampled_from(["paper", "extended"]), dtype=st.sampled_from(DTYPES),
+       positions=st.lists(st.integers(2, int(FLAG_DUR_S * RATE) - 2), min_size=1, max_size=8, unique=True),
+       kinds=st.lists(st.sampled_from(["repeat", "back"]), min_size=8, max_size=8),
+       back_s=st.floats(1e-4, 0.5))
+def test_repeated_or_backward_timestamps_are_skipped_exactly(rec, variant, dtype, positions, kinds, back_s):
+    r = recording(*rec, FLAG_DUR_S)
+    t = r.t_s.copy()
+    for p, kind in zip(sorted(positions), kinds):
+        t[p] = t[p - 1] if kind == "repeat" else t[p - 1] - back_s
+    est = coahrs.estimate(r.gyr, r.acc, r.mag, timestamps_s=t, frame=rec[2], variant=variant, dtype=dtype,
+                          full_output=True)
+    dt = coahrs.observer.time_steps(t)
+    bad = dt <= 0.0
+    assert_unit(est.quat, dtype)
+    assert_exact(est.flags, coahrs.FLAG_BAD_DT, bad, "BAD_DT")
+    # State untouched: the output is the previous one, and the run equals the one without those
+    # samples (the other samples keep their time steps), bit for bit.
+    idx = np.flatnonzero(bad)
+    np.testing.assert_array_equal(est.quat[idx], est.quat[idx - 1])
+    keep = ~bad
+    obs = coahrs.Observer(None, frame=rec[2], variant=variant, dtype=dtype)
+    q_keep = obs.process(r.gyr[keep], r.acc[keep], r.mag[keep], dt_s=dt[keep])
+    np.testing.assert_array_equal(est.quat[keep], q_keep)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("variant", ["paper", "extended"])
+def test_non_finite_or_non_positive_dt_leaves_the_state_untouched(variant, dtype):
+    r = recording("random", 0, "NED", FLAG_DUR_S)
+    obs = coahrs.Observer(RATE, variant=variant, dtype=dtype)
+    obs.process(r.gyr[:500], r.acc[:500], r.mag[:500])
+    before = obs.state
+    for dt in (0.0, -0.01, -1e9, np.nan, np.inf, -np.inf):
+        q = obs.update(r.gyr[500], r.acc[500], r.mag[500], dt_s=dt)
+        assert obs.flags & coahrs.FLAG_BAD_DT and not obs.flags & coahrs.FLAG_GAP, dt
+        np.testing.assert_array_equal(q, before["quat"])
+        after = obs.state
+        for key, value in before.items():
+            if key not in ("flags", "last_flags"):
+                np.testing.assert_array_equal(np.asarray(after[key]), np.asarray(value), err_msg=key)
+    # Batch: the same through a dt array; the samples around are unaffected.
+    dt = np.full(len(r), DT)
+    dt[[700, 701, 1500]] = [np.nan, np.inf, 0.0]
+    q, f = coahrs.Observer(None, variant=variant, dtype=dtype).process(r.gyr, r.acc, r.mag, dt_s=dt,
+                                                                         return_flags=True)
+    assert_exact(f, coahrs.FLAG_BAD_DT, np.isin(np.arange(len(r)), [700, 701, 1500]), "BAD_DT")
+    assert_unit(q, dtype)
+    # Non-finite timestamps are refused by estimate (they carry no time step at all).
+    t = r.t_s.copy()
+    t[10] = np.nan
+    with pytest.raises(ValueError, match="timestamps_s"):
+        coahrs.estimate(r.gyr, r.acc, r.mag, timestamps_s=t)
+
+
+def vectors_only(acc, mag, frame):
+    """The accelerometer/magnetometer-only (TRIAD) attitude of each row."""
+    up = np.array([0.0, 0.0, -1.0]) if frame == "NED" else np.array([0.0, 0.0, 1.0])
+    north = np.array([1.0, 0.0, 0.0]) if frame == "NED" else np.array([0.0, 1.0, 0.0])
+    return np.array([_core.attitude_from_vectors(a_, m_, up, north) for a_, m_ in zip(acc, mag)])
+
+
+def gap_errors(rec, variant, start, hole, times, kw=None, est=None):
+    """Delete samples start..start+hole-1 (a hole in the time stamps); returns |error - TRIAD's error|
+    at the first sample after it, the worst error over GAP_AFTER_S from there minus max(TRIAD's error
+    there, the clean run's worst), and for each t the worst error over [gap + t, end] minus the clean
+    run's worst over the same samples (deg)."""
+    r = recording(*rec, REC_DUR_S)
+    keep = np.ones(len(r), bool)
+    keep[start:start + hole] = False
+    truth = r.quat[keep]
+    if est is None:
+        est = coahrs.estimate(r.gyr[keep], r.acc[keep], r.mag[keep], timestamps_s=r.t_s[keep], frame=rec[2],
+                              variant=variant, full_output=True, **(kw or {}))
+    e = np.degrees(attitude_errors(est.quat, truth).total)
+    q_vec = vectors_only(r.acc[keep][start:start + 1], r.mag[keep][start:start + 1], rec[2])
+    e_vec = np.degrees(attitude_errors(q_vec, truth[start:start + 1]).total)[0]
+    c = clean_errors(*rec, REC_DUR_S, variant)[2]
+    c_kept = c[keep]
+    w = int(GAP_AFTER_S * RATE)
+    excess = e[start:start + w].max() - max(e_vec, c[int(WARM_S * RATE):].max())
+    rec_excess = [e[start + int(t * RATE):].max() - c_kept[start + int(t * RATE):].max() for t in times]
+    return abs(e[start] - e_vec), excess, rec_excess
+
+
+@prop
+@given(rec=recordings, variant=st.sampled_from(["paper", "extended"]),
+       start=st.integers(int(10 * RATE), int(20 * RATE)), hole=st.integers(100, 1000),
+       max_dt_s=st.sampled_from([None, 0.5, 2.0]))
+def test_a_gap_longer_than_max_dt_reinitialises_from_the_vectors(rec, variant, start, hole, max_dt_s):
+    r = recording(*rec, REC_DUR_S)
+    max_dt = 1.0 if max_dt_s is None else max_dt_s
+    keep = np.ones(len(r), bool)
+    keep[start:start + hole] = False
+    t, g, a, m, truth = r.t_s[keep], r.gyr[keep], r.acc[keep], r.mag[keep], r.quat[keep]
+    kw = {} if max_dt_s is None else {"max_dt_s": max_dt_s}
+    est = coahrs.estimate(g, a, m, timestamps_s=t, frame=rec[2], variant=variant, full_output=True, **kw)
+    assert_unit(est.quat, np.float64)
+    gap = t[start] - t[start - 1] > max_dt
+    expect_gap = np.zeros(len(t), bool)
+    expect_gap[start] = gap
+    assert_exact(est.flags, coahrs.FLAG_GAP, expect_gap, "GAP")
+    assert_exact(est.flags, coahrs.FLAG_INITIALISED, expect_gap | (np.arange(len(t)) == 0), "INITIALISED")
+    assert not np.any(bits(est.flags, coahrs.FLAG_BAD_DT | coahrs.FLAG_UNINITIALISED))
+    if not gap:
+        return
+    # The gyro bias is kept across the gap.
+    np.testing.assert_array_equal(est.gyr_bias[start], est.gyr_bias[start - 1])
+    eq, excess, (rec_excess,) = gap_errors(rec, variant, start, hole, [GAP_REC_S], kw, est)
+    assert eq <= GAP_EQ_DEG, eq
+    assert excess <= GAP_START_MARGIN_DEG, excess
+    if variant == "paper":
+        assert rec_excess <= GAP_REC_MARGIN_DEG, rec_excess
+
+
+@pytest.mark.parametrize("variant", ["paper", "extended"])
+def test_gap_without_accelerometer_waits_for_one_and_max_dt_zero_disables(variant):
+    r = recording("human", 1, "ENU", FLAG_DUR_S)
+    t = r.t_s.copy()
+    t[1000:] += 5.0                                   # a 5 s jump in the time stamps
+    a = r.acc.copy()
+    a[1000:1010] = np.nan                             # and no accelerometer on its first 10 samples
+    q, f = coahrs.estimate(r.gyr, a, r.mag, timestamps_s=t, frame="ENU", variant=variant, return_flags=True)
+    assert_exact(f, coahrs.FLAG_GAP, np.arange(len(t)) == 1000, "GAP")
+    assert_exact(f, coahrs.FLAG_UNINITIALISED, (np.arange(len(t)) >= 1000) & (np.arange(len(t)) < 1010),
+                 "UNINITIALISED")
+    assert_exact(f, coahrs.FLAG_INITIALISED, np.isin(np.arange(len(t)), [0, 1010]), "INITIALISED")
+    # While uninitialised after a gap the output is the last attitude before it (not the identity).
+    np.testing.assert_array_equal(q[1000:1010], np.broadcast_to(q[999], (10, 4)))
+    assert_unit(q, np.float64)
+    # max_dt_s=0: no limit, the 5 s step is integrated with the held rate.
+    q0, f0 = coahrs.estimate(r.gyr, r.acc, r.mag, timestamps_s=t, frame="ENU", variant=variant,
+                             return_flags=True, max_dt_s=0.0)
+    assert not np.any(bits(f0, coahrs.FLAG_GAP)) and bits(f0, coahrs.FLAG_INITIALISED).sum() == 1
+    assert_unit(q0, np.float64)
+
+
+def test_extended_gap_keeps_the_learned_field():
+    r = recording("robot", 0, "NED", FLAG_DUR_S)
+    obs = coahrs.Observer(RATE, variant="extended")
+    obs.process(r.gyr[:1000], r.acc[:1000], r.mag[:1000])
+    before = obs.state
+    obs.update(r.gyr[1000], r.acc[1000], 1.1 * r.mag[1000], dt_s=2.0)   # the field reads 10 % high
+    assert obs.flags & coahrs.FLAG_GAP
+    after = obs.state
+    for key in ("gyr_bias", "mag_norm_ref", "mag_dip_ref", "acc_norm_ref"):
+        np.testing.assert_array_equal(np.asarray(after[key]), np.asarray(before[key]), err_msg=key)
+
+
+# ----------------------------------------------------------------------------------------------
+# 5. Gyroscope saturation.
+# ----------------------------------------------------------------------------------------------
+
+
+@prop
+@given(rec=recordings, variant=st.sampled_from(["paper", "extended"]), dtype=st.sampled_from(DTYPES),
+       start=st.integers(1, int(FLAG_DUR_S * RATE) - 2), length=st.integers(1, 1000),
+       fraction=st.floats(0.2, 1.2))
+def test_saturated_gyro_is_flagged_exactly_and_learns_no_bias(rec, variant, dtype, start, length, fraction):
+    r = recording(*rec, FLAG_DUR_S)
+    g = r.gyr.copy()
+    sl = slice(start, start + length)
+    rng_rad = fraction * np.abs(g[sl]).max()
+    rng_dps = np.degrees(rng_rad)
+    g[sl] = np.clip(g[sl], -rng_rad, rng_rad)
+    est = coahrs.estimate(g, r.acc, r.mag, rate_hz=RATE, frame=rec[2], variant=variant, dtype=dtype,
+                          full_output=True, gyr_range_dps=rng_dps)
+    assert_unit(est.quat, dtype)
+    # The core compares the raw reading with the range, both in its own precision.
+    real = np.dtype(dtype).type
+    rng_core = real(rng_dps * (np.pi / 180.0))
+    expected = np.any(np.abs(g.astype(dtype)) >= rng_core, axis=1)
+    assert_exact(est.flags, coahrs.FLAG_GYR_SATURATED, expected, "GYR_SATURATED")
+    assert not np.any(bits(est.flags, coahrs.FLAG_BAD_GYR))
+    if variant == "extended":
+        b = np.asarray(est.gyr_bias, dtype=np.float64)
+        sat = expected[1:]
+        np.testing.assert_array_equal(b[1:][sat], b[:-1][sat])
+    # Without a range (the default 0 = unknown) nothing is flagged.
+    f0 = coahrs.estimate(g, r.acc, r.mag, rate_hz=RATE, variant=variant, dtype=dtype, return_flags=True)[1]
+    assert not np.any(bits(f0, coahrs.FLAG_GYR_SATURATED))
+
+
+# ----------------------------------------------------------------------------------------------
+# 6. Start without a usable accelerometer.
+# ----------------------------------------------------------------------------------------------
+
+
+@few
+@given(rec=recordings, variant=st.sampled_from(["paper", "extended"]), dtype=st.sampled_from(DTYPES),
+       lead=st.integers(1, 300), how=st.sampled_from([np.nan, np.inf, 0.0]))
+def test_uninitialised_start_outputs_identity_until_a_usable_accelerometer(rec, variant, dtype, lead, how):
+    r = recording(*rec, FLAG_DUR_S)
+    a = r.acc.copy()
+    a[:lead] = how
+    g = r.gyr.copy()
+    g[: lead // 2] = np.nan   # nothing is integrated before the attitude exists: no BAD_GYR there
+    q, f = coahrs.estimate(g, a, r.mag, rate_hz=RATE, frame=rec[2], variant=variant, dtype=dtype,
+                           return_flags=True)
+    n = np.arange(len(r))
+    assert_exact(f, coahrs.FLAG_UNINITIALISED, n < lead, "UNINITIALISED")
+    assert_exact(f, coahrs.FLAG_INITIALISED, n == lead, "INITIALISED")
+    assert_exact(f, coahrs.FLAG_NO_ACC, n < lead, "NO_ACC")
+    assert not np.any(bits(f, coahrs.FLAG_BAD_GYR))
+    np.testing.assert_array_equal(q[:lead], np.broadcast_to(np.array([1.0, 0.0, 0.0, 0.0], dtype), (lead, 4)))
+    assert_unit(q, dtype)
+
+
+# ----------------------------------------------------------------------------------------------
+# 7. Parameters of the bad-data handling.
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("variant", ["paper", "extended", "offline"])
+def test_bad_data_parameters_defaults_and_ranges(variant):
+    d = coahrs.default_params(variant)
+    assert d["gyr_range_dps"] == 0.0 and d["max_dt_s"] == 1.0
+    r = recording("random", 0, "NED", FLAG_DUR_S)
+    for name, value in (("gyr_range_dps", -1.0), ("gyr_range_dps", np.nan), ("max_dt_s", -0.1),
+                        ("max_dt_s", np.inf), ("max_dt_s", "1 s")):
+        with pytest.raises(ValueError, match=name):
+            coahrs.estimate(r.gyr[:10], r.acc[:10], r.mag[:10], rate_hz=RATE, variant=variant, **{name: value})
+
+
+# ----------------------------------------------------------------------------------------------
+# 8. Outages, jitter, saturation (the xfail ones: requirements not met yet; strict, so that a fix
+#    shows up as XPASS).
+# ----------------------------------------------------------------------------------------------
+
+
+def test_extended_accelerometer_outage_does_not_kick_the_bias():
+    worst = 0.0
+    for kind in KINDS:
+        r = recording(kind, 0, "NED", REC_DUR_S)
+        for length in (10, 50, 100):
+            a = r.acc.copy()
+            a[1500:1500 + length] = np.nan
+            est = coahrs.estimate(r.gyr, a, r.mag, rate_hz=RATE, variant="extended", full_output=True)
+            step = np.degrees(np.abs(est.gyr_bias[1500 + length] - est.gyr_bias[1500 + length - 1]).max())
+            worst = max(worst, step)
+    assert worst <= 0.1, worst   # deg/s; a normal sample moves it by ~0.01
+
+
+def test_extended_single_missing_accelerometer_sample_is_harmless():
+    worst = 0.0
+    for kind in ("human", "robot"):
+        r = recording(kind, 0, "NED", REC_DUR_S)
+        ci = clean_errors(kind, 0, "NED", REC_DUR_S, "extended")[0]
+        for i0 in range(1000, 2000, 97):
+            a = r.acc.copy()
+            a[i0] = np.nan
+            fi = errors_deg(coahrs.estimate(r.gyr, a, r.mag, rate_hz=RATE, variant="extended"), r)[0]
+            worst = max(worst, fi[i0:i0 + 1000].max() - ci[i0:i0 + 1000].max())
+    assert worst <= 0.5, worst
+
+
+def test_extended_timestamp_jitter_is_harmless():
+    r = recording("human", 0, "NED", REC_DUR_S)
+    dt = np.where(np.arange(len(r)) % 2 == 0, 0.94 * DT, 1.06 * DT)
+    q = coahrs.Observer(None, variant="extended").process(r.gyr, r.acc, r.mag, dt_s=dt)
+    w = int(WARM_S * RATE)
+    assert errors_deg(q, r)[0][w:].max() <= clean_errors("human", 0, "NED", REC_DUR_S, "extended")[0][w:].max() + 0.5
+
+
+@pytest.mark.xfail(strict=True, reason="extended variant: after a short gyro saturation episode the error "
+                   "does not come back to the clean run's level within a minute (the perturbed bias estimate "
+                   "and the slow heading gain settle elsewhere): robot seed 1, 0.11 s clipped at 54 % of the "
+                   "peak rate, heading 9.2 deg above the clean run's worst 60 s later")
+def test_extended_recovers_from_gyro_saturation():
+    xi, xh = recovery_excess("extended", "sat", ("robot", 1, "ENU"), 1099, 11, 0, np.nan, 0.5447293482729534,
+                             [60.0])
+    assert xh[0] <= 1.0 and xi[0] <= 1.0, (xi, xh)
+
+
+def test_paper_long_accelerometer_outage_does_not_overshoot():
+    worst = 0.0
+    for seed in SEEDS:
+        r = recording("random", seed, "NED", REC_DUR_S)
+        a = r.acc.copy()
+        a[1500:2500] = np.nan
+        e = errors_deg(coahrs.estimate(r.gyr, a, r.mag, rate_hz=RATE), r)[2]
+        worst = max(worst, e[2500] - e[2499])
+    assert worst <= 0.0, worst
+
+
+# ----------------------------------------------------------------------------------------------
+# Measurements behind the constants: python tests/test_faults.py
+# ----------------------------------------------------------------------------------------------
+
+
+def _measure(trials=150):
+    rng = np.random.default_rng(20261212)
+    times = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0)
+    print(f"recovery: worst excess (deg) over the clean run's worst, from end + t, t = {times}")
+    for variant, fault in list(RECOVERY) + [("extended", "sat"), ("extended", "acc")]:
+        xi_all, xh_all, args = [], [], []
+        for _ in range(trials):
+            rec = (KINDS[rng.integers(3)], SEEDS[rng.integers(3)], FRAMES[rng.integers(2)])
+            length = int(rng.integers(REC_LEN[fault][0], REC_LEN[fault][1] + 1))
+            i0 = int(rng.integers(int(10 * RATE), int(20 * RATE) + 1))
+            values = [np.nan, np.inf, 0.0] if fault != "gyr" else [np.nan, np.inf, -np.inf]
+            a = (rec, i0, length, int(rng.integers(3)), values[rng.integers(3)], rng.uniform(*SAT_FRACTION))
+            xi, xh = recovery_excess(variant, fault, *a, times)
+            xi_all.append(xi)
+            xh_all.append(xh)
+            args.append(a)
+        xi_m, xh_m = np.max(xi_all, axis=0), np.max(xh_all, axis=0)
+        worst = args[int(np.argmax(np.array(xh_all)[:, -1]))]
+        print(f"  {variant:8s} {fault:4s} incl {np.round(xi_m, 2)}  head {np.round(xh_m, 2)}  (worst heading at "
+              f"{times[-1]} s: {worst})")
+    w = int(WARM_S * RATE)
+    for variant in ("extended", "offline", "paper"):
+        worst = 0.0
+        for kind in KINDS:
+            for seed in SEEDS:
+                r = recording(kind, seed, "NED", REC_DUR_S)
+                full = np.sqrt(np.mean(clean_errors(kind, seed, "NED", REC_DUR_S, variant)[2][w:] ** 2))
+                for k in range(2, 11):
+                    q = coahrs.estimate(r.gyr, r.acc, slow_mag(r.mag, k), rate_hz=RATE, variant=variant)
+                    worst = max(worst, np.sqrt(np.mean(errors_deg(q, r)[2][w:] ** 2)) - full)
+        print(f"slower magnetometer (k = 2..10), {variant}: worst RMS increase {worst:.3f} deg")
+    worst_eq, worst_start = 0.0, -np.inf
+    gap_times = (30.0, 45.0, 55.0)
+    worst_rec = {"paper": np.full(len(gap_times), -np.inf), "extended": np.full(len(gap_times), -np.inf)}
+    for _ in range(120):
+        rec = (KINDS[rng.integers(3)], SEEDS[rng.integers(3)], FRAMES[rng.integers(2)])
+        variant = ("paper", "extended")[rng.integers(2)]
+        start, hole = int(rng.integers(1000, 2001)), int(rng.integers(100, 1001))
+        eq, excess, rec_excess = gap_errors(rec, variant, start, hole, gap_times)
+        worst_eq = max(worst_eq, eq)
+        worst_start = max(worst_start, excess)
+        worst_rec[variant] = np.maximum(worst_rec[variant], rec_excess)
+    print(f"gap: |err - err(TRIAD)| at the gap sample {worst_eq:.2e} deg; worst error over {GAP_AFTER_S} s after "
+          f"it minus max(TRIAD's at the gap sample, clean worst) {worst_start:.3f} deg")
+    for variant, x in worst_rec.items():
+        print(f"  {variant}: worst excess over the clean run's worst from gap + t, t = {gap_times}: {np.round(x, 2)}")
+
+
+if __name__ == "__main__":
+    _measure()
