@@ -75,8 +75,8 @@ MAG_HEAD_BOUND = {              # what the defaults guarantee: (median, max) ove
     "magnet_sensor_axes": (12.0, 70.0),  # heading error from the window on: measured 8.1, 62.5
     "magnet_earth_axes": (5.0, 10.0),    # measured 2.9, 8.0
 }
-MAG_HEAD_HELD_DEG = 5.0         # earth axes, 15 s, mag_disturbed_gain=0: measured 8.7 (xfail)
-MAG_HEAD_MEDIAN_DEG = 10.0      # sensor axes, mag_disturbed_gain=0, median: measured 9.4
+MAG_HEAD_HELD_DEG = 5.0         # earth axes, 15 s, mag_disturbed_gain=0: measured 7.9 (xfail)
+MAG_HEAD_MEDIAN_DEG = 10.0      # sensor axes, mag_disturbed_gain=0, median: measured 8.4
 MAG_RECOVER_HELD_S = 10.0       # after the window, heading error back below (clean run's worst + 0.5°) within
                                 # this, mag_disturbed_gain=0, earth axes, 15 s: not by the end of the
                                 # recording (55 s) on some seeds (xfail); with the defaults: median 31 s

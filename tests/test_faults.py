@@ -72,9 +72,9 @@ RECOVERY = {  # (variant, fault): (t_incl s, margin_incl deg, t_head s, margin_h
                                                   # and a perturbed bias estimate settles slowly)
     ("extended", "mag"): (0.0, 0.5, 0.0, 0.5),    # incl 0.00, head 0.26
 }
-# Not in the property: the extended variant after an accelerometer outage (two xfail tests below:
-# bias step, filter restart) and after a gyro saturation episode (xfail: the error does not come
-# back within a minute).
+# Not in the property: the extended variant after an accelerometer outage (tests of their own
+# below: bias step, filter continuity) and after a gyro saturation episode (xfail: the error does
+# not come back within a minute).
 
 # Magnetometer slower than the gyro (every k-th row, NaN rows between), extended and offline:
 # RMS total error over [WARM_S, end] at most this above the full-rate run's. measured, k = 2..10:
@@ -621,15 +621,15 @@ def test_bad_data_parameters_defaults_and_ranges(variant):
 
 def test_extended_accelerometer_outage_does_not_kick_the_bias():
     worst = 0.0
-    for kind in KINDS:
-        r = recording(kind, 0, "NED", REC_DUR_S)
-        for length in (10, 50, 100):
+    for kind, seed in [(k, s) for k in KINDS for s in range(3)]:
+        r = recording(kind, seed, "NED", REC_DUR_S)
+        for length in (10, 50, 100, 200, 300):
             a = r.acc.copy()
             a[1500:1500 + length] = np.nan
             est = coahrs.estimate(r.gyr, a, r.mag, rate_hz=RATE, variant="extended", full_output=True)
             step = np.degrees(np.abs(est.gyr_bias[1500 + length] - est.gyr_bias[1500 + length - 1]).max())
             worst = max(worst, step)
-    assert worst <= 0.1, worst   # deg/s; a normal sample moves it by ~0.01
+    assert worst <= 0.05, worst  # deg/s, outages of 0.1-3 s: measured 0.0048 (a normal sample: ~0.01)
 
 
 def test_extended_single_missing_accelerometer_sample_is_harmless():

@@ -25,7 +25,8 @@ PAPER_MAX_DEG = 4.5             # max total error per decade: measured 3.31, 3.3
 PAPER_RMS_DEG = 3.5             # RMS total per decade: measured 2.95-2.96
 PAPER_GROWTH = 1.25             # last full decade's max / the 10³ decade's: measured 1.04
 EXT_INCL_MAX_DEG = 3.5          # extended, max inclination error per decade: measured 2.47, 0.49, 1.28
-EXT_HEAD_REQ_DEG = 20.0         # extended, heading: the requirement (xfail); measured 90.1 in the 10⁵ decade
+EXT_HEAD_REQ_DEG = 20.0         # extended, max heading error per decade: measured 5.5, 2.9, 0.69 (was 90.1
+                                # in the 10⁵ decade before the heading term of the bias integral)
 FLOAT32_NORM = 1e-6             # float32: max | ||q|| - 1 |, measured 1.6e-7
 
 

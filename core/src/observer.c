@@ -914,10 +914,12 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
      * their own low-passed values (a deviation grows as soon as motion starts, where the low-passed
      * rate alone lags, so the bias does not learn from the first samples of a movement) and a
      * low-passed rate that is small. */
-    if (have_gyr && have_acc) {
-        const coahrs_real k = lowpass_gain(dt_acc, p->rest_filter_tau);
-        coahrs_real dev_g[3];
-        coahrs_real dev_a[3];
+    if (have_gyr) {
+        /* The gyroscope's filters step with each gyro sample, the accelerometer's with each of its
+         * own (a slower accelerometer holds its deviation in between). */
+        const coahrs_real k_g = lowpass_gain(dt, p->rest_filter_tau);
+        const coahrs_real k_a = lowpass_gain(dt_acc, p->rest_filter_tau);
+        coahrs_real dev[3];
         coahrs_real th_a;
         coahrs_real saved[8];
         for (i = 0; i < 3; ++i) {
@@ -927,15 +929,19 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         saved[6] = s->rest_dev[0];
         saved[7] = s->rest_dev[1];
         for (i = 0; i < 3; ++i) {
-            s->rest_gyr_lp[i] += k * (gyr[i] - s->rest_gyr_lp[i]);
-            s->rest_acc_lp[i] += k * (acc[i] - s->rest_acc_lp[i]);
-            dev_g[i] = gyr[i] - s->rest_gyr_lp[i];
-            dev_a[i] = acc[i] - s->rest_acc_lp[i];
+            s->rest_gyr_lp[i] += k_g * (gyr[i] - s->rest_gyr_lp[i]);
+            dev[i] = gyr[i] - s->rest_gyr_lp[i];
         }
         /* Mean squared deviations over the same time constant: one noisy sample does not end a
          * rest, and the test does not depend on the sampling rate. */
-        s->rest_dev[0] += k * (coahrs_vec_dot(dev_g, dev_g) - s->rest_dev[0]);
-        s->rest_dev[1] += k * (coahrs_vec_dot(dev_a, dev_a) - s->rest_dev[1]);
+        s->rest_dev[0] += k_g * (coahrs_vec_dot(dev, dev) - s->rest_dev[0]);
+        if (have_acc) {
+            for (i = 0; i < 3; ++i) {
+                s->rest_acc_lp[i] += k_a * (acc[i] - s->rest_acc_lp[i]);
+                dev[i] = acc[i] - s->rest_acc_lp[i];
+            }
+            s->rest_dev[1] += k_a * (coahrs_vec_dot(dev, dev) - s->rest_dev[1]);
+        }
         if (!(isfinite(s->rest_dev[0]) && isfinite(s->rest_dev[1]) && all_finite3(s->rest_gyr_lp) &&
               all_finite3(s->rest_acc_lp))) {
             /* A reading so large that its square overflows: not rest, and the filters keep their
@@ -950,23 +956,23 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         th_a = p->rest_acc_th * s->acc_norm_ref;
         if (s->rest_dev[0] < p->rest_gyr_th * p->rest_gyr_th && coahrs_vec_norm(s->rest_gyr_lp) < p->rest_gyr_th &&
             s->rest_dev[1] < th_a * th_a) {
-            s->rest_time += dt_acc;
+            s->rest_time += dt;
         } else {
             s->rest_time = COAHRS_R(0.0);
         }
-    } else if (!have_gyr) {
+    } else {
         s->rest_time = COAHRS_R(0.0);
-    } /* else no accelerometer on this sample: the rest state holds until the next one */
+    }
     /* rest_time > 0: the conditions hold on this sample too (matters when rest_min_time is 0). */
     at_rest = s->rest_time > COAHRS_R(0.0) && s->rest_time >= p->rest_min_time;
     if (at_rest) {
         flags |= COAHRS_FLAG_REST;
-    }
-    if (at_rest && have_acc) {
-        const coahrs_real k = lowpass_gain(dt_acc, p->bias_rest_tau);
-        /* At rest the specific force is g: a better estimate of its norm than the first sample's. */
-        s->acc_norm_ref += k * (acc_norm - s->acc_norm_ref);
+        if (have_acc) {
+            /* At rest the specific force is g: a better estimate of its norm than the first sample's. */
+            s->acc_norm_ref += lowpass_gain(dt_acc, p->bias_rest_tau) * (acc_norm - s->acc_norm_ref);
+        }
         if (p->bias_at_rest && !(flags & COAHRS_FLAG_GYR_SATURATED)) {
+            const coahrs_real k = lowpass_gain(dt, p->bias_rest_tau);
             for (i = 0; i < 3; ++i) {
                 s->gyr_bias[i] = clamp(s->gyr_bias[i] + k * (s->rest_gyr_lp[i] - s->gyr_bias[i]), -p->bias_max,
                                        p->bias_max);
@@ -1173,12 +1179,13 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
              * inclination error sees the horizontal part of the bias; the heading error, with its
              * own gain and only while the field agrees with the reference (a disturbance would wind
              * the integrator up), the vertical part, which the inclination sees only as far as the
-             * body turns it away from the vertical. Each step covers at most 0.2 s: after an
-             * outage the error holds the drift of the whole outage, not a bias. */
-            const coahrs_real dt_i = dt_acc < COAHRS_R(0.2) ? dt_acc : COAHRS_R(0.2);
-            const coahrs_real dt_h = dt_mag < COAHRS_R(0.2) ? dt_mag : COAHRS_R(0.2);
-            const coahrs_real k_i = incl_ok ? COAHRS_R(2.0) * p->bias_gain * dt_i : COAHRS_R(0.0);
-            const coahrs_real k_h = head_trusted ? COAHRS_R(2.0) * p->bias_gain_head * dt_h : COAHRS_R(0.0);
+             * body turns it away from the vertical. A sensor interval over 0.2 s gives no step:
+             * after an outage the error holds the drift of the whole outage, not a bias. */
+            const coahrs_real k_i = incl_ok && dt_acc <= COAHRS_R(0.2) ? COAHRS_R(2.0) * p->bias_gain * dt_acc
+                                                                     : COAHRS_R(0.0);
+            const coahrs_real k_h = head_trusted && dt_mag <= COAHRS_R(0.2)
+                                        ? COAHRS_R(2.0) * p->bias_gain_head * dt_mag
+                                        : COAHRS_R(0.0);
             const coahrs_real step_e[3] = {k_i * e[0], k_i * e[1], k_h * e[2]};
             rotate_inverse(q, step_e, e_b);
             for (i = 0; i < 3; ++i) {

@@ -742,22 +742,29 @@ class ExtendedReferenceObserver:
         self.quat_gyr, _ = _quat_normalize_or_keep(_qmul(self.quat_gyr, dq))
         return _qmul(q, dq), omega, True
 
-    def detect_rest(self, gyr, acc, dt):
+    def detect_rest(self, gyr, acc, dt, dt_acc):
         """Rest detection: rate and accelerometer both quiet for ``rest_min_time``.  Quiet means close
         to their own low-passed values (τ = ``rest_filter_tau``), measured as the low-passed squared
         deviation (same τ: one noisy sample does not end a rest, and the test does not depend on the
         sampling rate) — the rate's RMS within ``rest_gyr_th``, the accelerometer's within
         ``rest_acc_th·‖g‖`` — and a low-passed rate below ``rest_gyr_th``; on this sample too
-        (``rest_time > 0``).  Returns ``at_rest``."""
+        (``rest_time > 0``).  The gyroscope's filters step with each gyro sample (``dt``), the
+        accelerometer's with each of its own (``dt_acc``; ``acc`` None: its deviation is held).
+        Returns ``at_rest``."""
         p = self.p
-        k = lowpass_gain(dt, p["rest_filter_tau"])
+        k_g = lowpass_gain(dt, p["rest_filter_tau"])
+        k_a = lowpass_gain(dt_acc, p["rest_filter_tau"])
         saved = (self.rest_gyr_lp, self.rest_acc_lp, self.rest_dev)
-        self.rest_gyr_lp = self.rest_gyr_lp + k * (gyr - self.rest_gyr_lp)
-        self.rest_acc_lp = self.rest_acc_lp + k * (acc - self.rest_acc_lp)
+        self.rest_gyr_lp = self.rest_gyr_lp + k_g * (gyr - self.rest_gyr_lp)
         dev_g = gyr - self.rest_gyr_lp
-        dev_a = acc - self.rest_acc_lp
         # Mean squared deviations over the same τ: one noisy sample does not end a rest.
-        self.rest_dev = self.rest_dev + k * (np.array([float(dev_g @ dev_g), float(dev_a @ dev_a)]) - self.rest_dev)
+        rest_dev = self.rest_dev.copy()
+        rest_dev[0] = rest_dev[0] + k_g * (float(dev_g @ dev_g) - rest_dev[0])
+        if acc is not None:
+            self.rest_acc_lp = self.rest_acc_lp + k_a * (acc - self.rest_acc_lp)
+            dev_a = acc - self.rest_acc_lp
+            rest_dev[1] = rest_dev[1] + k_a * (float(dev_a @ dev_a) - rest_dev[1])
+        self.rest_dev = rest_dev
         if not (np.all(np.isfinite(self.rest_dev)) and np.all(np.isfinite(self.rest_gyr_lp))
                 and np.all(np.isfinite(self.rest_acc_lp))):
             # A reading so large that its square overflows: not rest; the filters keep their values.
@@ -770,13 +777,14 @@ class ExtendedReferenceObserver:
             self.rest_time = 0.0
         return self.rest_time > 0.0 and self.rest_time >= p["rest_min_time"]
 
-    def learn_at_rest(self, acc_norm, dt, gyr_saturated=False):
+    def learn_at_rest(self, acc_norm, dt, dt_acc, gyr_saturated=False):
         """At rest the specific force is g and the rate is the bias: ``‖g‖`` (``acc_norm_ref``) follows
-        ``‖acc‖`` and, with ``bias_at_rest``, the bias follows the rest detector's low-passed rate, both
-        with τ = ``bias_rest_tau``; each bias component bounded by ``bias_max``; no bias from a
-        saturated gyro sample."""
+        ``‖acc‖`` (when there is one, over ``dt_acc``) and, with ``bias_at_rest``, the bias follows the
+        rest detector's low-passed rate (over ``dt``), both with τ = ``bias_rest_tau``; each bias
+        component bounded by ``bias_max``; no bias from a saturated gyro sample."""
         p = self.p
-        self.acc_norm_ref += lowpass_gain(dt, p["bias_rest_tau"]) * (acc_norm - self.acc_norm_ref)
+        if acc_norm is not None:
+            self.acc_norm_ref += lowpass_gain(dt_acc, p["bias_rest_tau"]) * (acc_norm - self.acc_norm_ref)
         if p["bias_at_rest"] and not gyr_saturated:
             k = lowpass_gain(dt, p["bias_rest_tau"])
             self.gyr_bias = clamp(self.gyr_bias + k * (self.rest_gyr_lp - self.gyr_bias), -p["bias_max"],
@@ -901,13 +909,12 @@ class ExtendedReferenceObserver:
         the prediction run ahead by ``b·Δt`` per sample, which the error (half-angle vector) shows
         as ``−b/2`` per second, so ``b ← b − R(q)ᵀ [2 k_b Δt_i e_x, 2 k_b Δt_i e_y, 2 k_h Δt_h e_3]``
         (``k_b`` = ``bias_gain`` when the inclination was corrected, ``k_h`` = ``bias_gain_head``
-        when the field agrees with the reference, else 0; each Δt capped at 0.2 s: after an outage
-        the error holds the drift of the outage, not a bias), each component bounded by ``bias_max``."""
+        when the field agrees with the reference, else 0, and 0 for a sensor interval over 0.2 s:
+        after an outage the error holds the drift of the outage, not a bias), each component bounded
+        by ``bias_max``."""
         p = self.p
-        dt_i = dt_acc if dt_acc < 0.2 else 0.2
-        dt_h = dt_mag if dt_mag < 0.2 else 0.2
-        k_i = 2.0 * p["bias_gain"] * dt_i if incl_ok else 0.0
-        k_h = 2.0 * p["bias_gain_head"] * dt_h if head_trusted else 0.0
+        k_i = 2.0 * p["bias_gain"] * dt_acc if incl_ok and dt_acc <= 0.2 else 0.0
+        k_h = 2.0 * p["bias_gain_head"] * dt_mag if head_trusted and dt_mag <= 0.2 else 0.0
         e_b = rotate_inverse(q, np.array([k_i * e[0], k_i * e[1], k_h * e[2]]))
         b = clamp(self.gyr_bias - e_b, -p["bias_max"], p["bias_max"])
         self.gyr_bias = np.where(np.isfinite(b), b, self.gyr_bias)  # clamp lets NaN through
@@ -1063,16 +1070,14 @@ class ExtendedReferenceObserver:
             flags |= FLAG_BAD_GYR
 
         # Rest detection, and what is learned at rest.
-        if have_gyr and have_acc:
-            self.detect_rest(gyr, acc, dt_acc)
-        elif not have_gyr:
+        if have_gyr:
+            self.detect_rest(gyr, acc if have_acc else None, dt, dt_acc)
+        else:
             self.rest_time = 0.0
-        # (no accelerometer on this sample: the rest state holds until the next one)
         at_rest = self.rest_time > 0.0 and self.rest_time >= p["rest_min_time"]
         if at_rest:
             flags |= FLAG_REST
-        if at_rest and have_acc:
-            self.learn_at_rest(acc_norm, dt_acc, bool(flags & FLAG_GYR_SATURATED))
+            self.learn_at_rest(acc_norm if have_acc else None, dt, dt_acc, bool(flags & FLAG_GYR_SATURATED))
 
         # Inclination: the LMA on the accelerometer alone (rejected, filtered).
         incl_ok = have_acc
