@@ -918,7 +918,8 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         /* The gyroscope's filters step with each gyro sample, the accelerometer's with each of its
          * own (a slower accelerometer holds its deviation in between). */
         const coahrs_real k_g = lowpass_gain(dt, p->rest_filter_tau);
-        const coahrs_real k_a = lowpass_gain(dt_acc, p->rest_filter_tau);
+        /* dt_acc is dt whenever the accelerometer kept pace: one exp then serves both. */
+        const coahrs_real k_a = dt_acc == dt ? k_g : lowpass_gain(dt_acc, p->rest_filter_tau);
         coahrs_real dev[3];
         coahrs_real th_a;
         coahrs_real saved[8];
@@ -966,13 +967,13 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     /* rest_time > 0: the conditions hold on this sample too (matters when rest_min_time is 0). */
     at_rest = s->rest_time > COAHRS_R(0.0) && s->rest_time >= p->rest_min_time;
     if (at_rest) {
+        const coahrs_real k = lowpass_gain(dt, p->bias_rest_tau);
         flags |= COAHRS_FLAG_REST;
         if (have_acc) {
             /* At rest the specific force is g: a better estimate of its norm than the first sample's. */
-            s->acc_norm_ref += lowpass_gain(dt_acc, p->bias_rest_tau) * (acc_norm - s->acc_norm_ref);
+            s->acc_norm_ref += (dt_acc == dt ? k : lowpass_gain(dt_acc, p->bias_rest_tau)) * (acc_norm - s->acc_norm_ref);
         }
         if (p->bias_at_rest && !(flags & COAHRS_FLAG_GYR_SATURATED)) {
-            const coahrs_real k = lowpass_gain(dt, p->bias_rest_tau);
             for (i = 0; i < 3; ++i) {
                 s->gyr_bias[i] = clamp(s->gyr_bias[i] + k * (s->rest_gyr_lp[i] - s->gyr_bias[i]), -p->bias_max,
                                        p->bias_max);
