@@ -116,6 +116,7 @@ NOI static inline bool operator==(R a, R b) { tick(CMP); return a.v == b.v; }
 NOI static inline bool operator!=(R a, R b) { tick(CMP); return a.v != b.v; }
 NOI static inline R sqrt(R a) { tick(SQRT); return R(::sqrt(a.v)); }
 NOI static inline R fabs(R a) { tick(ABS); return R(::fabs(a.v)); }
+NOI static inline R copysign(R a, R b) { tick(ABS); return R(::copysign(a.v, b.v)); }
 NOI static inline R exp(R a) { tick(EXP); return R(::exp(a.v)); }
 NOI static inline R tan(R a) { tick(TAN); return R(::tan(a.v)); }
 NOI static inline R sin(R a) { tick(SIN); return R(::sin(a.v)); }

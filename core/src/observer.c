@@ -239,6 +239,7 @@ static void butterworth_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real coef
  * observer whose state is not set yet). */
 static int apply_params(CoahrsObserver *obs, const CoahrsParams *params) {
     CoahrsCoeffs *c;
+    int i;
     if (obs == NULL) {
         return COAHRS_ERR_NULL;
     }
@@ -258,6 +259,18 @@ static int apply_params(CoahrsObserver *obs, const CoahrsParams *params) {
     c->mount_identity[0] = is_identity3(params->mount_gyr);
     c->mount_identity[1] = is_identity3(params->mount_acc);
     c->mount_identity[2] = is_identity3(params->mount_mag);
+    c->lowpass_tau[COAHRS_LOWPASS_REST_FILTER] = params->rest_filter_tau;
+    c->lowpass_tau[COAHRS_LOWPASS_BIAS_REST] = params->bias_rest_tau;
+    c->lowpass_tau[COAHRS_LOWPASS_MAG_REF] = params->mag_ref_tau;
+    for (i = 0; i < 3; ++i) {
+        /* no dt yet: the first call computes the gains */
+        c->lowpass_dt[i] = COAHRS_R(-1.0);
+        c->lowpass_gain[i] = COAHRS_R(0.0);
+        c->gain_dt[i] = COAHRS_R(-1.0);
+        c->k_sat_dt[i] = COAHRS_R(0.0);
+        c->k_lin_dt[i] = COAHRS_R(0.0);
+        c->inv_rho_dt[i] = COAHRS_R(0.0);
+    }
     return COAHRS_OK;
 }
 
@@ -346,6 +359,14 @@ static int all_finite3(const coahrs_real v[3]) {
     return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
 }
 
+/* Both variants' per-sample helpers are inlined into them (GCC would not inline a function with
+ * two callers this large by itself: the call and its dozen pointer arguments cost more than its body). */
+#if defined(__GNUC__) || defined(__clang__)
+#define COAHRS_FORCE_INLINE static inline __attribute__((always_inline))
+#else
+#define COAHRS_FORCE_INLINE static inline
+#endif
+
 static coahrs_real clamp(coahrs_real x, coahrs_real lo, coahrs_real hi) {
     return x < lo ? lo : (x > hi ? hi : x);
 }
@@ -371,38 +392,67 @@ static void mount(const coahrs_real m[9], int identity, const coahrs_real v[3], 
  * ω·dt that overflows the rotation angle. */
 static int rotation_increment(const coahrs_real omega[3], coahrs_real dt, coahrs_real dq[4]) {
     coahrs_real rv[3];
-    if (!all_finite3(omega)) {
-        return 0;
-    }
     rv[0] = omega[0] * dt;
     rv[1] = omega[1] * dt;
     rv[2] = omega[2] * dt;
+    /* One test for both: a NaN or infinite rate, or an angle that overflows, makes |ω dt|² non-finite;
+     * for any finite angle exp(½ ω dt) is finite (sin and cos of a finite argument are). */
+    if (!isfinite(coahrs_vec_dot(rv, rv))) {
+        return 0;
+    }
     coahrs_quat_from_rotvec(rv, dq);
-    return isfinite(dq[0]) && isfinite(dq[1]) && isfinite(dq[2]) && isfinite(dq[3]);
+    return 1;
+}
+
+/* R(q)ᵀ ẑ, the earth's vertical axis in body axes: R(q)'s third row. acc_ref is ±ẑ in both frames,
+ * so this is the gravity reference in body axes at a third of a rotation's cost. */
+static void earth_z_in_body(const coahrs_real q[4], coahrs_real r[3]) {
+    r[0] = COAHRS_R(2.0) * (q[1] * q[3] - q[0] * q[2]);
+    r[1] = COAHRS_R(2.0) * (q[2] * q[3] + q[0] * q[1]);
+    r[2] = q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3];
+}
+
+/* k·dt of the switching and linear corrections of axis i for a correction interval dt, capped at 1
+ * (the whole error in one sample): the cap matters for the first sample after a long outage of a
+ * sensor, or, with the extended variant's large inclination gain, at a low rate. Remembered for the
+ * last dt of each axis. */
+static void correction_gains(CoahrsCoeffs *c, const CoahrsParams *p, int i, coahrs_real dt, coahrs_real *k_sat,
+                             coahrs_real *k_lin) {
+    if (dt != c->gain_dt[i]) {
+        c->gain_dt[i] = dt;
+        c->k_sat_dt[i] = clamp(p->k_sat[i] * dt, COAHRS_R(0.0), COAHRS_R(1.0));
+        c->k_lin_dt[i] = clamp(p->k_lin[i] * dt, COAHRS_R(0.0), COAHRS_R(1.0));
+        /* The extended variant's boundary layer is at least one sample's switching step. */
+        c->inv_rho_dt[i] = COAHRS_R(1.0) / (c->k_sat_dt[i] > p->boundary_layer ? c->k_sat_dt[i] : p->boundary_layer);
+    }
+    *k_sat = c->k_sat_dt[i];
+    *k_lin = c->k_lin_dt[i];
 }
 
 /* The unit field direction h_b; 0 when there is none, or when it is parallel to the specific force
  * f_b (given when known): then it says nothing about heading. */
-static int mag_direction(const coahrs_real mag[3], const coahrs_real *f_b, coahrs_real h_b[3]) {
-    if (!coahrs_vec_normalize(mag, h_b)) {
+static int mag_direction(const coahrs_real mag[3], const coahrs_real *f_b, coahrs_real h_b[3], coahrs_real *norm) {
+    if (!coahrs_vec_normalize_n(mag, h_b, norm)) {
         return 0;
     }
     if (f_b != NULL) {
         coahrs_real x[3];
         coahrs_vec_cross(f_b, h_b, x);
-        if (coahrs_vec_norm(x) < COAHRS_PARALLEL_TOL) {
+        if (coahrs_vec_dot(x, x) < COAHRS_PARALLEL_TOL * COAHRS_PARALLEL_TOL) {
             return 0;
         }
     }
     return 1;
 }
 
-/* Both variants start alike: the mounted sensor vectors, the unit directions of acc and mag, and
- * which of them are usable (a magnetometer parallel to the accelerometer gives no heading).
- * Returns the NO_ACC / NO_MAG flags; mag and h_b are written only when mag_s is given. */
-static uint32_t read_sensors(const CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
-                             const coahrs_real *mag_s, coahrs_real gyr[3], coahrs_real acc[3], coahrs_real mag[3],
-                             coahrs_real f_b[3], coahrs_real h_b[3], int *have_acc, int *have_mag) {
+/* Both variants start alike: the mounted sensor vectors, the unit directions of acc and mag, their
+ * norms, and which of them are usable (a magnetometer parallel to the accelerometer gives no
+ * heading). Returns the NO_ACC / NO_MAG flags; mag and h_b are written only when mag_s is given,
+ * a norm only when its sensor is usable (0 otherwise). */
+COAHRS_FORCE_INLINE uint32_t read_sensors(const CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
+                                          const coahrs_real *mag_s, coahrs_real gyr[3], coahrs_real acc[3],
+                                          coahrs_real mag[3], coahrs_real f_b[3], coahrs_real h_b[3], int *have_acc,
+                                          int *have_mag, coahrs_real *acc_norm, coahrs_real *mag_norm) {
     const CoahrsParams *p = &obs->params;
     const CoahrsCoeffs *c = &obs->coeffs;
     uint32_t flags = 0;
@@ -413,11 +463,16 @@ static uint32_t read_sensors(const CoahrsObserver *obs, const coahrs_real gyr_s[
     }
     mount(p->mount_gyr, c->mount_identity[0], gyr_s, gyr);
     mount(p->mount_acc, c->mount_identity[1], acc_s, acc);
-    *have_acc = coahrs_vec_normalize(acc, f_b);
+    *acc_norm = COAHRS_R(0.0);
+    *mag_norm = COAHRS_R(0.0);
+    *have_acc = coahrs_vec_normalize_n(acc, f_b, acc_norm);
     *have_mag = 0;
     if (mag_s != NULL) {
         mount(p->mount_mag, c->mount_identity[2], mag_s, mag);
-        *have_mag = mag_direction(mag, *have_acc ? f_b : NULL, h_b);
+        *have_mag = mag_direction(mag, *have_acc ? f_b : NULL, h_b, mag_norm);
+        if (!*have_mag) {
+            *mag_norm = COAHRS_R(0.0);
+        }
     }
     if (!*have_mag) {
         flags |= COAHRS_FLAG_NO_MAG;
@@ -431,7 +486,8 @@ static uint32_t read_sensors(const CoahrsObserver *obs, const coahrs_real gyr_s[
 static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
                              const coahrs_real *mag_s, coahrs_real dt) {
     const CoahrsParams *p = &obs->params;
-    const CoahrsCoeffs *c = &obs->coeffs;
+    CoahrsCoeffs *cm = &obs->coeffs; /* its gains k·dt are remembered per dt (correction_gains) */
+    const CoahrsCoeffs *c = cm;
     CoahrsState *s = &obs->state;
     uint32_t flags;
     coahrs_real gyr[3];
@@ -441,11 +497,14 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
     coahrs_real h_b[3];
     coahrs_real q[4];
     coahrs_real dt_acc;
+    coahrs_real acc_norm;
+    coahrs_real mag_norm;
     int have_acc;
     int have_mag;
     int i;
 
-    flags = read_sensors(obs, gyr_s, acc_s, mag_s, gyr, acc, mag, f_b, h_b, &have_acc, &have_mag);
+    flags = read_sensors(obs, gyr_s, acc_s, mag_s, gyr, acc, mag, f_b, h_b, &have_acc, &have_mag, &acc_norm,
+                         &mag_norm);
     if (have_acc && have_mag && !s->mag_ref_set) {
         /* Learn θ: the field's angle below the horizontal plane, sin θ = −f̂·ĥ (frame independent). */
         coahrs_real sn = -coahrs_vec_dot(f_b, h_b);
@@ -498,44 +557,71 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
     }
 
     if (have_acc) {
+        coahrs_real q_e[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
         coahrs_real q_m[4];
-        coahrs_real q_e[4];
+        coahrs_real qc[4];
         coahrs_real d1[4];
         coahrs_real d2[4];
+        CoahrsLmaGain gain;
         int it;
-        for (i = 0; i < 4; ++i) {
-            q_m[i] = q[i];
-        }
+        /* The LMA (Section II-C) in body axes (coahrs_lma_error): its gain depends on f_b and h_b
+         * only, and each iteration's correction is a right factor of q, so their product is eq. 12's
+         * q_e = q̄ ⊗ q_m itself, and q_m need not be formed. */
+        coahrs_lma_gain(f_b, have_mag ? h_b : NULL, &c->lma, &gain);
         for (it = 0; it < p->lma_iterations; ++it) {
-            coahrs_lma_step(q_m, f_b, have_mag ? h_b : NULL, c->acc_ref, s->mag_ref, &c->lma, q_m);
+            coahrs_real f_ref[3];
+            coahrs_real h_ref[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+            coahrs_real x[4];
+            const coahrs_real *q_it = it == 0 ? q : q_m;
+            earth_z_in_body(q_it, f_ref);
+            f_ref[0] *= c->acc_ref[2];
+            f_ref[1] *= c->acc_ref[2];
+            f_ref[2] *= c->acc_ref[2];
+            if (have_mag) {
+                coahrs_quat_conj(q_it, qc);
+                coahrs_quat_rotate(qc, s->mag_ref, h_ref);
+            }
+            /* Finite: unit vectors, a finite gain (λ has a floor); the final normalisation would
+             * still keep a non-finite q out of the state. */
+            coahrs_lma_error(&gain, f_b, have_mag ? h_b : NULL, f_ref, h_ref, x + 1);
+            x[0] = COAHRS_R(1.0);
+            if (it == 0) {
+                for (i = 0; i < 4; ++i) {
+                    q_e[i] = x[i];
+                }
+            } else {
+                coahrs_quat_mul(q_e, x, q_e);
+            }
+            (void)coahrs_quat_normalize(q_e);
+            if (it + 1 < p->lma_iterations) {
+                coahrs_quat_mul(q, q_e, q_m);
+            }
         }
-        /* Eq. 12: q_e = q̄ ⊗ q_m lives in body axes; q and −q are one attitude, take the shorter. */
-        coahrs_quat_conj(q, q_e);
-        coahrs_quat_mul(q_e, q_m, q_e);
+        /* Eq. 12: q_e lives in body axes; q and −q are one attitude, take the shorter. */
         if (q_e[0] < COAHRS_R(0.0)) {
             for (i = 0; i < 4; ++i) {
                 q_e[i] = -q_e[i];
             }
         }
-        /* Eqs. 9-11: χ1 = [1, k_sat dt sat(q_e/ρ)], χ2 = [1, k_lin dt q_e], forced normalisation. */
+        /* Eqs. 9-11: χ1 = [1, k_sat dt sat(q_e/ρ)], χ2 = [1, k_lin dt q_e]. Their forced
+         * normalisation is left to the end: a scale factor commutes with the products. */
         d1[0] = COAHRS_R(1.0);
         d2[0] = COAHRS_R(1.0);
         for (i = 0; i < 3; ++i) {
             const coahrs_real v = q_e[i + 1];
+            coahrs_real k_sat;
+            coahrs_real k_lin;
             if (COAHRS_FABS(v) > p->boundary_layer) {
                 flags |= COAHRS_FLAG_SATURATED;
             }
-            /* k·dt capped at 1 (the whole error in one sample), for the first sample after a long
-             * accelerometer outage; a no-op at any ordinary rate. */
-            d1[i + 1] = clamp(p->k_sat[i] * dt_acc, COAHRS_R(0.0), COAHRS_R(1.0)) * saturation(v * c->inv_boundary_layer);
-            d2[i + 1] = clamp(p->k_lin[i] * dt_acc, COAHRS_R(0.0), COAHRS_R(1.0)) * v;
+            correction_gains(cm, p, i, dt_acc, &k_sat, &k_lin);
+            d1[i + 1] = k_sat * saturation(v * c->inv_boundary_layer);
+            d2[i + 1] = k_lin * v;
             s->last_error[i] = v;
         }
-        (void)coahrs_quat_normalize(d1);
-        (void)coahrs_quat_normalize(d2);
         /* Eq. 7, applied on the right where q_e lives: q ← q ⊗ δ_K1 ⊗ δ_K2. */
+        coahrs_quat_mul(d1, d2, d1);
         coahrs_quat_mul(q, d1, q);
-        coahrs_quat_mul(q, d2, q);
     }
     if (coahrs_quat_normalize(q)) {
         for (i = 0; i < 4; ++i) {
@@ -560,6 +646,16 @@ static coahrs_real lowpass_gain(coahrs_real dt, coahrs_real tau) {
     return COAHRS_R(1.0) - COAHRS_EXP(-dt / tau);
 }
 
+/* The same for the time constant `which` (COAHRS_LOWPASS_*), remembered for the last dt it was
+ * asked for: at a steady rate the exponential is computed once, not on every sample. */
+static coahrs_real lowpass_gain_memo(CoahrsCoeffs *c, int which, coahrs_real dt) {
+    if (dt != c->lowpass_dt[which]) {
+        c->lowpass_dt[which] = dt;
+        c->lowpass_gain[which] = lowpass_gain(dt, c->lowpass_tau[which]);
+    }
+    return c->lowpass_gain[which];
+}
+
 static void rotate_inverse(const coahrs_real q[4], const coahrs_real v[3], coahrs_real r[3]) {
     coahrs_real qc[4];
     coahrs_quat_conj(q, qc);
@@ -577,7 +673,7 @@ static coahrs_real dip_angle(const CoahrsCoeffs *c, const coahrs_real m_e[3], co
 static coahrs_real heading_error(const CoahrsObserver *obs, const coahrs_real m_e[3]) {
     coahrs_real hx;
     coahrs_real hy;
-    coahrs_real psi;
+    coahrs_real r;
     /* North is +x in NED, +y in ENU; the vertical axis is z in both (down in NED, up in ENU). */
     if (obs->params.frame == COAHRS_FRAME_ENU) {
         hx = m_e[1];  /* along north */
@@ -590,9 +686,14 @@ static coahrs_real heading_error(const CoahrsObserver *obs, const coahrs_real m_
     if (hx * hx + hy * hy <= COAHRS_EPS * coahrs_vec_dot(m_e, m_e)) {
         return COAHRS_R(0.0);
     }
-    /* Rotating the field's horizontal direction onto north needs −ψ about +z, ψ its heading. */
-    psi = COAHRS_ATAN2(hy, hx);
-    return -COAHRS_SIN(COAHRS_R(0.5) * psi);
+    /* Rotating the field's horizontal direction onto north needs −ψ about +z, ψ = atan2(hy, hx) its
+     * heading: the result is −sin(ψ/2), here by the half-angle formulas (no library call), each
+     * where it does not cancel: hy / √(2r(r + hx)) for hx ≥ 0, sign(hy) √((r − hx)/(2r)) else. */
+    r = COAHRS_SQRT(hx * hx + hy * hy);
+    if (hx >= COAHRS_R(0.0)) {
+        return -hy / COAHRS_SQRT(COAHRS_R(2.0) * r * (r + hx));
+    }
+    return -COAHRS_COPYSIGN(COAHRS_SQRT((r - hx) / (COAHRS_R(2.0) * r)), hy);
 }
 
 /* Second-order Butterworth low-pass (bilinear transform, transposed direct form II) with corner
@@ -825,7 +926,8 @@ static void init_extended(CoahrsObserver *obs, const coahrs_real acc[3], coahrs_
 static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
                                 const coahrs_real *mag_s, coahrs_real dt) {
     const CoahrsParams *p = &obs->params;
-    const CoahrsCoeffs *c = &obs->coeffs;
+    CoahrsCoeffs *cm = &obs->coeffs; /* it remembers gains per dt (lowpass_gain_memo, correction_gains) */
+    const CoahrsCoeffs *c = cm;
     CoahrsState *s = &obs->state;
     uint32_t flags;
     coahrs_real gyr[3];
@@ -836,6 +938,7 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     coahrs_real omega[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
     coahrs_real q[4];
     coahrs_real e[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+    coahrs_real f_n0[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)}; /* unit specific force, earth axes */
     coahrs_real acc_norm;
     coahrs_real mag_norm;
     coahrs_real dt_acc; /* time since the previous accelerometer sample: the inclination's interval */
@@ -850,7 +953,8 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     int at_rest = 0;
     int i;
 
-    flags = read_sensors(obs, gyr_s, acc_s, mag_s, gyr, acc, mag, f_b, h_b, &have_acc, &have_mag);
+    flags = read_sensors(obs, gyr_s, acc_s, mag_s, gyr, acc, mag, f_b, h_b, &have_acc, &have_mag, &acc_norm,
+                         &mag_norm);
     if (p->mag_hard_iron_tracking && mag_s != NULL && all_finite3(mag)) {
         if (isfinite(dt) && dt > COAHRS_R(0.0) && coahrs_vec_norm(mag) > COAHRS_R(0.0)) {
             hard_iron_track(obs, mag, dt);
@@ -858,12 +962,13 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         for (i = 0; i < 3; ++i) {
             mag[i] -= s->mag_hard_iron[i];
         }
-        have_mag = mag_direction(mag, have_acc ? f_b : NULL, h_b);
+        have_mag = mag_direction(mag, have_acc ? f_b : NULL, h_b, &mag_norm);
         flags = have_mag ? (flags & ~(uint32_t)COAHRS_FLAG_NO_MAG) : (flags | COAHRS_FLAG_NO_MAG);
+        if (!have_mag) {
+            mag_norm = COAHRS_R(0.0);
+        }
     }
     have_gyr = all_finite3(gyr);
-    acc_norm = have_acc ? coahrs_vec_norm(acc) : COAHRS_R(0.0);
-    mag_norm = have_mag ? coahrs_vec_norm(mag) : COAHRS_R(0.0);
 
     if (!s->initialised) {
         if (!have_acc) {
@@ -917,8 +1022,8 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     if (have_gyr) {
         /* The gyroscope's filters step with each gyro sample, the accelerometer's with each of its
          * own (a slower accelerometer holds its deviation in between). */
-        const coahrs_real k_g = lowpass_gain(dt, p->rest_filter_tau);
-        /* dt_acc is dt whenever the accelerometer kept pace: one exp then serves both. */
+        const coahrs_real k_g = lowpass_gain_memo(cm, COAHRS_LOWPASS_REST_FILTER, dt);
+        /* dt_acc is dt whenever the accelerometer kept pace: one gain then serves both. */
         const coahrs_real k_a = dt_acc == dt ? k_g : lowpass_gain(dt_acc, p->rest_filter_tau);
         coahrs_real dev[3];
         coahrs_real th_a;
@@ -943,8 +1048,9 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
             }
             s->rest_dev[1] += k_a * (coahrs_vec_dot(dev, dev) - s->rest_dev[1]);
         }
-        if (!(isfinite(s->rest_dev[0]) && isfinite(s->rest_dev[1]) && all_finite3(s->rest_gyr_lp) &&
-              all_finite3(s->rest_acc_lp))) {
+        /* The low-passed values were finite; one that overflowed makes its squared deviation
+         * infinite or NaN, so the two deviations tell. */
+        if (!(isfinite(s->rest_dev[0]) && isfinite(s->rest_dev[1]))) {
             /* A reading so large that its square overflows: not rest, and the filters keep their
              * values (an Inf in them would never wash out). */
             for (i = 0; i < 3; ++i) {
@@ -955,7 +1061,8 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
             s->rest_dev[1] = saved[7];
         }
         th_a = p->rest_acc_th * s->acc_norm_ref;
-        if (s->rest_dev[0] < p->rest_gyr_th * p->rest_gyr_th && coahrs_vec_norm(s->rest_gyr_lp) < p->rest_gyr_th &&
+        if (s->rest_dev[0] < p->rest_gyr_th * p->rest_gyr_th &&
+            coahrs_vec_dot(s->rest_gyr_lp, s->rest_gyr_lp) < p->rest_gyr_th * p->rest_gyr_th &&
             s->rest_dev[1] < th_a * th_a) {
             s->rest_time += dt;
         } else {
@@ -967,7 +1074,7 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     /* rest_time > 0: the conditions hold on this sample too (matters when rest_min_time is 0). */
     at_rest = s->rest_time > COAHRS_R(0.0) && s->rest_time >= p->rest_min_time;
     if (at_rest) {
-        const coahrs_real k = lowpass_gain(dt, p->bias_rest_tau);
+        const coahrs_real k = lowpass_gain_memo(cm, COAHRS_LOWPASS_BIAS_REST, dt);
         flags |= COAHRS_FLAG_REST;
         if (have_acc) {
             /* At rest the specific force is g: a better estimate of its norm than the first sample's. */
@@ -1026,26 +1133,50 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         } else {
             acc_filter_step(s->acc_filter_coef, a_i, s->acc_lp, a_f);
         }
-        rotate_inverse(s->quat_gyr, a_f, a_i);
-        if (!coahrs_vec_normalize(a_i, f_b)) {
+        /* Back to body axes through the gyro frame, then to earth axes through q, as one rotation
+         * by q ⊗ q̄_gyr; its direction is the LMA's specific force. */
+        {
+            coahrs_real q_rel[4];
+            coahrs_quat_conj(s->quat_gyr, q_rel);
+            coahrs_quat_mul(q, q_rel, q_rel);
+            coahrs_quat_rotate(q_rel, a_f, a_i);
+        }
+        if (!coahrs_vec_normalize(a_i, f_n0)) {
             incl_ok = 0;
         }
+    } else if (have_acc) {
+        coahrs_quat_rotate(q, f_b, f_n0);
     }
     if (incl_ok) {
-        coahrs_real q_m[4];
-        coahrs_real qc[4];
-        coahrs_real q_e[4];
+        coahrs_real q_e[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+        CoahrsLmaGain gain;
         int it;
-        for (i = 0; i < 4; ++i) {
-            q_m[i] = q[i];
-        }
+        /* The LMA on gravity alone, in earth axes (coahrs_lma_error): each iteration's correction is
+         * a left factor of q, so their product is the earth-frame error q_m ⊗ q̄ itself. */
+        coahrs_lma_gain(f_n0, NULL, &c->lma, &gain);
         for (it = 0; it < p->lma_iterations; ++it) {
-            coahrs_lma_step(q_m, f_b, NULL, c->acc_ref, c->mag_ref_fixed, &c->lma, q_m);
+            coahrs_real f_n[3];
+            coahrs_real x[4];
+            if (it == 0) {
+                f_n[0] = f_n0[0];
+                f_n[1] = f_n0[1];
+                f_n[2] = f_n0[2];
+            } else {
+                coahrs_quat_rotate(q_e, f_n0, f_n);
+            }
+            coahrs_lma_error(&gain, f_n, NULL, c->acc_ref, NULL, x + 1);
+            x[0] = COAHRS_R(1.0);
+            if (it == 0) {
+                for (i = 0; i < 4; ++i) {
+                    q_e[i] = x[i];
+                }
+            } else {
+                coahrs_quat_mul(x, q_e, q_e);
+            }
+            (void)coahrs_quat_normalize(q_e);
         }
-        /* Earth-frame error q_m ⊗ q̄; its vertical part (second order for a pure tilt) is dropped:
-         * only the magnetometer speaks about heading. */
-        coahrs_quat_conj(q, qc);
-        coahrs_quat_mul(q_m, qc, q_e);
+        /* Its vertical part (second order for a pure tilt) is dropped: only the magnetometer
+         * speaks about heading. */
         if (q_e[0] < COAHRS_R(0.0)) {
             for (i = 0; i < 4; ++i) {
                 q_e[i] = -q_e[i];
@@ -1081,7 +1212,7 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
             s->mag_ok_time = COAHRS_R(0.0);
         }
         if (!disturbed && s->mag_ok_time >= p->mag_recover_time) {
-            const coahrs_real k = lowpass_gain(dt_mag, p->mag_ref_tau);
+            const coahrs_real k = lowpass_gain_memo(cm, COAHRS_LOWPASS_MAG_REF, dt_mag);
             s->mag_norm_ref += k * (mag_norm - s->mag_norm_ref);
             if (p->mag_inclination_from_data) {
                 s->mag_dip_ref += k * (dip - s->mag_dip_ref);
@@ -1103,7 +1234,7 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
                     s->mag_cand_dip = dip;
                     s->mag_cand_time = dt_mag;
                 } else {
-                    const coahrs_real k = lowpass_gain(dt_mag, p->mag_ref_tau);
+                    const coahrs_real k = lowpass_gain_memo(cm, COAHRS_LOWPASS_MAG_REF, dt_mag);
                     s->mag_cand_norm += k * (mag_norm - s->mag_cand_norm);
                     s->mag_cand_dip += k * (dip - s->mag_cand_dip);
                     s->mag_cand_time += dt_mag;
@@ -1137,18 +1268,20 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         coahrs_real e_b[3];
         coahrs_real k1[3];
         coahrs_real rho[3];
+        coahrs_real inv_rho[3];
         coahrs_real e_incl; /* norm of the inclination error */
         d1[0] = COAHRS_R(1.0);
         d2[0] = COAHRS_R(1.0);
         for (i = 0; i < 3; ++i) {
             /* k·dt is capped at 1 (the whole error in one sample): with the large inclination gain
              * the tuning chose, a low sampling rate would otherwise overshoot. */
-            const coahrs_real dt_i = i < 2 ? dt_acc : dt_mag;
-            k1[i] = clamp(p->k_sat[i] * dt_i, COAHRS_R(0.0), COAHRS_R(1.0));
-            d2[i + 1] = clamp(p->k_lin[i] * dt_i, COAHRS_R(0.0), COAHRS_R(1.0)) * e[i];
+            coahrs_real k_lin;
+            correction_gains(cm, p, i, i < 2 ? dt_acc : dt_mag, &k1[i], &k_lin);
+            d2[i + 1] = k_lin * e[i];
             /* The boundary layer is at least one sample's switching step: inside it the correction
              * k1·e/ρ must not exceed e, or the sliding mode chatters at the sampling rate. */
             rho[i] = k1[i] > p->boundary_layer ? k1[i] : p->boundary_layer;
+            inv_rho[i] = cm->inv_rho_dt[i];
         }
         /* Eq. 13 on the inclination error as one horizontal vector (its norm clipped, not each
          * axis): a heading change turns that vector about the vertical, and the correction turns
@@ -1158,17 +1291,17 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
             flags |= COAHRS_FLAG_SATURATED;
         }
         {
-            const coahrs_real scale = e_incl > rho[0] ? k1[0] / e_incl : k1[0] / rho[0];
+            const coahrs_real scale = e_incl > rho[0] ? k1[0] / e_incl : k1[0] * inv_rho[0];
             d1[1] = scale * e[0];
             d1[2] = scale * e[1];
         }
-        d1[3] = k1[2] * saturation(e[2] / rho[2]);
+        d1[3] = k1[2] * saturation(e[2] * inv_rho[2]);
         d1[3] *= head_scale;
         d2[3] *= head_scale;
-        (void)coahrs_quat_normalize(d1);
-        (void)coahrs_quat_normalize(d2);
+        /* Forced normalisation once, after both products (a scale factor commutes with them). */
+        coahrs_quat_mul(d2, d1, d1);
         coahrs_quat_mul(d1, q, q);
-        coahrs_quat_mul(d2, q, q);
+        (void)coahrs_quat_normalize(q);
         rotate_inverse(q, e, e_b);
         for (i = 0; i < 3; ++i) {
             s->last_error[i] = e_b[i];
@@ -1187,10 +1320,13 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
             const coahrs_real k_h = head_trusted && dt_mag <= COAHRS_R(0.2)
                                         ? COAHRS_R(2.0) * p->bias_gain_head * dt_mag
                                         : COAHRS_R(0.0);
-            const coahrs_real step_e[3] = {k_i * e[0], k_i * e[1], k_h * e[2]};
-            rotate_inverse(q, step_e, e_b);
+            /* R(q)ᵀ [k_i e₀, k_i e₁, k_h e₂] = k_i R(q)ᵀ e + (k_h − k_i) e₂ R(q)ᵀ ẑ. */
+            const coahrs_real kz = (k_h - k_i) * e[2];
+            coahrs_real z_b[3];
+            earth_z_in_body(q, z_b);
             for (i = 0; i < 3; ++i) {
-                const coahrs_real b = clamp(s->gyr_bias[i] - e_b[i], -p->bias_max, p->bias_max);
+                const coahrs_real step = k_i * s->last_error[i] + kz * z_b[i];
+                const coahrs_real b = clamp(s->gyr_bias[i] - step, -p->bias_max, p->bias_max);
                 if (isfinite(b)) { /* clamp lets NaN through */
                     s->gyr_bias[i] = b;
                 }
@@ -1206,8 +1342,9 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     return flags;
 }
 
-uint32_t coahrs_observer_update(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
-                                const coahrs_real *mag_s, coahrs_real dt) {
+/* One sample, both entry points (inlined into the batch loop). */
+static inline uint32_t update_one(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
+                                  const coahrs_real *mag_s, coahrs_real dt) {
     uint32_t gap = 0;
     uint32_t flags;
     if (obs->params.max_dt > COAHRS_R(0.0) && isfinite(dt) && dt > obs->params.max_dt && obs->state.initialised) {
@@ -1223,6 +1360,11 @@ uint32_t coahrs_observer_update(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     }
     obs->state.last_flags = flags | gap;
     return flags | gap;
+}
+
+uint32_t coahrs_observer_update(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
+                                const coahrs_real *mag_s, coahrs_real dt) {
+    return update_one(obs, gyr_s, acc_s, mag_s, dt);
 }
 
 int coahrs_observer_update_batch(CoahrsObserver *obs, const coahrs_real *gyr, const coahrs_real *acc,
@@ -1245,7 +1387,7 @@ int coahrs_observer_update_batch_bias(CoahrsObserver *obs, const coahrs_real *gy
         return COAHRS_ERR_NULL;
     }
     for (k = 0; k < n; ++k) {
-        const uint32_t f = coahrs_observer_update(obs, gyr + 3 * k, acc + 3 * k, mag != NULL ? mag + 3 * k : NULL,
+        const uint32_t f = update_one(obs, gyr + 3 * k, acc + 3 * k, mag != NULL ? mag + 3 * k : NULL,
                                                   dt != NULL ? dt[k] : dt_fixed);
         if (quat_out != NULL) {
             quat_out[4 * k + 0] = obs->state.quat[0];

@@ -26,6 +26,7 @@ typedef float coahrs_real;
 #define COAHRS_EXP expf
 #define COAHRS_TAN tanf
 #define COAHRS_ATAN2 atan2f
+#define COAHRS_COPYSIGN copysignf
 #define COAHRS_EPS COAHRS_R(1.1920929e-7)
 /* Sine of the angle below which two directions count as parallel (above float round-off). */
 #define COAHRS_PARALLEL_TOL COAHRS_R(1e-4)
@@ -40,6 +41,7 @@ typedef double coahrs_real;
 #define COAHRS_EXP exp
 #define COAHRS_TAN tan
 #define COAHRS_ATAN2 atan2
+#define COAHRS_COPYSIGN copysign
 #define COAHRS_EPS 2.220446049250313e-16
 /* Sine of the angle below which two directions count as parallel (about 0.00006 deg). */
 #define COAHRS_PARALLEL_TOL 1e-6

@@ -99,14 +99,29 @@ typedef struct {
                                         Default 1 s. */
 } CoahrsParams;
 
-/** Derived coefficients: a pure function of the parameters (never saved with the state). */
+/** Derived coefficients: a pure function of the parameters (and of dt, for the gains it remembers; never
+ * saved with the state). */
 typedef struct {
     coahrs_real acc_ref[3];        /**< unit earth-frame direction of the specific force at rest ("up"). */
     coahrs_real mag_ref_fixed[3];  /**< unit earth-frame field direction from mag_inclination. */
     coahrs_real inv_boundary_layer;/**< 1/ρ. */
     CoahrsLmaSettings lma;         /**< λ, α and weight of the LMA step. */
     int mount_identity[3];         /**< 1 where the mounting rotation of gyr/acc/mag is the identity. */
+    /* The low-pass gains 1 − exp(−dt/τ) of the extended variant, for τ = rest_filter_tau,
+     * bias_rest_tau and mag_ref_tau (COAHRS_LOWPASS_*): remembered for the last dt each was needed
+     * for, so that a steady rate computes each exponential once. A function of τ and dt only. */
+    coahrs_real lowpass_tau[3];    /**< the three τ (s). */
+    coahrs_real lowpass_dt[3];     /**< the dt (s) each gain below is for (−1: none yet). */
+    coahrs_real lowpass_gain[3];   /**< 1 − exp(−lowpass_dt/lowpass_tau). */
+    /* The per-sample gains of eqs. 9-10, min(k·dt, 1), remembered per axis for its last interval. */
+    coahrs_real gain_dt[3];        /**< the interval (s) of each axis's gains below (−1: none yet). */
+    coahrs_real k_sat_dt[3];       /**< min(k_sat·gain_dt, 1). */
+    coahrs_real k_lin_dt[3];       /**< min(k_lin·gain_dt, 1). */
+    coahrs_real inv_rho_dt[3];     /**< 1/max(k_sat_dt, boundary_layer) (extended variant). */
 } CoahrsCoeffs;
+
+/** Indices of CoahrsCoeffs.lowpass_*. */
+enum { COAHRS_LOWPASS_REST_FILTER = 0, COAHRS_LOWPASS_BIAS_REST = 1, COAHRS_LOWPASS_MAG_REF = 2 };
 
 /** Everything that changes from sample to sample; saving and restoring it resumes exactly. */
 typedef struct {

@@ -60,9 +60,29 @@ static inline coahrs_real coahrs_quat_norm(const coahrs_real q[4]) {
     return COAHRS_SQRT(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
 }
 
+/* Within this distance of 1, |q|² is brought to 1 by the series 1/√(1 + δ) ≈ 1 − δ/2 + 3δ²/8, whose
+ * error 5δ³/16 is below half an ulp: what a square root and a division would give, without them
+ * (a product of unit quaternions, or one small correction, stays this close). */
+#ifdef COAHRS_USE_FLOAT
+#define COAHRS_NEAR_UNIT COAHRS_R(1e-3)
+#else
+#define COAHRS_NEAR_UNIT 4e-6
+#endif
+
 /** Forced normalisation (ref. [30]) in place. @return 0 when the norm is zero or not finite (q unchanged). */
 static inline int coahrs_quat_normalize(coahrs_real q[4]) {
-    coahrs_real n = coahrs_quat_norm(q);
+    const coahrs_real d = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] - COAHRS_R(1.0);
+    coahrs_real n;
+    coahrs_real k;
+    if (COAHRS_FABS(d) < COAHRS_NEAR_UNIT) {
+        k = COAHRS_R(1.0) + d * (COAHRS_R(-0.5) + COAHRS_R(0.375) * d);
+        q[0] *= k;
+        q[1] *= k;
+        q[2] *= k;
+        q[3] *= k;
+        return 1;
+    }
+    n = coahrs_quat_norm(q);
     if (!(n > COAHRS_R(0.0)) || !isfinite(n)) {
         return 0;
     }
@@ -74,10 +94,11 @@ static inline int coahrs_quat_normalize(coahrs_real q[4]) {
         q[3] /= m;
         n = coahrs_quat_norm(q); /* in [1, 2] */
     }
-    q[0] /= n;
-    q[1] /= n;
-    q[2] /= n;
-    q[3] /= n;
+    k = COAHRS_R(1.0) / n;
+    q[0] *= k;
+    q[1] *= k;
+    q[2] *= k;
+    q[3] *= k;
     return 1;
 }
 
@@ -101,12 +122,14 @@ static inline coahrs_real coahrs_vec_norm(const coahrs_real v[3]) {
     return COAHRS_SQRT(coahrs_vec_dot(v, v));
 }
 
-/** r = v / |v|. @return 0 when |v| is zero or not finite (r unchanged). r may alias v. */
-static inline int coahrs_vec_normalize(const coahrs_real v[3], coahrs_real r[3]) {
+/** r = v / |v| and n = |v|. @return 0 when |v| is zero or not finite (r, n unchanged). r may alias v. */
+static inline int coahrs_vec_normalize_n(const coahrs_real v[3], coahrs_real r[3], coahrs_real *norm) {
     coahrs_real n = coahrs_vec_norm(v);
+    coahrs_real k;
     if (!(n > COAHRS_R(0.0)) || !isfinite(n)) {
         return 0;
     }
+    *norm = n;
     if (n < COAHRS_NORM_TINY) {
         const coahrs_real m = coahrs_max_abs_(v, 3); /* > 0: n > 0 */
         r[0] = v[0] / m;
@@ -118,10 +141,17 @@ static inline int coahrs_vec_normalize(const coahrs_real v[3], coahrs_real r[3])
         r[2] /= n;
         return 1;
     }
-    r[0] = v[0] / n;
-    r[1] = v[1] / n;
-    r[2] = v[2] / n;
+    k = COAHRS_R(1.0) / n;
+    r[0] = v[0] * k;
+    r[1] = v[1] * k;
+    r[2] = v[2] * k;
     return 1;
+}
+
+/** r = v / |v|. @return 0 when |v| is zero or not finite (r unchanged). r may alias v. */
+static inline int coahrs_vec_normalize(const coahrs_real v[3], coahrs_real r[3]) {
+    coahrs_real n;
+    return coahrs_vec_normalize_n(v, r, &n);
 }
 
 /** r = M v for a row-major 3×3 matrix M. r must not alias v. */
@@ -154,15 +184,29 @@ static inline void coahrs_quat_rotate(const coahrs_real q[4], const coahrs_real 
  * integral of eq. 1 over one sample when the body rate is held constant (rv = ω dt).
  */
 static inline void coahrs_quat_from_rotvec(const coahrs_real rv[3], coahrs_real q[4]) {
-    const coahrs_real angle = coahrs_vec_norm(rv);
+    const coahrs_real a2 = coahrs_vec_dot(rv, rv);
+    coahrs_real c;
     coahrs_real k;
-    /* sin(x/2)/x through its Taylor series near zero, where the quotient loses all digits. */
-    if (angle > COAHRS_R(1e-8)) {
-        k = COAHRS_SIN(COAHRS_R(0.5) * angle) / angle;
+    if (a2 < COAHRS_R(0.04)) {
+        /* Below 0.2 rad (an ordinary sample: 57 rad/s at 285 Hz), cos(a/2) and sin(a/2)/a by their
+         * series in h² = a²/4: the first omitted terms, h¹⁰/10! and h¹⁰/11!, are below 3e-17, and
+         * neither a square root nor a library call is needed. */
+        const coahrs_real h2 = COAHRS_R(0.25) * a2;
+        c = COAHRS_R(1.0) +
+            h2 * (COAHRS_R(-0.5) +
+                  h2 * (COAHRS_R(1.0) / COAHRS_R(24.0) +
+                        h2 * (COAHRS_R(-1.0) / COAHRS_R(720.0) + h2 * (COAHRS_R(1.0) / COAHRS_R(40320.0)))));
+        k = COAHRS_R(0.5) *
+            (COAHRS_R(1.0) +
+             h2 * (COAHRS_R(-1.0) / COAHRS_R(6.0) +
+                   h2 * (COAHRS_R(1.0) / COAHRS_R(120.0) +
+                         h2 * (COAHRS_R(-1.0) / COAHRS_R(5040.0) + h2 * (COAHRS_R(1.0) / COAHRS_R(362880.0))))));
     } else {
-        k = COAHRS_R(0.5) - angle * angle / COAHRS_R(48.0);
+        const coahrs_real angle = COAHRS_SQRT(a2);
+        c = COAHRS_COS(COAHRS_R(0.5) * angle);
+        k = COAHRS_SIN(COAHRS_R(0.5) * angle) / angle;
     }
-    q[0] = COAHRS_COS(COAHRS_R(0.5) * angle);
+    q[0] = c;
     q[1] = k * rv[0];
     q[2] = k * rv[1];
     q[3] = k * rv[2];
