@@ -107,6 +107,23 @@ def time_calls(fn, repeats: int, warmup=None) -> list[tuple[float, float]]:
     return times
 
 
+def time_interleaved(calls: dict, repeats: int) -> dict[str, list[tuple[float, float]]]:
+    """``time_calls`` for several methods at once: name -> (fn, warmup or None) in, name -> times out.
+
+    Each repetition calls every method once, in turn, so that a slow spell of the machine (another
+    process, a frequency change of the virtual CPU) falls on all of them alike instead of on
+    whichever method happened to run then: the ratios between methods are what is compared.
+    """
+    for fn, warm in calls.values():
+        if warm is not None:
+            warm()
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in calls}
+    for _ in range(repeats):
+        for name, (fn, _warm) in calls.items():
+            times[name].extend(time_calls(fn, 1))
+    return times
+
+
 def summary(times: list[tuple[float, float]], n: int) -> dict:
     wall = [t[0] for t in times]
     cpu = [t[1] for t in times]
@@ -431,11 +448,11 @@ def main(argv=None) -> int:
         print("imufusion not installed: its rows are skipped (pip install imufusion)", file=sys.stderr)
 
     # -- batch ---------------------------------------------------------------------------------
-    batch = {}
+    calls, sizes = {}, {}
     short = slice(0, min(n, 20_000))
+    warms = batch_methods(g[short], a[short], m[short], rate, have_vqf, g[short], a[short], m[short])
     for name, (fn, ns) in batch_methods(g, a, m, rate, have_vqf, G[:n_off], A[:n_off], M[:n_off]).items():
-        warm = batch_methods(g[short], a[short], m[short], rate, have_vqf, g[short], a[short], m[short])[name][0]
-        batch[name] = summary(time_calls(fn, R, warm), ns)
+        calls[name], sizes[name] = (fn, warms[name][0]), ns
     g32, a32, m32 = (x[:n_f32].astype(np.float32) for x in (G, A, M))
     for variant in ("paper", "extended"):
         def run32(v=variant):
@@ -445,30 +462,30 @@ def main(argv=None) -> int:
             return coahrs.estimate(g32[:20_000], a32[:20_000], m32[:20_000], rate_hz=rate, frame=FRAME, variant=v,
                                    dtype=np.float32)
 
-        batch[f"coahrs {variant} float32"] = summary(time_calls(run32, R, warm32), n_f32)
-    del g32, a32, m32
+        calls[f"coahrs {variant} float32"], sizes[f"coahrs {variant} float32"] = (run32, warm32), n_f32
     gs, as_, ms = G[:n_stream], A[:n_stream], M[:n_stream]
     rows = list(zip(gs, as_, ms))
     if have_imufusion:
         gd, ag = np.degrees(gs), as_ / GRAVITY
-        batch["imufusion loop"] = summary(
-            time_calls(lambda: imufusion_loop(gd, ag, ms, rate), R,
-                       lambda: imufusion_loop(gd[:2000], ag[:2000], ms[:2000], rate)), n_stream)
+        calls["imufusion loop"] = (lambda: imufusion_loop(gd, ag, ms, rate),
+                                   lambda: imufusion_loop(gd[:2000], ag[:2000], ms[:2000], rate))
+        sizes["imufusion loop"] = n_stream
         rows_imu = list(zip(gd, ag, ms))
+    batch = {name: summary(t, sizes[name]) for name, t in time_interleaved(calls, R).items()}
+    del g32, a32, m32, calls
     res["batch"] = batch
 
     # -- streaming -----------------------------------------------------------------------------
-    stream = {}
+    calls = {}
     for variant in ("paper", "extended"):
-        stream[f"coahrs Observer.update {variant}"] = summary(
-            time_calls(lambda v=variant: stream_coahrs(rows, rate, v), R,
-                       lambda v=variant: stream_coahrs(rows[:2000], rate, v)), n_stream)
+        calls[f"coahrs Observer.update {variant}"] = (lambda v=variant: stream_coahrs(rows, rate, v),
+                                                      lambda v=variant: stream_coahrs(rows[:2000], rate, v))
     if have_imufusion:
-        stream["imufusion Ahrs.update"] = summary(
-            time_calls(lambda: stream_imufusion(rows_imu, rate), R, lambda: stream_imufusion(rows_imu[:2000], rate)),
-            n_stream)
-        stream["imufusion Ahrs.update + get_quaternion"] = summary(
-            time_calls(lambda: stream_imufusion(rows_imu, rate, True), R), n_stream)
+        calls["imufusion Ahrs.update"] = (lambda: stream_imufusion(rows_imu, rate),
+                                          lambda: stream_imufusion(rows_imu[:2000], rate))
+        calls["imufusion Ahrs.update + get_quaternion"] = (lambda: stream_imufusion(rows_imu, rate, True), None)
+    stream = {name: summary(t, n_stream) for name, t in time_interleaved(calls, R).items()}
+    del calls
     res["streaming"] = stream
     del rows
 
@@ -504,11 +521,11 @@ def main(argv=None) -> int:
     print(f"threads: coahrs.estimate_many on {k} recordings of {nt} samples")
     for variant in ("paper", "extended"):
         warm = [(x[0][:5000], x[1][:5000], x[2][:5000], rate) for x in recs]
-        one = summary(time_calls(lambda v=variant: coahrs.estimate_many(recs, threads=1, frame=FRAME, variant=v), R,
-                                 lambda v=variant: coahrs.estimate_many(warm, threads=2, frame=FRAME, variant=v)),
-                      k * nt)
-        two = summary(time_calls(lambda v=variant: coahrs.estimate_many(recs, threads=2, frame=FRAME, variant=v), R),
-                      k * nt)
+        t = time_interleaved({
+            1: (lambda v=variant: coahrs.estimate_many(recs, threads=1, frame=FRAME, variant=v),
+                lambda v=variant: coahrs.estimate_many(warm, threads=2, frame=FRAME, variant=v)),
+            2: (lambda v=variant: coahrs.estimate_many(recs, threads=2, frame=FRAME, variant=v), None)}, R)
+        one, two = summary(t[1], k * nt), summary(t[2], k * nt)
         sp = one["median_s"] / two["median_s"]
         threads[variant] = {"threads_1": one, "threads_2": two, "speedup": sp}
         par = two["cpu_median_s"] / two["median_s"]
