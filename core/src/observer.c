@@ -311,6 +311,7 @@ int coahrs_observer_reset(CoahrsObserver *obs, const coahrs_real *quat0) {
         s->quat[i] = q[i];
     }
     s->initialised = quat0 != NULL;
+    s->heading_pending = 0; /* an explicit attitude's heading is the caller's; init sets it */
     s->mag_ref_set = !obs->params.mag_inclination_from_data;
     for (i = 0; i < 3; ++i) {
         s->mag_ref[i] = s->mag_ref_set ? obs->coeffs.mag_ref_fixed[i] : COAHRS_R(0.0);
@@ -483,6 +484,51 @@ COAHRS_FORCE_INLINE uint32_t read_sensors(const CoahrsObserver *obs, const coahr
     return flags;
 }
 
+/* Earth-frame heading error (half-angle sine about the vertical) that turns the horizontal part
+ * of the field m_e (earth axes) onto the reference's north; 0 when the field is vertical. */
+static coahrs_real heading_error(const CoahrsObserver *obs, const coahrs_real m_e[3]) {
+    coahrs_real hx;
+    coahrs_real hy;
+    coahrs_real r;
+    /* North is +x in NED, +y in ENU; the vertical axis is z in both (down in NED, up in ENU). */
+    if (obs->params.frame == COAHRS_FRAME_ENU) {
+        hx = m_e[1];  /* along north */
+        hy = -m_e[0]; /* along west: ENU's +z rotation takes north towards west */
+    } else {
+        hx = m_e[0];  /* along north */
+        hy = m_e[1];  /* along east: NED's +z rotation takes north towards east */
+    }
+    /* Relative test: the magnetometer may be in any unit (tesla in a float build included). */
+    if (hx * hx + hy * hy <= COAHRS_EPS * coahrs_vec_dot(m_e, m_e)) {
+        return COAHRS_R(0.0);
+    }
+    /* Rotating the field's horizontal direction onto north needs −ψ about +z, ψ = atan2(hy, hx) its
+     * heading: the result is −sin(ψ/2), here by the half-angle formulas (no library call), each
+     * where it does not cancel: hy / √(2r(r + hx)) for hx ≥ 0, sign(hy) √((r − hx)/(2r)) else. */
+    r = COAHRS_SQRT(hx * hx + hy * hy);
+    if (hx >= COAHRS_R(0.0)) {
+        return -hy / COAHRS_SQRT(COAHRS_R(2.0) * r * (r + hx));
+    }
+    return -COAHRS_COPYSIGN(COAHRS_SQRT((r - hx) / (COAHRS_R(2.0) * r)), hy);
+}
+
+/* Sets the heading from the field: q ← r ⊗ q with r the whole rotation about the earth vertical
+ * that turns the horizontal part of the field through q, R(q) mag, onto north (mag in body axes,
+ * any norm). Leaves the tilt as it is. For an attitude whose heading is not known (see
+ * CoahrsState.heading_pending). */
+static void set_heading(const CoahrsObserver *obs, const coahrs_real mag[3], coahrs_real q[4]) {
+    coahrs_real m_e[3];
+    coahrs_real e;
+    coahrs_quat_rotate(q, mag, m_e);
+    e = heading_error(obs, m_e);
+    {
+        /* [cos(ψ/2), 0, 0, −sin(ψ/2)]: ψ ∈ (−π, π], so the cosine is the non-negative root. */
+        const coahrs_real r[4] = {COAHRS_SQRT(COAHRS_R(1.0) - e * e), COAHRS_R(0.0), COAHRS_R(0.0), e};
+        coahrs_quat_mul(r, q, q);
+        (void)coahrs_quat_normalize(q);
+    }
+}
+
 static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
                              const coahrs_real *mag_s, coahrs_real dt) {
     const CoahrsParams *p = &obs->params;
@@ -497,6 +543,7 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
     coahrs_real h_b[3];
     coahrs_real q[4];
     coahrs_real dt_acc;
+    coahrs_real dt_mag;
     coahrs_real acc_norm;
     coahrs_real mag_norm;
     int have_acc;
@@ -528,6 +575,7 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
         } else {
             (void)coahrs_attitude_from_vectors(f_b, have_mag ? h_b : NULL, c->acc_ref, s->mag_ref, s->quat);
             s->initialised = 1;
+            s->heading_pending = !have_mag; /* gravity alone: the heading is arbitrary */
             flags |= COAHRS_FLAG_INITIALISED;
         }
         s->last_flags = flags;
@@ -544,6 +592,8 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
      * slower accelerometer, or after missing samples), so its gains use that interval. */
     dt_acc = s->acc_elapsed + dt;
     s->acc_elapsed = have_acc ? COAHRS_R(0.0) : dt_acc;
+    dt_mag = s->mag_elapsed + dt;
+    s->mag_elapsed = have_mag ? COAHRS_R(0.0) : dt_mag;
     for (i = 0; i < 4; ++i) {
         q[i] = s->quat[i];
     }
@@ -603,25 +653,63 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
                 q_e[i] = -q_e[i];
             }
         }
+        for (i = 0; i < 3; ++i) {
+            s->last_error[i] = q_e[i + 1];
+        }
         /* Eqs. 9-11: χ1 = [1, k_sat dt sat(q_e/ρ)], χ2 = [1, k_lin dt q_e]. Their forced
          * normalisation is left to the end: a scale factor commutes with the products. */
-        d1[0] = COAHRS_R(1.0);
-        d2[0] = COAHRS_R(1.0);
-        for (i = 0; i < 3; ++i) {
-            const coahrs_real v = q_e[i + 1];
-            coahrs_real k_sat;
-            coahrs_real k_lin;
-            if (COAHRS_FABS(v) > p->boundary_layer) {
-                flags |= COAHRS_FLAG_SATURATED;
+        {
+            coahrs_real sv[3]; /* sat(q_e/ρ), eq. 13 */
+            coahrs_real lv[3]; /* q_e */
+            for (i = 0; i < 3; ++i) {
+                lv[i] = q_e[i + 1];
+                sv[i] = saturation(lv[i] * c->inv_boundary_layer);
+                if (COAHRS_FABS(lv[i]) > p->boundary_layer) {
+                    flags |= COAHRS_FLAG_SATURATED;
+                }
             }
-            correction_gains(cm, p, i, dt_acc, &k_sat, &k_lin);
-            d1[i + 1] = k_sat * saturation(v * c->inv_boundary_layer);
-            d2[i + 1] = k_lin * v;
-            s->last_error[i] = v;
+            if (have_mag && dt_mag > dt_acc) {
+                /* A magnetometer slower than the accelerometer: only its samples see the heading,
+                 * the part of the corrections about f_b (gravity cannot). That part stands for the
+                 * whole time since the previous field sample, as the rest stands for dt_acc: it is
+                 * scaled by dt_mag/dt_acc (capped so that the linear correction steps at most the
+                 * whole error, like k·dt). */
+                const coahrs_real k_max = p->k_lin[0] > p->k_lin[1]
+                                              ? (p->k_lin[0] > p->k_lin[2] ? p->k_lin[0] : p->k_lin[2])
+                                              : (p->k_lin[1] > p->k_lin[2] ? p->k_lin[1] : p->k_lin[2]);
+                coahrs_real r = dt_mag / dt_acc;
+                if (k_max * dt_acc * r > COAHRS_R(1.0)) {
+                    r = k_max * dt_acc < COAHRS_R(1.0) ? COAHRS_R(1.0) / (k_max * dt_acc) : COAHRS_R(1.0);
+                }
+                {
+                    const coahrs_real hs = (r - COAHRS_R(1.0)) * coahrs_vec_dot(sv, f_b);
+                    const coahrs_real hl = (r - COAHRS_R(1.0)) * coahrs_vec_dot(lv, f_b);
+                    for (i = 0; i < 3; ++i) {
+                        sv[i] += hs * f_b[i];
+                        lv[i] += hl * f_b[i];
+                    }
+                }
+            }
+            d1[0] = COAHRS_R(1.0);
+            d2[0] = COAHRS_R(1.0);
+            for (i = 0; i < 3; ++i) {
+                coahrs_real k_sat;
+                coahrs_real k_lin;
+                correction_gains(cm, p, i, dt_acc, &k_sat, &k_lin);
+                d1[i + 1] = k_sat * sv[i];
+                d2[i + 1] = k_lin * lv[i];
+            }
         }
         /* Eq. 7, applied on the right where q_e lives: q ← q ⊗ δ_K1 ⊗ δ_K2. */
         coahrs_quat_mul(d1, d2, d1);
         coahrs_quat_mul(q, d1, q);
+    }
+    if (s->heading_pending && have_mag && have_acc && coahrs_quat_normalize(q)) {
+        /* The first magnetometer sample after a start from gravity alone: the correction would
+         * take the arbitrary heading to the field's at the heading gain's pace; set it instead. */
+        set_heading(obs, h_b, q);
+        s->heading_pending = 0;
+        flags |= COAHRS_FLAG_HEADING_SET;
     }
     if (coahrs_quat_normalize(q)) {
         for (i = 0; i < 4; ++i) {
@@ -666,34 +754,6 @@ static void rotate_inverse(const coahrs_real q[4], const coahrs_real v[3], coahr
 static coahrs_real dip_angle(const CoahrsCoeffs *c, const coahrs_real m_e[3], coahrs_real norm) {
     /* acc_ref is "up" in either frame, so −up·m̂ is the sine of the dip. */
     return COAHRS_ASIN(clamp(-coahrs_vec_dot(c->acc_ref, m_e) / norm, COAHRS_R(-1.0), COAHRS_R(1.0)));
-}
-
-/* Earth-frame heading error (half-angle sine about the vertical) that turns the horizontal part
- * of the field m_e (earth axes) onto the reference's north; 0 when the field is vertical. */
-static coahrs_real heading_error(const CoahrsObserver *obs, const coahrs_real m_e[3]) {
-    coahrs_real hx;
-    coahrs_real hy;
-    coahrs_real r;
-    /* North is +x in NED, +y in ENU; the vertical axis is z in both (down in NED, up in ENU). */
-    if (obs->params.frame == COAHRS_FRAME_ENU) {
-        hx = m_e[1];  /* along north */
-        hy = -m_e[0]; /* along west: ENU's +z rotation takes north towards west */
-    } else {
-        hx = m_e[0];  /* along north */
-        hy = m_e[1];  /* along east: NED's +z rotation takes north towards east */
-    }
-    /* Relative test: the magnetometer may be in any unit (tesla in a float build included). */
-    if (hx * hx + hy * hy <= COAHRS_EPS * coahrs_vec_dot(m_e, m_e)) {
-        return COAHRS_R(0.0);
-    }
-    /* Rotating the field's horizontal direction onto north needs −ψ about +z, ψ = atan2(hy, hx) its
-     * heading: the result is −sin(ψ/2), here by the half-angle formulas (no library call), each
-     * where it does not cancel: hy / √(2r(r + hx)) for hx ≥ 0, sign(hy) √((r − hx)/(2r)) else. */
-    r = COAHRS_SQRT(hx * hx + hy * hy);
-    if (hx >= COAHRS_R(0.0)) {
-        return -hy / COAHRS_SQRT(COAHRS_R(2.0) * r * (r + hx));
-    }
-    return -COAHRS_COPYSIGN(COAHRS_SQRT((r - hx) / (COAHRS_R(2.0) * r)), hy);
 }
 
 /* Second-order Butterworth low-pass (bilinear transform, transposed direct form II) with corner
@@ -904,6 +964,7 @@ static void init_extended(CoahrsObserver *obs, const coahrs_real acc[3], coahrs_
     } else {
         (void)coahrs_attitude_from_vectors(f_b, NULL, c->acc_ref, c->mag_ref_fixed, s->quat);
     }
+    s->heading_pending = mag == NULL; /* gravity alone: the heading is arbitrary */
     for (i = 0; i < 4; ++i) {
         s->quat_gyr[i] = s->quat[i];
     }
@@ -1306,8 +1367,11 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         for (i = 0; i < 3; ++i) {
             s->last_error[i] = e_b[i];
         }
+        /* Not while the heading waits for a known field after a saturation either: the error then
+         * holds what the clipped rate missed, not a bias. */
+        const int after_saturation = s->heading_pending && s->mag_norm_ref > COAHRS_R(0.0);
         if (p->bias_in_motion && !at_rest && have_gyr && (incl_ok || head_trusted) &&
-            !(flags & COAHRS_FLAG_GYR_SATURATED)) {
+            !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
             /* Integral action on the observer error: a bias b makes the prediction run ahead by
              * b·dt per sample, which the error (half-angle vector) shows as −b/2 per second. The
              * inclination error sees the horizontal part of the bias; the heading error, with its
@@ -1332,6 +1396,17 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
                 }
             }
         }
+    }
+    if (flags & COAHRS_FLAG_GYR_SATURATED) {
+        /* A clipped rate turned the prediction by less than the body turned: the heading, which
+         * only the (slow) magnetometer correction brings back, is not known any more. */
+        s->heading_pending = 1;
+    } else if (s->heading_pending && head_trusted && coahrs_quat_normalize(q)) {
+        /* The first trusted field after a start from gravity alone or a saturation: set the
+         * heading from it instead of correcting it at the heading gain's pace. */
+        set_heading(obs, mag, q);
+        s->heading_pending = 0;
+        flags |= COAHRS_FLAG_HEADING_SET;
     }
     if (coahrs_quat_normalize(q)) {
         for (i = 0; i < 4; ++i) {

@@ -45,6 +45,7 @@ FLAG_MAG_DISTURBED = _core.FLAG_MAG_DISTURBED
 FLAG_MAG_NEW_FIELD = _core.FLAG_MAG_NEW_FIELD
 FLAG_GYR_SATURATED = _core.FLAG_GYR_SATURATED
 FLAG_GAP = _core.FLAG_GAP
+FLAG_HEADING_SET = _core.FLAG_HEADING_SET
 
 __version__ = "0.1.0"
 
@@ -86,6 +87,7 @@ __all__ = [
     "FLAG_MAG_NEW_FIELD",
     "FLAG_GYR_SATURATED",
     "FLAG_GAP",
+    "FLAG_HEADING_SET",
     "Estimate",
     "linear_acceleration",
     "static_acceleration",

@@ -492,6 +492,7 @@ nb::dict state_to_dict(const CoahrsState &s) {
     d["mag_ref"] = vec_out(s.mag_ref, 3);
     d["initialised"] = s.initialised != 0;
     d["mag_ref_set"] = s.mag_ref_set != 0;
+    d["heading_pending"] = s.heading_pending != 0;
     d["last_error"] = vec_out(s.last_error, 3);
     d["last_flags"] = s.last_flags;
     for (const StateVector &f : kStateVectors) {
@@ -537,6 +538,8 @@ void state_update(CoahrsState &s, nb::handle obj) {
             s.initialised = read_flag(v, "initialised");
         } else if (key == "mag_ref_set") {
             s.mag_ref_set = read_flag(v, "mag_ref_set");
+        } else if (key == "heading_pending") {
+            s.heading_pending = read_flag(v, "heading_pending");
         } else if (key == "last_error") {
             read_vec(v, "last_error", s.last_error, 3);
         } else if (key == "last_flags") {
@@ -564,7 +567,7 @@ void state_update(CoahrsState &s, nb::handle obj) {
                 }
             }
             if (!found) {
-                std::string known = "quat, mag_ref, initialised, mag_ref_set, last_error, last_flags";
+                std::string known = "quat, mag_ref, initialised, mag_ref_set, heading_pending, last_error, last_flags";
                 for (const StateVector &f : kStateVectors) {
                     known += ", ";
                     known += f.name;
@@ -687,6 +690,7 @@ NB_MODULE(_core, m) {
     m.attr("FLAG_MAG_NEW_FIELD") = static_cast<uint32_t>(COAHRS_FLAG_MAG_NEW_FIELD);
     m.attr("FLAG_GYR_SATURATED") = static_cast<uint32_t>(COAHRS_FLAG_GYR_SATURATED);
     m.attr("FLAG_GAP") = static_cast<uint32_t>(COAHRS_FLAG_GAP);
+    m.attr("FLAG_HEADING_SET") = static_cast<uint32_t>(COAHRS_FLAG_HEADING_SET);
     m.attr("VARIANT_PAPER") = static_cast<int>(COAHRS_VARIANT_PAPER);
     m.attr("VARIANT_EXTENDED") = static_cast<int>(COAHRS_VARIANT_EXTENDED);
     m.attr("FRAME_NED") = static_cast<int>(COAHRS_FRAME_NED);
@@ -813,7 +817,7 @@ NB_MODULE(_core, m) {
                 coahrs_observer_get_state(&self.obs, &s);
                 return state_to_dict(s);
             },
-            "The state as a dict (quat, mag_ref, initialised, mag_ref_set, last_error, last_flags).")
+            "The state as a dict (quat, mag_ref, initialised, mag_ref_set, heading_pending, last_error, last_flags, ...).")
         .def(
             "set_state",
             [](PyObserver &self, nb::handle state) {

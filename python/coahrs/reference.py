@@ -69,6 +69,7 @@ FLAG_MAG_DISTURBED = 1 << 9
 FLAG_MAG_NEW_FIELD = 1 << 10
 FLAG_GYR_SATURATED = 1 << 11
 FLAG_GAP = 1 << 12
+FLAG_HEADING_SET = 1 << 13
 
 #: Sine of the angle below which two directions count as parallel (the C core's COAHRS_PARALLEL_TOL).
 PARALLEL_TOL = 1e-6
@@ -173,19 +174,25 @@ def saturation(x):
     return np.clip(x, -1.0, 1.0)
 
 
-def correction_quaternions(q_e, k_sat, k_lin, boundary_layer, dt):
+def correction_quaternions(q_e, k_sat, k_lin, boundary_layer, dt, axis=None, axis_scale=1.0):
     """Eqs. 9–11: switching ``δ_K1`` and linear ``δ_K2`` corrections as unit quaternions.
 
     The gains are rates (1/s), so the per-sample gains of eq. 11 are ``k·dt``: the result does not
     change with the sampling rate.  The scalar parts are 1 (small incremental rotations) and eq. 9
-    normalises them (forced normalisation).  Returns ``(δ_K1, δ_K2, saturated)``.
+    normalises them (forced normalisation).  With ``axis`` (a unit vector), the components of
+    ``sat(q_e/ρ)`` and of ``q_e`` along it are scaled by ``axis_scale`` first (a slower
+    magnetometer: the heading part of the correction stands for its longer interval).
+    Returns ``(δ_K1, δ_K2, saturated)``.
     """
     v = q_e[1:]
     s = saturation(v / boundary_layer)
+    saturated = bool(np.any(np.abs(v) > boundary_layer))
+    if axis is not None and axis_scale != 1.0:
+        s = s + (axis_scale - 1.0) * float(s @ axis) * axis
+        v = v + (axis_scale - 1.0) * float(v @ axis) * axis
     # k·dt capped at 1 (the whole error in one sample) for the first sample after a long outage.
     chi1 = np.concatenate([[1.0], np.clip(np.asarray(k_sat) * dt, 0.0, 1.0) * s])
     chi2 = np.concatenate([[1.0], np.clip(np.asarray(k_lin) * dt, 0.0, 1.0) * v])
-    saturated = bool(np.any(np.abs(v) > boundary_layer))
     return quat_normalize(chi1), quat_normalize(chi2), saturated
 
 
@@ -247,11 +254,13 @@ class ReferenceObserver:
     def reset(self, quat0=None):
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.acc_elapsed = 0.0
+        self.mag_elapsed = 0.0
         self.initialised = quat0 is not None
         if quat0 is not None:
             self.quat = quat_normalize(np.asarray(quat0, dtype=float))
         self.mag_ref_set = not self.p.mag_inclination_from_data
         self.mag_ref = self.mag_ref_fixed.copy() if self.mag_ref_set else np.zeros(3)
+        self.heading_pending = False  # an explicit attitude's heading is the caller's
 
     def _learn_mag_ref(self, f_b, h_b):
         # The dip angle is the angle between the field and the horizontal plane: sin θ = −f̂·ĥ.
@@ -290,6 +299,7 @@ class ReferenceObserver:
             q0 = attitude_from_vectors(f_b, h_b, self.acc_ref, self.mag_ref)
             self.quat = q0
             self.initialised = True
+            self.heading_pending = h_b is None  # gravity alone: the heading is arbitrary
             return flags | FLAG_INITIALISED
 
         q = self.quat
@@ -300,6 +310,8 @@ class ReferenceObserver:
         # A correction stands for the whole time since the previous accelerometer sample.
         dt_acc = self.acc_elapsed + dt
         self.acc_elapsed = 0.0 if f_b is not None else dt_acc
+        dt_mag = self.mag_elapsed + dt
+        self.mag_elapsed = 0.0 if h_b is not None else dt_mag
         q_pred = predict(q, gyr, dt) if np.all(np.isfinite(gyr)) else None
         if q_pred is not None and np.all(np.isfinite(q_pred)):
             q = q_pred
@@ -312,10 +324,24 @@ class ReferenceObserver:
                 q_m = lma_step(q_m, f_b, h_b, self.acc_ref, self.mag_ref, lma_lambda=p.lma_lambda,
                                lma_alpha=p.lma_alpha, mag_weight=p.mag_weight)
             q_e = error_quaternion(q, q_m)
-            d1, d2, sat = correction_quaternions(q_e, p.k_sat, p.k_lin, p.boundary_layer, dt_acc)
+            r = 1.0
+            if h_b is not None and dt_mag > dt_acc:
+                # A magnetometer slower than the accelerometer: only its samples see the heading,
+                # the part of the corrections about f_b; it stands for dt_mag, so it is scaled by
+                # dt_mag/dt_acc (capped so that the linear correction steps at most the whole error).
+                k_max = float(np.max(p.k_lin))
+                r = dt_mag / dt_acc
+                if k_max * dt_acc * r > 1.0:
+                    r = 1.0 / (k_max * dt_acc) if k_max * dt_acc < 1.0 else 1.0
+            d1, d2, sat = correction_quaternions(q_e, p.k_sat, p.k_lin, p.boundary_layer, dt_acc, f_b, r)
             if sat:
                 flags |= FLAG_SATURATED
             q = quat_mul(quat_mul(q, d1), d2)                   # eq. 7 on the side where q_e lives
+        if self.heading_pending and h_b is not None and f_b is not None:
+            # The first magnetometer sample after a start from gravity alone sets the heading.
+            q = set_heading(p.frame, quat_normalize(q), h_b)
+            self.heading_pending = False
+            flags |= FLAG_HEADING_SET
         self.quat = quat_normalize(q)
         return flags
 
@@ -366,7 +392,8 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 #: The C ``CoahrsState`` fields (names of ``coahrs._core.Observer.get_state()``) and their sizes;
 #: 1 is a scalar, carried as a 1-element array in the state dict as the binding does.
 EXTENDED_STATE_FIELDS = {
-    "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "last_error": 3, "last_flags": None,
+    "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
+    "last_flags": None,
     "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 6, "acc_filter_dt": 1, "acc_filter_coef": 5, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
@@ -492,6 +519,15 @@ def heading_error(frame, m_e):
         return 0.0
     psi = math.atan2(hy, hx)
     return -math.sin(0.5 * psi)
+
+
+def set_heading(frame, q, mag):
+    """The attitude ``q`` (unit) turned about the earth vertical so that the horizontal part of the
+    field ``mag`` (body axes) points north: ``r ⊗ q`` with ``r = [cos(ψ/2), 0, 0, −sin(ψ/2)]`` the
+    whole rotation of :func:`heading_error`; the tilt is unchanged. Used where the heading is not
+    known (``heading_pending``: a start from gravity alone; extended: a gyro saturation)."""
+    e = heading_error(frame, _rotate(q, mag))
+    return quat_normalize(quat_mul(np.array([math.sqrt(1.0 - e * e), 0.0, 0.0, e]), q))
 
 
 def earth_error_quaternion(q, q_m):
@@ -638,6 +674,7 @@ class ExtendedReferenceObserver:
         self.initialised = quat0 is not None
         self.mag_ref_set = not self.p["mag_inclination_from_data"]
         self.mag_ref = self.mag_ref_fixed.copy() if self.mag_ref_set else np.zeros(3)
+        self.heading_pending = False  # an explicit attitude's heading is the caller's
         self.last_error = np.zeros(3)
         self.last_flags = 0
         self.gyr_bias = np.zeros(3)
@@ -715,6 +752,7 @@ class ExtendedReferenceObserver:
             self.quat = attitude_from_vectors(f_b, h_b, self.acc_ref, mag_dir)
         else:
             self.quat = attitude_from_vectors(f_b, None, self.acc_ref, self.mag_ref_fixed)
+        self.heading_pending = mag is None  # gravity alone: the heading is arbitrary
         self.quat_gyr = self.quat.copy()
         a_i = _rotate(self.quat_gyr, acc)
         if p["acc_filter_tau"] > 0.0:
@@ -1108,9 +1146,23 @@ class ExtendedReferenceObserver:
             q = _qmul(d1, q)
             q = _qmul(d2, q)                                 # q ← δ_K2 ⊗ δ_K1 ⊗ q⁻
             self.last_error = rotate_inverse(q, e)
+            # Not while the heading waits for a known field after a saturation either: the error
+            # then holds what the clipped rate missed, not a bias.
+            after_saturation = self.heading_pending and self.mag_norm_ref > 0.0
             if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_ok or head_trusted)
-                    and not flags & FLAG_GYR_SATURATED):
+                    and not flags & FLAG_GYR_SATURATED and not after_saturation):
                 self.bias_in_motion(q, e, dt_acc, dt_mag, incl_ok, head_trusted)
+        if flags & FLAG_GYR_SATURATED:
+            # A clipped rate turned the prediction by less than the body turned: the heading,
+            # which only the slow magnetometer correction brings back, is not known any more.
+            self.heading_pending = True
+        elif self.heading_pending and head_trusted:
+            q, ok = _quat_normalize_or_keep(q)
+            if ok:
+                # The first trusted field after a start from gravity alone or a saturation.
+                q = set_heading(p["frame"], q, mag)
+                self.heading_pending = False
+                flags |= FLAG_HEADING_SET
         q, ok = _quat_normalize_or_keep(q)
         if ok:
             self.quat = q

@@ -78,8 +78,11 @@ enum {
     /* Both variants: */
     COAHRS_FLAG_GYR_SATURATED = 1u << 11, /**< a gyro axis reads at or beyond gyr_range: the prediction is
                                                unreliable; no gyro bias is learned from this sample. */
-    COAHRS_FLAG_GAP = 1u << 12            /**< dt above max_dt: not integrated; the attitude is initialised
+    COAHRS_FLAG_GAP = 1u << 12,           /**< dt above max_dt: not integrated; the attitude is initialised
                                                again from this sample (or the next usable one). */
+    COAHRS_FLAG_HEADING_SET = 1u << 13    /**< the heading was set from the field on this sample: the first
+                                               usable one after a start from gravity alone (extended: also
+                                               the first trusted one after a gyro saturation). */
 };
 
 /** Algorithm variant run by the observer. */

@@ -129,9 +129,12 @@ typedef struct {
     coahrs_real mag_ref[3];        /**< unit earth-frame field direction in use. */
     int initialised;               /**< 1 once the attitude is set (from data or explicitly). */
     int mag_ref_set;               /**< 1 once mag_ref is known (fixed θ, or learned). */
+    int heading_pending;           /**< 1 while the heading is not known: initialised from gravity alone
+                                        (and, extended variant, after a saturated gyro sample); the next
+                                        usable (extended: trusted) field sets it (COAHRS_FLAG_HEADING_SET). */
     coahrs_real acc_elapsed;       /**< time (s) since the last usable accelerometer sample, before this one:
                                         a correction stands for the whole interval (slower sensors, gaps). */
-    coahrs_real mag_elapsed;       /**< the same for the magnetometer (extended variant). */
+    coahrs_real mag_elapsed;       /**< the same for the magnetometer. */
     coahrs_real last_error[3];     /**< q_e vector part of the last corrected sample (diagnostic). */
     uint32_t last_flags;           /**< flags of the last sample (diagnostic). */
 
