@@ -23,20 +23,34 @@ so. Usage::
     python3 bench/memory.py                       # 1e4 1e5 1e6 1e7 1e8 (minutes for 1e8)
     python3 bench/memory.py --sizes 1e4,1e6 --chunk-samples 250000 --dir /tmp
 
-Measured 2026-12-12 (2 shared CPU cores, Python 3.11, pyarrow 26, default chunk of 10^6):
+Then it fits ``run s = a + b·N`` (the fixed cost of a file, a, and the cost per sample, b) and
+prints ``(run s − a)/N``, the cost per sample once the fixed cost is set aside.
+
+Measured 2026-12-12 18:02 (2 CPU cores, idle, Python 3.11, pyarrow 26, default chunk of 10^6):
 
     samples     run s  ns/sample  cpu ns/sample  process s  peak RSS MB   input MB  output MB
-      10000      0.09       9239           8567       1.02          146        0.5        0.7
-     100000      0.28       2770           2722       1.14          197        5.4        7.6
-    1000000      1.75       1745           1686       2.61          619       22.7       26.1
-   10000000     17.42       1742           1430      18.34          817      226.7      249.0
-  100000000    429.67       4297              -     431.56          830     2266.5     2476.4
+      10000      0.06       6411           6227       0.78          133        0.5        0.6
+     100000      0.16       1568           1562       0.84          184        5.4        6.0
+    1000000      0.97        971            948       1.65          547       22.7       60.1
+   10000000      7.59        759            735       8.30          732      226.7      600.8
+  100000000     70.36        704            696      71.21          728     2266.5     6006.1
 
-The 10^8 row is from one earlier run (without the CPU column) while other jobs kept the two
-cores busy (load average 6-8), so its wall-clock cost per sample is inflated; its peak memory,
-like that of 10^7, is the plateau of the 10^6-sample chunks (about 600 bytes a sample of chunk;
-``--chunk-samples 250000`` peaks near 360 MB for 10^6 and 10^7 samples). Below 10^6 samples the
-fixed cost of a file (about 0.07 s: opening, the first chunk's unit checks, the writer) dominates.
+    fit run s = a + b·N (relative least squares): a = 0.060 s per file, b = 781 ns per sample;
+    cost per sample without the fixed cost, (run s − a)/N:
+          10000        413 ns/sample
+         100000        968 ns/sample
+        1000000        911 ns/sample
+       10000000        753 ns/sample
+      100000000        703 ns/sample
+
+The peak memory is the plateau of the 10^6-sample chunks (about 700 bytes a sample of chunk;
+``--chunk-samples 250000`` peaks near 360 MB), whatever N. The cost per sample does not grow
+with N: it falls from about 0.95 µs (10^5-10^6 samples: one chunk, whose first-use costs of fresh
+arrays count in full) to 0.70 µs at 10^8, and below 10^5 samples the fixed cost of a file (60 ms:
+argument parsing, opening and checking it, the writer) dominates the total (6.4 µs a sample at
+10^4; the 10^4 row of the split is within the fit's error). Of the 0.7 µs, the filter takes 0.15
+(paper mode); the rest is reading, the unit checks, the Euler angles and writing eight float64
+columns (the tiled input makes the output no smaller than 60 bytes a sample).
 """
 
 from __future__ import annotations
@@ -172,9 +186,32 @@ def main(argv=None):
                   f"{row['peak_rss_mb']:>11.0f}  {row['input_mb']:>9.1f}  {row['output_mb']:>9.1f}", flush=True)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+    report_fixed_cost(rows)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
     return rows
+
+
+def report_fixed_cost(rows):
+    """Split each run into a fixed cost per file and a cost per sample, and print both.
+
+    ``run s = a + b·N`` fitted by least squares on the relative error (each size counts alike);
+    ``a`` is what a file costs whatever its length (argument parsing, opening and checking it, the
+    writer), ``(run s − a)/N`` the cost per sample once that is set aside, which is what must not
+    grow with N. Adds ``marginal_ns_per_sample`` to each row.
+    """
+    if len(rows) < 2:
+        return
+    n = np.array([r["samples"] for r in rows], dtype=float)
+    t = np.array([r["run_s"] for r in rows])
+    w = 1.0 / t
+    a, b = np.linalg.lstsq(np.column_stack([w, w * n]), np.ones_like(t), rcond=None)[0]
+    print(f"\nfit run s = a + b·N (relative least squares): a = {a:.3f} s per file, b = {b * 1e9:.0f} ns per "
+          f"sample;\ncost per sample without the fixed cost, (run s − a)/N:")
+    for r in rows:
+        r["fixed_s"] = float(a)
+        r["marginal_ns_per_sample"] = 1e9 * (r["run_s"] - a) / r["samples"]
+        print(f"{r['samples']:>11}  {r['marginal_ns_per_sample']:>9.0f} ns/sample", flush=True)
 
 
 if __name__ == "__main__":

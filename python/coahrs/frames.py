@@ -114,10 +114,10 @@ def _as_stack(value, width: int, argname: str) -> Tuple[np.ndarray, bool]:
 
 def _as_quat(quat, argname: str = "quat") -> Tuple[np.ndarray, bool]:
     q, single = _as_stack(quat, 4, argname)
-    n = np.linalg.norm(q, axis=-1)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(n < 1e-12):
         raise ValueError(f"{argname} must have non-zero norm; got a zero quaternion in {argname}")
-    return quat_normalize(q), single
+    return q / n, single  # quat_normalize(q), its norm computed once
 
 
 def _ret(arr: np.ndarray, single: bool) -> np.ndarray:
@@ -278,12 +278,21 @@ def euler_from_quat(quat, *, degrees: bool = True) -> np.ndarray:
     same choice (third angle, roll, set to zero).
     """
     q, single = _as_quat(quat)
-    R = quat_to_matrix(q)
-    cp = np.hypot(R[:, 0, 0], R[:, 1, 0])
-    pitch = np.arctan2(-R[:, 2, 0], cp)
+    w, x, y, z = (np.ascontiguousarray(q[:, i]) for i in range(4))
+    # Only the entries of R(q) (quat_to_matrix's expressions) that the angles need: for long
+    # recordings building all nine is most of the cost.
+    r00 = 1 - 2 * (y * y + z * z)
+    r10 = 2 * (x * y + w * z)
+    r20 = 2 * (x * z - w * y)
+    cp = np.hypot(r00, r10)
+    pitch = np.arctan2(-r20, cp)
+    roll = np.arctan2(2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+    yaw = np.arctan2(r10, r00)
     lock = cp < GIMBAL_LOCK_TOL
-    roll = np.where(lock, 0.0, np.arctan2(R[:, 2, 1], R[:, 2, 2]))
-    yaw = np.where(lock, np.arctan2(-R[:, 0, 1], R[:, 1, 1]), np.arctan2(R[:, 1, 0], R[:, 0, 0]))
+    if lock.any():
+        wl, xl, yl, zl = w[lock], x[lock], y[lock], z[lock]
+        roll[lock] = 0.0
+        yaw[lock] = np.arctan2(-2 * (xl * yl - wl * zl), 1 - 2 * (xl * xl + zl * zl))
     out = np.stack([roll, pitch, yaw], axis=-1)
     if degrees:
         out = np.degrees(out)

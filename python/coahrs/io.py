@@ -1953,7 +1953,9 @@ class _ParquetOut:
         meta = {"kind": "orientation", "frame": frame, "rate_hz": rate_hz}
         self.schema = pa.schema([(c, pa.float64()) for c in columns],
                                 metadata={b"coahrs": json.dumps(meta).encode()})
-        self.writer = pq.ParquetWriter(str(tmp), self.schema)
+        # All columns are float64 time series: a dictionary never pays, and trying one first costs
+        # more than writing the column (8x for a short file, 2x for a long one).
+        self.writer = pq.ParquetWriter(str(tmp), self.schema, use_dictionary=False)
 
     def append(self, cols):
         self.writer.write_table(self.pa.table(cols, schema=self.schema))
