@@ -405,6 +405,24 @@ static int rotation_increment(const coahrs_real omega[3], coahrs_real dt, coahrs
     return 1;
 }
 
+/* The LMA iterations' corrections composed into one error quaternion: q_e ← q_e ⊗ [1, x] (body
+ * axes, the corrections are right factors of q) or [1, x] ⊗ q_e (earth axes, left factors),
+ * normalised; the first iteration's is [1, x] itself. */
+static void compose_correction(coahrs_real q_e[4], const coahrs_real x[3], int first, int left) {
+    const coahrs_real c[4] = {COAHRS_R(1.0), x[0], x[1], x[2]};
+    int i;
+    if (first) {
+        for (i = 0; i < 4; ++i) {
+            q_e[i] = c[i];
+        }
+    } else if (left) {
+        coahrs_quat_mul(c, q_e, q_e);
+    } else {
+        coahrs_quat_mul(q_e, c, q_e);
+    }
+    (void)coahrs_quat_normalize(q_e);
+}
+
 /* R(q)ᵀ ẑ, the earth's vertical axis in body axes: R(q)'s third row. acc_ref is ±ẑ in both frames,
  * so this is the gravity reference in body axes at a third of a rotation's cost. */
 static void earth_z_in_body(const coahrs_real q[4], coahrs_real r[3]) {
@@ -621,7 +639,7 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
         for (it = 0; it < p->lma_iterations; ++it) {
             coahrs_real f_ref[3];
             coahrs_real h_ref[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
-            coahrs_real x[4];
+            coahrs_real x[3];
             const coahrs_real *q_it = it == 0 ? q : q_m;
             earth_z_in_body(q_it, f_ref);
             f_ref[0] *= c->acc_ref[2];
@@ -633,16 +651,8 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
             }
             /* Finite: unit vectors, a finite gain (λ has a floor); the final normalisation would
              * still keep a non-finite q out of the state. */
-            coahrs_lma_error(&gain, f_b, have_mag ? h_b : NULL, f_ref, h_ref, x + 1);
-            x[0] = COAHRS_R(1.0);
-            if (it == 0) {
-                for (i = 0; i < 4; ++i) {
-                    q_e[i] = x[i];
-                }
-            } else {
-                coahrs_quat_mul(q_e, x, q_e);
-            }
-            (void)coahrs_quat_normalize(q_e);
+            coahrs_lma_error(&gain, f_b, have_mag ? h_b : NULL, f_ref, h_ref, x);
+            compose_correction(q_e, x, it == 0, 0);
             if (it + 1 < p->lma_iterations) {
                 coahrs_quat_mul(q, q_e, q_m);
             }
@@ -1217,7 +1227,7 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         coahrs_lma_gain(f_n0, NULL, &c->lma, &gain);
         for (it = 0; it < p->lma_iterations; ++it) {
             coahrs_real f_n[3];
-            coahrs_real x[4];
+            coahrs_real x[3];
             if (it == 0) {
                 f_n[0] = f_n0[0];
                 f_n[1] = f_n0[1];
@@ -1225,16 +1235,8 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
             } else {
                 coahrs_quat_rotate(q_e, f_n0, f_n);
             }
-            coahrs_lma_error(&gain, f_n, NULL, c->acc_ref, NULL, x + 1);
-            x[0] = COAHRS_R(1.0);
-            if (it == 0) {
-                for (i = 0; i < 4; ++i) {
-                    q_e[i] = x[i];
-                }
-            } else {
-                coahrs_quat_mul(x, q_e, q_e);
-            }
-            (void)coahrs_quat_normalize(q_e);
+            coahrs_lma_error(&gain, f_n, NULL, c->acc_ref, NULL, x);
+            compose_correction(q_e, x, it == 0, 1);
         }
         /* Its vertical part (second order for a pure tilt) is dropped: only the magnetometer
          * speaks about heading. */
