@@ -71,9 +71,10 @@ RECOVERY = {  # (variant, fault): (t_incl s, margin_incl deg, t_head s, margin_h
     ("extended", "mag"): (0.0, 0.5, 0.0, 0.5),    # incl 0.00, head 0.26
     ("extended", "sat"): (10.0, 0.5, 10.0, 0.5),  # incl 0.17, head 0.17 (the heading is set again from
                                                   # the first trusted field after the episode)
+    ("extended", "acc"): (20.0, 1.0, 60.0, 2.0),  # incl 0.44, head 1.19 (400 trials; the heading gain
+                                                  # is slow; tests of their own below: bias step,
+                                                  # filter continuity)
 }
-# Not in the property: the extended variant after an accelerometer outage (tests of their own
-# below: bias step, filter continuity).
 
 # Magnetometer slower than the gyro (every k-th row, NaN rows between), extended and offline:
 # RMS total error over [WARM_S, end] at most this above the full-rate run's. measured, k = 2..10:
@@ -685,7 +686,7 @@ def _measure(trials=150):
     rng = np.random.default_rng(20261212)
     times = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0)
     print(f"recovery: worst excess (deg) over the clean run's worst, from end + t, t = {times}")
-    for variant, fault in list(RECOVERY) + [("extended", "acc")]:
+    for variant, fault in RECOVERY:
         xi_all, xh_all, args = [], [], []
         for _ in range(trials):
             rec = (KINDS[rng.integers(3)], SEEDS[rng.integers(3)], FRAMES[rng.integers(2)])

@@ -75,7 +75,7 @@
     ((uint32_t)(COAHRS_FLAG_INITIALISED | COAHRS_FLAG_NO_ACC | COAHRS_FLAG_NO_MAG | COAHRS_FLAG_BAD_GYR | \
                 COAHRS_FLAG_BAD_DT | COAHRS_FLAG_SATURATED | COAHRS_FLAG_UNINITIALISED | COAHRS_FLAG_REST |   \
                 COAHRS_FLAG_ACC_DISTURBED | COAHRS_FLAG_MAG_DISTURBED | COAHRS_FLAG_MAG_NEW_FIELD |            \
-                COAHRS_FLAG_GYR_SATURATED | COAHRS_FLAG_GAP))
+                COAHRS_FLAG_GYR_SATURATED | COAHRS_FLAG_GAP | COAHRS_FLAG_HEADING_SET))
 #define FZ_EXTENDED_ONLY_FLAGS                                                                      \
     ((uint32_t)(COAHRS_FLAG_REST | COAHRS_FLAG_ACC_DISTURBED | COAHRS_FLAG_MAG_DISTURBED |             \
                 COAHRS_FLAG_MAG_NEW_FIELD))
@@ -684,6 +684,12 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
     FZ_REQUIRE(f == s->last_flags, k);
     FZ_REQUIRE(f == d.flags, k);
     FZ_REQUIRE(s->initialised == 0 || s->initialised == 1, k);
+    FZ_REQUIRE(s->heading_pending == 0 || s->heading_pending == 1, k);
+    if (f & COAHRS_FLAG_HEADING_SET) {
+        /* Only from a heading that was not known, by a usable field, and it is known afterwards. */
+        FZ_REQUIRE(before->heading_pending && !s->heading_pending, k);
+        FZ_REQUIRE((f & (COAHRS_FLAG_NO_MAG | COAHRS_FLAG_GYR_SATURATED | COAHRS_FLAG_INITIALISED)) == 0, k);
+    }
     {
         /* A finite dt above max_dt after initialisation is a gap: the observer starts again. */
         const coahrs_real max_dt = obs->params.max_dt;
