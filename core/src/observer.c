@@ -361,8 +361,9 @@ static int all_finite3(const coahrs_real v[3]) {
 }
 
 /* Both variants' per-sample helpers are inlined into them (GCC would not inline a function with
- * two callers this large by itself: the call and its dozen pointer arguments cost more than its body). */
-#if defined(__GNUC__) || defined(__clang__)
+ * two callers this large by itself: the call and its pointer arguments cost more than its body),
+ * except where the build optimises for size (-Os: a firmware keeps one copy). */
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(__OPTIMIZE_SIZE__)
 #define COAHRS_FORCE_INLINE static inline __attribute__((always_inline))
 #else
 #define COAHRS_FORCE_INLINE static inline
@@ -391,7 +392,7 @@ static void mount(const coahrs_real m[9], int identity, const coahrs_real v[3], 
 /* Eq. 1 integrated over one sample with the rate held constant: dq = exp(½ ω dt), to be applied
  * as q ⊗ dq. Returns 0 (dq unusable) for a non-finite rate, or a finite but astronomically large
  * ω·dt that overflows the rotation angle. */
-static int rotation_increment(const coahrs_real omega[3], coahrs_real dt, coahrs_real dq[4]) {
+COAHRS_FORCE_INLINE int rotation_increment(const coahrs_real omega[3], coahrs_real dt, coahrs_real dq[4]) {
     coahrs_real rv[3];
     rv[0] = omega[0] * dt;
     rv[1] = omega[1] * dt;
@@ -450,7 +451,7 @@ static void correction_gains(CoahrsCoeffs *c, const CoahrsParams *p, int i, coah
 
 /* The unit field direction h_b; 0 when there is none, or when it is parallel to the specific force
  * f_b (given when known): then it says nothing about heading. */
-static int mag_direction(const coahrs_real mag[3], const coahrs_real *f_b, coahrs_real h_b[3], coahrs_real *norm) {
+COAHRS_FORCE_INLINE int mag_direction(const coahrs_real mag[3], const coahrs_real *f_b, coahrs_real h_b[3], coahrs_real *norm) {
     if (!coahrs_vec_normalize_n(mag, h_b, norm)) {
         return 0;
     }
