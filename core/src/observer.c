@@ -326,7 +326,7 @@ int coahrs_observer_reset(CoahrsObserver *obs, const coahrs_real *quat0) {
     for (i = 0; i < 4; ++i) {
         s->quat_gyr[i] = q[i];
     }
-    for (i = 0; i < 6; ++i) {
+    for (i = 0; i < 9; ++i) {
         s->acc_lp[i] = COAHRS_R(0.0);
     }
     s->rest_time = COAHRS_R(0.0);
@@ -782,22 +782,38 @@ static void butterworth_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real coef
     coef[4] = (COAHRS_R(1.0) - sqrt2 * cc + cc * cc) / d;
 }
 
-static void acc_filter_step(const coahrs_real coef[5], const coahrs_real x[3], coahrs_real z[6], coahrs_real y[3]) {
+/* The transposed direct form II, y = b0 x + z1, z1 ← b1 x − a1 y + z2, z2 ← b2 x − a2 y, written
+ * about the previous output m: with e1 = z1 − (1 − b0) m and e2 = z2 − (b2 − a2) m (zero when
+ * steady, since b0 + b1 + b2 = 1 + a1 + a2), y = m + b0 (x − m) + e1, e1 ← b1 (x − y) + e2 +
+ * (b2 − a2)(m − y), e2 ← b2 (x − y), m ← y. The same filter; but where the direct form sums terms
+ * of the size of g that cancel to the size of g (a1 ≈ −2, a2 ≈ 1 for τ ≫ dt) and so loses, in
+ * float, ε·g per sample to an integrator with a gain near 1/(1 − p)², this form only carries the
+ * deviations, and its DC gain is exactly 1. z = [e1 (3 axes), e2 (3), m (3)]. */
+static void acc_filter_step(const coahrs_real coef[5], const coahrs_real x[3], coahrs_real z[9], coahrs_real y[3]) {
     int i;
     for (i = 0; i < 3; ++i) {
-        y[i] = coef[0] * x[i] + z[i];
-        z[i] = coef[1] * x[i] - coef[3] * y[i] + z[3 + i];
-        z[3 + i] = coef[2] * x[i] - coef[4] * y[i];
+        const coahrs_real m = z[6 + i];
+        y[i] = m + coef[0] * (x[i] - m) + z[i];
+        z[i] = coef[1] * (x[i] - y[i]) + z[3 + i] + (coef[2] - coef[4]) * (m - y[i]);
+        z[3 + i] = coef[2] * (x[i] - y[i]);
+        z[6 + i] = y[i];
     }
 }
 
 /* The filter's states for a steady input x (output x from the first sample on). */
-static void acc_filter_init(const coahrs_real coef[5], const coahrs_real x[3], coahrs_real z[6]) {
+static void acc_filter_init(const coahrs_real x[3], coahrs_real z[9]) {
     int i;
     for (i = 0; i < 3; ++i) {
-        z[i] = x[i] * (COAHRS_R(1.0) - coef[0]);
-        z[3 + i] = x[i] * (coef[2] - coef[4]);
+        z[i] = COAHRS_R(0.0);
+        z[3 + i] = COAHRS_R(0.0);
+        z[6 + i] = x[i];
     }
+}
+
+/* The level the filter holds: its output if the input stayed at it, m + e1/(1 − b0) (the direct
+ * form's z1/(1 − b0)). */
+static coahrs_real acc_filter_level(const coahrs_real coef[5], const coahrs_real z[9], int i) {
+    return z[6 + i] + z[i] / (COAHRS_R(1.0) - coef[0]);
 }
 
 /* Online hard-iron tracking (docs/algorithm.md, "Online hard-iron tracking"). An offset b fixed to
@@ -983,7 +999,7 @@ static void init_extended(CoahrsObserver *obs, const coahrs_real acc[3], coahrs_
     if (obs->params.acc_filter_tau > COAHRS_R(0.0)) {
         s->acc_filter_dt = dt > COAHRS_R(0.0) ? dt : COAHRS_R(0.01);
         butterworth_coeffs(obs->params.acc_filter_tau, s->acc_filter_dt, s->acc_filter_coef);
-        acc_filter_init(s->acc_filter_coef, a_i, s->acc_lp);
+        acc_filter_init(a_i, s->acc_lp);
     }
     for (i = 0; i < 3; ++i) {
         s->rest_acc_lp[i] = acc[i];
@@ -1186,19 +1202,18 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
             coahrs_real level[3];
             for (i = 0; i < 3; ++i) {
                 /* Never seeded (started from an explicit attitude): from this sample. */
-                level[i] = s->acc_filter_dt > COAHRS_R(0.0) ? s->acc_lp[i] / (COAHRS_R(1.0) - s->acc_filter_coef[0])
-                                                            : a_i[i];
+                level[i] = s->acc_filter_dt > COAHRS_R(0.0) ? acc_filter_level(s->acc_filter_coef, s->acc_lp, i) : a_i[i];
             }
             butterworth_coeffs(p->acc_filter_tau, dt_acc, s->acc_filter_coef);
             s->acc_filter_dt = dt_acc;
             if (!jitter) {
-                acc_filter_init(s->acc_filter_coef, level, s->acc_lp);
+                acc_filter_init(level, s->acc_lp);
             }
         }
         if (dt_acc >= COAHRS_R(2.0) * p->acc_filter_tau) {
             /* Beyond the bilinear transform's useful range (its coefficients turn unstable near
              * 3 τ): nothing to filter, and the filter waits at this sample. */
-            acc_filter_init(s->acc_filter_coef, a_i, s->acc_lp);
+            acc_filter_init(a_i, s->acc_lp);
             for (i = 0; i < 3; ++i) {
                 a_f[i] = a_i[i];
             }

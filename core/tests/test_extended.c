@@ -869,8 +869,10 @@ static void test_mag_never_tilts(void) {
                     worst_head_err[moving] = fabs(head - fabs(phi));
                 }
             } else if (kind != 1) {
-                /* a disturbance ended 14 s ago: it moved the heading (mag_disturbed_gain > 0) */
-                CHECK(head > 1e-3 * CHECK_DEG);
+                /* a disturbance ended 14 s ago: it moved the heading (mag_disturbed_gain > 0); what
+                 * is left of it in the static cases (3e-3° in double) is within the float build's
+                 * rounding of two 60-s runs (±2e-3°), so there the bound is lower */
+                CHECK(head > CHECK_TOL(1e-3, 5e-4) * CHECK_DEG);
                 if (head < min_head) {
                     min_head = head;
                 }
@@ -963,7 +965,7 @@ static void test_6d(void) {
             CoahrsState st;
             coahrs_observer_get_state(&obs, &st);
             CHECK(check_all_finite(st.quat, 4) && check_all_finite(st.gyr_bias, 3) &&
-                  check_all_finite(st.quat_gyr, 4) && check_all_finite(st.acc_lp, 6) &&
+                  check_all_finite(st.quat_gyr, 4) && check_all_finite(st.acc_lp, 9) &&
                   check_all_finite(st.last_error, 3));
         }
         CHECK_MSG(t1 >= 0.0 && t1 <= (from_data ? 0.0 : SIXD_CONV_S), "inclination error below 1 deg only at %.2f s",

@@ -477,7 +477,7 @@ struct StateVector {
 };
 #define COAHRS_STATE_FIELD(f, n) {#f, offsetof(CoahrsState, f), n}
 const StateVector kStateVectors[] = {
-    COAHRS_STATE_FIELD(gyr_bias, 3),      COAHRS_STATE_FIELD(quat_gyr, 4),      COAHRS_STATE_FIELD(acc_lp, 6), COAHRS_STATE_FIELD(acc_filter_dt, 1), COAHRS_STATE_FIELD(acc_filter_coef, 5),
+    COAHRS_STATE_FIELD(gyr_bias, 3),      COAHRS_STATE_FIELD(quat_gyr, 4),      COAHRS_STATE_FIELD(acc_lp, 9), COAHRS_STATE_FIELD(acc_filter_dt, 1), COAHRS_STATE_FIELD(acc_filter_coef, 5),
     COAHRS_STATE_FIELD(rest_gyr_lp, 3),   COAHRS_STATE_FIELD(rest_acc_lp, 3),   COAHRS_STATE_FIELD(rest_time, 1), COAHRS_STATE_FIELD(rest_dev, 2),
     COAHRS_STATE_FIELD(acc_norm_ref, 1),  COAHRS_STATE_FIELD(mag_norm_ref, 1),  COAHRS_STATE_FIELD(mag_dip_ref, 1),
     COAHRS_STATE_FIELD(mag_cand_norm, 1), COAHRS_STATE_FIELD(mag_cand_dip, 1),  COAHRS_STATE_FIELD(mag_cand_time, 1), COAHRS_STATE_FIELD(mag_ok_time, 1),

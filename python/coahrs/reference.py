@@ -50,6 +50,7 @@ __all__ = [
     "butterworth_coeffs",
     "acc_filter_step",
     "acc_filter_init",
+    "acc_filter_level",
     "EXTENDED_STATE_FIELDS",
     "ExtendedReferenceObserver",
     "estimate_extended",
@@ -394,7 +395,7 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
-    "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 6, "acc_filter_dt": 1, "acc_filter_coef": 5, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
+    "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
     "acc_elapsed": 1, "mag_elapsed": 1,
@@ -586,23 +587,31 @@ def butterworth_coeffs(tau, dt) -> np.ndarray:
 
 
 def acc_filter_step(coef, x, z):
-    """One sample of the accelerometer's Butterworth filter (:func:`butterworth_coeffs`) in transposed
-    direct form II, per axis: ``y = b0 x + z0``, ``z0 ← b1 x − a0 y + z1``, ``z1 ← b2 x − a1 y``.
+    """One sample of the accelerometer's Butterworth filter (:func:`butterworth_coeffs`), the
+    transposed direct form II ``y = b0 x + z1``, ``z1 ← b1 x − a1 y + z2``, ``z2 ← b2 x − a2 y``
+    written about the previous output ``m``: with ``e1 = z1 − (1 − b0) m``, ``e2 = z2 − (b2 − a2) m``
+    (zero when steady), ``y = m + b0 (x − m) + e1``, ``e1 ← b1 (x − y) + e2 + (b2 − a2)(m − y)``,
+    ``e2 ← b2 (x − y)``, ``m ← y`` — the same filter, which in single precision does not lose
+    ε·g a sample to the sums of the direct form (docs/algorithm.md).
 
-    ``z`` is the C ``acc_lp``: ``z0`` of the three axes, then ``z1``.  Returns ``(y, z)``.
+    ``z`` is the C ``acc_lp``: ``e1`` of the three axes, then ``e2``, then ``m``.  Returns ``(y, z)``.
     """
-    z0, z1 = z[:3], z[3:]
-    y = coef[0] * x + z0
-    new_z0 = coef[1] * x - coef[3] * y + z1
-    new_z1 = coef[2] * x - coef[4] * y
-    return y, np.concatenate([new_z0, new_z1])
+    e1, e2, m = z[:3], z[3:6], z[6:]
+    y = m + coef[0] * (x - m) + e1
+    new_e1 = coef[1] * (x - y) + e2 + (coef[2] - coef[4]) * (m - y)
+    new_e2 = coef[2] * (x - y)
+    return y, np.concatenate([new_e1, new_e2, y])
 
 
-def acc_filter_init(coef, x):
+def acc_filter_init(x):
     """The states of :func:`acc_filter_step` for a steady input ``x`` (output ``x`` from the first
-    sample on): ``z0 = x (1 − b0)``, ``z1 = x (b2 − a1)``, with the coefficients of ``Δt`` (0.01 s
-    when ``Δt`` is not positive).  Extended variant, initialisation."""
-    return np.concatenate([x * (1.0 - coef[0]), x * (coef[2] - coef[4])])
+    sample on): ``e1 = e2 = 0``, ``m = x``.  Extended variant, initialisation."""
+    return np.concatenate([np.zeros(6), np.asarray(x, dtype=float)])
+
+
+def acc_filter_level(coef, z):
+    """The level the filter holds (its output if the input stayed there): ``m + e1/(1 − b0)``."""
+    return z[6:] + z[:3] / (1.0 - coef[0])
 
 
 class ExtendedReferenceObserver:
@@ -681,7 +690,7 @@ class ExtendedReferenceObserver:
         self.rest_gyr_lp = np.zeros(3)
         self.rest_acc_lp = np.zeros(3)
         self.quat_gyr = q.copy()
-        self.acc_lp = np.zeros(6)
+        self.acc_lp = np.zeros(9)
         self.acc_filter_dt = 0.0
         self.acc_filter_coef = np.zeros(5)
         self.rest_time = 0.0
@@ -758,7 +767,7 @@ class ExtendedReferenceObserver:
         if p["acc_filter_tau"] > 0.0:
             self.acc_filter_dt = dt if dt > 0.0 else 0.01
             self.acc_filter_coef = butterworth_coeffs(p["acc_filter_tau"], self.acc_filter_dt)
-            self.acc_lp = acc_filter_init(self.acc_filter_coef, a_i)
+            self.acc_lp = acc_filter_init(a_i)
         self.rest_acc_lp = acc.copy()
         self.rest_gyr_lp = gyr.copy() if np.all(np.isfinite(gyr)) else np.zeros(3)
         if self.acc_norm_ref <= 0.0:
@@ -849,14 +858,14 @@ class ExtendedReferenceObserver:
         if dt != self.acc_filter_dt:
             jitter = dt < 2.5 * self.acc_filter_dt and dt > self.acc_filter_dt / 2.5
             # never seeded (started from an explicit attitude): from this sample
-            level = self.acc_lp[:3] / (1.0 - self.acc_filter_coef[0]) if self.acc_filter_dt > 0.0 else a_i
+            level = acc_filter_level(self.acc_filter_coef, self.acc_lp) if self.acc_filter_dt > 0.0 else a_i
             self.acc_filter_coef = butterworth_coeffs(tau, dt)
             self.acc_filter_dt = dt
             if not jitter:
-                self.acc_lp = acc_filter_init(self.acc_filter_coef, level)
+                self.acc_lp = acc_filter_init(level)
         if dt >= 2.0 * tau:
             # Beyond the bilinear transform's useful range: nothing to filter; wait at this sample.
-            self.acc_lp = acc_filter_init(self.acc_filter_coef, a_i)
+            self.acc_lp = acc_filter_init(a_i)
             a_f = a_i
         else:
             a_f, self.acc_lp = acc_filter_step(self.acc_filter_coef, a_i, self.acc_lp)

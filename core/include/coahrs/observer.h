@@ -141,7 +141,8 @@ typedef struct {
     /* ---- Extended variant (untouched in paper mode). ---- */
     coahrs_real gyr_bias[3];       /**< estimated gyroscope bias (rad/s, body axes), subtracted from ω. */
     coahrs_real quat_gyr[4];       /**< gyro-only attitude: the almost inertial frame of the acc filter. */
-    coahrs_real acc_lp[6];         /**< states of the acc filter (2nd-order Butterworth), in that frame. */
+    coahrs_real acc_lp[9];         /**< states of the acc filter (2nd-order Butterworth), in that frame:
+                                        e1, e2 (deviations of the direct form's states), m (last output). */
     coahrs_real acc_filter_dt;     /**< time step (s) the filter's coefficients are computed for. */
     coahrs_real acc_filter_coef[5];/**< those coefficients, [b0, b1, b2, a1, a2] (a cache of τ and dt:
                                         coahrs_observer_set_params computes them again for a new τ). */
