@@ -449,9 +449,10 @@ static void correction_gains(CoahrsCoeffs *c, const CoahrsParams *p, int i, coah
     *k_lin = c->k_lin_dt[i];
 }
 
-/* The unit field direction h_b; 0 when there is none, or when it is parallel to the specific force
- * f_b (given when known): then it says nothing about heading. */
+/* The unit field direction h_b and the field's norm; 0 (and norm 0) when there is none, or when it
+ * is parallel to the specific force f_b (given when known): then it says nothing about heading. */
 COAHRS_FORCE_INLINE int mag_direction(const coahrs_real mag[3], const coahrs_real *f_b, coahrs_real h_b[3], coahrs_real *norm) {
+    *norm = COAHRS_R(0.0);
     if (!coahrs_vec_normalize_n(mag, h_b, norm)) {
         return 0;
     }
@@ -459,6 +460,7 @@ COAHRS_FORCE_INLINE int mag_direction(const coahrs_real mag[3], const coahrs_rea
         coahrs_real x[3];
         coahrs_vec_cross(f_b, h_b, x);
         if (coahrs_vec_dot(x, x) < COAHRS_PARALLEL_TOL * COAHRS_PARALLEL_TOL) {
+            *norm = COAHRS_R(0.0);
             return 0;
         }
     }
@@ -490,9 +492,6 @@ COAHRS_FORCE_INLINE uint32_t read_sensors(const CoahrsObserver *obs, const coahr
     if (mag_s != NULL) {
         mount(p->mount_mag, c->mount_identity[2], mag_s, mag);
         *have_mag = mag_direction(mag, *have_acc ? f_b : NULL, h_b, mag_norm);
-        if (!*have_mag) {
-            *mag_norm = COAHRS_R(0.0);
-        }
     }
     if (!*have_mag) {
         flags |= COAHRS_FLAG_NO_MAG;
@@ -685,9 +684,7 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
                  * whole time since the previous field sample, as the rest stands for dt_acc: it is
                  * scaled by dt_mag/dt_acc (capped so that the linear correction steps at most the
                  * whole error, like k·dt). */
-                const coahrs_real k_max = p->k_lin[0] > p->k_lin[1]
-                                              ? (p->k_lin[0] > p->k_lin[2] ? p->k_lin[0] : p->k_lin[2])
-                                              : (p->k_lin[1] > p->k_lin[2] ? p->k_lin[1] : p->k_lin[2]);
+                const coahrs_real k_max = coahrs_max_abs_(p->k_lin, 3); /* gains are ≥ 0 */
                 coahrs_real r = dt_mag / dt_acc;
                 if (k_max * dt_acc * r > COAHRS_R(1.0)) {
                     r = k_max * dt_acc < COAHRS_R(1.0) ? COAHRS_R(1.0) / (k_max * dt_acc) : COAHRS_R(1.0);
@@ -1052,9 +1049,6 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         }
         have_mag = mag_direction(mag, have_acc ? f_b : NULL, h_b, &mag_norm);
         flags = have_mag ? (flags & ~(uint32_t)COAHRS_FLAG_NO_MAG) : (flags | COAHRS_FLAG_NO_MAG);
-        if (!have_mag) {
-            mag_norm = COAHRS_R(0.0);
-        }
     }
     have_gyr = all_finite3(gyr);
 
