@@ -688,7 +688,11 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
     if (f & COAHRS_FLAG_HEADING_SET) {
         /* Only from a heading that was not known, by a usable field, and it is known afterwards. */
         FZ_REQUIRE(before->heading_pending && !s->heading_pending, k);
-        FZ_REQUIRE((f & (COAHRS_FLAG_NO_MAG | COAHRS_FLAG_GYR_SATURATED | COAHRS_FLAG_INITIALISED)) == 0, k);
+        FZ_REQUIRE((f & (COAHRS_FLAG_NO_MAG | COAHRS_FLAG_INITIALISED)) == 0, k);
+        if (extended) {
+            /* there a saturated sample leaves the heading unknown; paper mode sets it regardless */
+            FZ_REQUIRE((f & COAHRS_FLAG_GYR_SATURATED) == 0, k);
+        }
     }
     {
         /* A finite dt above max_dt after initialisation is a gap: the observer starts again. */
