@@ -643,6 +643,17 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(mag_hi_sums, k);
 }
 
+/* The derived coefficients the observer remembers per dt: as finite a concern as the state, since a
+ * NaN gain stays until dt changes. */
+static void fz_check_coeffs_no_nan(const CoahrsCoeffs *s, long k) {
+    FZ_NO_NAN(lowpass_dt, k);
+    FZ_NO_NAN(lowpass_gain, k);
+    FZ_NO_NAN(gain_dt, k);
+    FZ_NO_NAN(k_sat_dt, k);
+    FZ_NO_NAN(k_lin_dt, k);
+    FZ_NO_NAN(inv_rho_dt, k);
+}
+
 /* Per-sample record of the reference run. */
 typedef struct {
     coahrs_real *quat;  /* n × 4 */
@@ -743,6 +754,7 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
     }
 
     fz_check_state_no_nan(s, k);
+    fz_check_coeffs_no_nan(&obs->coeffs, k);
 
     /* Diagnostics. */
     FZ_REQUIRE(isfinite(d.error_angle), k);

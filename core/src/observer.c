@@ -373,6 +373,14 @@ static coahrs_real clamp(coahrs_real x, coahrs_real lo, coahrs_real hi) {
     return x < lo ? lo : (x > hi ? hi : x);
 }
 
+/* The time since a sensor's previous sample, elapsed + dt, held finite: only a recording with no
+ * gap limit (max_dt 0) and huge steps gets there, and an infinite interval would make k·dt of a
+ * zero gain (0·Inf) and the rest of that sensor's coefficients NaN. */
+static coahrs_real sensor_interval(coahrs_real elapsed, coahrs_real dt) {
+    const coahrs_real t = elapsed + dt;
+    return t <= COAHRS_REAL_MAX ? t : COAHRS_REAL_MAX;
+}
+
 /* Eq. 13 with the inequality signs restored: element-wise clip to [−1, 1]. */
 static coahrs_real saturation(coahrs_real x) {
     return clamp(x, COAHRS_R(-1.0), COAHRS_R(1.0));
@@ -608,9 +616,9 @@ static uint32_t update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
     }
     /* A correction stands for the whole time since the previous accelerometer sample (one with a
      * slower accelerometer, or after missing samples), so its gains use that interval. */
-    dt_acc = s->acc_elapsed + dt;
+    dt_acc = sensor_interval(s->acc_elapsed, dt);
     s->acc_elapsed = have_acc ? COAHRS_R(0.0) : dt_acc;
-    dt_mag = s->mag_elapsed + dt;
+    dt_mag = sensor_interval(s->mag_elapsed, dt);
     s->mag_elapsed = have_mag ? COAHRS_R(0.0) : dt_mag;
     for (i = 0; i < 4; ++i) {
         q[i] = s->quat[i];
@@ -766,11 +774,14 @@ static coahrs_real dip_angle(const CoahrsCoeffs *c, const coahrs_real m_e[3], co
 
 /* Second-order Butterworth low-pass (bilinear transform, transposed direct form II) with corner
  * frequency √2/(2πτ), so that the non-oscillating part of its step response has time constant τ.
- * coef = [b0, b1, b2, a1, a2] for a step of dt; z holds two states per axis. */
+ * coef = [b0, b1, b2, a1, a2] for a step of dt; z holds two states per axis.
+ * A step of 2τ or more is beyond the filter's useful range (update_extended bypasses the filter
+ * there): the coefficients are those of 2τ, finite whatever dt is. Without the cap, tan of a huge
+ * argument squared overflows and the coefficients become inf/inf = NaN in the state. */
 static void butterworth_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real coef[5]) {
     const coahrs_real sqrt2 = COAHRS_R(1.4142135623730951);
     const coahrs_real fc = sqrt2 / (COAHRS_R(2.0) * (coahrs_real)COAHRS_PI * tau);
-    const coahrs_real cc = COAHRS_TAN((coahrs_real)COAHRS_PI * fc * dt);
+    const coahrs_real cc = COAHRS_TAN((coahrs_real)COAHRS_PI * fc * (dt < COAHRS_R(2.0) * tau ? dt : COAHRS_R(2.0) * tau));
     const coahrs_real d = cc * cc + sqrt2 * cc + COAHRS_R(1.0);
     coef[0] = cc * cc / d;
     coef[1] = COAHRS_R(2.0) * coef[0];
@@ -1072,8 +1083,8 @@ static uint32_t update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     }
     /* Sensors slower than the gyroscope (or missing samples) give NaN rows in between: each
      * correction, filter and timer of a sensor then steps over the time since its previous sample. */
-    dt_acc = s->acc_elapsed + dt;
-    dt_mag = s->mag_elapsed + dt;
+    dt_acc = sensor_interval(s->acc_elapsed, dt);
+    dt_mag = sensor_interval(s->mag_elapsed, dt);
     s->acc_elapsed = have_acc ? COAHRS_R(0.0) : dt_acc;
     s->mag_elapsed = have_mag ? COAHRS_R(0.0) : dt_mag;
 

@@ -1245,7 +1245,74 @@ static void test_paper_unaffected(void) {
     check_context("");
 }
 
+/* The state and the coefficients it remembers per dt: free of NaN and Inf where they must be. */
+static void check_state_finite(const CoahrsObserver *obs) {
+    const CoahrsState *st = &obs->state;
+    const CoahrsCoeffs *c = &obs->coeffs;
+    CHECK(check_all_finite(st->quat, 4));
+    CHECK(check_all_finite(st->last_error, 3));
+    CHECK(check_all_finite(st->acc_filter_coef, 5));
+    CHECK(check_all_finite(&st->acc_filter_dt, 1));
+    CHECK(check_all_finite(&st->acc_elapsed, 1) && check_all_finite(&st->mag_elapsed, 1));
+    CHECK(check_all_finite(c->k_sat_dt, 3) && check_all_finite(c->k_lin_dt, 3));
+    CHECK(check_all_finite(c->inv_rho_dt, 3) && check_all_finite(c->gain_dt, 3));
+}
+
+/* Huge time steps with no gap limit (max_dt 0), as fuzzing found them: after every sample the state
+ * and the remembered coefficients are finite, and ordinary samples after them are estimated.
+ * Regressions of core/fuzz/regressions/extended_huge_dt_acc_filter_nan_double (the accelerometer
+ * filter's coefficients from tan of a huge argument: tan(Inf) or a huge tan squared, NaN) and of
+ * its sibling, a sensor's interval summed past the largest coahrs_real (then k·dt of a zero gain
+ * is 0·Inf). */
+static void test_huge_steps(void) {
+    const coahrs_real huge[3] = {COAHRS_R(1e30), COAHRS_REAL_MAX / COAHRS_R(4.0), COAHRS_REAL_MAX};
+    const coahrs_real gyr[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+    const coahrs_real acc[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(9.81)};
+    const coahrs_real mag[3] = {COAHRS_R(0.2), COAHRS_R(0.0), COAHRS_R(0.4)};
+    const coahrs_real none[3] = {(coahrs_real)NAN, (coahrs_real)NAN, (coahrs_real)NAN};
+    int variant, zero_gains, h, j;
+    for (variant = 0; variant < 2; ++variant) {
+        for (zero_gains = 0; zero_gains < 2; ++zero_gains) {
+            for (h = 0; h < 3; ++h) {
+                CoahrsParams p = variant ? coahrs_params_extended_default : coahrs_params_default;
+                CoahrsObserver obs;
+                CoahrsState st;
+                check_context("huge steps: %s, %s gains, dt %g", variant ? "extended" : "paper",
+                              zero_gains ? "zero" : "default", (double)huge[h]);
+                p.max_dt = COAHRS_R(0.0);
+                if (zero_gains) {
+                    for (j = 0; j < 3; ++j) {
+                        p.k_sat[j] = COAHRS_R(0.0);
+                        p.k_lin[j] = COAHRS_R(0.0);
+                    }
+                }
+                CHECK_EQ_INT(coahrs_observer_init(&obs, &p), COAHRS_OK);
+                (void)upd(&obs, gyr, acc, mag, COAHRS_R(0.01));
+                (void)upd(&obs, gyr, acc, mag, huge[h]); /* one huge step with every sensor */
+                check_state_finite(&obs);
+                for (j = 0; j < 4; ++j) { /* huge steps without accelerometer and magnetometer */
+                    (void)upd(&obs, gyr, none, NULL, huge[h]);
+                    check_state_finite(&obs);
+                }
+                (void)upd(&obs, gyr, acc, mag, COAHRS_R(0.01)); /* the first sample after them */
+                check_state_finite(&obs);
+                /* the state restores into a fresh observer (the restore recomputes the filter's coefficients) */
+                coahrs_observer_get_state(&obs, &st);
+                CHECK_EQ_INT(coahrs_observer_init(&obs, &p), COAHRS_OK);
+                coahrs_observer_set_state(&obs, &st);
+                check_state_finite(&obs);
+                for (j = 0; j < 50; ++j) {
+                    (void)upd(&obs, gyr, acc, mag, COAHRS_R(0.01));
+                }
+                check_state_finite(&obs);
+            }
+        }
+    }
+    check_context("");
+}
+
 int main(void) {
+    test_huge_steps();
     test_bias_at_rest();
     test_bias_max();
     test_reset();

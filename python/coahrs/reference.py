@@ -76,6 +76,8 @@ FLAG_HEADING_SET = 1 << 13
 PARALLEL_TOL = 1e-6
 
 
+_REAL_MAX = float(np.finfo(np.float64).max)  # C: COAHRS_REAL_MAX (double build)
+
 def reference_vectors(frame: str, inclination_rad: float):
     """Earth-frame unit reference vectors ``(acc_ref, mag_ref)`` (eq. 16 and eq. 17's ``g``).
 
@@ -309,9 +311,9 @@ class ReferenceObserver:
             self.quat = q
             return flags | FLAG_BAD_DT
         # A correction stands for the whole time since the previous accelerometer sample.
-        dt_acc = self.acc_elapsed + dt
+        dt_acc = sensor_interval(self.acc_elapsed, dt)
         self.acc_elapsed = 0.0 if f_b is not None else dt_acc
-        dt_mag = self.mag_elapsed + dt
+        dt_mag = sensor_interval(self.mag_elapsed, dt)
         self.mag_elapsed = 0.0 if h_b is not None else dt_mag
         q_pred = predict(q, gyr, dt) if np.all(np.isfinite(gyr)) else None
         if q_pred is not None and np.all(np.isfinite(q_pred)):
@@ -569,6 +571,13 @@ def earth_correction_quaternions(e, k_sat, k_lin, boundary_layer, dt, head_scale
     return quat_normalize(chi1), quat_normalize(chi2)
 
 
+def sensor_interval(elapsed, dt) -> float:
+    """The time since a sensor's previous sample, ``elapsed + Δt``, held finite (at the largest
+    double): only huge steps with no gap limit get there, and an infinite interval would make
+    ``k·Δt`` of a zero gain NaN.  C: ``sensor_interval``."""
+    return min(elapsed + dt, _REAL_MAX)
+
+
 def butterworth_coeffs(tau, dt) -> np.ndarray:
     """Second-order Butterworth low-pass by the bilinear transform, corner frequency
     ``f_c = √2/(2πτ)`` (so that the non-oscillating part of its step response has time constant τ),
@@ -576,11 +585,12 @@ def butterworth_coeffs(tau, dt) -> np.ndarray:
     ``b = [c², 2c², c²]/d``, ``a = [2(c² − 1), 1 − √2 c + c²]/d``.
 
     Extended variant, accelerometer filter (τ = ``acc_filter_tau``).  Returns the C
-    ``acc_filter_coef``, ``[b0, b1, b2, a1, a2]``.
+    ``acc_filter_coef``, ``[b0, b1, b2, a1, a2]``.  A ``Δt`` of 2τ or more (where the filter is
+    bypassed) gives the coefficients of 2τ: finite for any ``Δt``.
     """
     sqrt2 = 1.4142135623730951
     fc = sqrt2 / (2.0 * math.pi * tau)
-    cc = math.tan(math.pi * fc * dt)
+    cc = math.tan(math.pi * fc * min(dt, 2.0 * tau))
     d = cc * cc + sqrt2 * cc + 1.0
     b0 = cc * cc / d
     return np.array([b0, 2.0 * b0, b0, 2.0 * (cc * cc - 1.0) / d, (1.0 - sqrt2 * cc + cc * cc) / d])
@@ -1104,8 +1114,8 @@ class ExtendedReferenceObserver:
             self.acc_norm_ref = acc_norm  # initialised from an explicit quaternion
         # Slower sensors (NaN rows between their samples) and missing samples: each sensor's
         # corrections, filters and timers step over the time since its previous sample.
-        dt_acc = self.acc_elapsed + dt
-        dt_mag = self.mag_elapsed + dt
+        dt_acc = sensor_interval(self.acc_elapsed, dt)
+        dt_mag = sensor_interval(self.mag_elapsed, dt)
         self.acc_elapsed = 0.0 if have_acc else dt_acc
         self.mag_elapsed = 0.0 if have_mag else dt_mag
 

@@ -8,6 +8,7 @@
 #ifndef COAHRS_COMMON_H
 #define COAHRS_COMMON_H
 
+#include <float.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -28,6 +29,7 @@ typedef float coahrs_real;
 #define COAHRS_ATAN2 atan2f
 #define COAHRS_COPYSIGN copysignf
 #define COAHRS_EPS COAHRS_R(1.1920929e-7)
+#define COAHRS_REAL_MAX FLT_MAX
 /* Sine of the angle below which two directions count as parallel (above float round-off). */
 #define COAHRS_PARALLEL_TOL COAHRS_R(1e-4)
 #else
@@ -43,6 +45,7 @@ typedef double coahrs_real;
 #define COAHRS_ATAN2 atan2
 #define COAHRS_COPYSIGN copysign
 #define COAHRS_EPS 2.220446049250313e-16
+#define COAHRS_REAL_MAX DBL_MAX
 /* Sine of the angle below which two directions count as parallel (about 0.00006 deg). */
 #define COAHRS_PARALLEL_TOL 1e-6
 #endif
