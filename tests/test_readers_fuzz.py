@@ -41,8 +41,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, example, given
 from hypothesis import strategies as st
+
+from profiles import examples
 
 from test_io import imu as _imu  # plausible IMU data, shared with the reader tests
 import coahrs.io as cio
@@ -52,9 +54,8 @@ from coahrs.io import RecordingError, iter_recording, read_orientation, read_rec
 
 
 def fuzz(n):
-    """Hypothesis settings for a fuzz test: ``n`` derandomized examples, no deadline."""
-    return settings(max_examples=n, deadline=None, derandomize=True, database=None,
-                    suppress_health_check=list(HealthCheck))
+    """Hypothesis settings for a fuzz test: ``n`` examples (derandomized in the default profile)."""
+    return examples(n, suppress_health_check=list(HealthCheck))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -588,15 +589,49 @@ def parquet_meta_case(draw):
     return meta, table
 
 
+def write_parquet_with_meta(path, meta, table):
+    t = pa.table({k: pa.array(v) for k, v in table.items()})
+    pq.write_table(t.replace_schema_metadata({b"coahrs": json.dumps(meta).encode()}), path)
+    return path
+
+
 @fuzz(100)
 @given(parquet_meta_case())
 def test_parquet_with_junk_metadata(case):
     meta, table = case
     with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / "rec.parquet"
-        t = pa.table({k: pa.array(v) for k, v in table.items()})
-        pq.write_table(t.replace_schema_metadata({b"coahrs": json.dumps(meta).encode()}), p)
-        read_both_ways(p)
+        read_both_ways(write_parquet_with_meta(Path(d) / "rec.parquet", meta, table))
+
+
+@pytest.mark.parametrize("nulls", [("reference_frame", "kind"), ("reference_frame",), ("kind",), ("name",),
+                                   ("units",), ("rate_hz",), ("extra",)])
+def test_parquet_metadata_null_is_absent(tmp_path, nulls):
+    """Regression (issue 12; hypothesis 6.177 found it in two fresh environments): a null field of
+    the coahrs metadata reads as if the field were absent, never as a frame or name of None."""
+    table = {r: np.linspace(0.0, 1.0, 6) for r in ("gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z")}
+    table["time_s"] = np.arange(6) / 100.0
+    meta = {"kind": "recording", "version": 1, "rate_hz": 100.0, "reference_frame": "NED", "name": "x",
+            "units": {"gyr": "rad/s", "acc": "m/s2"}, "columns": {r: r for r in table if r != "time_s"},
+            "extra": {}}
+    meta["columns"]["time"] = "time_s"
+    meta.update({k: None for k in nulls})
+    rec, err = read_both_ways(write_parquet_with_meta(tmp_path / "rec.parquet", meta, table))
+    assert err is None, err
+    assert rec.reference_frame == ("ENU" if "reference_frame" in nulls else "NED")
+    assert rec.name == ("rec" if "name" in nulls else "x")
+    assert rec.rate_hz == 100.0 and len(rec) == 6
+
+
+@pytest.mark.parametrize("kind", ["orientation", "something else", None])
+@pytest.mark.parametrize("field, value", [("reference_frame", "XYZ"), ("name", 3), ("units", [1, 2])])
+def test_parquet_metadata_fields_are_checked_whatever_the_kind(tmp_path, kind, field, value):
+    """The fields the reader takes from the metadata are checked for any ``kind``, not only for the
+    kind that write_recording writes: a bad one is an error naming it, never a bad Recording."""
+    table = {r: np.linspace(0.0, 1.0, 6) for r in ("gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z")}
+    meta = {"kind": kind, "rate_hz": 100.0, field: value}
+    path = write_parquet_with_meta(tmp_path / "rec.parquet", meta, table)
+    rec, err = read_both_ways(path)
+    assert err is not None and repr(field) in str(err), (rec, err)
 
 
 @st.composite

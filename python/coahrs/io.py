@@ -1033,15 +1033,8 @@ class _ParquetSource:
         schema = self.pf.schema_arrow
         names = list(schema.names)
         self.names = names
-        meta = {}
-        if schema.metadata and b"coahrs" in schema.metadata:
-            try:
-                meta = json.loads(schema.metadata[b"coahrs"].decode())
-            except ValueError:
-                meta = {}
-        meta = meta if isinstance(meta, dict) else {}
-        if meta.get("kind") == "recording":
-            _check_parquet_meta(path, meta)
+        meta = _coahrs_meta(schema.metadata)
+        _check_parquet_meta(path, meta)
         self.meta = meta
         numeric = {f.name for f in schema if pa.types.is_integer(f.type) or pa.types.is_floating(f.type)
                    or pa.types.is_boolean(f.type)}
@@ -1073,7 +1066,7 @@ class _ParquetSource:
         rate = meta.get("rate_hz")
         self.rate_hz = None if rate is None else _file_rate(path, rate, "rate_hz in the coahrs metadata")
         self.reference_frame = meta.get("reference_frame", "ENU")
-        self.name = str(meta.get("name", Path(path).stem))
+        self.name = meta.get("name", Path(path).stem)
         self.mag_unit = meta.get("units", {}).get("mag")
 
     def _batches(self, size, columns):
@@ -1123,8 +1116,26 @@ def _one_line(exc) -> str:
     return " ".join(text.split()) or type(exc).__name__
 
 
+def _coahrs_meta(schema_metadata) -> dict:
+    """The ``coahrs`` JSON object of a Parquet schema's metadata, ``{}`` when there is none or it is
+    not a JSON object. A field whose value is null counts as absent (the reader's default applies):
+    ``"reference_frame": null`` must not become a frame of ``None``."""
+    meta = {}
+    if schema_metadata and b"coahrs" in schema_metadata:
+        try:
+            meta = json.loads(schema_metadata[b"coahrs"].decode())
+        except ValueError:
+            meta = {}
+    if not isinstance(meta, dict):
+        return {}
+    return {k: v for k, v in meta.items() if v is not None}
+
+
 def _check_parquet_meta(path, meta) -> None:
-    """RecordingError for coahrs metadata of a recording that :func:`write_recording` cannot have written."""
+    """RecordingError for coahrs metadata that :func:`write_recording` cannot have written.
+
+    The fields the reader takes whatever the ``kind`` (frame, name, units) are checked for every
+    file; the column maps only for ``kind: recording``, the one kind whose columns are read from it."""
     def fail(what):
         raise RecordingError(path, f"the coahrs metadata is malformed: {what}")
 
@@ -1134,9 +1145,15 @@ def _check_parquet_meta(path, meta) -> None:
             fail(f"{key!r} must map names to names; got {_short(v)}")
         return v
 
+    units = str_map("units")
+    if meta.get("reference_frame", "ENU") not in FRAMES:
+        fail(f"'reference_frame' must be one of {', '.join(FRAMES)}; got {_short(meta['reference_frame'])}")
+    if not isinstance(meta.get("name", ""), str):
+        fail(f"'name' must be a string; got {_short(meta['name'])}")
+    if meta.get("kind") != "recording":
+        return
     cols = str_map("columns")
     str_map("extra")
-    units = str_map("units")
     bad = [r for r in cols if r not in ROLES]
     if bad:
         fail(f"unknown role {bad[0]!r} in 'columns'")
@@ -1147,8 +1164,6 @@ def _check_parquet_meta(path, meta) -> None:
     for group, known in (("gyr", _GYR_SCALE), ("acc", _ACC_SCALE)):
         if units.get(group, next(iter(known))) not in known:
             fail(f"unknown {_GROUP_TITLE[group]} unit {units[group]!r}")
-    if meta.get("reference_frame", "ENU") not in FRAMES:
-        fail(f"'reference_frame' must be one of {', '.join(FRAMES)}; got {_short(meta['reference_frame'])}")
 
 
 _BROAD_DATASETS = ("imu_gyr", "imu_acc", "imu_mag", "opt_quat", "movement")
@@ -2342,13 +2357,8 @@ def _read_orientation_parquet(path):
     except (OSError, pa.ArrowException) as exc:
         raise RecordingError(path, f"not a readable Parquet file ({_one_line(exc)})") from None
     frame, rate, cols = None, None, {}
-    md = table.schema.metadata or {}
-    if b"coahrs" in md:
-        try:
-            meta = json.loads(md[b"coahrs"].decode())
-        except ValueError:
-            meta = {}
-        meta = meta if isinstance(meta, dict) else {}
+    meta = _coahrs_meta(table.schema.metadata)
+    if meta:
         frame = _orientation_frame(path, meta.get("frame"))
         rate = None if meta.get("rate_hz") is None else _file_rate(path, meta["rate_hz"], "rate_hz in the metadata")
     for name in table.column_names:
