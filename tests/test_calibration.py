@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from profiles import examples
 from scipy.spatial.transform import Rotation
 
 import coahrs
@@ -98,7 +99,7 @@ def check_recovery(cal, D, o, B, field_norm):
 # ---------------------------------------------------------------------------------------------
 
 
-@settings(max_examples=12, deadline=None)
+@examples(12)
 @given(seed=st.integers(0, 2**32 - 1), B=st.floats(0.3, 200.0), offset_b=st.floats(0.0, 3.0),
        n=st.integers(300, 3000), given_norm=st.booleans())
 def test_fit_recovers_hard_and_soft_iron(seed, B, offset_b, n, given_norm):
@@ -155,7 +156,7 @@ def test_li_griffiths_fallback_is_exact():
     assert np.allclose(centre, o, atol=1e-12) and np.allclose(shape, np.linalg.inv(D @ D), atol=1e-12)
 
 
-@settings(max_examples=8, deadline=None)
+@examples(8)
 @given(seed=st.integers(0, 2**32 - 1), cone=st.floats(10.0, 40.0))
 def test_poor_coverage_warns(seed, cone):
     """Orientations within a small cone: the fit is unreliable and says so."""

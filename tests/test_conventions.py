@@ -12,8 +12,9 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from profiles import examples
 from scipy.spatial.transform import Rotation
 
 from coahrs.frames import (
@@ -100,7 +101,7 @@ SEEDS = [0, 1, 2]
 
 # Property tests: 50 random cases each keeps the file well under 20 s; no deadline (first calls
 # import SciPy internals and would trip Hypothesis' 200 ms default on a slow machine).
-prop = settings(max_examples=50, deadline=None)
+prop = examples(50)
 
 
 # ------------------------------------------------------------------------------------------

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
+from profiles import examples
 
 import coahrs
 from coahrs import sim
@@ -128,7 +129,7 @@ REST_FLAG_SETTLED = 0.6         # flagged fraction of the rest >= 2.5 s into eac
 REST_FLAG_REQ = 0.95            # requirement (xfail)
 REST_FLAG_MOVING = 0.06         # flagged fraction of clear motion (> 5 °/s or > 0.5 m/s²): measured 0.055
 
-fast = settings(max_examples=15, deadline=None)
+fast = examples(15)
 seeds = st.integers(0, 2**32 - 1)
 frames = st.sampled_from(sim.FRAMES)
 bias_dps = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3)
@@ -597,7 +598,7 @@ def test_taps_do_not_move_the_inclination():
 # ----------------------------------------------------------------------------------------------
 
 
-@settings(max_examples=6, deadline=None)
+@examples(6)
 @given(seed=seeds, frame=frames)
 def test_6d_inclination_matches_9d(seed, frame):
     rec = sim.make_recording("random", 90.0, RATE, frame=frame, seed=seed)  # MTi: 1 °/s bias, random walk
@@ -664,7 +665,7 @@ def _linacc_rms(seed, frame):
 
 
 @pytest.mark.xfail(reason='linear acceleration error RMS up to 0.29 m/s2 (> 0.25) on some seeds with the BROAD-tuned defaults', strict=False)
-@settings(max_examples=8, deadline=None)
+@examples(8)
 @given(seed=seeds, frame=frames)
 def test_linear_acceleration_in_earth_axes(seed, frame):
     err, signal = _linacc_rms(seed, frame)

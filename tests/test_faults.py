@@ -27,7 +27,8 @@ import functools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, strategies as st
+from profiles import examples
 
 import coahrs
 from coahrs import _core, sim
@@ -47,8 +48,8 @@ FLAG_DUR_S = 30.0               # recordings of the flag properties
 REC_DUR_S = 90.0                # recordings of the recovery and slow-magnetometer properties
 WARM_S = 5.0                    # start-up left out of the clean run's statistics
 
-prop = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-few = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+prop = examples(25, suppress_health_check=[HealthCheck.too_slow])
+few = examples(12, suppress_health_check=[HealthCheck.too_slow])
 
 # ----------------------------------------------------------------------------------------------
 # Bounds, measured by `python tests/test_faults.py` (worst case over its random trials; the

@@ -3,10 +3,15 @@
 What runs: the harness in both precisions (fuzz_observer_double, fuzz_observer_float), built by
 CMake with clang -fsanitize=fuzzer,address,undefined (-DCOAHRS_FUZZ=ON), first over the committed
 inputs once each (the seed corpus core/fuzz/corpus and every past crash in core/fuzz/regressions),
-then fuzzing from the seed corpus for COAHRS_FUZZ_SECONDS seconds each, both harnesses side by
-side (the machine has two cores): 60 s each when CI is set, i.e. 120 s of fuzzing in about a
-minute of wall time, 10 s each otherwise. Passes when libFuzzer exits 0 and leaves no crash-*,
-leak-*, timeout-* or oom-* file: any property violation (see the top of fuzz_observer.c) aborts.
+then fuzzing from those inputs, both harnesses side by side (the machine has two cores):
+
+- by default, deterministically: ``-seed=1 -runs=COAHRS_FUZZ_RUNS`` (default 10 000 inputs each,
+  about a minute on two cores), so that the suite's verdict is the same on every run;
+- with ``COAHRS_FUZZ=explore``: libFuzzer's own random seed, for ``COAHRS_FUZZ_SECONDS`` each
+  (default 600). Run it before saying an issue is resolved.
+
+Passes when libFuzzer exits 0 and leaves no crash-*, leak-*, timeout-* or oom-* file: any property
+violation (see the top of fuzz_observer.c) aborts.
 
 A crash found here: copy the crash-* file into core/fuzz/regressions/ (the test replays it from
 then on) and reproduce with `build/fuzz/fuzz_observer_double core/fuzz/regressions/FILE`.
@@ -27,11 +32,17 @@ FUZZ = ROOT / "core" / "fuzz"
 PRECISIONS = ("double", "float")
 
 
-def _seconds():
-    value = os.environ.get("COAHRS_FUZZ_SECONDS")
-    if value:
-        return max(1, int(value))
-    return 60 if os.environ.get("CI") else 10
+EXPLORE = os.environ.get("COAHRS_FUZZ", "") == "explore"
+
+
+def _budget():
+    """libFuzzer's options for how much to fuzz, and a description for the log."""
+    if EXPLORE:
+        seconds = max(1, int(os.environ.get("COAHRS_FUZZ_SECONDS", "600")))
+        return [f"-max_total_time={seconds}"], seconds + 120, f"explore, {seconds} s"
+    runs = max(1, int(os.environ.get("COAHRS_FUZZ_RUNS", "10000")))
+    # No time limit: the same inputs on every run, however fast the machine (about 5 ms an input).
+    return ["-seed=1", f"-runs={runs}"], 3600, f"seed 1, {runs} runs"
 
 
 def _inputs():
@@ -101,9 +112,10 @@ def test_fuzz_corpus_and_regressions_replay_cleanly(harnesses, precision):
                           "(see core/fuzz/regressions/README.md):\n\n" + "\n\n".join(failures))
 
 
-def test_fuzz_observer_for_a_bounded_time(harnesses, tmp_path):
-    """Both harnesses fuzz side by side for COAHRS_FUZZ_SECONDS each: exit 0, no crash files."""
-    seconds = _seconds()
+def test_fuzz_observer_from_the_committed_inputs(harnesses, tmp_path):
+    """Both harnesses fuzz side by side from the seeds and the regressions (deterministic by default,
+    random with COAHRS_FUZZ=explore): exit 0, no crash files."""
+    budget, wait_s, what = _budget()
     procs = {}
     for precision in PRECISIONS:
         work = tmp_path / precision
@@ -111,23 +123,24 @@ def test_fuzz_observer_for_a_bounded_time(harnesses, tmp_path):
         artifacts = work / "artifacts"
         corpus.mkdir(parents=True)
         artifacts.mkdir()
-        for seed in (FUZZ / "corpus").iterdir():
-            shutil.copy(seed, corpus / seed.name)  # the fuzzer adds to its corpus: work on a copy
+        for path in _inputs():
+            shutil.copy(path, corpus / path.name)  # the fuzzer adds to its corpus: work on a copy
         log = open(work / "fuzz.log", "w")
-        cmd = [str(harnesses[precision]), f"-max_total_time={seconds}", "-timeout=10", "-rss_limit_mb=1024",
+        cmd = [str(harnesses[precision]), *budget, "-timeout=10", "-rss_limit_mb=1024",
                "-print_final_stats=1", f"-artifact_prefix={artifacts}/", str(corpus)]
         procs[precision] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=_env()), log, work)
     failures = []
     for precision, (proc, log, work) in procs.items():
         try:
-            rc = proc.wait(timeout=seconds + 120)
+            rc = proc.wait(timeout=wait_s)
         except subprocess.TimeoutExpired:
             proc.kill()
             rc = proc.wait()
         log.close()
         text = (work / "fuzz.log").read_text(errors="replace")
         stats = [line for line in text.splitlines() if line.startswith(("stat::", "Done "))]
-        print(f"fuzz_observer_{precision}, {seconds} s: " + "; ".join(stats))
+        seed = next((line for line in text.splitlines() if "Seed:" in line), "")
+        print(f"fuzz_observer_{precision}, {what} ({seed.strip()}): " + "; ".join(stats))
         crashes = sorted(p.name for p in (work / "artifacts").iterdir())
         if rc != 0 or crashes:
             failures.append(f"fuzz_observer_{precision}: exit {rc}, artifacts {crashes} in {work / 'artifacts'} "

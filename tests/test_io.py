@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, strategies as st
+from profiles import examples
 
 import coahrs.io as cio
 from coahrs.frames import euler_from_quat, quat_from_euler
@@ -812,7 +813,7 @@ def recordings(draw):
 
 
 @pytest.mark.parametrize("suffix", [".npz", ".parquet"])
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@examples(40, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(rec=recordings())
 def test_write_recording_round_trip(suffix, rec):
     with tempfile.TemporaryDirectory() as tmp:

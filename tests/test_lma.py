@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from profiles import examples
 
 from coahrs import _core
 from coahrs.quaternion import quat_angle, quat_conj, quat_from_rotvec, quat_mul, quat_normalize, quat_rotate
@@ -37,7 +38,7 @@ def angle_deg(a, b):
     return np.degrees(quat_angle(quat_mul(a, quat_conj(b))))
 
 
-@settings(max_examples=60, deadline=None)
+@examples(60)
 @given(seed=st.integers(0, 2**32 - 1), frame=st.sampled_from(["NED", "ENU"]),
        incl=st.floats(-80.0, 80.0), weight=st.floats(0.2, 2.0))
 def test_repeated_steps_converge_noise_free(seed, frame, incl, weight):
@@ -101,7 +102,7 @@ def test_gravity_only_step_keeps_heading():
             assert abs(e[1:] @ g) < 1e-12
 
 
-@settings(max_examples=200, deadline=None)
+@examples(200)
 @given(seed=st.integers(0, 2**32 - 1), frame=st.sampled_from(["NED", "ENU"]),
        with_mag=st.booleans(), lam=st.floats(1e-3, 1.0), alpha=st.floats(0.05, 1.0), weight=st.floats(0.0, 3.0))
 def test_c_lma_step_matches_twin(seed, frame, with_mag, lam, alpha, weight):
@@ -115,7 +116,7 @@ def test_c_lma_step_matches_twin(seed, frame, with_mag, lam, alpha, weight):
     np.testing.assert_allclose(got, want, atol=1e-12)
 
 
-@settings(max_examples=200, deadline=None)
+@examples(200)
 @given(seed=st.integers(0, 2**32 - 1), frame=st.sampled_from(["NED", "ENU"]), with_mag=st.booleans())
 def test_attitude_from_vectors_exact_and_matches_twin(seed, frame, with_mag):
     rng = np.random.default_rng(seed)

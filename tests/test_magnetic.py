@@ -8,15 +8,16 @@ from dataclasses import astuple
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from profiles import examples
 from scipy.spatial.transform import Rotation
 
 from coahrs.frames import change_frame, frame_matrix
 from coahrs.magnetic import GeomagneticField, geomagnetic_field, inclination_from_data, mag_reference
 from coahrs.quaternion import quat_to_matrix
 
-prop = settings(max_examples=40, deadline=None)
+prop = examples(40)
 
 
 def random_attitudes(rng, n):

@@ -2,14 +2,15 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from profiles import examples
 
 from coahrs.metrics import attitude_errors, error_summary, rmse_deg
 from coahrs.quaternion import quat_from_rotvec, quat_mul, quat_normalize
 
 
-@settings(max_examples=50, deadline=None)
+@examples(50)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_errors_equal_the_broad_acos_definitions(seed):
     rng = np.random.default_rng(seed)

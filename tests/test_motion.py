@@ -11,8 +11,9 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
 from hypothesis.extra import numpy as hnp
+from profiles import examples
 
 from coahrs import sim
 from coahrs.frames import change_frame, frame_matrix
@@ -35,8 +36,8 @@ vec3 = hnp.arrays(float, 3, elements=finite)
 quat_elems = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
 quats = hnp.arrays(float, 4, elements=quat_elems).filter(lambda q: np.linalg.norm(q) > 1e-3)
 
-fast = settings(max_examples=30, deadline=None)
-few = settings(max_examples=12, deadline=None)
+fast = examples(30)
+few = examples(12)
 
 MOVING = {
     "robot": lambda d, r, f, s: sim.robot_path(d, r, frame=f, seed=s, max_acc_mps2=8.0),

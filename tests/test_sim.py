@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
+from profiles import examples
 
 from coahrs import sim
 from coahrs.quaternion import quat_angle, quat_conj, quat_from_rotvec, quat_mul, quat_rotate, quat_to_matrix
@@ -27,8 +28,8 @@ frames = st.sampled_from(sim.FRAMES)
 kinds = st.sampled_from(MOVING)
 rates = st.floats(20.0, 1000.0, allow_nan=False, allow_infinity=False)
 
-fast = settings(max_examples=25, deadline=None)
-few = settings(max_examples=10, deadline=None)
+fast = examples(25)
+few = examples(10)
 
 
 def _gen(kind, duration_s, rate_hz, frame, seed, **kw):
