@@ -45,6 +45,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import List, Optional
 
+from .files import AtomicPath, json_safe
+
 __all__ = ["OUTPUT_FORMATS", "SIDECAR_SUFFIX", "process_file", "dask_client", "run_batch"]
 
 #: ``--output-format`` -> suffix of the orientation files.
@@ -74,10 +76,8 @@ def _stat(path) -> dict:
 
 def _write_json(path, doc) -> None:
     """``doc`` as JSON, written atomically (a temporary file in the same folder, renamed)."""
-    from .io import _Atomic, _json_safe
-
-    text = json.dumps(_json_safe(doc), indent=2, allow_nan=False) + "\n"
-    with _Atomic(path) as tmp:
+    text = json.dumps(json_safe(doc), indent=2, allow_nan=False) + "\n"
+    with AtomicPath(path) as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
 
 
@@ -180,9 +180,8 @@ def _file_digest(path) -> Optional[str]:
 def _options_key(args, opts, outputs, output_format) -> tuple:
     """``(key, options)``: what decides the content of an output, and its SHA-256 (hex)."""
     from . import __version__, cli
-    from .io import _json_safe
 
-    options = _json_safe({
+    options = json_safe({
         "coahrs_version": __version__, "variant": opts.variant, "params": opts.params, "frame": opts.frame,
         "initial_quat": opts.initial_quat, "use_mag": opts.use_mag,
         "mag_calibration_sha256": _file_digest(getattr(args, "mag_calibration", None)),

@@ -62,7 +62,7 @@ from typing import Mapping, Optional
 
 import numpy as np
 
-from .io import _json_safe
+from .files import AtomicPath, json_safe
 
 __all__ = [
     "MagCalibration",
@@ -267,9 +267,7 @@ class MagCalibration:
         path : str or os.PathLike
             Target file (conventionally ``.json``).
         """
-        from .io import _Atomic
-
-        data = _json_safe(self.as_dict())
+        data = json_safe(self.as_dict())
         plain = json.dumps(data, indent=2, allow_nan=False)
         # One line per vector and per matrix row, for a file a person can read (kept only where
         # it reads back the same: a unit string holding "[1,2]" must not be touched).
@@ -277,7 +275,7 @@ class MagCalibration:
         if json.loads(text) != data:
             text = plain
         text += "\n"
-        with _Atomic(path) as tmp:
+        with AtomicPath(path) as tmp:
             with open(tmp, "w", encoding="utf-8") as fh:
                 fh.write(text)
                 fh.flush()

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import _json_safe
+from .files import json_safe
 
 __all__ = ["main", "build_parser"]
 
@@ -750,7 +750,7 @@ def cmd_eval(args) -> int:
     if args.json:
         out = {"estimate": str(args.estimate), "reference": est.reference_name, "frame": est.reference_frame}
         out.update(ev.as_dict())
-        print(json.dumps(_json_safe(out), allow_nan=False))
+        print(json.dumps(json_safe(out), allow_nan=False))
     else:
         src = str(args.estimate)
         against = est.reference_name if est.reference_name != src else "its reference"
@@ -842,7 +842,7 @@ def cmd_bode(args) -> int:
                "k_rad_s": [float(v) for v in gains.k_linear_rad_s],
                "k_inside_layer_rad_s": [float(v) for v in gains.k_rad_s],
                "max_switching_rate_rad_s": float(gains.max_switching_rate_rad_s), "figure": figure}
-        print(json.dumps(_json_safe(out), allow_nan=False))
+        print(json.dumps(json_safe(out), allow_nan=False))
         return EXIT_OK
     mag = "with magnetometer" if with_mag else "without magnetometer"
     print(f"Linearised observer (eqs. 18-21), magnetic inclination {float(inclination):g} deg, {mag}:")
@@ -886,7 +886,7 @@ def cmd_calibrate_mag(args) -> int:
         raise InputError(f"{path}: {_one_line(exc)}") from exc
     cal.save(args.output)
     if args.json:
-        print(json.dumps(_json_safe(dict(input=str(path), output=str(args.output), **cal.as_dict())),
+        print(json.dumps(json_safe(dict(input=str(path), output=str(args.output), **cal.as_dict())),
                          allow_nan=False))
     else:
         print(f"{path}: {cal.report()}")

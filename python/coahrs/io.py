@@ -54,7 +54,6 @@ import lzma
 import math
 import os
 import re
-import secrets
 import warnings
 import zipfile
 import zlib
@@ -65,6 +64,7 @@ from typing import Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .files import AtomicPath, temp_path
 from .frames import FRAMES, STANDARD_GRAVITY, euler_from_quat, quat_from_euler
 
 __all__ = [
@@ -1719,59 +1719,6 @@ def example_recording() -> Recording:
 # ---------------------------------------------------------------------------------------------
 
 
-def _temp_path(path: Path) -> Path:
-    """Create an empty temporary file next to ``path`` (permissions as for a normal new file)."""
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise FileNotFoundError(f"{path}: folder {folder} does not exist")
-    for _ in range(100):
-        tmp = folder / f".{path.name}.{secrets.token_hex(4)}.tmp"
-        try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        except FileExistsError:
-            continue
-        os.close(fd)
-        return tmp
-    raise FileExistsError(f"{path}: cannot create a temporary file in {folder}")
-
-
-def _json_safe(obj):
-    """A value ready for strict JSON: NaN and infinities as null, numpy scalars and arrays as Python
-    numbers and lists, tuples as lists, keys as strings; anything else unchanged."""
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    return obj
-
-
-class _Atomic:
-    """``with _Atomic(path) as tmp:`` write ``tmp``; renamed to ``path`` on success, removed on error."""
-
-    def __init__(self, path):
-        self.path = Path(path)
-
-    def __enter__(self) -> Path:
-        self.tmp = _temp_path(self.path)
-        return self.tmp
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            os.replace(self.tmp, self.path)
-        else:
-            try:
-                os.unlink(self.tmp)
-            except FileNotFoundError:
-                pass
-        return False
-
-
 # ---------------------------------------------------------------------------------------------
 # Writing recordings
 # ---------------------------------------------------------------------------------------------
@@ -1820,7 +1767,7 @@ def _write_npz(path, rec: Recording) -> None:
             arrays[key] = np.asarray(value)
     for k, v in rec.extra.items():
         arrays["extra." + k] = np.asarray(v)
-    with _Atomic(path) as tmp:
+    with AtomicPath(path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **arrays)
 
@@ -1861,7 +1808,7 @@ def _write_parquet(path, rec: Recording) -> None:
             "columns": roles, "extra": extra, "samples": n}
     table = pa.table({k: pa.array(v) for k, v in cols.items()}) if cols else pa.table({})
     table = table.replace_schema_metadata({b"coahrs": json.dumps(meta).encode()})
-    with _Atomic(path) as tmp:
+    with AtomicPath(path) as tmp:
         pq.write_table(table, tmp)
 
 
@@ -2069,7 +2016,7 @@ class OrientationWriter:
     def __enter__(self) -> "OrientationWriter":
         if self._tmp is not None:
             raise RuntimeError("OrientationWriter is already open")
-        self._tmp = _temp_path(self.path)
+        self._tmp = temp_path(self.path)
         try:
             self._out = _OUT[self.format](self._tmp, self.columns, self.frame, self.rate_hz)
         except BaseException:

@@ -22,12 +22,11 @@ orange, errors red; sensor and body axes x, y, z are red, green, blue.  NaN refe
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .files import atomic_write
 from .metrics import euler_deg, euler_errors_deg, quat_component_errors
 from .quaternion import valid_rows
 
@@ -490,26 +489,6 @@ def plot_bode(*, title=None, **params):
 # --------------------------------------------------------------------------------------------
 
 
-def _atomic_write(path, write):
-    """Call ``write(binary_file)`` on a temporary file next to ``path``, then rename it onto
-    ``path`` (``os.replace``: atomic on POSIX and Windows); the temporary file is removed on error."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return path
-
-
 def save_figure(fig, path, *, dpi=None):
     """Write ``fig`` to ``path`` as PNG or SVG (chosen by the suffix), atomically.
 
@@ -525,5 +504,5 @@ def save_figure(fig, path, *, dpi=None):
     fmt = path.suffix.lower().lstrip(".")
     if fmt not in ("png", "svg"):
         raise ValueError(f"save_figure writes .png or .svg files, got {path.name!r}")
-    _atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi if dpi is not None else "figure"))
+    atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi if dpi is not None else "figure"))
     return path

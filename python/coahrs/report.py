@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import atomic_write, json_safe
 from .metrics import euler_deg
 from .quaternion import valid_rows
 
@@ -146,26 +147,10 @@ def _evaluation_html(evaluation):
     return "\n".join(parts)
 
 
-def _json_safe(obj):
-    """Evaluation values as JSON: NaN/inf → null, numpy → Python."""
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, np.ndarray)):
-        return [_json_safe(v) for v in (obj.tolist() if isinstance(obj, np.ndarray) else obj)]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(float(obj)) else None
-    if obj is None or isinstance(obj, str):
-        return obj
-    return str(obj)
-
-
 def _script_json(obj) -> str:
-    """JSON that is safe inside ``<script>``: no ``</script>`` or ``<!--`` can appear."""
-    text = json.dumps(obj, separators=(",", ":"), allow_nan=False, ensure_ascii=True)
+    """JSON that is safe inside ``<script>``: no ``</script>`` or ``<!--`` can appear (a value JSON
+    has no type for, as its text)."""
+    text = json.dumps(obj, separators=(",", ":"), allow_nan=False, ensure_ascii=True, default=str)
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
@@ -757,7 +742,7 @@ coahrs {html.escape(__version__)}.</p>
 {"".join(fig_html)}
 </main>
 <script type="application/json" id="coahrs-data">{_script_json(data)}</script>
-<script type="application/json" id="coahrs-evaluation">{_script_json(_json_safe(ev))}</script>
+<script type="application/json" id="coahrs-evaluation">{_script_json(json_safe(ev))}</script>
 <script>{_JS}</script>
 </body>
 </html>
@@ -803,9 +788,7 @@ def write_report(path, *, quat, frame, t_s=None, rate_hz=None, reference=None, r
     figures : bool
         False leaves the figures out (a smaller file, written in a fraction of the time).
     """
-    from .plotting import _atomic_write
-
     text = render_report(quat=quat, frame=frame, t_s=t_s, rate_hz=rate_hz, reference=reference, rec=rec,
                          evaluation=evaluation, title=title, max_frames=max_frames, figures=figures)
     data = text.encode("utf-8")
-    return _atomic_write(Path(path), lambda fh: fh.write(data))
+    return atomic_write(Path(path), lambda fh: fh.write(data))

@@ -36,7 +36,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .io import _json_safe
+from .files import AtomicPath, json_safe
 
 __all__ = [
     "tune",
@@ -632,7 +632,7 @@ class TuneResult:
 
     def as_dict(self) -> dict:
         """Everything as plain JSON-safe Python (non-finite numbers as None)."""
-        return _json_safe({
+        return json_safe({
             "variant": self.variant, "params": self.params, "score": self.score, "objective": self.objective,
             "recordings": self.recordings, "per_recording": self.per_recording,
             "baseline_score": self.baseline_score, "baseline_per_recording": self.baseline_per_recording,
@@ -648,7 +648,7 @@ class TuneResult:
         """The ``provenance`` block of the parameter file (``command``: the command line, if any)."""
         from . import __version__
 
-        return _json_safe({
+        return json_safe({
             "command": command,
             "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "coahrs_version": __version__,
@@ -690,7 +690,7 @@ _FOLDS_TEXT = {"split-half": "split-half: fitted on the even-numbered recordings
 
 def _fmt_params(params: dict) -> str:
     def one(v):
-        return f"{v:.4g}" if isinstance(v, float) else json.dumps(_json_safe(v))
+        return f"{v:.4g}" if isinstance(v, float) else json.dumps(json_safe(v))
 
     return ", ".join(f"{k}={one(v)}" for k, v in params.items())
 
@@ -890,7 +890,7 @@ def _position(text: str, key: str, after: int = 0) -> Tuple[int, int]:
 
 def _json_value(name, value):
     """A parameter value as JSON: numbers, lists of numbers (tuples, arrays), nested lists, None."""
-    v = _json_safe(value)
+    v = json_safe(value)
 
     def ok(x):
         if x is None or isinstance(x, (bool, int, float, str)):
@@ -909,8 +909,6 @@ def save_params(path, params: dict, *, variant: str, provenance: Optional[dict] 
     ``{"format": "coahrs-params", "version": 1, "variant": ..., "params": {...}, "provenance":
     {...}}``; :func:`load_params` and ``coahrs run --params`` read it.
     """
-    from .io import _Atomic
-
     if not isinstance(params, dict):
         raise ValueError(f"params must be a dict {{name: value}}, got {type(params).__name__}")
     if not isinstance(variant, str) or not variant:
@@ -920,9 +918,9 @@ def save_params(path, params: dict, *, variant: str, provenance: Optional[dict] 
     if provenance is not None:
         if not isinstance(provenance, dict):
             raise ValueError(f"provenance must be a dict, got {type(provenance).__name__}")
-        doc["provenance"] = _json_safe(provenance)
+        doc["provenance"] = json_safe(provenance)
     text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
-    with _Atomic(path) as tmp:
+    with AtomicPath(path) as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
 
 
