@@ -100,6 +100,9 @@ def header(cfg, edits=(), quat0=b"", edits2=None, split=128, plan=0x0123456789AB
         # A mapped value: u16 into the field's valid range; a mounting rotation: its quaternion (4 × int16).
         out = bytes([len(edits)])
         for name, u in edits:
+            if isinstance(u, bytes):  # a raw value (selector bit 7): the real's own bytes
+                out += bytes([F[name] | 0x80]) + u
+                continue
             out += bytes([F[name]]) + (struct.pack("<4h", *u) if isinstance(u, tuple) else struct.pack("<H", u))
         return out
 
@@ -186,10 +189,21 @@ def regressions_acc_filter():
                                            sample((0, 0.01, 0), acc, mag, dt, 256) * 4)
 
 
+def regressions_acc_filter_tiny_tau():
+    """acc_filter_tau subnormal (valid: the range is [0, 1e4] s): the corner frequency √2/(2πτ)
+    overflows to Inf, and π·f_c·dt = Inf made the Butterworth coefficients tan(Inf) = NaN on the
+    first filtered sample (found by an explore run, issue 12)."""
+    dt = 10 / 1024
+    acc, mag = earth_refs(False)
+    for real, tiny, tag in (("<d", 5e-324, "double"), ("<f", 1e-45, "float")):
+        yield (f"extended_acc_filter_tiny_tau_nan_{tag}",
+               header(1, [("acc_filter_tau", struct.pack(real, tiny))]) + sample((0, 0.01, 0), acc, mag, dt, 16))
+
+
 def main():
     if len(sys.argv) > 1 and sys.argv[1] == "--regressions":
         out = Path(__file__).resolve().parent / "regressions"
-        items = [*regressions(), *regressions_acc_filter()]
+        items = [*regressions(), *regressions_acc_filter(), *regressions_acc_filter_tiny_tau()]
     else:
         out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent / "corpus"
         items = seeds()

@@ -773,15 +773,16 @@ static coahrs_real dip_angle(const CoahrsCoeffs *c, const coahrs_real m_e[3], co
 }
 
 /* Second-order Butterworth low-pass (bilinear transform, transposed direct form II) with corner
- * frequency √2/(2πτ), so that the non-oscillating part of its step response has time constant τ.
- * coef = [b0, b1, b2, a1, a2] for a step of dt; z holds two states per axis.
- * A step of 2τ or more is beyond the filter's useful range (update_extended bypasses the filter
- * there): the coefficients are those of 2τ, finite whatever dt is. Without the cap, tan of a huge
- * argument squared overflows and the coefficients become inf/inf = NaN in the state. */
+ * frequency f_c = √2/(2πτ), so that the non-oscillating part of its step response has time
+ * constant τ. coef = [b0, b1, b2, a1, a2] for a step of dt; z holds two states per axis.
+ * The prewarped argument π f_c dt is computed as (√2/2)·dt/τ, since f_c alone overflows for a
+ * subnormal τ (then Inf·dt, tan(Inf) = NaN). A step of 2τ or more is beyond the filter's useful
+ * range (update_extended bypasses the filter there): its coefficients are those of 2τ, finite
+ * whatever dt is (tan of a huge argument, squared, overflowed: Inf/Inf = NaN in the state). */
 static void butterworth_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real coef[5]) {
     const coahrs_real sqrt2 = COAHRS_R(1.4142135623730951);
-    const coahrs_real fc = sqrt2 / (COAHRS_R(2.0) * (coahrs_real)COAHRS_PI * tau);
-    const coahrs_real cc = COAHRS_TAN((coahrs_real)COAHRS_PI * fc * (dt < COAHRS_R(2.0) * tau ? dt : COAHRS_R(2.0) * tau));
+    const coahrs_real steps = dt < COAHRS_R(2.0) * tau ? dt / tau : COAHRS_R(2.0); /* dt/τ, at most 2 */
+    const coahrs_real cc = COAHRS_TAN(COAHRS_R(0.5) * sqrt2 * steps);
     const coahrs_real d = cc * cc + sqrt2 * cc + COAHRS_R(1.0);
     coef[0] = cc * cc / d;
     coef[1] = COAHRS_R(2.0) * coef[0];

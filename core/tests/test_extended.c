@@ -1311,8 +1311,34 @@ static void test_huge_steps(void) {
     check_context("");
 }
 
+/* A subnormal acc_filter_tau (valid): the filter's corner frequency √2/(2πτ) would overflow;
+ * the coefficients stay finite on every sample (core/fuzz/regressions/extended_acc_filter_tiny_tau_nan_*). */
+static void test_tiny_filter_tau(void) {
+    /* the smallest subnormal of the precision, and a larger subnormal */
+    const coahrs_real taus[2] = {(coahrs_real)(CHECK_IS_FLOAT ? 1.401298464324817e-45 : 4.9406564584124654e-324),
+                                 (coahrs_real)(CHECK_IS_FLOAT ? (double)FLT_MIN : DBL_MIN) / COAHRS_R(64.0)};
+    const coahrs_real gyr[3] = {COAHRS_R(0.0), COAHRS_R(0.01), COAHRS_R(0.0)};
+    const coahrs_real acc[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(9.81)};
+    const coahrs_real mag[3] = {COAHRS_R(0.2), COAHRS_R(0.0), COAHRS_R(0.4)};
+    int t, k;
+    for (t = 0; t < 2; ++t) {
+        CoahrsParams p = coahrs_params_extended_default;
+        CoahrsObserver obs;
+        check_context("acc_filter_tau %g s", (double)taus[t]);
+        p.acc_filter_tau = taus[t];
+        CHECK(taus[t] > COAHRS_R(0.0));
+        CHECK_EQ_INT(coahrs_observer_init(&obs, &p), COAHRS_OK);
+        for (k = 0; k < 20; ++k) {
+            (void)upd(&obs, gyr, acc, mag, COAHRS_R(0.01) * (coahrs_real)(1 + k % 3));
+            check_state_finite(&obs);
+        }
+    }
+    check_context("");
+}
+
 int main(void) {
     test_huge_steps();
+    test_tiny_filter_tau();
     test_bias_at_rest();
     test_bias_max();
     test_reset();

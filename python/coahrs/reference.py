@@ -585,12 +585,12 @@ def butterworth_coeffs(tau, dt) -> np.ndarray:
     ``b = [c², 2c², c²]/d``, ``a = [2(c² − 1), 1 − √2 c + c²]/d``.
 
     Extended variant, accelerometer filter (τ = ``acc_filter_tau``).  Returns the C
-    ``acc_filter_coef``, ``[b0, b1, b2, a1, a2]``.  A ``Δt`` of 2τ or more (where the filter is
+    ``acc_filter_coef``, ``[b0, b1, b2, a1, a2]``.  ``π f_c Δt`` is computed as ``(√2/2)·Δt/τ``
+    (``f_c`` alone overflows for a subnormal τ); a ``Δt`` of 2τ or more (where the filter is
     bypassed) gives the coefficients of 2τ: finite for any ``Δt``.
     """
     sqrt2 = 1.4142135623730951
-    fc = sqrt2 / (2.0 * math.pi * tau)
-    cc = math.tan(math.pi * fc * min(dt, 2.0 * tau))
+    cc = math.tan(0.5 * sqrt2 * (dt / tau if dt < 2.0 * tau else 2.0))
     d = cc * cc + sqrt2 * cc + 1.0
     b0 = cc * cc / d
     return np.array([b0, 2.0 * b0, b0, 2.0 * (cc * cc - 1.0) / d, (1.0 - sqrt2 * cc + cc * cc) / d])
