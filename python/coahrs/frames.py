@@ -38,6 +38,7 @@ from .quaternion import (
 
 __all__ = [
     "FRAMES",
+    "check_frame",
     "GIMBAL_LOCK_TOL",
     "STANDARD_GRAVITY",
     "PeerConvention",
@@ -88,7 +89,8 @@ FRAMES = tuple(_FRAME_QUAT_FROM_NED)
 # --------------------------------------------------------------------------------------------
 
 
-def _check_frame(frame, argname: str) -> str:
+def check_frame(frame, argname: str) -> str:
+    """``frame`` upper-cased if it is one of :data:`FRAMES` (any case), else a ValueError naming ``argname``."""
     if not isinstance(frame, str) or frame.upper() not in _FRAME_QUAT_FROM_NED:
         raise ValueError(f"{argname} must be one of {', '.join(FRAMES)} (case-insensitive); got {frame!r}")
     return frame.upper()
@@ -148,8 +150,8 @@ def frame_matrix(from_frame: str, to_frame: str) -> np.ndarray:
     >>> frame_matrix("NED", "ENU") @ [1.0, 0.0, 0.0]   # north in ENU coordinates
     array([0., 1., 0.])
     """
-    a = _check_frame(from_frame, "from_frame")
-    b = _check_frame(to_frame, "to_frame")
+    a = check_frame(from_frame, "from_frame")
+    b = check_frame(to_frame, "to_frame")
     return _FRAME_MATRIX_FROM_NED[b] @ _FRAME_MATRIX_FROM_NED[a].T
 
 
@@ -169,8 +171,8 @@ def frame_quaternion(from_frame: str, to_frame: str) -> np.ndarray:
     numpy.ndarray
         ``(4,)`` quaternion ``[w, x, y, z]``.
     """
-    a = _check_frame(from_frame, "from_frame")
-    b = _check_frame(to_frame, "to_frame")
+    a = check_frame(from_frame, "from_frame")
+    b = check_frame(to_frame, "to_frame")
     q = quat_mul(_FRAME_QUAT_FROM_NED[b], quat_conj(_FRAME_QUAT_FROM_NED[a]))
     # Sign convention: first non-zero component positive, so that ENU→NED is the same
     # [0, 1/√2, 1/√2, 0] as NED→ENU (the documented "same formula back").
@@ -639,7 +641,7 @@ def to_convention(quat, name: str, *, frame: str = "NED") -> np.ndarray:
     array([0.        , 0.70710678, 0.70710678, 0.        ])
     """
     conv = get_convention(name)
-    src = _check_frame(frame, "frame")
+    src = check_frame(frame, "frame")
     q, single = _as_quat(quat)
     dst = src if conv.earth_frame is None else conv.earth_frame
     q = quat_mul(frame_quaternion(src, dst), q)
@@ -676,7 +678,7 @@ def from_convention(quat, name: str, *, frame: str = "NED") -> np.ndarray:
     >>> q_ned = from_convention(out["quat9D"], "vqf", frame="NED")     # doctest: +SKIP
     """
     conv = get_convention(name)
-    dst = _check_frame(frame, "frame")
+    dst = check_frame(frame, "frame")
     p, single = _as_stack(quat, 4, "quat")
     if conv.order == "xyzw":
         p = p[:, [3, 0, 1, 2]]

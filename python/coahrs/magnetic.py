@@ -20,7 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .frames import _check_frame, frame_matrix
+from .frames import check_frame, frame_matrix
 
 __all__ = [
     "GeomagneticField",
@@ -267,7 +267,7 @@ def mag_reference(inclination_deg, *, frame: str = "NED") -> np.ndarray:
     >>> mag_reference(60.0, frame="ENU").round(4)
     array([ 0.   ,  0.5  , -0.866])
     """
-    fr = _check_frame(frame, "frame")
+    fr = check_frame(frame, "frame")
     try:
         th = np.asarray(inclination_deg, dtype=float)
     except (TypeError, ValueError) as exc:

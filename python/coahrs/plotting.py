@@ -27,8 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from .files import atomic_write
+from .frames import check_frame
 from .metrics import euler_deg, euler_errors_deg, quat_component_errors
-from .quaternion import valid_rows
+from .quaternion import normalized_rows, quat_rows
 
 __all__ = [
     "ESTIMATE_COLOR",
@@ -73,17 +74,6 @@ def _figure(figsize):
         return Figure(figsize=figsize, constrained_layout=True)
 
 
-def _as_quats(name, q, n=None):
-    arr = np.asarray(q, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] != 4:
-        raise ValueError(f"{name} must be shaped (N, 4), got shape {arr.shape}")
-    if n is not None and arr.shape[0] != n:
-        raise ValueError(f"{name} has {arr.shape[0]} rows but quat has {n}")
-    if arr.shape[0] == 0:
-        raise ValueError(f"{name} is empty")
-    return arr
-
-
 def _time_axis(t_s, n):
     """``(t, xlabel)``: the given times (s) or, when None, the sample index."""
     if t_s is None:
@@ -92,13 +82,6 @@ def _time_axis(t_s, n):
     if t.ndim != 1 or t.shape[0] != n:
         raise ValueError(f"t_s must be shaped ({n},), got shape {t.shape}")
     return t, "time (s)"
-
-
-def _normalised(q):
-    out = np.full(q.shape, np.nan)
-    ok = valid_rows(q)
-    out[ok] = q[ok] / np.linalg.norm(q[ok], axis=1, keepdims=True)
-    return out
 
 
 def _legend_above(ax):
@@ -145,10 +128,10 @@ def plot_quaternions(t_s, quat, reference=None, *, title=None):
         the estimate so that the curves overlay — and (b) the error ``s·q̂ − q_ref``.  Lines carry
         ``gid`` ``"estimate-<c>"``, ``"reference-<c>"``, ``"error-<c>"`` for ``c`` in ``w x y z``.
     """
-    q = _normalised(_as_quats("quat", quat))
+    q = normalized_rows(quat_rows("quat", quat))
     n = q.shape[0]
     t, xlabel = _time_axis(t_s, n)
-    ref = None if reference is None else _normalised(_as_quats("reference", reference, n))
+    ref = None if reference is None else normalized_rows(quat_rows("reference", reference, n))
 
     ncols = 1 if ref is None else 2
     fig = _figure((6.5 * ncols if ncols == 2 else 9.0, 7.0))
@@ -213,14 +196,13 @@ def plot_euler(t_s, quat, reference=None, *, frame="NED", title=None):
         ``"error-<a>"`` for ``a`` in ``roll pitch yaw``; angle curves are broken (NaN inserted) at
         ±180° wraps, error curves hold exactly one value per sample.
     """
-    from .frames import _check_frame
 
-    frame = _check_frame(frame, "frame")
-    q = _as_quats("quat", quat)
+    frame = check_frame(frame, "frame")
+    q = quat_rows("quat", quat)
     n = q.shape[0]
     t, xlabel = _time_axis(t_s, n)
     eul = euler_deg(q)
-    ref = None if reference is None else _as_quats("reference", reference, n)
+    ref = None if reference is None else quat_rows("reference", reference, n)
     ncols = 1 if ref is None else 2
     fig = _figure((6.5 * ncols if ncols == 2 else 9.0, 6.0))
     axes = fig.subplots(3, ncols, sharex=True, squeeze=False)

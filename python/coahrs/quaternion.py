@@ -26,6 +26,8 @@ __all__ = [
     "quat_angle",
     "skew",
     "valid_rows",
+    "quat_rows",
+    "normalized_rows",
 ]
 
 
@@ -149,6 +151,27 @@ def skew(v):
     return np.stack(
         [np.stack([o, -z, y], -1), np.stack([z, o, -x], -1), np.stack([-y, x, o], -1)], axis=-2
     )
+
+
+def quat_rows(name, q, n=None):
+    """``q`` as a float ``(N, 4)`` array, non-empty, of ``n`` rows when given; else a ValueError
+    naming the argument ``name``."""
+    arr = np.asarray(q, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 4:
+        raise ValueError(f"{name} must be shaped (N, 4), got shape {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise ValueError(f"{name} has {arr.shape[0]} rows but quat has {n}")
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name} is empty")
+    return arr
+
+
+def normalized_rows(q):
+    """The valid rows of an ``(N, 4)`` stack (:func:`valid_rows`) scaled to unit norm, the others NaN."""
+    out = np.full(q.shape, np.nan)
+    ok = valid_rows(q)
+    out[ok] = q[ok] / np.linalg.norm(q[ok], axis=1, keepdims=True)
+    return out
 
 
 def valid_rows(q):

@@ -33,7 +33,8 @@ import numpy as np
 
 from .files import atomic_write, json_safe
 from .metrics import euler_deg
-from .quaternion import valid_rows
+from .frames import check_frame
+from .quaternion import normalized_rows, quat_rows, valid_rows
 
 __all__ = ["write_report", "render_report", "format_value", "evaluation_rows"]
 
@@ -560,12 +561,10 @@ def render_report(*, quat, frame, t_s=None, rate_hz=None, reference=None, rec=No
                   title=None, max_frames=2000, figures=True) -> str:
     """The HTML text of :func:`write_report` (same arguments, nothing written)."""
     from . import __version__
-    from .frames import _check_frame
-    from .plotting import (_as_quats, _normalised, plot_euler, plot_quaternions,
-                           plot_sensors)
+    from .plotting import plot_euler, plot_quaternions, plot_sensors
 
-    frame = _check_frame(frame, "frame")
-    q = _as_quats("quat", quat)
+    frame = check_frame(frame, "frame")
+    q = quat_rows("quat", quat)
     n = q.shape[0]
     try:
         max_frames = int(max_frames)
@@ -608,7 +607,7 @@ def render_report(*, quat, frame, t_s=None, rate_hz=None, reference=None, rec=No
         ref_note = " (from the recording" + (
             f", converted from {str(rec.reference_frame).upper()})" if str(rec.reference_frame).upper() != frame
             else ")")
-    ref = None if reference is None else _as_quats("reference", reference, n)
+    ref = None if reference is None else quat_rows("reference", reference, n)
     ev = _as_eval_dict(evaluation)
 
     # figures
@@ -647,14 +646,14 @@ def render_report(*, quat, frame, t_s=None, rate_hz=None, reference=None, rec=No
         "n_samples": n,
         "index": [int(i) for i in idx],
         "t": [round(float(v), 6) for v in t_view],
-        "q": _rounded_rows(_normalised(qs), 6),
+        "q": _rounded_rows(normalized_rows(qs), 6),
         "euler": _rounded_rows(euler_deg(qs), 3),
         "ref": None,
         "ref_euler": None,
     }
     if ref is not None:
         rs = ref[idx]
-        data["ref"] = _rounded_rows(_normalised(rs), 6)
+        data["ref"] = _rounded_rows(normalized_rows(rs), 6)
         data["ref_euler"] = _rounded_rows(euler_deg(rs), 3)
 
     # summary
