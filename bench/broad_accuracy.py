@@ -55,11 +55,13 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # broad_data.py, also when loaded by path
+from broad_data import add_data_argument, trial_files, trials_json  # noqa: E402
+
 import coahrs
 from coahrs.io import read_broad
 from coahrs.metrics import error_summary
 
-DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"
 GRAVITY = 9.80665
 METRICS = ("total", "heading", "inclination")
 
@@ -189,7 +191,7 @@ def evaluate(data_dir: Path, methods=None, table=None, recordings=None):
     ``recordings`` (``{file: Recording}``) may carry the files already read, to read them once.
     """
     table = METHODS if table is None else table
-    files = sorted(Path(data_dir).glob("*.hdf5"))
+    files = trial_files(data_dir)
     if not files:
         raise SystemExit(f"no BROAD .hdf5 files in {data_dir}")
     if recordings is None:
@@ -230,8 +232,8 @@ def mean_of(per_trial: dict) -> dict:
 def group_members(data_dir: Path, trials) -> dict:
     """``{group: [trial, ...]}`` from ``trials.json`` where it lists the trial, the trial name otherwise."""
     listed = {}
-    path = Path(data_dir) / "trials.json"
-    if path.is_file():
+    path = trials_json(data_dir)
+    if path is not None:
         listed = json.loads(path.read_text()).get("trials", {})
     members = {g: [] for g in GROUPS}
     for t in trials:
@@ -364,13 +366,12 @@ def ablation_table():
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder with the BROAD .hdf5 trials")
+    add_data_argument(ap)
     ap.add_argument("--json", type=Path, help="also write all results (trials, means, groups, margins) as JSON here")
     ap.add_argument("--ablation", action="store_true",
                     help="also run coahrs extended with each extension in ABLATIONS switched off in turn")
     args = ap.parse_args(argv)
-    if not args.data.is_dir():
-        raise SystemExit(f"BROAD data folder not found: {args.data} (give --data)")
+    trial_files(args.data)  # a clear exit before anything runs when --data has no trials
     t0 = time.perf_counter()
     recordings = {}
     results = evaluate(args.data, recordings=recordings)

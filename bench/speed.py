@@ -55,13 +55,15 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # broad_data.py, also when loaded by path
+from broad_data import add_data_argument, trial_file, trial_files  # noqa: E402
+
 import coahrs
 from coahrs.io import read_broad
 from coahrs.metrics import error_summary
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-DEFAULT_DATA = ROOT.parent / "shared" / "data" / "broad"
 DEFAULT_TRIAL = "09_undisturbed_fast_rotation_with_breaks_B"
 GRAVITY = 9.80665
 FRAME = "ENU"  # BROAD's reference frame
@@ -394,7 +396,7 @@ def floor_ns(ps: dict, peak: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder of BROAD .hdf5 trials")
+    add_data_argument(ap)
     ap.add_argument("--trial", default=DEFAULT_TRIAL, help=f"trial to tile (file stem; default {DEFAULT_TRIAL})")
     ap.add_argument("--samples", type=int, default=10_000_000, help="samples of the batch runs (default 1e7)")
     ap.add_argument("--repeats", type=int, default=5, help="timed calls per method; the median is reported")
@@ -417,9 +419,7 @@ def main(argv=None) -> int:
     n_stream = args.stream_samples
     R = args.repeats
 
-    path = args.data / f"{args.trial}.hdf5"
-    if not path.is_file():
-        ap.error(f"trial not found: {path}")
+    path = trial_file(args.data, args.trial)
     have_vqf = version("vqf") is not None
     have_imufusion = version("imufusion") is not None
     t_start = time.perf_counter()
@@ -591,7 +591,7 @@ def main(argv=None) -> int:
     # -- float32 accuracy ----------------------------------------------------------------------
     if not args.no_accuracy:
         acc = {}
-        files = sorted(args.data.glob("*.hdf5"))
+        files = trial_files(args.data)
         print(f"float32 against float64: total RMSE (deg) on the {len(files)} trials of {args.data}")
         print(f"  {'trial':44s} " + "".join(f"{v + ' f64':>13s} {v + ' f32':>13s} {'diff':>9s}" for v in
                                               ("paper", "extended")))

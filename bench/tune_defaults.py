@@ -24,12 +24,14 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # broad_data.py, also when loaded by path
+from broad_data import add_data_argument, trial_files  # noqa: E402
+
 import coahrs
 from coahrs import sim
 from coahrs.io import read_broad
 from coahrs.metrics import error_summary
 
-DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"
 NAMES = ("k_lin", "k_sat", "boundary_layer", "mag_weight", "lma_lambda")
 ROBOT_LIMIT = 0.0135
 ROBOT_SEEDS = range(8)
@@ -69,12 +71,10 @@ def objective(x, trials, recs):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    add_data_argument(ap)
     ap.add_argument("--evals", type=int, default=160, help="Nelder-Mead function evaluations")
     args = ap.parse_args(argv)
-    files = sorted(args.data.glob("*.hdf5"))
-    if not files:
-        raise SystemExit(f"no BROAD .hdf5 files in {args.data} (give --data)")
+    files = trial_files(args.data)
     trials = [read_broad(f) for f in files]
     recs = robot_recordings()
 
