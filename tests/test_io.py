@@ -22,6 +22,7 @@ from hypothesis import HealthCheck, given, strategies as st
 from profiles import examples
 
 import coahrs.io as cio
+from coahrs.io import assembly, orientation_writer
 from coahrs.frames import euler_from_quat, quat_from_euler
 from coahrs.io import (
     ORIENTATION_COLUMNS,
@@ -704,7 +705,7 @@ def test_gaps_are_reported_not_smoothed(tmp_path):
 
 
 def test_rate_from_the_first_steps_is_the_same_for_all_chunks(tmp_path, monkeypatch):
-    monkeypatch.setattr(cio, "RATE_STEPS", 10)
+    monkeypatch.setattr(assembly, "RATE_STEPS", 10)
     t = np.r_[np.arange(11) * 0.01, 0.1 + np.arange(1, 40) * 0.02]  # 100 Hz, then 50 Hz
     rows = [[f"{v:.2f}", 0.1, 0.0, 0.0, 0.0, 0.0, G] for v in t]
     p = write_text(tmp_path / "rate.csv", HEADER, rows)
@@ -1031,7 +1032,7 @@ def test_orientation_writer_checks_its_input(tmp_path):
 def test_a_failed_write_leaves_no_file(tmp_path, monkeypatch, suffix):
     q, err = _orient(30)
     target = tmp_path / f"out{suffix}"
-    backend = cio._OUT[{".csv": "csv", ".parquet": "parquet", ".h5": "hdf5"}[suffix]]
+    backend = orientation_writer.BACKENDS[{".csv": "csv", ".parquet": "parquet", ".h5": "hdf5"}[suffix]]
     calls = []
     real = backend.append
 
@@ -1042,7 +1043,7 @@ def test_a_failed_write_leaves_no_file(tmp_path, monkeypatch, suffix):
         real(self, cols)
 
     monkeypatch.setattr(backend, "append", failing)
-    monkeypatch.setattr(cio, "_WRITE_CHUNK", 10)
+    monkeypatch.setattr(orientation_writer, "WRITE_CHUNK", 10)
     with pytest.raises(OSError, match="disk full"):
         write_orientation(target, quat=q, frame="ENU", rate_hz=100.0, errors=err)
     assert calls == [10, 10]                 # it failed midway, after writing a first chunk

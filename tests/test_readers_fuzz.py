@@ -48,6 +48,7 @@ from profiles import examples
 
 from test_io import imu as _imu  # plausible IMU data, shared with the reader tests
 import coahrs.io as cio
+from coahrs.io.assembly import concat
 from coahrs import calibration, tuning
 from coahrs.frames import FRAMES
 from coahrs.io import RecordingError, iter_recording, read_orientation, read_recording
@@ -137,7 +138,7 @@ def read_both_ways(path, n_lines=None, *, same_error=True, **kw):
         return None, err
     check_recording(rec, path)
     assert err2 is None, f"read_recording read it, iter_recording said: {err2}"
-    same_recording(rec, cio._concat(chunks))
+    same_recording(rec, concat(chunks))
     return rec, None
 
 
@@ -699,8 +700,8 @@ def test_calibration_with_junk_values(doc):
 
 CLI_SMALL_CHUNKS = textwrap.dedent("""
     import sys
-    import coahrs.io, coahrs.cli
-    coahrs.io.RATE_STEPS = 4          # stream (and open the output) after a few samples
+    import coahrs.io.assembly, coahrs.cli
+    coahrs.io.assembly.RATE_STEPS = 4         # stream (and open the output) after a few samples
     coahrs.cli.DEFAULT_CHUNK = 4
     sys.exit(coahrs.cli.main(sys.argv[1:]))
 """)

@@ -1,0 +1,113 @@
+"""Recordings in, orientations out: the data structure, the readers and the writers.
+
+A :class:`Recording` holds gyroscope, accelerometer and magnetometer arrays in coahrs units
+(rad/s, m/s² of specific force, any unit for the field), the nominal sampling rate, the time
+stamps when the file has them, and optionally a reference attitude with the earth frame it is
+expressed in and a mask of the samples that count for errors.
+
+Reading
+-------
+:func:`read_recording` reads a whole file, :func:`iter_recording` the same data in consecutive
+chunks without loading the file (concatenating the chunks gives exactly what
+:func:`read_recording` returns).  Formats:
+
+``csv``
+    Generic CSV/TSV/whitespace text with one header line, columns found by their names
+    (``gyr_x``/``Gyr_X``/``gyro_x``/``gx``/``wx``..., ``acc_x``/``ax``..., ``mag_x``/``mx``...,
+    ``time``/``timestamp``/``t``..., ``quat_w..quat_z``/``q0..q3``/``qw..qz``); a unit suffix in
+    the name (``gyr_x_deg_s``, ``acc_x_g``, ``gyr_x [deg/s]``, ``time_ms``) sets the unit.
+``xsens``
+    MT Manager text/CSV exports: a block of ``//`` header lines (``// Update Rate: 100.0Hz``,
+    ``// Coordinate system: ENU``...), then ``PacketCounter  SampleTimeFine  Acc_X ... Quat_q3``.
+``broad``
+    One trial of the BROAD benchmark (HDF5).
+``parquet``, ``npz``
+    Written by :func:`write_recording` (lossless); Parquet files from elsewhere are read with the
+    same column detection as CSV.
+
+Every problem with a file raises :class:`RecordingError`, whose message starts with the place:
+``"{path}:{line}:{column}: {problem}"`` (line 1-based as in a text editor, header lines counted;
+line and column only where known).  Data that contradict the declared or assumed unit give a
+:class:`UnitWarning`.
+
+An empty or ``NaN`` cell of a sensor column is a missing value: NaN in the arrays, a sample the
+observer skips (flags ``NO_ACC``, ``NO_MAG``, ``BAD_GYR``); in a quaternion column, a NaN row of
+``reference``.  ``inf`` (and a number past the float64 range) reads as infinite, which the observer
+treats alike.  Anything else is a :class:`RecordingError`: text in a number column, a time stamp
+that is missing, not finite or not increasing, a row with fewer fields than the columns in use or
+with more than the header (beyond empty ones: a trailing delimiter), a rate in the file that is
+not a positive number, arrays of the wrong shape or dtype in a binary file, a damaged file.
+
+Writing
+-------
+:func:`write_recording` (``.npz``, ``.parquet``), :func:`write_orientation` and the chunked
+:class:`OrientationWriter` (``.csv``, ``.parquet``, ``.h5``/``.hdf5``; columns ``time_s, q_w,
+q_x, q_y, q_z, roll_deg, pitch_deg, yaw_deg`` and optional error columns), read back with
+:func:`read_orientation`.  Every writer writes a temporary file in the target's folder and renames
+it into place, so a crash never leaves a half-written file.
+
+Package layout
+--------------
+One module per concept; the names above are re-exported here.
+
+======================  =======================================================================
+``recording``           :class:`Recording`, :data:`GAP_FACTOR`
+``errors``              :class:`RecordingError`, :class:`UnitWarning`, message helpers
+``columns``             column names → roles and units (:func:`coahrs.io.columns.detect`)
+``clock``               time columns checked and converted to seconds
+``text``                generic CSV/TSV/whitespace text (format ``csv``)
+``xsens``               Xsens MT Manager exports, a flavour of ``text`` (format ``xsens``)
+``broad``               BROAD HDF5 trials (format ``broad``)
+``parquet``             Parquet files (format ``parquet``)
+``npz``                 coahrs ``.npz`` files (format ``npz``)
+``registry``            the formats, and how ``format="auto"`` picks one
+``assembly``            raw chunks → Recording chunks (units, rate, gaps, unit warnings)
+``reading``             :func:`read_recording`, :func:`iter_recording` and the shortcuts
+``recording_writer``    :func:`write_recording`, :func:`write_npz`
+``orientation``         the orientation file layout (:data:`ORIENTATION_COLUMNS`)
+``orientation_writer``  :class:`OrientationWriter`, :func:`write_orientation`
+``orientation_reader``  :func:`read_orientation`
+======================  =======================================================================
+
+Module constants (:data:`RATE_STEPS` of ``assembly``, ``WRITE_CHUNK`` of
+``orientation_writer``) are looked up in their own module: set them there, not here.
+
+Adding a format
+---------------
+Write one module, e.g. ``coahrs/io/myformat.py``, with ``NAME = "myformat"`` (the value of
+``format=`` and of the CLI's ``--format``), ``SUFFIXES = (".myf",)`` (the suffixes
+``format="auto"`` gives it) and ``open_source(path, opts)``, which returns a source whose
+``chunks()`` yields raw chunks in the file's units (the source's attributes are listed in
+:mod:`coahrs.io.registry`, a raw chunk in :mod:`coahrs.io.assembly`; tables with named columns
+use :func:`coahrs.io.columns.detect`; units, time stamps, rate and gaps are done by the
+assembly).  A format that shares its suffixes with another also has ``claims(path) -> bool``.
+Then add the module to :data:`coahrs.io.registry.FORMATS`: one line.
+"""
+
+from .assembly import RATE_STEPS
+from .columns import ROLES
+from .errors import RecordingError, UnitWarning
+from .orientation import ORIENTATION_COLUMNS
+from .orientation_reader import read_orientation
+from .orientation_writer import OrientationWriter, write_orientation
+from .reading import example_recording, iter_recording, read_broad, read_npz, read_recording
+from .recording import GAP_FACTOR, Recording
+from .recording_writer import write_npz, write_recording
+
+__all__ = [
+    "Recording",
+    "RecordingError",
+    "UnitWarning",
+    "read_recording",
+    "iter_recording",
+    "write_recording",
+    "write_orientation",
+    "OrientationWriter",
+    "read_orientation",
+    "ORIENTATION_COLUMNS",
+    "ROLES",
+    "read_broad",
+    "read_npz",
+    "write_npz",
+    "example_recording",
+]

@@ -1,0 +1,179 @@
+"""Assembly: a source's raw chunks become Recording chunks (units, time stamps, nominal rate, gaps).
+
+A raw chunk is a dict in the file's units: ``n`` (samples), ``start`` (index of its first
+sample), ``lines`` (1-based line of each sample in a text file, else None), ``gyr``, ``acc``
+(n, 3), ``mag`` (n, 3) or None, ``reference`` (n, 4) or None, ``mask`` (n,) bool or None,
+``time`` (n,) raw time values or None, ``extra`` (dict of (n,) arrays).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import replace
+from typing import Iterator, List
+
+import numpy as np
+
+from ..frames import STANDARD_GRAVITY
+from .clock import Clock
+from .columns import ACC_SCALE, GYR_SCALE, LOOKED_FOR, found
+from .errors import RecordingError, UnitWarning
+from .recording import Recording, find_gaps
+
+__all__ = ["RATE_STEPS", "Assembler", "concat"]
+
+#: Without a rate from an option or from the file, the nominal rate is 1 / median of the first
+#: this many time steps, so that :func:`coahrs.io.iter_recording` finds the same rate as
+#: :func:`coahrs.io.read_recording` without reading the whole file first.
+RATE_STEPS = 100_000
+
+
+class Assembler:
+    """Turns a source's raw chunks into Recordings: units, time stamps, nominal rate, gaps."""
+
+    def __init__(self, src, opts):
+        self.src, self.opts = src, opts
+        L = src.layout
+        self.gyr_unit, self.gyr_from = L.units.get("gyr", ("rad/s", "assumed"))
+        self.acc_unit, self.acc_from = L.units.get("acc", ("m/s2", "assumed"))
+        self.gyr_unit = self.gyr_unit or "rad/s"
+        self.acc_unit = self.acc_unit or "m/s2"
+        mag_unit = L.units.get("mag", (None, ""))[0] or getattr(src, "mag_unit", None) or "unknown"
+        self.units = {"gyr": "rad/s", "acc": "m/s2", "mag": mag_unit}
+        self.rate = opts.get("rate_hz") or src.rate_hz
+        self.clock = None
+        if L.time is not None:
+            col, kind, scale = L.time
+            self.clock = Clock(src.path, col, kind, scale, rate_hz=self.rate)
+        elif not self.rate:
+            names = found(src.names) if hasattr(src, "names") else None
+            raise RecordingError(src.path, "no time column (looked for " + LOOKED_FOR["time"] + ") and no "
+                                           "sampling rate in the file: pass rate_hz (--rate-hz)"
+                                 + (f"; found: {names}" if names else ""))
+
+    def _convert(self, raw) -> dict:
+        g = np.asarray(raw["gyr"], dtype=np.float64)
+        a = np.asarray(raw["acc"], dtype=np.float64)
+        if self.gyr_unit != "rad/s":
+            g = g * GYR_SCALE[self.gyr_unit]
+        if self.acc_unit != "m/s2":
+            a = a * ACC_SCALE[self.acc_unit]
+        part = dict(raw)
+        part["gyr"] = np.ascontiguousarray(g)
+        part["acc"] = np.ascontiguousarray(a)
+        if raw.get("mag") is not None:
+            part["mag"] = np.ascontiguousarray(raw["mag"], dtype=np.float64)
+        part["t_s"] = self.clock(raw) if self.clock is not None else None
+        return part
+
+    def _record(self, part, t_before) -> Recording:
+        t = part["t_s"]
+        gaps = find_gaps(t, self.rate, t_before) if t is not None else []
+        return Recording(gyr=part["gyr"], acc=part["acc"], mag=part["mag"], rate_hz=float(self.rate),
+                         reference=part["reference"], reference_frame=self.src.reference_frame,
+                         mask=part["mask"], name=self.src.name, extra=part["extra"], t_s=t,
+                         units={k: v for k, v in self.units.items() if k != "mag" or part["mag"] is not None},
+                         source=str(self.src.path), gaps=gaps)
+
+    def iterate(self, chunk_samples, warn_prefix) -> Iterator[Recording]:
+        buffer, nbuf = [], 0
+        streaming = False
+        t_before = None
+        seen = 0
+        for raw in self.src.chunks(chunk_samples):
+            if raw["n"] == 0:
+                continue
+            part = self._convert(raw)
+            seen += raw["n"]
+            if not streaming:
+                buffer.append(part)
+                nbuf += raw["n"]
+                if nbuf <= RATE_STEPS:
+                    continue
+                streaming = True
+                for rec in self._flush(buffer, warn_prefix, whole=False):
+                    yield rec
+                    t_before = rec.t_s[-1] if rec.t_s is not None else None
+                buffer = []
+                continue
+            rec = self._record(part, t_before)
+            t_before = rec.t_s[-1] if rec.t_s is not None else None
+            yield rec
+        if not streaming:
+            if not seen:
+                raise self.src.no_data()
+            for rec in self._flush(buffer, warn_prefix, whole=True):
+                yield rec
+
+    def _flush(self, buffer, warn_prefix, whole) -> List[Recording]:
+        if not self.rate:
+            t = np.concatenate([p["t_s"] for p in buffer])[: RATE_STEPS + 1]
+            if t.size < 2:
+                raise RecordingError(self.src.path, "a single sample: cannot infer the sampling rate from the time "
+                                                    "stamps; pass rate_hz (--rate-hz)")
+            step = float(np.median(np.diff(t)))
+            with np.errstate(over="ignore", divide="ignore"):
+                self.rate = float(1.0 / step)
+            if not (math.isfinite(self.rate) and self.rate > 0):
+                raise RecordingError(self.src.path, f"cannot infer the sampling rate from the time stamps (median "
+                                                    f"step {step:.3g} s); pass rate_hz (--rate-hz)")
+        out, t_before = [], None
+        nbuf = sum(p["n"] for p in buffer)
+        for part in buffer:
+            rec = self._record(part, t_before)
+            t_before = rec.t_s[-1] if rec.t_s is not None else None
+            out.append(rec)
+        if warn_prefix:
+            self.check_units(np.concatenate([r.gyr for r in out]), np.concatenate([r.acc for r in out]),
+                             np.concatenate([r.t_s for r in out]) if out[0].t_s is not None else None,
+                             stacklevel=4, over="the recording" if whole else f"the first {nbuf} samples")
+        return out
+
+    def check_units(self, gyr, acc, t_s=None, stacklevel=3, over="the recording"):
+        """UnitWarning where the data contradict the unit in effect."""
+        path = self.src.path
+        with np.errstate(invalid="ignore"):
+            a = np.linalg.norm(acc, axis=1)
+            a = a[np.isfinite(a)]
+            if a.size:
+                med = float(np.median(a)) / ACC_SCALE[self.acc_unit]
+                if self.acc_unit == "m/s2" and 0.5 <= med <= 2.0:
+                    warnings.warn(f"{path}: the accelerometer norm is about {med:.3g} (median over {over}), "
+                                  f"which looks like g, not m/s² ({self.acc_from}); if the file is in g, pass "
+                                  f"--acc-unit g (acc_unit='g')", UnitWarning, stacklevel=stacklevel)
+                elif self.acc_unit == "g" and 0.5 * STANDARD_GRAVITY <= med <= 2.0 * STANDARD_GRAVITY:
+                    warnings.warn(f"{path}: the accelerometer norm is about {med:.3g} g (median over {over}), "
+                                  f"which looks like m/s², not g ({self.acc_from}); if the file is in m/s², pass "
+                                  f"--acc-unit m/s2 (acc_unit='m/s2')", UnitWarning, stacklevel=stacklevel)
+            w = np.linalg.norm(gyr, axis=1)
+            w = w[np.isfinite(w)]
+            if w.size and self.gyr_unit == "rad/s" and float(w.max()) > 50.0:
+                warnings.warn(f"{path}: the gyroscope reads up to {float(w.max()):.3g} rad/s ({self.gyr_from}), "
+                              f"which looks like deg/s; if the file is in deg/s, pass --gyr-unit deg/s "
+                              f"(gyr_unit='deg/s')", UnitWarning, stacklevel=stacklevel)
+        if t_s is not None and t_s.size > 1 and self.src.layout.time_from == "assumed":
+            step = float(np.median(np.diff(t_s[: RATE_STEPS + 1])))
+            if step >= 1.0:
+                warnings.warn(f"{path}: the median time step is {step:.3g} s, too long for an IMU; if the time "
+                              f"column {self.clock.column!r} is not in seconds, pass --time-unit ms/us/ns "
+                              f"(time_unit=...)", UnitWarning, stacklevel=stacklevel)
+
+
+def concat(parts: List[Recording]) -> Recording:
+    """The consecutive chunks ``parts`` of one recording as one Recording (``gaps`` re-indexed)."""
+    if len(parts) == 1:
+        return parts[0]
+    first = parts[0]
+
+    def cat(key):
+        vals = [getattr(p, key) for p in parts]
+        return None if vals[0] is None else np.concatenate(vals)
+
+    gaps, offset = [], 0
+    for p in parts:
+        gaps.extend((i + offset, dt) for i, dt in p.gaps)
+        offset += len(p)
+    extra = {k: np.concatenate([p.extra[k] for p in parts]) for k in first.extra}
+    return replace(first, gyr=cat("gyr"), acc=cat("acc"), mag=cat("mag"), reference=cat("reference"),
+                   mask=cat("mask"), t_s=cat("t_s"), extra=extra, gaps=gaps, units=dict(first.units))

@@ -1,0 +1,273 @@
+"""Which file column plays which role, in which unit: the column-name and unit detection.
+
+A column name maps to a role of :data:`ROLES` (``Gyr_X``, ``gyro_x``, ``gx``, ``wx`` → ``gyr_x``;
+``time``, ``timestamp``, ``t`` → ``time``...) and may carry a unit (``gyr_x_deg_s``,
+``acc_x [g]``, ``time_ms``).  :func:`detect` turns the names of a file (and the ``columns``,
+``gyr_unit``, ``acc_unit``, ``time_unit`` options) into a :class:`Layout`, which every reader
+of a table (text, Parquet) uses.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Dict, Optional, Sequence, Tuple
+
+from ..frames import STANDARD_GRAVITY
+from .errors import RecordingError
+
+__all__ = ["ROLES", "TIME_SCALE", "GYR_SCALE", "ACC_SCALE", "GROUP_TITLE", "LOOKED_FOR", "canon_unit",
+           "name_key", "found", "Layout", "detect"]
+
+#: Roles a file column can play (keys of the ``columns`` option of :func:`read_recording`).
+ROLES = ("time",
+         "gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z", "mag_x", "mag_y", "mag_z",
+         "quat_w", "quat_x", "quat_y", "quat_z", "mask")
+
+#: Seconds per unit of a time column.
+TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+#: rad/s per unit of a gyroscope column, m/s² per unit of an accelerometer column.
+GYR_SCALE = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
+ACC_SCALE = {"m/s2": 1.0, "g": STANDARD_GRAVITY, "mg": STANDARD_GRAVITY * 1e-3}
+
+_GROUP_WORDS = {
+    "gyr": ("gyr", "gyro", "gyros", "gyroscope", "g", "w", "omega", "angvel", "angularvelocity",
+            "angularrate"),
+    "acc": ("acc", "accel", "accl", "accelerometer", "acceleration", "a"),
+    "mag": ("mag", "magn", "magnetometer", "magnetic", "magneticfield", "m"),
+}
+_QUAT_WORDS = ("quat", "q", "quaternion", "quatq", "refquat", "optquat", "orientation")
+_QUAT_PARTS = {"w": "w", "x": "x", "y": "y", "z": "z", "0": "w", "1": "x", "2": "y", "3": "z"}
+_TIME_WORDS = ("time", "timestamp", "timestamps", "t", "times", "sampletime")
+_MASK_WORDS = ("mask", "movement")
+
+LOOKED_FOR = {
+    "gyr": "gyr_x/Gyr_X/gyro_x/gx/GyrX/wx/omega_x/gyr_x_deg_s/...",
+    "acc": "acc_x/Acc_X/accel_x/ax/AccX/acc_x_g/...",
+    "mag": "mag_x/Mag_X/magn_x/mx/...",
+    "time": "time/timestamp/t/time_s/time_ms/timestamp_us/...",
+}
+GROUP_TITLE = {"gyr": "gyroscope", "acc": "accelerometer", "mag": "magnetometer", "quat": "reference quaternion"}
+
+_NAME_TO_ROLE: Dict[str, str] = {}
+for _group, _words in _GROUP_WORDS.items():
+    for _w in _words:
+        for _axis in "xyz":
+            _NAME_TO_ROLE[_w + _axis] = f"{_group}_{_axis}"
+for _w in _QUAT_WORDS:
+    for _part, _comp in _QUAT_PARTS.items():
+        _NAME_TO_ROLE.setdefault(_w + _part, f"quat_{_comp}")
+for _w in _TIME_WORDS:
+    _NAME_TO_ROLE[_w] = "time"
+for _w in _MASK_WORDS:
+    _NAME_TO_ROLE[_w] = "mask"
+
+# Unit suffixes written as name tokens (gyr_x_deg_s, acc_x_g, time_ms), longest first.
+_SUFFIX_UNITS = [
+    (("deg", "per", "s"), "deg/s"), (("rad", "per", "s"), "rad/s"), (("m", "s", "2"), "m/s2"),
+    (("deg", "s"), "deg/s"), (("deg", "sec"), "deg/s"), (("rad", "s"), "rad/s"), (("rad", "sec"), "rad/s"),
+    (("m", "s2"), "m/s2"), (("m", "ss"), "m/s2"),
+    (("degs",), "deg/s"), (("dps",), "deg/s"), (("degps",), "deg/s"), (("rads",), "rad/s"), (("radps",), "rad/s"),
+    (("ms2",), "m/s2"), (("mps2",), "m/s2"), (("g",), "g"), (("mg",), "mg"),
+    (("ut",), "uT"), (("nt",), "nT"), (("gauss",), "G"), (("mgauss",), "mG"), (("au",), "a.u."),
+    (("s",), "s"), (("sec",), "s"), (("ms",), "ms"), (("us",), "us"), (("ns",), "ns"),
+]
+_UNIT_ALIASES = {
+    "deg/s": "deg/s", "deg/sec": "deg/s", "dps": "deg/s", "degs": "deg/s", "degps": "deg/s", "degs-1": "deg/s",
+    "rad/s": "rad/s", "rad/sec": "rad/s", "rads": "rad/s", "radps": "rad/s", "rads-1": "rad/s",
+    "m/s2": "m/s2", "m/s/s": "m/s2", "ms-2": "m/s2", "m/sec2": "m/s2", "mps2": "m/s2", "ms2": "m/s2",
+    "g": "g", "mg": "mg", "ut": "uT", "microtesla": "uT", "nt": "nT", "mt": "mT", "gauss": "G", "mgauss": "mG",
+    "a.u.": "a.u.", "au": "a.u.", "arb": "a.u.", "arb.u.": "a.u.",
+    "s": "s", "sec": "s", "secs": "s", "second": "s", "seconds": "s", "ms": "ms", "msec": "ms",
+    "us": "us", "usec": "us", "ns": "ns", "nsec": "ns",
+}
+_GROUP_UNITS = {"gyr": ("rad/s", "deg/s"), "acc": ("m/s2", "g", "mg"), "time": tuple(TIME_SCALE),
+                "quat": (), "mask": ()}
+_MAG_FROM_ACC_UNIT = {"g": "G", "mg": "mG"}   # mag_x_g is gauss, not g
+
+
+def canon_unit(text: str) -> str:
+    """The canonical spelling of a unit (``"°/s"``, ``"deg/sec"`` → ``"deg/s"``); unknown text unchanged."""
+    t = (text.strip().lower().replace(" ", "").replace("°", "deg").replace("µ", "u").replace("μ", "u")
+         .replace("²", "2").replace("^", "").replace("**", ""))
+    return _UNIT_ALIASES.get(t, text.strip())
+
+
+def name_key(text: str) -> str:
+    """A column name reduced for matching: lower case, letters and digits only, no ``imu`` prefix."""
+    key = re.sub(r"[^0-9a-z]", "", text.lower())
+    if key.startswith("imu") and key[3:] in _NAME_TO_ROLE:
+        key = key[3:]
+    return key
+
+
+def _group_of(role: str) -> str:
+    return role.split("_")[0] if role not in ("time", "mask") else role
+
+
+def _parse_name(name: str) -> Optional[Tuple[str, Optional[str]]]:
+    """``(role, unit)`` of a column name, or None; unit None where the name has none."""
+    text = str(name).strip()
+    m = re.match(r"^(?P<base>.*?)\s*[\[\(\{](?P<unit>[^\]\)\}]*)[\]\)\}]\s*$", text)
+    if m and m.group("base"):
+        role = _NAME_TO_ROLE.get(name_key(m.group("base")))
+        if role is not None:
+            unit = canon_unit(m.group("unit"))
+            if role.startswith("mag"):
+                unit = _MAG_FROM_ACC_UNIT.get(unit, unit)
+            return role, unit
+    tokens = [t for t in re.split(r"[_\s\-.]+", text.lower()) if t]
+    for suffix, unit in _SUFFIX_UNITS:
+        k = len(suffix)
+        if len(tokens) > k and tuple(tokens[-k:]) == suffix:
+            role = _NAME_TO_ROLE.get(name_key("".join(tokens[:-k])))
+            if role is None:
+                continue
+            group = _group_of(role)
+            if group == "mag":
+                return role, _MAG_FROM_ACC_UNIT.get(unit, unit)
+            if unit in _GROUP_UNITS.get(group, ()):
+                return role, unit
+    role = _NAME_TO_ROLE.get(name_key(text))
+    return (role, None) if role is not None else None
+
+
+def found(names) -> str:
+    """The column names of a file for an error message (the first 40)."""
+    names = [str(n) for n in names]
+    if not names:
+        return "no columns"
+    shown = ", ".join(names[:40])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > 40 else "")
+
+
+@dataclass
+class Layout:
+    """Where a reader finds each role in a file's columns, and the units in effect."""
+
+    roles: Dict[str, str]                          # role -> column name
+    units: Dict[str, Tuple[Optional[str], str]]    # group -> (unit in the file, where it comes from)
+    time: Optional[Tuple[str, str, float]] = None  # (column, kind "plain"/"stf"/"packet", scale)
+    euler: Optional[Tuple[str, str, str]] = None   # Xsens Roll, Pitch, Yaw (degrees)
+    time_from: str = "file"                        # where the time unit comes from ("assumed": no unit given)
+    extra: Dict[str, str] = field(default_factory=dict)   # extra key -> column name
+
+
+def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
+           numeric: Optional[set] = None, empty: Optional[set] = None,
+           defaults: Optional[dict] = None) -> Layout:
+    """Roles of the columns ``names`` (explicit ``columns`` option first, then by name)."""
+    names = [str(n) for n in names]
+    explicit = dict(opts.get("columns") or {})
+    roles: Dict[str, str] = {}
+    name_units: Dict[str, Optional[str]] = {}
+    for role, col in explicit.items():
+        if col not in names:
+            raise RecordingError(path, f"column {col!r} (given for {role}) is not in the file; found: {found(names)}")
+        roles[role] = col
+        parsed = _parse_name(col)
+        name_units[role] = parsed[1] if parsed else None
+    taken = set(roles.values())
+    special = {}
+    for col in names:
+        if col in taken:
+            continue
+        key = name_key(col)
+        if xsens and key in ("packetcounter", "sampletimefine", "roll", "pitch", "yaw"):
+            special[key] = col
+            continue
+        parsed = _parse_name(col)
+        if parsed is None:
+            continue
+        role, unit = parsed
+        if role in explicit:
+            continue
+        if role in roles:
+            raise RecordingError(path, f"columns {roles[role]!r} and {col!r} both look like {role}; "
+                                       f"pass columns={{{role!r}: ...}} to choose one")
+        roles[role] = col
+        name_units[role] = unit
+
+    units: Dict[str, Tuple[Optional[str], str]] = {}
+    for group in ("gyr", "acc", "mag", "quat"):
+        parts = ("w", "x", "y", "z") if group == "quat" else ("x", "y", "z")
+        have = [f"{group}_{p}" for p in parts if f"{group}_{p}" in roles]
+        if not have:
+            if group in ("gyr", "acc"):
+                raise RecordingError(path, f"no {GROUP_TITLE[group]} columns found (looked for "
+                                           f"{LOOKED_FOR[group]}, any case; found: {found(names)}); "
+                                           f"name them with columns={{'{group}_x': ..., ...}}")
+            continue
+        if len(have) < len(parts):
+            missing = [f"{group}_{p}" for p in parts if f"{group}_{p}" not in roles]
+            raise RecordingError(path, f"incomplete {GROUP_TITLE[group]}: found "
+                                       f"{', '.join(roles[r] for r in have)} but nothing for {', '.join(missing)}; "
+                                       f"name the columns with columns={{{missing[0]!r}: ...}}")
+        if group == "quat":
+            continue
+        option = opts.get(f"{group}_unit") if group in ("gyr", "acc") else None
+        if option is not None:
+            units[group] = (option, "option")
+            continue
+        named = {roles[r]: name_units.get(r) for r in have if name_units.get(r) is not None}
+        distinct = sorted(set(named.values()))
+        if len(distinct) > 1:
+            raise RecordingError(path, f"the {GROUP_TITLE[group]} columns disagree on the unit ("
+                                       + ", ".join(f"{c}: {u}" for c, u in named.items())
+                                       + f"); pass {group}_unit=")
+        if distinct:
+            unit = distinct[0]
+            if group in ("gyr", "acc") and unit not in _GROUP_UNITS[group]:
+                col = next(c for c, u in named.items() if u == unit)
+                raise RecordingError(path, f"unknown {GROUP_TITLE[group]} unit {unit!r}", column=col) from None
+            units[group] = (unit, "column name")
+        elif defaults and group in defaults:
+            units[group] = defaults[group]
+        else:
+            units[group] = ({"gyr": "rad/s", "acc": "m/s2"}.get(group), "assumed")
+
+    def usable(col):   # an Xsens counter column that has numbers (MT Manager leaves some empty)
+        return (numeric is None or col in numeric) and (empty is None or col not in empty)
+
+    time = None
+    if "time" in explicit:
+        time = ("plain", roles["time"])
+    elif xsens and "sampletimefine" in special and usable(special["sampletimefine"]):
+        time = ("stf", special["sampletimefine"])
+    elif xsens and "packetcounter" in special and usable(special["packetcounter"]):
+        time = ("packet", special["packetcounter"])
+    elif "time" in roles:
+        time = ("plain", roles["time"])
+    layout_time, time_from = None, "file"
+    if time is not None:
+        kind, col = time
+        roles.pop("time", None)
+        if kind == "plain":
+            unit, time_from = opts.get("time_unit"), "option"
+            if unit is None:
+                parsed = _parse_name(col)
+                unit = parsed[1] if parsed and parsed[0] == "time" else None
+                time_from = "column name" if unit else "assumed"
+                unit = unit or "s"
+                if unit not in TIME_SCALE:
+                    raise RecordingError(path, f"unknown time unit {unit!r}; pass time_unit= (s, ms, us, ns)",
+                                         column=col)
+            layout_time = (col, "plain", TIME_SCALE[unit])
+        else:
+            layout_time = (col, kind, 1e-4 if kind == "stf" else 1.0)
+    else:
+        roles.pop("time", None)
+
+    euler = None
+    if xsens and "quat_w" not in roles and all(k in special for k in ("roll", "pitch", "yaw")):
+        euler = (special["roll"], special["pitch"], special["yaw"])
+    used = set(roles.values()) | ({layout_time[0]} if layout_time else set()) | set(euler or ())
+    extra = {}
+    for col in names:
+        if col in used or col.startswith("Unnamed: "):
+            continue
+        if numeric is not None and col not in numeric:
+            continue
+        extra[col] = col
+    return Layout(roles=roles, units=units, time=layout_time, euler=euler, extra=extra, time_from=time_from)

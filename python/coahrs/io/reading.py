@@ -1,0 +1,197 @@
+"""The public readers of recordings: :func:`read_recording`, :func:`iter_recording` and the
+shortcuts :func:`read_broad`, :func:`read_npz`, :func:`example_recording`."""
+
+from __future__ import annotations
+
+from importlib import resources
+from typing import Iterator, Mapping
+
+import numpy as np
+
+from .assembly import Assembler, concat
+from .columns import ROLES, TIME_SCALE, canon_unit
+from .recording import DEFAULT_CHUNK, Recording
+from .registry import open_source
+
+__all__ = ["read_recording", "iter_recording", "read_broad", "read_npz", "example_recording"]
+
+
+def _norm_option(value, name, allowed):
+    if value is None:
+        return None
+    canon = canon_unit(str(value))
+    if canon not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+    return canon
+
+
+def _options(rate_hz, gyr_unit, acc_unit, columns, time_unit) -> dict:
+    if rate_hz is not None:
+        try:
+            rate_hz = float(rate_hz)
+        except (TypeError, ValueError):
+            raise ValueError(f"rate_hz must be a positive number; got {rate_hz!r}") from None
+        if not (np.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be a positive number; got {rate_hz!r}")
+    if columns is not None:
+        if not isinstance(columns, Mapping):
+            raise ValueError(f"columns must be a mapping from role to column name; got {columns!r}")
+        unknown = [r for r in columns if r not in ROLES]
+        if unknown:
+            raise ValueError(f"unknown role(s) in columns: {', '.join(map(repr, unknown))} "
+                             f"(known: {', '.join(ROLES)})")
+        dup = {c for c in columns.values() if list(columns.values()).count(c) > 1}
+        if dup:
+            raise ValueError(f"columns names the same column for several roles: {', '.join(map(repr, dup))}")
+        columns = {r: str(c) for r, c in columns.items()}
+    if time_unit is not None and time_unit not in TIME_SCALE:
+        raise ValueError(f"time_unit must be one of {', '.join(TIME_SCALE)}; got {time_unit!r}")
+    return {"rate_hz": rate_hz,
+            "gyr_unit": _norm_option(gyr_unit, "gyr_unit", ("rad/s", "deg/s")),
+            "acc_unit": _norm_option(acc_unit, "acc_unit", ("m/s2", "g")),
+            "columns": columns, "time_unit": time_unit}
+
+
+def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit=None, columns=None,
+                   time_unit=None) -> Recording:
+    """Read a recording from a file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    format : {"auto", "csv", "xsens", "broad", "parquet", "npz"}, default "auto"
+        "auto" goes by the suffix: ``.csv``/``.tsv``/``.txt``/``.dat`` → an Xsens MT Manager
+        export if the text starts with ``//`` header lines or has ``PacketCounter`` /
+        ``SampleTimeFine`` columns, else generic CSV; ``.h5``/``.hdf5`` → BROAD;
+        ``.parquet`` → Parquet; ``.npz`` → npz.
+    rate_hz : float, optional
+        Nominal sampling rate.  Overrides the file's rate (Xsens ``Update Rate``, the metadata of
+        Parquet and npz files, BROAD's ``sampling_rate``) and the rate inferred from the time
+        stamps (1 / median of the first :data:`RATE_STEPS` steps).  Required when the file has
+        neither a rate nor time stamps.  Time stamps, where present, are kept as they are.
+    gyr_unit : {"rad/s", "deg/s"}, optional
+        Unit of the gyroscope columns in the file; converted to rad/s.  Overrides a unit in the
+        column names (``gyr_x_deg_s``, ``gyr_x [deg/s]``).  Default: from the names, else rad/s.
+    acc_unit : {"m/s2", "g"}, optional
+        Unit of the accelerometer columns; converted to m/s² (1 g = 9.80665 m/s²).  Default: from
+        the names (``acc_x_g``), else m/s².
+    columns : mapping of str to str, optional
+        Role → column name, overriding the detection for these roles.  Roles: ``time``,
+        ``gyr_x``, ``gyr_y``, ``gyr_z``, ``acc_x``..``acc_z``, ``mag_x``..``mag_z``,
+        ``quat_w``..``quat_z`` (scalar first) and ``mask``.  CSV, Xsens and Parquet only.
+    time_unit : {"s", "ms", "us", "ns"}, optional
+        Unit of the time column.  Default: from the name (``time_ms``, ``timestamp_us``,
+        ``time [s]``), else seconds.  (Xsens ``SampleTimeFine`` is always 100 µs ticks.)
+
+    Returns
+    -------
+    Recording
+        ``gyr`` in rad/s, ``acc`` in m/s², ``t_s`` in seconds (or None), ``gaps`` listing the time
+        steps over 1.5 nominal steps.
+
+    Raises
+    ------
+    RecordingError
+        For every problem with the file; the message starts with ``path:line:column:``.
+    ValueError
+        For a bad option value.
+
+    Warns
+    -----
+    UnitWarning
+        Where the data contradict the unit in effect: accelerometer median norm between 0.5 and 2
+        with m/s² ("looks like g"), between 0.5 g and 2 g times 9.81 with g ("looks like m/s²"),
+        gyroscope above 50 rad/s with rad/s ("looks like deg/s"), time step of a second or more
+        ("not in seconds?").
+
+    Notes
+    -----
+    **Xsens MT Manager exports.**  ``Acc_*`` is specific force in m/s², ``Gyr_*`` rad/s, ``Mag_*``
+    arbitrary units normalised to the field at the factory (``units["mag"] = "a.u."``).  The rate
+    comes from ``// Update Rate: 100.0Hz``; time from ``SampleTimeFine`` (100 µs ticks, 32-bit,
+    unwrapped at 2³²) or else ``PacketCounter`` (16-bit, unwrapped at 65536) divided by the
+    rate.  ``Quat_q0..q3`` (or ``Quat_w..z``; or ``Roll, Pitch, Yaw`` in degrees, ZYX) is the
+    device's own estimate ``q_LS`` (sensor → local earth frame L, scalar first) and becomes
+    ``reference``.  Its earth frame is the one named by a ``// Coordinate system:`` header line
+    where the export has one, else **ENU**, the MTi's default local frame (MTi Family Reference
+    Manual MT1600P, section 4.2.3: "By default, the local earth-fixed reference coordinate system
+    L is defined as ... X positive to the East, Y positive to the North, Z positive when pointing
+    up"; NED and NWU are alignment options of the device).
+
+    **Generic CSV.**  One header line (it may follow ``#`` comment lines); delimiter comma,
+    semicolon (with decimal comma where the data have one), tab or whitespace, taken from the
+    header line.  Names are matched case-insensitively, ignoring ``_``, spaces and dots, with an
+    optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go
+    to ``extra`` as float64 (text in one of them later in the file is an error, as in any column
+    read).  Blank lines are skipped; every other row has the header's fields (a trailing
+    delimiter is fine), an empty cell being a missing value (NaN).
+    """
+    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit)
+    src = open_source(path, format, opts)
+    reader = Assembler(src, opts)
+    rec = concat(list(reader.iterate(None, warn_prefix=False)))
+    reader.check_units(rec.gyr, rec.acc, rec.t_s)
+    return rec
+
+
+def iter_recording(path, *, chunk_samples=DEFAULT_CHUNK, format="auto", rate_hz=None, gyr_unit=None,
+                   acc_unit=None, columns=None, time_unit=None) -> Iterator[Recording]:
+    """Read a recording in consecutive chunks without loading the whole file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    chunk_samples : int, default 1_000_000
+        Largest number of samples per chunk (CSV chunks can be a little shorter where the file
+        has blank lines, Parquet chunks where a row group ends).
+    format, rate_hz, gyr_unit, acc_unit, columns, time_unit
+        As for :func:`read_recording`.
+
+    Returns
+    -------
+    iterator of Recording
+        Consecutive chunks: concatenating their arrays (and their ``gaps``, shifted by the
+        chunk offsets) gives exactly :func:`read_recording`'s result.  Each chunk has its own
+        slice of ``t_s``; ``rate_hz`` is the same for all chunks (inferred, if needed, from the
+        first :data:`RATE_STEPS` time steps, read ahead).  A chunk's ``gaps`` may have index 0:
+        the step from the previous chunk's last sample.
+
+    Notes
+    -----
+    The file is checked when this is called (format, header, columns, truncated last line); the
+    data rows when the chunks are read.  Unit warnings look at the first :data:`RATE_STEPS`
+    samples.  CSV is read with pandas ``chunksize``, Parquet by pyarrow batches, HDF5 by
+    slicing; npz is loaded whole and sliced.
+    """
+    if isinstance(chunk_samples, bool) or not isinstance(chunk_samples, (int, np.integer)) or chunk_samples < 1:
+        raise ValueError(f"chunk_samples must be a positive integer; got {chunk_samples!r}")
+    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit)
+    src = open_source(path, format, opts)
+    reader = Assembler(src, opts)
+    return reader.iterate(int(chunk_samples), warn_prefix=True)
+
+
+def read_broad(path) -> Recording:
+    """Read one trial of the BROAD benchmark (Laidig et al. 2021, CC-BY-4.0) from its HDF5 file.
+
+    ``imu_gyr`` (rad/s), ``imu_acc`` (m/s²), ``imu_mag`` (µT), ``opt_quat`` (ENU) as
+    ``reference``, ``movement`` as ``mask``, the ``sampling_rate`` attribute as ``rate_hz``;
+    other per-sample datasets (``opt_pos``) go to ``extra`` (``opt_pos_x``, ...).  Errors are
+    :class:`RecordingError`.
+    """
+    return read_recording(path, format="broad")
+
+
+def read_npz(path) -> Recording:
+    """Read a recording written by :func:`write_npz` / :func:`write_recording`."""
+    return read_recording(path, format="npz")
+
+
+def example_recording() -> Recording:
+    """The excerpt of BROAD trial 07 shipped with coahrs (see the README for its attribution)."""
+    with resources.as_file(resources.files("coahrs") / "data" / "broad_07_excerpt.npz") as p:
+        rec = read_npz(p)
+    rec.units["mag"] = "uT"
+    return rec

@@ -1,0 +1,92 @@
+"""The formats :func:`coahrs.io.read_recording` reads, and how ``format="auto"`` picks one.
+
+A format is a module of this package with
+
+``NAME``
+    The value of ``read_recording(format=...)`` (and of the CLI's ``--format``).
+``SUFFIXES``
+    The file suffixes (lower case, with the dot) that ``format="auto"`` gives it.
+``open_source(path, opts)``
+    The source of the file: an object with ``path``, ``format`` (``NAME``), ``layout`` (a
+    :class:`coahrs.io.columns.Layout`), ``rate_hz`` (float, or None where the file has none),
+    ``reference_frame``, ``name``, optionally ``names`` (the file's columns, for messages) and
+    ``mag_unit``; ``chunks(chunk_samples)`` yielding the raw chunks that
+    :class:`coahrs.io.assembly.Assembler` turns into Recordings, and ``no_data()``, the
+    :class:`RecordingError` for a file without samples.  ``opts`` is the dict of the reading
+    options (``rate_hz``, ``gyr_unit``, ``acc_unit``, ``columns``, ``time_unit``).
+``claims(path)``, optional
+    For a format that shares its suffixes with another: whether the file is one of its own.
+    ``format="auto"`` asks the formats of a suffix that have it first, in :data:`FORMATS`
+    order, then takes the first format of the suffix without it.
+
+Adding a format is one module with these names plus its line in :data:`FORMATS`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from . import broad, npz, parquet, text, xsens
+from .errors import RecordingError
+
+__all__ = ["FORMATS", "FORMAT_NAMES", "format_of", "open_source"]
+
+#: The format modules, in the order their names are listed in messages.
+FORMATS = (
+    text,
+    xsens,
+    broad,
+    parquet,
+    npz,
+)
+
+#: The values of ``format=``: "auto" and each format's NAME.
+FORMAT_NAMES = ("auto",) + tuple(f.NAME for f in FORMATS)
+
+
+def _suffix_formats(path) -> tuple:
+    suffix = Path(path).suffix.lower()
+    found = tuple(f for f in FORMATS if suffix in f.SUFFIXES)
+    if not found:
+        raise RecordingError(path, f"unknown file type {suffix or '(no suffix)'!r}; pass format= "
+                                   f"(one of {', '.join(FORMAT_NAMES[1:])})")
+    return found
+
+
+def format_of(path, format="auto"):
+    """The format module for ``path``: the one named ``format``, or for "auto" by the suffix
+    (and, where formats share a suffix, by their ``claims``: this may read the file).
+
+    Raises
+    ------
+    ValueError
+        For a ``format`` that is not one of :data:`FORMAT_NAMES`.
+    RecordingError
+        For "auto" and a suffix no format has.
+    """
+    if format not in FORMAT_NAMES:
+        raise ValueError(f"format must be one of {', '.join(FORMAT_NAMES)}; got {format!r}")
+    if format != "auto":
+        return next(f for f in FORMATS if f.NAME == format)
+    candidates = _suffix_formats(path)
+    for f in candidates:
+        if hasattr(f, "claims") and f.claims(path):
+            return f
+    return next((f for f in candidates if not hasattr(f, "claims")), candidates[0])
+
+
+def open_source(path, format, opts):
+    """The source of the file ``path`` in ``format`` ("auto": see :func:`format_of`)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike; got {type(path).__name__}")
+    path = os.fspath(path)
+    if format == "auto":
+        _suffix_formats(path)            # an unknown suffix is reported before a missing file
+    elif format not in FORMAT_NAMES:
+        format_of(path, format)
+    if not os.path.exists(path):
+        raise RecordingError(path, "no such file")
+    if os.path.isdir(path):
+        raise RecordingError(path, "is a folder, not a file")
+    return format_of(path, format).open_source(path, opts)

@@ -1,0 +1,379 @@
+"""Generic CSV/TSV/whitespace text: one header line (after optional ``#`` comment lines), columns
+found by their names (:mod:`coahrs.io.columns`).
+
+The helpers for reading text by line numbers (:func:`open_text`, :func:`count_fields`,
+:class:`LineCursor`) serve the Xsens flavour and the orientation reader too.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, List, Tuple
+
+import numpy as np
+
+from ..frames import quat_from_euler
+from .columns import detect
+from .errors import RecordingError
+from .recording import DEFAULT_CHUNK
+
+__all__ = ["NAME", "SUFFIXES", "open_source", "Sniff", "open_text", "text_encoding", "sniff_text",
+           "count_fields", "LineCursor", "TextSource"]
+
+NAME = "csv"
+SUFFIXES = (".csv", ".tsv", ".txt", ".dat")
+
+
+def open_source(path, opts) -> "TextSource":
+    """The source of a generic text file (see :mod:`coahrs.io.registry`)."""
+    return TextSource(path, opts)
+
+
+@dataclass
+class Sniff:
+    """What the start of a text file says about its layout."""
+
+    skip: int                  # lines before the column header
+    comments: List[str]        # the comment lines among them
+    comment_lines: List[int]   # their 1-based line numbers
+    header: str                # the column header line
+    sep: str                   # delimiter for pandas
+    decimal: str
+    data_lines: List[str]      # a few data lines after the header
+
+
+def open_text(path, encoding="utf-8-sig"):
+    return open(path, "r", encoding=encoding, errors="replace", newline=None)
+
+
+def text_encoding(path) -> str:
+    """UTF-8 (with or without BOM) where the start of the file decodes as such, else Latin-1."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 18)
+    except OSError as exc:
+        raise RecordingError(path, f"cannot read the file ({exc.strerror or exc})") from None
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:          # not just a character cut at the end of the block
+            return "latin-1"
+    return "utf-8-sig"
+
+
+def sniff_text(path, encoding) -> Sniff:
+    try:
+        size = os.path.getsize(path)
+        with open_text(path, encoding) as fh:
+            head = fh.read(1 << 18)
+    except OSError as exc:
+        raise RecordingError(path, f"cannot read the file ({exc.strerror or exc})") from None
+    if size == 0 or not head.strip():
+        raise RecordingError(path, "empty file")
+    lines = head.split("\n")          # as readline() and pandas split (newlines are translated)
+    comments, comment_lines, skip, header = [], [], 0, None
+    for i, line in enumerate(lines):
+        s = line.strip()
+        if not s or s.startswith("//") or s.startswith("#"):
+            if s:
+                comments.append(s)
+                comment_lines.append(i + 1)
+            continue
+        skip, header = i, line
+        break
+    if header is None:
+        if len(head) < (1 << 18):
+            raise RecordingError(path, "empty file (no column header, only comment lines)")
+        raise RecordingError(path, "no column header in the first 256 KiB")
+    data = [ln for ln in lines[skip + 1: skip + 6] if ln.strip()]
+    if "\t" in header:
+        sep = "\t"
+    elif ";" in header:
+        sep = ";"
+    elif "," in header:
+        sep = ","
+    else:
+        sep = r"\s+"
+    decimal = "."
+    if sep != "," and data and "," in data[0] and "." not in data[0]:
+        decimal = ","
+    return Sniff(skip=skip, comments=comments, comment_lines=comment_lines, header=header, sep=sep,
+                  decimal=decimal, data_lines=data)
+
+
+def count_fields(line: str, sep: str) -> int:
+    return len(line.split()) if sep == r"\s+" else line.count(sep) + 1
+
+
+def _last_line(path) -> Tuple[bytes, int]:
+    """The last non-blank line of a file (bytes) and the byte offset where it starts."""
+    with open(path, "rb") as fh:
+        fh.seek(0, os.SEEK_END)
+        pos = fh.tell()
+        block = b""
+        while pos > 0:
+            step = min(1 << 16, pos)
+            pos -= step
+            fh.seek(pos)
+            block = fh.read(step) + block
+            if b"\n" in block.rstrip():
+                break
+    stripped = block.rstrip()
+    cut = stripped.rfind(b"\n")
+    return stripped[cut + 1:], pos + cut + 1
+
+
+def _line_number(path, offset) -> int:
+    """1-based number of the line starting at byte ``offset``."""
+    newlines, read = 0, 0
+    with open(path, "rb") as fh:
+        while read < offset:
+            buf = fh.read(min(1 << 22, offset - read))
+            if not buf:
+                break
+            newlines += buf.count(b"\n")
+            read += len(buf)
+    return newlines + 1
+
+
+class LineCursor:
+    """The lines of a text file by their 1-based number, read forward (numbers must not decrease)."""
+
+    def __init__(self, path, encoding):
+        self.path, self.encoding = path, encoding
+        self.fh, self.number, self.text = None, 0, ""
+
+    def line(self, number) -> str:
+        if self.fh is None:
+            self.fh = open_text(self.path, self.encoding)
+        while self.number < number:
+            self.text = self.fh.readline()
+            self.number += 1
+            if not self.text:
+                break
+        return self.text
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.fh is not None:
+            self.fh.close()
+        return False
+
+
+class TextSource:
+    """A generic CSV/TSV/whitespace text file, read with pandas in chunks.
+
+    A flavour of text (:class:`coahrs.io.xsens.XsensSource`) changes the class attributes and
+    :meth:`header_meta`.
+    """
+
+    format = NAME
+    #: Whether the detection looks for Xsens counters (``PacketCounter``, ``SampleTimeFine``)
+    #: and ``Roll``/``Pitch``/``Yaw`` columns.
+    xsens = False
+    #: ``{group: (unit, where it comes from)}`` for columns whose name has no unit; None: rad/s, m/s².
+    unit_defaults = None
+
+    def __init__(self, path, opts):
+        import pandas as pd
+
+        self.path = path
+        self.opts = opts
+        self.encoding = text_encoding(path)
+        sn = sniff_text(path, self.encoding)
+        self.sniff = sn
+        self.header_line = sn.skip + 1
+        self.read_kw = dict(sep=sn.sep, decimal=sn.decimal, header=0, index_col=False,
+                            skip_blank_lines=False)
+        try:
+            with open_text(path, self.encoding) as fh:
+                for _ in range(sn.skip):
+                    fh.readline()
+                with warnings.catch_warnings():       # rows longer than the header: see chunks()
+                    warnings.simplefilter("ignore", pd.errors.ParserWarning)
+                    sample = pd.read_csv(fh, nrows=1000, **self.read_kw)
+        except (pd.errors.ParserError, ValueError) as exc:
+            raise self._parser_error(exc) from None
+        except pd.errors.EmptyDataError:
+            raise RecordingError(path, "empty file") from None
+        names = [str(c) for c in sample.columns]
+        self.names = names
+        numeric = {str(c) for c in sample.columns if sample[c].dtype.kind in "fiub"}
+        empty = {str(c) for c in sample.columns if len(sample) and sample[c].isna().all()}
+        self.meta = self.header_meta(sn.comments, sn.comment_lines)
+        self.layout = detect(path, names, opts, xsens=self.xsens, numeric=numeric, empty=empty,
+                             defaults=self.unit_defaults)
+        self.rate_hz = self.meta.get("rate_hz")
+        self.reference_frame = self.meta.get("frame", "ENU")
+        self.name = Path(path).stem
+        L = self.layout
+        used = set(L.roles.values()) | set(L.extra.values()) | set(L.euler or ()) | ({L.time[0]} if L.time else set())
+        # Fields a row needs: pandas fills the fields missing from a short row with NaN, as if empty.
+        self.need = max((i + 1 for i, n in enumerate(names) if n in used), default=0)
+        self._check_last_line()
+
+    # -- header and errors ------------------------------------------------------------------
+    def header_meta(self, comments, lines) -> dict:
+        """``rate_hz`` and ``frame`` from the comment lines before the column header (none here)."""
+        return {}
+
+    def _parser_error(self, exc) -> RecordingError:
+        msg = str(exc).strip()
+        m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", msg)
+        if m:
+            return RecordingError(self.path, f"too many fields ({m.group(3)}; the header has {m.group(1)})",
+                                  line=self.sniff.skip + int(m.group(2)))
+        m = re.search(r"line (\d+)", msg)
+        line = self.sniff.skip + int(m.group(1)) if m else None
+        m = re.search(r"starting at row (\d+)", msg)           # an unclosed quote: rows count from 0
+        if m and line is None:
+            line = self.sniff.skip + int(m.group(1)) + 1
+        return RecordingError(self.path, f"cannot parse the file: {msg.splitlines()[-1] if msg else exc!r}",
+                              line=line)
+
+    def _check_short_rows(self, df, lines, cursor):
+        """RecordingError for a row with fewer fields than the columns in use (pandas fills them with
+        NaN): only the rows whose last column in use is empty are looked at again in the file."""
+        cand = df[self.names[self.need - 1]].isna().to_numpy()
+        for line_no in lines[cand]:
+            self._check_fields(cursor.line(int(line_no)), int(line_no), long=False)
+
+    def _check_fields(self, text, line_no, long=True):
+        """RecordingError for a line with fewer fields than the columns in use or (``long``) with more
+        fields than the header, beyond empty ones (a trailing delimiter)."""
+        sep = self.sniff.sep
+        text = text.rstrip("\r\n")
+        got = count_fields(text, sep)
+        want = count_fields(self.sniff.header, sep)
+        if got < self.need and text:
+            raise RecordingError(self.path, f"too few fields ({got}; the header has {want})", line=line_no)
+        if long and got > want and (sep == r"\s+" or count_fields(text.rstrip(sep + " "), sep) > want):
+            if sep != r"\s+":                      # count again, minding quotes
+                import csv
+
+                try:
+                    fields = next(csv.reader([text], delimiter=sep))
+                except csv.Error:                    # a NUL byte before Python 3.11
+                    fields = text.split(sep)
+                got = len(fields)
+                if not any(f.strip() for f in fields[want:]):
+                    return
+            raise RecordingError(self.path, f"too many fields ({got}; the header has {want})", line=line_no)
+
+    def _lost_fields(self, reader) -> Iterator[tuple]:
+        """``(chunk, lost)`` for the chunks of a pandas reader; ``lost``: pandas warned that it dropped
+        fields beyond the header's, which ``index_col=False`` does, silently but for a ParserWarning,
+        in every row once a row is longer than the header (made for a trailing delimiter)."""
+        import pandas as pd
+
+        it = iter(reader)
+        while True:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                df = next(it, None)
+            lost = False
+            for w in caught:
+                if issubclass(w.category, pd.errors.ParserWarning) and "index_col=False" in str(w.message):
+                    lost = True
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            if df is None:
+                return
+            yield df, lost
+
+    def _check_last_line(self):
+        last, offset = _last_line(self.path)
+        want = count_fields(self.sniff.header, self.sniff.sep)
+        got = count_fields(last.decode(self.encoding, errors="replace").strip("\r\ufeff"), self.sniff.sep)
+        if got < want:
+            line_no = _line_number(self.path, offset)
+            if line_no > self.header_line:
+                raise RecordingError(self.path, f"truncated last line ({got} of {want} fields)", line=line_no)
+
+    # -- data -------------------------------------------------------------------------------
+    def _num(self, series, col, lines) -> np.ndarray:
+        import pandas as pd
+
+        if series.dtype.kind in "fiub":
+            return series.to_numpy(dtype=np.float64)
+        vals = pd.to_numeric(series, errors="coerce")
+        bad = vals.isna().to_numpy() & series.notna().to_numpy()
+        if bad.any():
+            j = int(np.argmax(bad))
+            raise RecordingError(self.path, f"not a number: {str(series.iloc[j]).strip()!r}",
+                                 line=int(lines[j]), column=col)
+        return vals.to_numpy(dtype=np.float64)
+
+    def chunks(self, chunk_samples) -> Iterator[dict]:
+        import pandas as pd
+
+        L = self.layout
+        cursor = LineCursor(self.path, self.encoding)
+        with open_text(self.path, self.encoding) as fh, cursor:
+            for _ in range(self.sniff.skip):
+                fh.readline()
+            try:
+                reader = pd.read_csv(fh, chunksize=chunk_samples or DEFAULT_CHUNK, **self.read_kw)
+                start = 0
+                for df, lost in self._lost_fields(reader):
+                    if lost and len(df):              # every line again: too long, or too short
+                        for line_no in range(self.header_line + 1 + int(df.index[0]),
+                                             self.header_line + 2 + int(df.index[-1])):
+                            self._check_fields(cursor.line(line_no), line_no)
+                    blank = df.isna().all(axis=1).to_numpy()
+                    if blank.any():
+                        df = df[~blank]
+                    if len(df) == 0:
+                        continue
+                    lines = self.header_line + 1 + df.index.to_numpy()
+                    if self.need and not lost:
+                        self._check_short_rows(df, lines, cursor)
+                    raw = {"n": len(df), "lines": lines, "start": start}
+                    start += len(df)
+
+                    def get(col, df=df, lines=lines):
+                        return self._num(df[col], col, lines)
+
+                    def group(cols):
+                        return np.column_stack([get(L.roles[c]) for c in cols])
+
+                    raw["gyr"] = group(("gyr_x", "gyr_y", "gyr_z"))
+                    raw["acc"] = group(("acc_x", "acc_y", "acc_z"))
+                    raw["mag"] = group(("mag_x", "mag_y", "mag_z")) if "mag_x" in L.roles else None
+                    if "quat_w" in L.roles:
+                        raw["reference"] = group(("quat_w", "quat_x", "quat_y", "quat_z"))
+                    elif L.euler is not None:
+                        raw["reference"] = _quat_from_euler_deg(np.column_stack([get(c) for c in L.euler]))
+                    else:
+                        raw["reference"] = None
+                    if "mask" in L.roles:
+                        m = get(L.roles["mask"])
+                        raw["mask"] = np.nan_to_num(m, nan=0.0) != 0
+                    else:
+                        raw["mask"] = None
+                    raw["time"] = get(L.time[0]) if L.time else None
+                    raw["extra"] = {k: get(c) for k, c in L.extra.items()}
+                    yield raw
+            except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+                raise self._parser_error(exc) from None
+            except ValueError as exc:
+                if isinstance(exc, RecordingError):
+                    raise
+                raise self._parser_error(exc) from None
+
+    def no_data(self) -> RecordingError:
+        return RecordingError(self.path, f"no data rows after the column header (line {self.header_line})")
+
+
+def _quat_from_euler_deg(rpy: np.ndarray) -> np.ndarray:
+    q = np.full((rpy.shape[0], 4), np.nan)
+    ok = np.all(np.isfinite(rpy), axis=1)
+    if ok.any():
+        q[ok] = np.atleast_2d(quat_from_euler(rpy[ok], degrees=True))
+    return q
