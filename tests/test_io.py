@@ -289,7 +289,7 @@ def test_incomplete_quaternion_names_the_missing_part(tmp_path):
     p = write_text(tmp_path / "q.csv", ["t", "gx", "gy", "gz", "ax", "ay", "az", "q1", "q2", "q3", "q4"],
                    [[0, 1, 2, 3, 4, 5, 6, 1, 0, 0, 0]])
     with pytest.raises(RecordingError, match=r"q\.csv: incomplete reference quaternion: found q1, q2, q3 but "
-                                             r"nothing for quat_w; name the columns with columns=\{'quat_w'"):
+                                             r"nothing for quat_w; pass columns=\{'quat_w'"):
         read_recording(p, rate_hz=10)
     cols = {"quat_w": "q1", "quat_x": "q2", "quat_y": "q3", "quat_z": "q4"}
     np.testing.assert_array_equal(read_recording(p, rate_hz=10, columns=cols).reference, [[1, 0, 0, 0]])
@@ -311,7 +311,7 @@ def test_time_units(tmp_path, name, unit, scale):
 def test_time_in_ms_without_a_unit_gives_a_warning(tmp_path):
     rows = [[10.0 * i, 0.1, 0.0, 0.0, 0.0, 0.0, G] for i in range(10)]
     p = write_text(tmp_path / "ms.csv", ["timestamp", "gx", "gy", "gz", "ax", "ay", "az"], rows)
-    with pytest.warns(UnitWarning, match=r"ms\.csv: the median time step is 10 s.*--time-unit"):
+    with pytest.warns(UnitWarning, match=r"ms\.csv: the median time step is 10 s.*; pass time_unit='ms'$"):
         read_recording(p)
     rec = read_recording(p, time_unit="ms")
     assert rec.rate_hz == pytest.approx(100.0)
@@ -497,12 +497,68 @@ def test_unknown_files(tmp_path):
         read_recording(tmp_path / "nothere.csv")
     p = tmp_path / "x.bin"
     p.write_bytes(b"\x00\x01")
-    with pytest.raises(RecordingError, match=r"x\.bin: unknown file type '\.bin'; pass format="):
+    with pytest.raises(RecordingError, match=r"x\.bin: unknown file type '\.bin' "
+                                             r"\(formats: csv, xsens, broad, parquet, npz\); pass format="):
         read_recording(p)
     with pytest.raises(ValueError, match="format must be one of"):
         read_recording(p, format="excel")
-    with pytest.raises(RecordingError, match=r"is a folder"):
-        read_recording(tmp_path, format="csv")
+    for folder, format in ((tmp_path, "csv"), (tmp_path, "auto"), (tmp_path / "trial.csv", "auto")):
+        folder.mkdir(exist_ok=True)
+        with pytest.raises(RecordingError, match=re.escape(f"{folder}: is a folder, not a file")):
+            read_recording(folder, format=format)
+        with pytest.raises(RecordingError, match=re.escape(f"{folder}: is a folder, not a file")):
+            iter_recording(folder, format=format)
+    with pytest.raises(RecordingError, match=r"nothere\.bin: no such file"):
+        read_recording(tmp_path / "nothere.bin")
+
+
+def cli_spelling(keyword, example):
+    """The CLI's options, as a caller of RecordingError.message would spell them."""
+    if keyword == "columns":
+        return f"--column {example}"
+    return {"rate_hz": "--rate", "format": "--format"}.get(keyword, "--" + keyword.replace("_", "-")) + f" {example}"
+
+
+def test_errors_and_warnings_name_the_fixing_option(tmp_path):
+    p = write_text(tmp_path / "nt.csv", ["gx", "gy", "gz", "ax", "ay", "az"], [[0, 0, 0, 0, 0, G]] * 3)
+    with pytest.raises(RecordingError) as info:
+        read_recording(p)
+    err = info.value
+    assert err.option == ("rate_hz", "100")
+    assert str(err).endswith("; pass rate_hz=100") and str(err).startswith(f"{p}: no time column")
+    assert err.message(cli_spelling) == str(err)[: -len("rate_hz=100")] + "--rate 100"
+    p = write_text(tmp_path / "two.csv", ["t", "gx", "gyr_x", "gy", "gz", "ax", "ay", "az"],
+                   [[0.01 * i, 0, 0, 0, 0, 0, 0, G] for i in range(3)])
+    with pytest.raises(RecordingError) as info:
+        read_recording(p)
+    assert info.value.option == ("columns", "gyr_x=NAME")
+    assert str(info.value) == f"{p}: columns 'gx' and 'gyr_x' both look like gyr_x; pass columns={{'gyr_x': ...}}"
+    assert info.value.message(cli_spelling) == (f"{p}: columns 'gx' and 'gyr_x' both look like gyr_x; "
+                                                f"pass --column gyr_x=NAME")
+    p = write_text(tmp_path / "nogyr.csv", ["t", "ax", "ay", "az"], [[0.01 * i, 0, 0, G] for i in range(3)])
+    with pytest.raises(RecordingError, match=r"no gyroscope columns found .*; pass columns=\{'gyr_x': \.\.\.\}$"):
+        read_recording(p)
+    with pytest.raises(RecordingError) as info:
+        read_recording(tmp_path / "x.xlsx")
+    assert info.value.message(cli_spelling) == f"{tmp_path / 'x.xlsx'}: no such file"   # no fix, no option
+    assert info.value.option is None
+    t, gyr, acc, _, _ = imu(50)
+    p = write_text(tmp_path / "g.csv", ["t", "gx", "gy", "gz", "ax", "ay", "az"],
+                   [[t[i], *gyr[i], *(acc[i] / G)] for i in range(50)])
+    with pytest.warns(UnitWarning) as caught:
+        read_recording(p)
+    (w,) = [c.message for c in caught]
+    assert w.option == ("acc_unit", "g") and str(w).endswith("; pass acc_unit='g'")
+    assert w.message(cli_spelling) == str(w)[: -len("acc_unit='g'")] + "--acc-unit g"
+    # the fix is part of the picklable state (errors cross process boundaries in batch and tune)
+    import pickle
+
+    again = pickle.loads(pickle.dumps(err))
+    assert (str(again), again.option, again.path) == (str(err), err.option, err.path)
+    again = pickle.loads(pickle.dumps(w))
+    assert (str(again), again.option) == (str(w), w.option)
+    with pytest.raises(ValueError, match="option must be a"):
+        RecordingError(p, "bad", option="rate_hz")
 
 
 def test_recording_error_is_a_value_error_and_pickles(tmp_path):
@@ -663,19 +719,19 @@ def test_unit_warnings(tmp_path):
     in_g = write_text(tmp_path / "g.csv", ["t", "gx", "gy", "gz", "ax", "ay", "az"],
                       [[t[i], *gyr[i], *(acc[i] / G)] for i in range(50)])
     with pytest.warns(UnitWarning, match=re.escape(f"{in_g}: the accelerometer norm is about ")
-                      + r"0\.99\d \(median over the recording\), which looks like g.*--acc-unit g"):
+                      + r"0\.99\d \(median over the recording\), which looks like g.*; pass acc_unit='g'"):
         read_recording(in_g)
     read_recording(in_g, acc_unit="g")       # no warning (the fixture turns warnings into errors)
     in_ms2 = write_text(tmp_path / "ms2.csv", ["t", "gx", "gy", "gz", "ax_g", "ay_g", "az_g"],
                         [[t[i], *gyr[i], *acc[i]] for i in range(50)])
-    with pytest.warns(UnitWarning, match=r"ms2\.csv: .*looks like m/s², not g \(column name\).*--acc-unit m/s2"):
+    with pytest.warns(UnitWarning, match=r"ms2\.csv: .*looks like m/s², not g \(column name\); pass acc_unit='m/s2'"):
         read_recording(in_ms2)
     with pytest.warns(UnitWarning, match=r"looks like m/s², not g \(option\)"):
         read_recording(tmp_path / "ms2.csv", acc_unit="g")
     in_deg = write_text(tmp_path / "deg.csv", ["t", "gx", "gy", "gz", "ax", "ay", "az"],
                         [[t[i], *np.degrees(gyr[i] * 40), *acc[i]] for i in range(50)])
     with pytest.warns(UnitWarning, match=re.escape(f"{in_deg}: the gyroscope reads up to ") + r".*looks like deg/s"
-                      r".*--gyr-unit deg/s"):
+                      r".*; pass gyr_unit='deg/s'"):
         read_recording(in_deg)
     read_recording(in_deg, gyr_unit="deg/s")
     with pytest.warns(UnitWarning, match="looks like deg/s"):

@@ -842,7 +842,7 @@ REGRESSIONS = [
      ":3:time: time step too long to be a number (1e+308 after -1e+308)"),
     ("subnormal time steps gave rate inf", "a.csv",
      _text(H + "0,0,0,0,0,0,9.8\n1e-320,0,0,0,0,0,9.8\n2e-320,0,0,0,0,0,9.8\n"), read_recording,
-     ": cannot infer the sampling rate from the time stamps (median step 1e-320 s); pass rate_hz (--rate-hz)"),
+     ": cannot infer the sampling rate from the time stamps (median step 1e-320 s); pass rate_hz=100"),
     ("time steps lost in the unit conversion", "a.csv",
      _text(H.replace("time", "time_ns") + "0,0,0,0,0,0,9.8\n1e-320,0,0,0,0,0,9.8\n"), read_recording,
      ":3:time_ns: time step too short to be told in seconds ("),

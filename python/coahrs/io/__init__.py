@@ -28,7 +28,11 @@ chunks without loading the file (concatenating the chunks gives exactly what
 Every problem with a file raises :class:`RecordingError`, whose message starts with the place:
 ``"{path}:{line}:{column}: {problem}"`` (line 1-based as in a text editor, header lines counted;
 line and column only where known).  Data that contradict the declared or assumed unit give a
-:class:`UnitWarning`.
+:class:`UnitWarning`.  Where an option of :func:`read_recording` is the fix, both carry it as
+``option = (keyword, example)`` (e.g. ``("columns", "gyr_x=NAME")``); ``str()`` ends with it in
+Python spelling (``...; pass columns={'gyr_x': ...}``) and ``message(spell)`` spells it
+otherwise (a CLI: ``...; pass --column gyr_x=NAME``).  A folder or a missing file is a
+:class:`RecordingError` saying so, whatever its name.
 
 An empty or ``NaN`` cell of a sensor column is a missing value: NaN in the arrays, a sample the
 observer skips (flags ``NO_ACC``, ``NO_MAG``, ``BAD_GYR``); in a quaternion column, a NaN row of

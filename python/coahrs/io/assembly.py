@@ -18,7 +18,7 @@ import numpy as np
 from ..frames import STANDARD_GRAVITY
 from .clock import Clock
 from .columns import ACC_SCALE, GYR_SCALE, LOOKED_FOR, found
-from .errors import RecordingError, UnitWarning
+from .errors import RATE_OPTION, RecordingError, UnitWarning
 from .recording import Recording, find_gaps
 
 __all__ = ["RATE_STEPS", "Assembler", "concat"]
@@ -48,9 +48,9 @@ class Assembler:
             self.clock = Clock(src.path, col, kind, scale, rate_hz=self.rate)
         elif not self.rate:
             names = found(src.names) if hasattr(src, "names") else None
-            raise RecordingError(src.path, "no time column (looked for " + LOOKED_FOR["time"] + ") and no "
-                                           "sampling rate in the file: pass rate_hz (--rate-hz)"
-                                 + (f"; found: {names}" if names else ""))
+            raise RecordingError(src.path, "no time column (looked for " + LOOKED_FOR["time"]
+                                 + (f"; found: {names}" if names else "") + ") and no sampling rate in the file",
+                                 option=RATE_OPTION)
 
     def _convert(self, raw) -> dict:
         g = np.asarray(raw["gyr"], dtype=np.float64)
@@ -111,13 +111,13 @@ class Assembler:
             t = np.concatenate([p["t_s"] for p in buffer])[: RATE_STEPS + 1]
             if t.size < 2:
                 raise RecordingError(self.src.path, "a single sample: cannot infer the sampling rate from the time "
-                                                    "stamps; pass rate_hz (--rate-hz)")
+                                                    "stamps", option=RATE_OPTION)
             step = float(np.median(np.diff(t)))
             with np.errstate(over="ignore", divide="ignore"):
                 self.rate = float(1.0 / step)
             if not (math.isfinite(self.rate) and self.rate > 0):
                 raise RecordingError(self.src.path, f"cannot infer the sampling rate from the time stamps (median "
-                                                    f"step {step:.3g} s); pass rate_hz (--rate-hz)")
+                                                    f"step {step:.3g} s)", option=RATE_OPTION)
         out, t_before = [], None
         nbuf = sum(p["n"] for p in buffer)
         for part in buffer:
@@ -131,7 +131,7 @@ class Assembler:
         return out
 
     def check_units(self, gyr, acc, t_s=None, stacklevel=3, over="the recording"):
-        """UnitWarning where the data contradict the unit in effect."""
+        """UnitWarning where the data contradict the unit in effect; its ``option`` is the fix."""
         path = self.src.path
         with np.errstate(invalid="ignore"):
             a = np.linalg.norm(acc, axis=1)
@@ -139,25 +139,27 @@ class Assembler:
             if a.size:
                 med = float(np.median(a)) / ACC_SCALE[self.acc_unit]
                 if self.acc_unit == "m/s2" and 0.5 <= med <= 2.0:
-                    warnings.warn(f"{path}: the accelerometer norm is about {med:.3g} (median over {over}), "
-                                  f"which looks like g, not m/s² ({self.acc_from}); if the file is in g, pass "
-                                  f"--acc-unit g (acc_unit='g')", UnitWarning, stacklevel=stacklevel)
+                    warnings.warn(UnitWarning(path, f"the accelerometer norm is about {med:.3g} (median over "
+                                                    f"{over}), which looks like g, not m/s² ({self.acc_from})",
+                                              option=("acc_unit", "g")), stacklevel=stacklevel)
                 elif self.acc_unit == "g" and 0.5 * STANDARD_GRAVITY <= med <= 2.0 * STANDARD_GRAVITY:
-                    warnings.warn(f"{path}: the accelerometer norm is about {med:.3g} g (median over {over}), "
-                                  f"which looks like m/s², not g ({self.acc_from}); if the file is in m/s², pass "
-                                  f"--acc-unit m/s2 (acc_unit='m/s2')", UnitWarning, stacklevel=stacklevel)
+                    warnings.warn(UnitWarning(path, f"the accelerometer norm is about {med:.3g} g (median over "
+                                                    f"{over}), which looks like m/s², not g ({self.acc_from})",
+                                              option=("acc_unit", "m/s2")), stacklevel=stacklevel)
             w = np.linalg.norm(gyr, axis=1)
             w = w[np.isfinite(w)]
             if w.size and self.gyr_unit == "rad/s" and float(w.max()) > 50.0:
-                warnings.warn(f"{path}: the gyroscope reads up to {float(w.max()):.3g} rad/s ({self.gyr_from}), "
-                              f"which looks like deg/s; if the file is in deg/s, pass --gyr-unit deg/s "
-                              f"(gyr_unit='deg/s')", UnitWarning, stacklevel=stacklevel)
+                warnings.warn(UnitWarning(path, f"the gyroscope reads up to {float(w.max()):.3g} rad/s "
+                                                f"({self.gyr_from}), which looks like deg/s",
+                                          option=("gyr_unit", "deg/s")), stacklevel=stacklevel)
         if t_s is not None and t_s.size > 1 and self.src.layout.time_from == "assumed":
             step = float(np.median(np.diff(t_s[: RATE_STEPS + 1])))
             if step >= 1.0:
-                warnings.warn(f"{path}: the median time step is {step:.3g} s, too long for an IMU; if the time "
-                              f"column {self.clock.column!r} is not in seconds, pass --time-unit ms/us/ns "
-                              f"(time_unit=...)", UnitWarning, stacklevel=stacklevel)
+                # The example unit is the one that makes the step one an IMU could have (under 1 s).
+                unit = next((u for u, k in (("ms", 1e3), ("us", 1e6)) if step / k < 1.0), "ns")
+                warnings.warn(UnitWarning(path, f"the median time step is {step:.3g} s, too long for an IMU, if the "
+                                                f"time column {self.clock.column!r} is in seconds",
+                                          option=("time_unit", unit)), stacklevel=stacklevel)
 
 
 def concat(parts: List[Recording]) -> Recording:

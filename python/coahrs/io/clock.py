@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .errors import RecordingError, short
+from .errors import RATE_OPTION, RecordingError, short
 
 __all__ = ["file_rate", "Clock"]
 
@@ -45,7 +45,7 @@ class Clock:
         if kind == "packet":
             if not rate_hz:
                 raise RecordingError(path, "time from PacketCounter needs the update rate: no 'Update Rate' "
-                                           "in the header; pass rate_hz (--rate-hz)")
+                                           "in the header", option=RATE_OPTION)
             self.rate = float(rate_hz)
         self.prev_raw = None   # last raw value (float or int)
         self.prev_s = None     # last time in seconds (plain)

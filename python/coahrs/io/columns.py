@@ -85,6 +85,7 @@ _UNIT_ALIASES = {
 _GROUP_UNITS = {"gyr": ("rad/s", "deg/s"), "acc": ("m/s2", "g", "mg"), "time": tuple(TIME_SCALE),
                 "quat": (), "mask": ()}
 _MAG_FROM_ACC_UNIT = {"g": "G", "mg": "mG"}   # mag_x_g is gauss, not g
+_UNIT_EXAMPLE = {"gyr": "deg/s", "acc": "g"}    # for the fix of a unit error: a value the option takes
 
 
 def canon_unit(text: str) -> str:
@@ -184,8 +185,8 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         if role in explicit:
             continue
         if role in roles:
-            raise RecordingError(path, f"columns {roles[role]!r} and {col!r} both look like {role}; "
-                                       f"pass columns={{{role!r}: ...}} to choose one")
+            raise RecordingError(path, f"columns {roles[role]!r} and {col!r} both look like {role}",
+                                 option=("columns", f"{role}=NAME"))
         roles[role] = col
         name_units[role] = unit
 
@@ -196,14 +197,14 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         if not have:
             if group in ("gyr", "acc"):
                 raise RecordingError(path, f"no {GROUP_TITLE[group]} columns found (looked for "
-                                           f"{LOOKED_FOR[group]}, any case; found: {found(names)}); "
-                                           f"name them with columns={{'{group}_x': ..., ...}}")
+                                           f"{LOOKED_FOR[group]}, any case; found: {found(names)})",
+                                     option=("columns", f"{group}_x=NAME"))
             continue
         if len(have) < len(parts):
             missing = [f"{group}_{p}" for p in parts if f"{group}_{p}" not in roles]
             raise RecordingError(path, f"incomplete {GROUP_TITLE[group]}: found "
-                                       f"{', '.join(roles[r] for r in have)} but nothing for {', '.join(missing)}; "
-                                       f"name the columns with columns={{{missing[0]!r}: ...}}")
+                                       f"{', '.join(roles[r] for r in have)} but nothing for {', '.join(missing)}",
+                                 option=("columns", f"{missing[0]}=NAME"))
         if group == "quat":
             continue
         option = opts.get(f"{group}_unit") if group in ("gyr", "acc") else None
@@ -214,13 +215,14 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         distinct = sorted(set(named.values()))
         if len(distinct) > 1:
             raise RecordingError(path, f"the {GROUP_TITLE[group]} columns disagree on the unit ("
-                                       + ", ".join(f"{c}: {u}" for c, u in named.items())
-                                       + f"); pass {group}_unit=")
+                                       + ", ".join(f"{c}: {u}" for c, u in named.items()) + ")",
+                                 option=(f"{group}_unit", _UNIT_EXAMPLE[group]) if group in _UNIT_EXAMPLE else None)
         if distinct:
             unit = distinct[0]
             if group in ("gyr", "acc") and unit not in _GROUP_UNITS[group]:
                 col = next(c for c, u in named.items() if u == unit)
-                raise RecordingError(path, f"unknown {GROUP_TITLE[group]} unit {unit!r}", column=col) from None
+                raise RecordingError(path, f"unknown {GROUP_TITLE[group]} unit {unit!r}", column=col,
+                                     option=(f"{group}_unit", _UNIT_EXAMPLE[group])) from None
             units[group] = (unit, "column name")
         elif defaults and group in defaults:
             units[group] = defaults[group]
@@ -251,8 +253,8 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
                 time_from = "column name" if unit else "assumed"
                 unit = unit or "s"
                 if unit not in TIME_SCALE:
-                    raise RecordingError(path, f"unknown time unit {unit!r}; pass time_unit= (s, ms, us, ns)",
-                                         column=col)
+                    raise RecordingError(path, f"unknown time unit {unit!r} (known: {', '.join(TIME_SCALE)})",
+                                         column=col, option=("time_unit", "s"))
             layout_time = (col, "plain", TIME_SCALE[unit])
         else:
             layout_time = (col, kind, 1e-4 if kind == "stf" else 1.0)

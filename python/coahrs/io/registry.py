@@ -45,18 +45,14 @@ FORMATS = (
 FORMAT_NAMES = ("auto",) + tuple(f.NAME for f in FORMATS)
 
 
-def _suffix_formats(path) -> tuple:
-    suffix = Path(path).suffix.lower()
-    found = tuple(f for f in FORMATS if suffix in f.SUFFIXES)
-    if not found:
-        raise RecordingError(path, f"unknown file type {suffix or '(no suffix)'!r}; pass format= "
-                                   f"(one of {', '.join(FORMAT_NAMES[1:])})")
-    return found
+def _check_name(format) -> None:
+    if format not in FORMAT_NAMES:
+        raise ValueError(f"format must be one of {', '.join(FORMAT_NAMES)}; got {format!r}")
 
 
 def format_of(path, format="auto"):
     """The format module for ``path``: the one named ``format``, or for "auto" by the suffix
-    (and, where formats share a suffix, by their ``claims``: this may read the file).
+    (and, where formats share a suffix, by their ``claims``, which read the file).
 
     Raises
     ------
@@ -65,11 +61,14 @@ def format_of(path, format="auto"):
     RecordingError
         For "auto" and a suffix no format has.
     """
-    if format not in FORMAT_NAMES:
-        raise ValueError(f"format must be one of {', '.join(FORMAT_NAMES)}; got {format!r}")
+    _check_name(format)
     if format != "auto":
         return next(f for f in FORMATS if f.NAME == format)
-    candidates = _suffix_formats(path)
+    suffix = Path(path).suffix.lower()
+    candidates = [f for f in FORMATS if suffix in f.SUFFIXES]
+    if not candidates:
+        raise RecordingError(path, f"unknown file type {suffix or '(no suffix)'!r} (formats: "
+                                   f"{', '.join(FORMAT_NAMES[1:])})", option=("format", FORMATS[0].NAME))
     for f in candidates:
         if hasattr(f, "claims") and f.claims(path):
             return f
@@ -77,16 +76,16 @@ def format_of(path, format="auto"):
 
 
 def open_source(path, format, opts):
-    """The source of the file ``path`` in ``format`` ("auto": see :func:`format_of`)."""
+    """The source of the file ``path`` in ``format`` ("auto": see :func:`format_of`).
+
+    A missing file or a folder is a RecordingError saying so, whatever the suffix.
+    """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a str or os.PathLike; got {type(path).__name__}")
     path = os.fspath(path)
-    if format == "auto":
-        _suffix_formats(path)            # an unknown suffix is reported before a missing file
-    elif format not in FORMAT_NAMES:
-        format_of(path, format)
-    if not os.path.exists(path):
-        raise RecordingError(path, "no such file")
+    _check_name(format)
     if os.path.isdir(path):
         raise RecordingError(path, "is a folder, not a file")
+    if not os.path.exists(path):
+        raise RecordingError(path, "no such file")
     return format_of(path, format).open_source(path, opts)
