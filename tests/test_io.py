@@ -6,6 +6,8 @@ Xsens MT Manager exports (with their ``//`` header block), BROAD-style HDF5, Par
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import pickle
 import re
@@ -1023,18 +1025,21 @@ def test_orientation_round_trip(tmp_path, suffix):
     for k, v in err.items():
         np.testing.assert_array_equal(d[k], v)
     assert set(d) == {"time_s", "quat", "euler_deg", "frame", "rate_hz", *err}
-    assert sorted(os.listdir(tmp_path)) == [p.name]
+    assert sorted(os.listdir(tmp_path)) == sorted([p.name] + ([p.name + ".json"] if suffix == ".csv" else []))
 
 
 def test_orientation_file_layouts(tmp_path):
     q, err = _orient(6)
     write_orientation(tmp_path / "o.csv", quat=q, frame="ENU", rate_hz=100.0)
     lines = (tmp_path / "o.csv").read_text().splitlines()
-    assert lines[0] == "# coahrs orientation; frame=ENU; rate_hz=100.0"
-    assert lines[1] == ",".join(ORIENTATION_COLUMNS)
-    assert len(lines) == 8
-    table = np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=2)
+    assert lines[0] == ",".join(ORIENTATION_COLUMNS)            # the header row first, no comment line
+    assert len(lines) == 7
+    table = np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(table[:, 0], np.arange(6) / 100.0)
+    side = json.loads((tmp_path / "o.csv.json").read_text())
+    assert side == {"format": "coahrs orientation", "version": 1, "file": "o.csv", "frame": "ENU",
+                    "rate_hz": 100.0, "columns": list(ORIENTATION_COLUMNS), "rows": 6,
+                    "sha256": hashlib.sha256((tmp_path / "o.csv").read_bytes()).hexdigest()}
     write_orientation(tmp_path / "o.h5", quat=q, frame="ENU", t_s=np.arange(6.0), errors=err)
     with h5py.File(tmp_path / "o.h5") as f:
         assert set(f) == set(ORIENTATION_COLUMNS) | set(err)
@@ -1118,7 +1123,74 @@ def test_a_failed_write_leaves_no_file(tmp_path, monkeypatch, suffix):
     assert target.read_text() == "old" and list(tmp_path.iterdir()) == [target]
     monkeypatch.setattr(backend, "append", real)
     write_orientation(target, quat=q, frame="ENU", rate_hz=100.0)
-    assert len(read_orientation(target)["quat"]) == 30 and list(tmp_path.iterdir()) == [target]
+    pair = [target, Path(f"{target}.json")] if suffix == ".csv" else [target]
+    assert len(read_orientation(target)["quat"]) == 30 and sorted(tmp_path.iterdir()) == sorted(pair)
+
+
+def test_csv_and_sidecar_are_written_as_a_pair(tmp_path, monkeypatch):
+    q, _ = _orient(8)
+    target = tmp_path / "out.csv"
+    write_orientation(target, quat=q, frame="ENU", rate_hz=100.0)
+    old = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+
+    def broken(path, write):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(orientation_writer, "atomic_write", broken)     # the sidecar cannot be written
+    with pytest.raises(OSError, match="disk full"):
+        write_orientation(target, quat=q[:5], frame="NED", rate_hz=50.0)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old  # the old pair, untouched
+    monkeypatch.undo()
+    # a crash between the two renames leaves a new sidecar beside the old CSV: reported, not misread
+    write_orientation(tmp_path / "new.csv", quat=q[:5], frame="NED", rate_hz=50.0)
+    os.replace(tmp_path / "new.csv.json", tmp_path / "out.csv.json")
+    with pytest.raises(RecordingError, match=re.escape(f"{target}: its sidecar out.csv.json was written for "
+                                                       f"another version of the file")):
+        read_orientation(target)
+    # a sidecar that is not one
+    (tmp_path / "out.csv.json").write_text('{"format": "something else"}')
+    with pytest.raises(RecordingError, match=re.escape(f"{target}.json: not a sidecar of a coahrs orientation file")):
+        read_orientation(target)
+    (tmp_path / "out.csv.json").write_text('{"format": "coahrs orientation", "frame": "XYZ"}')
+    with pytest.raises(RecordingError, match=re.escape(f"{target}.json: the frame must be one of")):
+        read_orientation(target)
+    # without its sidecar the CSV is still an orientation file, of unknown frame and rate
+    (tmp_path / "out.csv.json").unlink()
+    d = read_orientation(target)
+    assert d["frame"] is None and d["rate_hz"] is None and len(d["quat"]) == 8
+
+
+def test_old_csv_with_the_comment_line_is_still_read(tmp_path):
+    p = tmp_path / "old.csv"
+    p.write_text("# coahrs orientation; frame=NED; rate_hz=100.0\n" + ",".join(ORIENTATION_COLUMNS[:5])
+                 + "\n0,1,0,0,0\n0.01,1,0,0,0\n")
+    d = read_orientation(p)
+    assert d["frame"] == "NED" and d["rate_hz"] == 100.0 and d["time_s"].tolist() == [0.0, 0.01]
+
+
+@pytest.mark.parametrize("errors", [False, True])
+@pytest.mark.parametrize("suffix", [".csv", ".parquet", ".h5"])
+def test_outputs_read_with_the_default_readers(tmp_path, suffix, errors):
+    """Every output format read by a default reader gives exactly the documented columns: pandas'
+    read_csv and read_parquet; for HDF5, h5py (pandas' read_hdf reads only PyTables layouts)."""
+    q, err = _orient(12)
+    err = err if errors else {}
+    p = tmp_path / f"out{suffix}"
+    write_orientation(p, quat=q, frame="ENU", rate_hz=100.0, errors=err)
+    want = list(ORIENTATION_COLUMNS) + list(err)
+    if suffix == ".h5":
+        with h5py.File(p, "r") as f:
+            assert sorted(f) == sorted(want) and json.loads(f.attrs["columns"]) == want
+            table = {c: f[c][:] for c in want}
+    else:
+        df = pd.read_csv(p) if suffix == ".csv" else pd.read_parquet(p)
+        assert list(df.columns) == want and len(df) == 12
+        assert all(df[c].dtype == np.float64 for c in want)
+        table = {c: df[c].to_numpy() for c in want}
+    np.testing.assert_array_equal(table["time_s"], np.arange(12) / 100.0)
+    np.testing.assert_array_equal(np.column_stack([table[c] for c in ("q_w", "q_x", "q_y", "q_z")]), q)
+    for k, v in err.items():
+        np.testing.assert_array_equal(table[k], v)
 
 
 def test_a_failed_write_recording_leaves_no_file(tmp_path, monkeypatch):
@@ -1145,8 +1217,11 @@ def test_read_orientation_bad_files(tmp_path):
     p = tmp_path / "o.csv"
     write_orientation(p, quat=q, frame="ENU", rate_hz=10.0)
     lines = p.read_text().splitlines()
-    lines[4] = lines[4].replace(lines[4].split(",")[2], "oops", 1)
+    fields = lines[4].split(",")             # line 5 (the header row is line 1)
+    fields[2] = "oops"                       # q_x
+    lines[4] = ",".join(fields)
     p.write_text("\n".join(lines) + "\n")
+    Path(f"{p}.json").unlink()               # an edited CSV no longer matches its sidecar
     with pytest.raises(RecordingError, match=re.escape(f"{p}:5:q_x: not a number: 'oops'")):
         read_orientation(p)
     with pytest.raises(RecordingError, match=r"no such file"):

@@ -47,8 +47,11 @@ Writing
 :func:`write_recording` (``.npz``, ``.parquet``), :func:`write_orientation` and the chunked
 :class:`OrientationWriter` (``.csv``, ``.parquet``, ``.h5``/``.hdf5``; columns ``time_s, q_w,
 q_x, q_y, q_z, roll_deg, pitch_deg, yaw_deg`` and optional error columns), read back with
-:func:`read_orientation`.  Every writer writes a temporary file in the target's folder and renames
-it into place, so a crash never leaves a half-written file.
+:func:`read_orientation`.  A CSV file starts with its header row (``pandas.read_csv`` reads it
+as is); its frame and rate are in the sidecar ``out.csv.json`` next to it, those of Parquet and
+HDF5 files in the file's own metadata (:mod:`coahrs.io.orientation`).  Every writer writes a
+temporary file in the target's folder and renames it into place, so a crash never leaves a
+half-written file.
 
 Package layout
 --------------

@@ -14,7 +14,7 @@ from ..frames import FRAMES
 from .clock import file_rate
 from .columns import found
 from .errors import HDF5_ERRORS, RecordingError, one_line, short
-from .orientation import ORIENTATION_COLUMNS, euler_deg
+from .orientation import ORIENTATION_COLUMNS, SIDECAR_FORMAT, euler_deg, file_sha256, sidecar_path
 from .parquet import arrow_np, coahrs_meta
 from .text import LineCursor, count_fields, open_text
 
@@ -34,8 +34,9 @@ def read_orientation(path) -> dict:
     Parameters
     ----------
     path : str or os.PathLike
-        ``.csv`` (also one without the ``# coahrs orientation`` line), ``.parquet``, ``.h5`` or
-        ``.hdf5``.
+        ``.csv`` (frame and rate from its sidecar ``PATH.json`` where there is one, or from the
+        ``# coahrs orientation; frame=...; rate_hz=...`` first line of files of coahrs 0.x;
+        ``.tsv``, ``.txt`` alike), ``.parquet``, ``.h5`` or ``.hdf5``.
 
     Returns
     -------
@@ -47,7 +48,8 @@ def read_orientation(path) -> dict:
     Raises
     ------
     RecordingError
-        For a file that is not an orientation file (missing columns, text in a number column...).
+        For a file that is not an orientation file (missing columns, text in a number column...),
+        and for a sidecar that is malformed or was written for another version of the CSV file.
     """
     path = os.fspath(path)
     suffix = Path(path).suffix.lower()
@@ -106,6 +108,30 @@ def _orientation_frame(path, frame, line=None):
     raise RecordingError(path, f"the frame must be one of {', '.join(FRAMES)}; got {short(frame)}", line=line)
 
 
+def _read_sidecar(path):
+    """``(frame, rate_hz)`` from the sidecar of the text file ``path``; None where it has none."""
+    side = sidecar_path(path)
+    if not side.exists():
+        return None
+    try:
+        doc = json.loads(side.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RecordingError(side, f"cannot read the sidecar ({one_line(exc)})") from None
+    except ValueError as exc:
+        raise RecordingError(side, f"the sidecar is not JSON ({one_line(exc)})") from None
+    if not isinstance(doc, dict) or doc.get("format") != SIDECAR_FORMAT:
+        what = short(doc.get("format")) if isinstance(doc, dict) else f"a JSON {type(doc).__name__}"
+        raise RecordingError(side, f"not a sidecar of a coahrs orientation file (format {what})")
+    digest = doc.get("sha256")
+    if digest is not None and digest != file_sha256(path):
+        raise RecordingError(path, f"its sidecar {side.name} was written for another version of the file "
+                                   f"(SHA-256 differs): write both again, or delete the sidecar to read the file "
+                                   f"without frame and rate")
+    frame = _orientation_frame(side, doc.get("frame"))
+    rate = doc.get("rate_hz")
+    return frame, (None if rate is None else file_rate(side, rate, "rate_hz in the sidecar"))
+
+
 def _read_orientation_text(path, suffix):
     import csv
 
@@ -121,7 +147,13 @@ def _read_orientation_text(path, suffix):
             comments.append(line)
         else:
             break
-    for i, c in enumerate(comments):
+    sidecar = _read_sidecar(path)
+    if sidecar is not None:
+        frame, rate = sidecar
+        comments_meta = ()
+    else:
+        comments_meta = comments
+    for i, c in enumerate(comments_meta):
         m = re.search(r"frame\s*=\s*(\w+)", c)
         if m:
             frame = _orientation_frame(path, m.group(1), line=i + 1)

@@ -4,14 +4,13 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from ..files import temp_path
+from ..files import AtomicPath, atomic_write, json_safe
 from ..frames import FRAMES
-from .orientation import ORIENTATION_COLUMNS, euler_deg
+from .orientation import ORIENTATION_COLUMNS, SIDECAR_FORMAT, euler_deg, file_sha256, sidecar_path
 
 __all__ = ["BACKENDS", "WRITE_CHUNK", "OrientationWriter", "write_orientation"]
 
@@ -39,8 +38,7 @@ class CsvOut:
 
         self.pa = pa
         self.fh = open(tmp, "wb")
-        rate = "" if rate_hz is None else f"; rate_hz={rate_hz!r}"
-        self.fh.write(f"# coahrs orientation; frame={frame}{rate}\n".encode())
+        # The header row first: frame and rate go to the sidecar (see coahrs.io.orientation).
         self.fh.write((",".join(columns) + "\n").encode())
         self.schema = pa.schema([(c, pa.float64()) for c in columns])
         self.writer = pcsv.CSVWriter(self.fh, self.schema,
@@ -128,9 +126,10 @@ class OrientationWriter:
         Sampling rate; stored, and used for ``time_s`` where :meth:`write` gets no ``t_s``
         (sample k is at ``k / rate_hz``, counted across writes).
     format : {"auto", "csv", "parquet", "hdf5"}, default "auto"
-        "auto" goes by the suffix (``.csv``, ``.parquet``, ``.h5``/``.hdf5``).  CSV: a first line
-        ``# coahrs orientation; frame=ENU; rate_hz=100.0``, then the header and the rows (full
-        precision, ``nan`` for missing).  Parquet: float64 columns, frame and rate in the schema
+        "auto" goes by the suffix (``.csv``, ``.parquet``, ``.h5``/``.hdf5``).  CSV: the header
+        row as the first line, then the rows (full precision, ``nan`` for missing); frame, rate,
+        columns, row count and SHA-256 in the sidecar ``PATH.json`` (see
+        :mod:`coahrs.io.orientation`), put in place just before the CSV.  Parquet: float64 columns, frame and rate in the schema
         metadata ``coahrs``.  HDF5: one 1-D dataset per column, attributes ``frame``,
         ``rate_hz`` (when given) and ``columns`` (JSON list, the column order).
     error_columns : sequence of str, default ()
@@ -166,17 +165,20 @@ class OrientationWriter:
         self.columns = ORIENTATION_COLUMNS + self.error_columns
         self.samples = 0
         self._out = None
+        self._atomic = None
         self._tmp = None
 
     def __enter__(self) -> "OrientationWriter":
-        if self._tmp is not None:
+        if self._atomic is not None:
             raise RuntimeError("OrientationWriter is already open")
-        self._tmp = temp_path(self.path)
+        atomic = AtomicPath(self.path)
+        tmp = atomic.__enter__()
         try:
-            self._out = BACKENDS[self.format](self._tmp, self.columns, self.frame, self.rate_hz)
-        except BaseException:
-            os.unlink(self._tmp)
+            self._out = BACKENDS[self.format](tmp, self.columns, self.frame, self.rate_hz)
+        except BaseException as error:
+            atomic.__exit__(type(error), error, error.__traceback__)
             raise
+        self._atomic, self._tmp = atomic, tmp
         return self
 
     def write(self, quat, t_s=None, errors=None) -> None:
@@ -223,25 +225,33 @@ class OrientationWriter:
         self.samples += n
 
     def __exit__(self, exc_type, exc, tb):
-        out, tmp = self._out, self._tmp
-        self._out = self._tmp = None
-        if exc_type is None:
-            try:
+        out, atomic, tmp = self._out, self._atomic, self._tmp
+        self._out = self._atomic = self._tmp = None
+        try:
+            if exc_type is None:
                 out.close()
-            except BaseException:
-                os.unlink(tmp)
-                raise
-            os.replace(tmp, self.path)
-        else:
-            try:
-                out.close()
-            except Exception:
-                pass
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
+                if self.format == "csv":
+                    self._write_sidecar(tmp)
+            else:
+                try:
+                    out.close()
+                except Exception:       # the exception of the with block is the one to report
+                    pass
+        except BaseException as error:
+            atomic.__exit__(type(error), error, error.__traceback__)
+            raise
+        atomic.__exit__(exc_type, exc, tb)
         return False
+
+    def _write_sidecar(self, tmp) -> None:
+        """The sidecar of the complete CSV ``tmp``, put in place before the CSV itself: a crash
+        between the two renames leaves a sidecar whose ``sha256`` is not the CSV's, which
+        :func:`coahrs.io.read_orientation` reports, never a pair that looks whole but is not."""
+        doc = {"format": SIDECAR_FORMAT, "version": 1, "file": self.path.name, "frame": self.frame,
+               "rate_hz": self.rate_hz, "columns": list(self.columns), "rows": self.samples,
+               "sha256": file_sha256(tmp)}
+        text = json.dumps(json_safe(doc), indent=2, allow_nan=False) + "\n"
+        atomic_write(sidecar_path(self.path), lambda fh: fh.write(text.encode()))
 
 
 #: Rows per :meth:`OrientationWriter.write` in :func:`write_orientation`.
