@@ -494,6 +494,45 @@ def test_empty_and_header_only_files(tmp_path):
         list(iter_recording(p, chunk_samples=2))
 
 
+def test_a_new_format_is_one_module_and_one_registry_line(tmp_path, monkeypatch):
+    """A format module (NAME, SUFFIXES, open_source) added to registry.FORMATS is read by
+    read_recording, iter_recording and format="auto"."""
+    import types
+
+    from coahrs.io import registry
+    from coahrs.io.columns import Layout
+
+    class Source:                       # six whitespace-separated numbers a line: gyr, acc
+        format = "sixcol"
+
+        def __init__(self, path, opts):
+            self.path, self.name, self.reference_frame, self.rate_hz = path, "six", "ENU", 10.0
+            self.layout = Layout(roles={}, units={})
+            self.data = np.loadtxt(path, ndmin=2)
+
+        def chunks(self, chunk_samples):
+            step = chunk_samples or len(self.data)
+            for i in range(0, len(self.data), step):
+                d = self.data[i:i + step]
+                yield {"n": len(d), "start": i, "lines": None, "gyr": d[:, :3], "acc": d[:, 3:], "mag": None,
+                       "reference": None, "mask": None, "time": None, "extra": {}}
+
+        def no_data(self):
+            return RecordingError(self.path, "no samples")
+
+    six = types.ModuleType("sixcol")
+    six.NAME, six.SUFFIXES, six.open_source = "sixcol", (".six",), Source
+    monkeypatch.setattr(registry, "FORMATS", registry.FORMATS + (six,))               # the one line
+    monkeypatch.setattr(registry, "FORMAT_NAMES", registry.FORMAT_NAMES + ("sixcol",))  # computed from it
+    p = tmp_path / "a.six"
+    data = np.column_stack([np.zeros((5, 3)), np.tile([0.0, 0.0, G], (5, 1))])
+    np.savetxt(p, data)
+    chunked = concat(list(iter_recording(p, chunk_samples=2)))
+    for rec in (read_recording(p), read_recording(p, format="sixcol"), chunked):
+        assert len(rec) == 5 and rec.rate_hz == 10.0 and rec.name == "six"
+        np.testing.assert_array_equal(rec.acc, data[:, 3:])
+
+
 def test_unknown_files(tmp_path):
     with pytest.raises(RecordingError, match=r"nothere\.csv: no such file"):
         read_recording(tmp_path / "nothere.csv")

@@ -129,8 +129,8 @@ class OrientationWriter:
         "auto" goes by the suffix (``.csv``, ``.parquet``, ``.h5``/``.hdf5``).  CSV: the header
         row as the first line, then the rows (full precision, ``nan`` for missing); frame, rate,
         columns, row count and SHA-256 in the sidecar ``PATH.json`` (see
-        :mod:`coahrs.io.orientation`), put in place just before the CSV.  Parquet: float64 columns, frame and rate in the schema
-        metadata ``coahrs``.  HDF5: one 1-D dataset per column, attributes ``frame``,
+        :mod:`coahrs.io.orientation`), put in place just before the CSV.  Parquet: float64
+        columns, frame and rate in the schema metadata ``coahrs``.  HDF5: one 1-D dataset per column, attributes ``frame``,
         ``rate_hz`` (when given) and ``columns`` (JSON list, the column order).
     error_columns : sequence of str, default ()
         Names of the error columns (e.g. ``err_total_deg``, ``err_heading_deg``,
