@@ -6,6 +6,8 @@ Xsens MT Manager exports (with their ``//`` header block), BROAD-style HDF5, Par
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import pickle
 import re
@@ -22,6 +24,7 @@ from hypothesis import HealthCheck, given, strategies as st
 from profiles import examples
 
 import coahrs.io as cio
+from coahrs.io import assembly, orientation_writer
 from coahrs.frames import euler_from_quat, quat_from_euler
 from coahrs.io import (
     ORIENTATION_COLUMNS,
@@ -288,7 +291,7 @@ def test_incomplete_quaternion_names_the_missing_part(tmp_path):
     p = write_text(tmp_path / "q.csv", ["t", "gx", "gy", "gz", "ax", "ay", "az", "q1", "q2", "q3", "q4"],
                    [[0, 1, 2, 3, 4, 5, 6, 1, 0, 0, 0]])
     with pytest.raises(RecordingError, match=r"q\.csv: incomplete reference quaternion: found q1, q2, q3 but "
-                                             r"nothing for quat_w; name the columns with columns=\{'quat_w'"):
+                                             r"nothing for quat_w; pass columns=\{'quat_w'"):
         read_recording(p, rate_hz=10)
     cols = {"quat_w": "q1", "quat_x": "q2", "quat_y": "q3", "quat_z": "q4"}
     np.testing.assert_array_equal(read_recording(p, rate_hz=10, columns=cols).reference, [[1, 0, 0, 0]])
@@ -310,7 +313,7 @@ def test_time_units(tmp_path, name, unit, scale):
 def test_time_in_ms_without_a_unit_gives_a_warning(tmp_path):
     rows = [[10.0 * i, 0.1, 0.0, 0.0, 0.0, 0.0, G] for i in range(10)]
     p = write_text(tmp_path / "ms.csv", ["timestamp", "gx", "gy", "gz", "ax", "ay", "az"], rows)
-    with pytest.warns(UnitWarning, match=r"ms\.csv: the median time step is 10 s.*--time-unit"):
+    with pytest.warns(UnitWarning, match=r"ms\.csv: the median time step is 10 s.*; pass time_unit='ms'$"):
         read_recording(p)
     rec = read_recording(p, time_unit="ms")
     assert rec.rate_hz == pytest.approx(100.0)
@@ -491,17 +494,112 @@ def test_empty_and_header_only_files(tmp_path):
         list(iter_recording(p, chunk_samples=2))
 
 
+def test_a_new_format_is_one_module_and_one_registry_line(tmp_path, monkeypatch):
+    """A format module (NAME, SUFFIXES, open_source) added to registry.FORMATS is read by
+    read_recording, iter_recording and format="auto"."""
+    import types
+
+    from coahrs.io import registry
+    from coahrs.io.columns import Layout
+
+    class Source:                       # six whitespace-separated numbers a line: gyr, acc
+        format = "sixcol"
+
+        def __init__(self, path, opts):
+            self.path, self.name, self.reference_frame, self.rate_hz = path, "six", "ENU", 10.0
+            self.layout = Layout(roles={}, units={})
+            self.data = np.loadtxt(path, ndmin=2)
+
+        def chunks(self, chunk_samples):
+            step = chunk_samples or len(self.data)
+            for i in range(0, len(self.data), step):
+                d = self.data[i:i + step]
+                yield {"n": len(d), "start": i, "lines": None, "gyr": d[:, :3], "acc": d[:, 3:], "mag": None,
+                       "reference": None, "mask": None, "time": None, "extra": {}}
+
+        def no_data(self):
+            return RecordingError(self.path, "no samples")
+
+    six = types.ModuleType("sixcol")
+    six.NAME, six.SUFFIXES, six.open_source = "sixcol", (".six",), Source
+    monkeypatch.setattr(registry, "FORMATS", registry.FORMATS + (six,))               # the one line
+    monkeypatch.setattr(registry, "FORMAT_NAMES", registry.FORMAT_NAMES + ("sixcol",))  # computed from it
+    p = tmp_path / "a.six"
+    data = np.column_stack([np.zeros((5, 3)), np.tile([0.0, 0.0, G], (5, 1))])
+    np.savetxt(p, data)
+    chunked = concat(list(iter_recording(p, chunk_samples=2)))
+    for rec in (read_recording(p), read_recording(p, format="sixcol"), chunked):
+        assert len(rec) == 5 and rec.rate_hz == 10.0 and rec.name == "six"
+        np.testing.assert_array_equal(rec.acc, data[:, 3:])
+
+
 def test_unknown_files(tmp_path):
     with pytest.raises(RecordingError, match=r"nothere\.csv: no such file"):
         read_recording(tmp_path / "nothere.csv")
     p = tmp_path / "x.bin"
     p.write_bytes(b"\x00\x01")
-    with pytest.raises(RecordingError, match=r"x\.bin: unknown file type '\.bin'; pass format="):
+    with pytest.raises(RecordingError, match=r"x\.bin: unknown file type '\.bin' "
+                                             r"\(formats: csv, xsens, broad, parquet, npz\); pass format="):
         read_recording(p)
     with pytest.raises(ValueError, match="format must be one of"):
         read_recording(p, format="excel")
-    with pytest.raises(RecordingError, match=r"is a folder"):
-        read_recording(tmp_path, format="csv")
+    for folder, format in ((tmp_path, "csv"), (tmp_path, "auto"), (tmp_path / "trial.csv", "auto")):
+        folder.mkdir(exist_ok=True)
+        with pytest.raises(RecordingError, match=re.escape(f"{folder}: is a folder, not a file")):
+            read_recording(folder, format=format)
+        with pytest.raises(RecordingError, match=re.escape(f"{folder}: is a folder, not a file")):
+            iter_recording(folder, format=format)
+    with pytest.raises(RecordingError, match=r"nothere\.bin: no such file"):
+        read_recording(tmp_path / "nothere.bin")
+
+
+def cli_spelling(keyword, example):
+    """The CLI's options, as a caller of RecordingError.message would spell them."""
+    if keyword == "columns":
+        return f"--column {example}"
+    return {"rate_hz": "--rate", "format": "--format"}.get(keyword, "--" + keyword.replace("_", "-")) + f" {example}"
+
+
+def test_errors_and_warnings_name_the_fixing_option(tmp_path):
+    p = write_text(tmp_path / "nt.csv", ["gx", "gy", "gz", "ax", "ay", "az"], [[0, 0, 0, 0, 0, G]] * 3)
+    with pytest.raises(RecordingError) as info:
+        read_recording(p)
+    err = info.value
+    assert err.option == ("rate_hz", "100")
+    assert str(err).endswith("; pass rate_hz=100") and str(err).startswith(f"{p}: no time column")
+    assert err.message(cli_spelling) == str(err)[: -len("rate_hz=100")] + "--rate 100"
+    p = write_text(tmp_path / "two.csv", ["t", "gx", "gyr_x", "gy", "gz", "ax", "ay", "az"],
+                   [[0.01 * i, 0, 0, 0, 0, 0, 0, G] for i in range(3)])
+    with pytest.raises(RecordingError) as info:
+        read_recording(p)
+    assert info.value.option == ("columns", "gyr_x=NAME")
+    assert str(info.value) == f"{p}: columns 'gx' and 'gyr_x' both look like gyr_x; pass columns={{'gyr_x': ...}}"
+    assert info.value.message(cli_spelling) == (f"{p}: columns 'gx' and 'gyr_x' both look like gyr_x; "
+                                                f"pass --column gyr_x=NAME")
+    p = write_text(tmp_path / "nogyr.csv", ["t", "ax", "ay", "az"], [[0.01 * i, 0, 0, G] for i in range(3)])
+    with pytest.raises(RecordingError, match=r"no gyroscope columns found .*; pass columns=\{'gyr_x': \.\.\.\}$"):
+        read_recording(p)
+    with pytest.raises(RecordingError) as info:
+        read_recording(tmp_path / "x.xlsx")
+    assert info.value.message(cli_spelling) == f"{tmp_path / 'x.xlsx'}: no such file"   # no fix, no option
+    assert info.value.option is None
+    t, gyr, acc, _, _ = imu(50)
+    p = write_text(tmp_path / "g.csv", ["t", "gx", "gy", "gz", "ax", "ay", "az"],
+                   [[t[i], *gyr[i], *(acc[i] / G)] for i in range(50)])
+    with pytest.warns(UnitWarning) as caught:
+        read_recording(p)
+    (w,) = [c.message for c in caught]
+    assert w.option == ("acc_unit", "g") and str(w).endswith("; pass acc_unit='g'")
+    assert w.message(cli_spelling) == str(w)[: -len("acc_unit='g'")] + "--acc-unit g"
+    # the fix is part of the picklable state (errors cross process boundaries in batch and tune)
+    import pickle
+
+    again = pickle.loads(pickle.dumps(err))
+    assert (str(again), again.option, again.path) == (str(err), err.option, err.path)
+    again = pickle.loads(pickle.dumps(w))
+    assert (str(again), again.option) == (str(w), w.option)
+    with pytest.raises(ValueError, match="option must be a"):
+        RecordingError(p, "bad", option="rate_hz")
 
 
 def test_recording_error_is_a_value_error_and_pickles(tmp_path):
@@ -662,19 +760,19 @@ def test_unit_warnings(tmp_path):
     in_g = write_text(tmp_path / "g.csv", ["t", "gx", "gy", "gz", "ax", "ay", "az"],
                       [[t[i], *gyr[i], *(acc[i] / G)] for i in range(50)])
     with pytest.warns(UnitWarning, match=re.escape(f"{in_g}: the accelerometer norm is about ")
-                      + r"0\.99\d \(median over the recording\), which looks like g.*--acc-unit g"):
+                      + r"0\.99\d \(median over the recording\), which looks like g.*; pass acc_unit='g'"):
         read_recording(in_g)
     read_recording(in_g, acc_unit="g")       # no warning (the fixture turns warnings into errors)
     in_ms2 = write_text(tmp_path / "ms2.csv", ["t", "gx", "gy", "gz", "ax_g", "ay_g", "az_g"],
                         [[t[i], *gyr[i], *acc[i]] for i in range(50)])
-    with pytest.warns(UnitWarning, match=r"ms2\.csv: .*looks like m/s², not g \(column name\).*--acc-unit m/s2"):
+    with pytest.warns(UnitWarning, match=r"ms2\.csv: .*looks like m/s², not g \(column name\); pass acc_unit='m/s2'"):
         read_recording(in_ms2)
     with pytest.warns(UnitWarning, match=r"looks like m/s², not g \(option\)"):
         read_recording(tmp_path / "ms2.csv", acc_unit="g")
     in_deg = write_text(tmp_path / "deg.csv", ["t", "gx", "gy", "gz", "ax", "ay", "az"],
                         [[t[i], *np.degrees(gyr[i] * 40), *acc[i]] for i in range(50)])
     with pytest.warns(UnitWarning, match=re.escape(f"{in_deg}: the gyroscope reads up to ") + r".*looks like deg/s"
-                      r".*--gyr-unit deg/s"):
+                      r".*; pass gyr_unit='deg/s'"):
         read_recording(in_deg)
     read_recording(in_deg, gyr_unit="deg/s")
     with pytest.warns(UnitWarning, match="looks like deg/s"):
@@ -704,7 +802,7 @@ def test_gaps_are_reported_not_smoothed(tmp_path):
 
 
 def test_rate_from_the_first_steps_is_the_same_for_all_chunks(tmp_path, monkeypatch):
-    monkeypatch.setattr(cio, "RATE_STEPS", 10)
+    monkeypatch.setattr(assembly, "RATE_STEPS", 10)
     t = np.r_[np.arange(11) * 0.01, 0.1 + np.arange(1, 40) * 0.02]  # 100 Hz, then 50 Hz
     rows = [[f"{v:.2f}", 0.1, 0.0, 0.0, 0.0, 0.0, G] for v in t]
     p = write_text(tmp_path / "rate.csv", HEADER, rows)
@@ -966,18 +1064,21 @@ def test_orientation_round_trip(tmp_path, suffix):
     for k, v in err.items():
         np.testing.assert_array_equal(d[k], v)
     assert set(d) == {"time_s", "quat", "euler_deg", "frame", "rate_hz", *err}
-    assert sorted(os.listdir(tmp_path)) == [p.name]
+    assert sorted(os.listdir(tmp_path)) == sorted([p.name] + ([p.name + ".json"] if suffix == ".csv" else []))
 
 
 def test_orientation_file_layouts(tmp_path):
     q, err = _orient(6)
     write_orientation(tmp_path / "o.csv", quat=q, frame="ENU", rate_hz=100.0)
     lines = (tmp_path / "o.csv").read_text().splitlines()
-    assert lines[0] == "# coahrs orientation; frame=ENU; rate_hz=100.0"
-    assert lines[1] == ",".join(ORIENTATION_COLUMNS)
-    assert len(lines) == 8
-    table = np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=2)
+    assert lines[0] == ",".join(ORIENTATION_COLUMNS)            # the header row first, no comment line
+    assert len(lines) == 7
+    table = np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(table[:, 0], np.arange(6) / 100.0)
+    side = json.loads((tmp_path / "o.csv.json").read_text())
+    assert side == {"format": "coahrs orientation", "version": 1, "file": "o.csv", "frame": "ENU",
+                    "rate_hz": 100.0, "columns": list(ORIENTATION_COLUMNS), "rows": 6,
+                    "sha256": hashlib.sha256((tmp_path / "o.csv").read_bytes()).hexdigest()}
     write_orientation(tmp_path / "o.h5", quat=q, frame="ENU", t_s=np.arange(6.0), errors=err)
     with h5py.File(tmp_path / "o.h5") as f:
         assert set(f) == set(ORIENTATION_COLUMNS) | set(err)
@@ -1031,7 +1132,7 @@ def test_orientation_writer_checks_its_input(tmp_path):
 def test_a_failed_write_leaves_no_file(tmp_path, monkeypatch, suffix):
     q, err = _orient(30)
     target = tmp_path / f"out{suffix}"
-    backend = cio._OUT[{".csv": "csv", ".parquet": "parquet", ".h5": "hdf5"}[suffix]]
+    backend = orientation_writer.BACKENDS[{".csv": "csv", ".parquet": "parquet", ".h5": "hdf5"}[suffix]]
     calls = []
     real = backend.append
 
@@ -1042,7 +1143,7 @@ def test_a_failed_write_leaves_no_file(tmp_path, monkeypatch, suffix):
         real(self, cols)
 
     monkeypatch.setattr(backend, "append", failing)
-    monkeypatch.setattr(cio, "_WRITE_CHUNK", 10)
+    monkeypatch.setattr(orientation_writer, "WRITE_CHUNK", 10)
     with pytest.raises(OSError, match="disk full"):
         write_orientation(target, quat=q, frame="ENU", rate_hz=100.0, errors=err)
     assert calls == [10, 10]                 # it failed midway, after writing a first chunk
@@ -1061,7 +1162,74 @@ def test_a_failed_write_leaves_no_file(tmp_path, monkeypatch, suffix):
     assert target.read_text() == "old" and list(tmp_path.iterdir()) == [target]
     monkeypatch.setattr(backend, "append", real)
     write_orientation(target, quat=q, frame="ENU", rate_hz=100.0)
-    assert len(read_orientation(target)["quat"]) == 30 and list(tmp_path.iterdir()) == [target]
+    pair = [target, Path(f"{target}.json")] if suffix == ".csv" else [target]
+    assert len(read_orientation(target)["quat"]) == 30 and sorted(tmp_path.iterdir()) == sorted(pair)
+
+
+def test_csv_and_sidecar_are_written_as_a_pair(tmp_path, monkeypatch):
+    q, _ = _orient(8)
+    target = tmp_path / "out.csv"
+    write_orientation(target, quat=q, frame="ENU", rate_hz=100.0)
+    old = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+
+    def broken(path, write):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(orientation_writer, "atomic_write", broken)     # the sidecar cannot be written
+    with pytest.raises(OSError, match="disk full"):
+        write_orientation(target, quat=q[:5], frame="NED", rate_hz=50.0)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old  # the old pair, untouched
+    monkeypatch.undo()
+    # a crash between the two renames leaves a new sidecar beside the old CSV: reported, not misread
+    write_orientation(tmp_path / "new.csv", quat=q[:5], frame="NED", rate_hz=50.0)
+    os.replace(tmp_path / "new.csv.json", tmp_path / "out.csv.json")
+    with pytest.raises(RecordingError, match=re.escape(f"{target}: its sidecar out.csv.json was written for "
+                                                       f"another version of the file")):
+        read_orientation(target)
+    # a sidecar that is not one
+    (tmp_path / "out.csv.json").write_text('{"format": "something else"}')
+    with pytest.raises(RecordingError, match=re.escape(f"{target}.json: not a sidecar of a coahrs orientation file")):
+        read_orientation(target)
+    (tmp_path / "out.csv.json").write_text('{"format": "coahrs orientation", "frame": "XYZ"}')
+    with pytest.raises(RecordingError, match=re.escape(f"{target}.json: the frame must be one of")):
+        read_orientation(target)
+    # without its sidecar the CSV is still an orientation file, of unknown frame and rate
+    (tmp_path / "out.csv.json").unlink()
+    d = read_orientation(target)
+    assert d["frame"] is None and d["rate_hz"] is None and len(d["quat"]) == 8
+
+
+def test_old_csv_with_the_comment_line_is_still_read(tmp_path):
+    p = tmp_path / "old.csv"
+    p.write_text("# coahrs orientation; frame=NED; rate_hz=100.0\n" + ",".join(ORIENTATION_COLUMNS[:5])
+                 + "\n0,1,0,0,0\n0.01,1,0,0,0\n")
+    d = read_orientation(p)
+    assert d["frame"] == "NED" and d["rate_hz"] == 100.0 and d["time_s"].tolist() == [0.0, 0.01]
+
+
+@pytest.mark.parametrize("errors", [False, True])
+@pytest.mark.parametrize("suffix", [".csv", ".parquet", ".h5"])
+def test_outputs_read_with_the_default_readers(tmp_path, suffix, errors):
+    """Every output format read by a default reader gives exactly the documented columns: pandas'
+    read_csv and read_parquet; for HDF5, h5py (pandas' read_hdf reads only PyTables layouts)."""
+    q, err = _orient(12)
+    err = err if errors else {}
+    p = tmp_path / f"out{suffix}"
+    write_orientation(p, quat=q, frame="ENU", rate_hz=100.0, errors=err)
+    want = list(ORIENTATION_COLUMNS) + list(err)
+    if suffix == ".h5":
+        with h5py.File(p, "r") as f:
+            assert sorted(f) == sorted(want) and json.loads(f.attrs["columns"]) == want
+            table = {c: f[c][:] for c in want}
+    else:
+        df = pd.read_csv(p) if suffix == ".csv" else pd.read_parquet(p)
+        assert list(df.columns) == want and len(df) == 12
+        assert all(df[c].dtype == np.float64 for c in want)
+        table = {c: df[c].to_numpy() for c in want}
+    np.testing.assert_array_equal(table["time_s"], np.arange(12) / 100.0)
+    np.testing.assert_array_equal(np.column_stack([table[c] for c in ("q_w", "q_x", "q_y", "q_z")]), q)
+    for k, v in err.items():
+        np.testing.assert_array_equal(table[k], v)
 
 
 def test_a_failed_write_recording_leaves_no_file(tmp_path, monkeypatch):
@@ -1088,8 +1256,11 @@ def test_read_orientation_bad_files(tmp_path):
     p = tmp_path / "o.csv"
     write_orientation(p, quat=q, frame="ENU", rate_hz=10.0)
     lines = p.read_text().splitlines()
-    lines[4] = lines[4].replace(lines[4].split(",")[2], "oops", 1)
+    fields = lines[4].split(",")             # line 5 (the header row is line 1)
+    fields[2] = "oops"                       # q_x
+    lines[4] = ",".join(fields)
     p.write_text("\n".join(lines) + "\n")
+    Path(f"{p}.json").unlink()               # an edited CSV no longer matches its sidecar
     with pytest.raises(RecordingError, match=re.escape(f"{p}:5:q_x: not a number: 'oops'")):
         read_orientation(p)
     with pytest.raises(RecordingError, match=r"no such file"):

@@ -48,6 +48,7 @@ from profiles import examples
 
 from test_io import imu as _imu  # plausible IMU data, shared with the reader tests
 import coahrs.io as cio
+from coahrs.io.assembly import concat
 from coahrs import calibration, tuning
 from coahrs.frames import FRAMES
 from coahrs.io import RecordingError, iter_recording, read_orientation, read_recording
@@ -137,7 +138,7 @@ def read_both_ways(path, n_lines=None, *, same_error=True, **kw):
         return None, err
     check_recording(rec, path)
     assert err2 is None, f"read_recording read it, iter_recording said: {err2}"
-    same_recording(rec, cio._concat(chunks))
+    same_recording(rec, concat(chunks))
     return rec, None
 
 
@@ -699,8 +700,8 @@ def test_calibration_with_junk_values(doc):
 
 CLI_SMALL_CHUNKS = textwrap.dedent("""
     import sys
-    import coahrs.io, coahrs.cli
-    coahrs.io.RATE_STEPS = 4          # stream (and open the output) after a few samples
+    import coahrs.io.assembly, coahrs.cli
+    coahrs.io.assembly.RATE_STEPS = 4         # stream (and open the output) after a few samples
     coahrs.cli.DEFAULT_CHUNK = 4
     sys.exit(coahrs.cli.main(sys.argv[1:]))
 """)
@@ -841,7 +842,7 @@ REGRESSIONS = [
      ":3:time: time step too long to be a number (1e+308 after -1e+308)"),
     ("subnormal time steps gave rate inf", "a.csv",
      _text(H + "0,0,0,0,0,0,9.8\n1e-320,0,0,0,0,0,9.8\n2e-320,0,0,0,0,0,9.8\n"), read_recording,
-     ": cannot infer the sampling rate from the time stamps (median step 1e-320 s); pass rate_hz (--rate-hz)"),
+     ": cannot infer the sampling rate from the time stamps (median step 1e-320 s); pass rate_hz=100"),
     ("time steps lost in the unit conversion", "a.csv",
      _text(H.replace("time", "time_ns") + "0,0,0,0,0,0,9.8\n1e-320,0,0,0,0,0,9.8\n"), read_recording,
      ":3:time_ns: time step too short to be told in seconds ("),
