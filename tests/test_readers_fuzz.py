@@ -986,3 +986,46 @@ def test_params_file_crashes_are_params_file_errors(tmp_path, text):
     with pytest.raises(tuning.ParamsFileError) as info:
         tuning.load_params(p)
     assert str(info.value).startswith(f"{p}:")
+
+
+@pytest.mark.parametrize("column", ["time", "gyr_x", "acc_z", "mag_y"])
+@pytest.mark.parametrize("literal", ["TRUE", "False", "true"])
+@pytest.mark.parametrize("where", ["last row alone in its chunk", "every row"])
+def test_text_boolean_literal_is_not_a_number(tmp_path, column, literal, where):
+    """Regression (the explore run of issue 12): pandas reads TRUE/False as booleans, so a boolean
+    literal alone in its chunk was read as the number 1/0, while the whole file said "not a number".
+    Where a number belongs it is not a number, read whole or in chunks, with the cell's own text."""
+    header, rows = generic_table(7)
+    j = header.index(column)
+    for i in ([6] if where.startswith("last") else range(7)):
+        rows[i][j] = literal
+    p = write(tmp_path, "rec.csv", ",".join(header) + "\n" + "\n".join(",".join(r) for r in rows) + "\n")
+    rec, err = read_both_ways(p)
+    first = 8 if where.startswith("last") else 2
+    assert err is not None and str(err) == f"{p}:{first}:{column}: not a number: {literal!r}", err
+
+
+def test_text_boolean_mask_and_extra_columns_still_read(tmp_path):
+    """Flags may be written as True/False: in the mask and in extra columns they are 1/0."""
+    header, rows = generic_table(6)
+    header.append("movement")
+    for i, r in enumerate(rows):
+        r[-1] = "TRUE" if i % 2 else "FALSE"     # the extra column 'temp'
+        r.append("True" if i > 1 else "False")
+    p = write(tmp_path, "rec.csv", ",".join(header) + "\n" + "\n".join(",".join(r) for r in rows) + "\n")
+    rec, err = read_both_ways(p, columns={"mask": "movement"})
+    assert err is None, err
+    assert rec.mask.tolist() == [False, False, True, True, True, True]
+    assert rec.extra["temp"].tolist() == [0.0, 1.0, 0.0, 1.0, 0.0, 1.0]
+
+
+@pytest.mark.parametrize("column", ["time_s", "gyr_x", "acc_y"])
+def test_parquet_boolean_sensor_column_is_not_a_number(tmp_path, column):
+    """The Parquet sibling: a boolean column where a reading or the time belongs is refused by name."""
+    table = {"time_s": np.arange(6) / 100.0}
+    table.update({r: np.linspace(0.0, 1.0, 6) for r in ("gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z")})
+    table[column] = np.array([True, False] * 3)
+    p = tmp_path / "rec.parquet"
+    pq.write_table(pa.table({k: pa.array(v) for k, v in table.items()}), p)
+    rec, err = read_both_ways(p)
+    assert err is not None and str(err) == f"{p}:{column}: not a number column (bool)", err

@@ -79,10 +79,12 @@ class ParquetSource:
                 raise RecordingError(path, f"columns named in the coahrs metadata are missing: {', '.join(missing)}")
         else:
             self.layout = detect(path, names, opts, numeric=numeric)
+        flags = {f.name for f in schema if pa.types.is_boolean(f.type)}
         for role, col in self.layout.roles.items():
-            if col not in numeric:
+            # booleans are 0/1 where a flag belongs (the mask, extra columns), not sensor readings
+            if col not in numeric or (col in flags and role != "mask"):
                 raise RecordingError(path, f"not a number column ({schema.field(col).type})", column=col)
-        if self.layout.time and self.layout.time[0] not in numeric:
+        if self.layout.time and (self.layout.time[0] not in numeric or self.layout.time[0] in flags):
             col = self.layout.time[0]
             raise RecordingError(path, f"not a number column ({schema.field(col).type})", column=col)
         for col in self.layout.extra.values():

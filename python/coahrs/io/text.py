@@ -297,17 +297,43 @@ class TextSource:
                 raise RecordingError(self.path, f"truncated last line ({got} of {want} fields)", line=line_no)
 
     # -- data -------------------------------------------------------------------------------
-    def _num(self, series, col, lines) -> np.ndarray:
+    def _cell(self, line_no: int, col: str) -> str:
+        """The text of one cell, read again from the file (for an error message only)."""
+        import csv
+
+        with LineCursor(self.path, self.encoding) as cursor:
+            text = cursor.line(line_no).rstrip("\r\n")
+        sep = self.sniff.sep
+        try:
+            fields = text.split() if sep == r"\s+" else next(csv.reader([text], delimiter=sep))
+        except csv.Error:
+            fields = text.split(sep)
+        i = self.names.index(col)
+        return fields[i].strip() if i < len(fields) else ""
+
+    def _num(self, series, col, lines, *, allow_bool=False) -> np.ndarray:
+        """A column of a chunk as float64; RecordingError at the first cell that is not a number.
+
+        pandas reads TRUE/False/... as booleans: a column of them alone in its chunk becomes a bool
+        column, among numbers an object column holding bools. Both are 0/1 only where a flag
+        belongs (the mask, extra columns); elsewhere they are "not a number", as the same cell is
+        when pandas keeps it as text, so that a file reads alike whole and in chunks."""
         import pandas as pd
 
-        if series.dtype.kind in "fiub":
+        if series.dtype.kind in "fiu" or (series.dtype.kind == "b" and allow_bool):
             return series.to_numpy(dtype=np.float64)
-        vals = pd.to_numeric(series, errors="coerce")
-        bad = vals.isna().to_numpy() & series.notna().to_numpy()
+        if series.dtype.kind == "b":
+            vals, bad = series, np.ones(len(series), dtype=bool)
+        else:
+            vals = pd.to_numeric(series, errors="coerce")
+            bad = vals.isna().to_numpy() & series.notna().to_numpy()
+            if not allow_bool and series.dtype == object:
+                bad |= np.fromiter((isinstance(v, (bool, np.bool_)) for v in series), dtype=bool, count=len(series))
         if bad.any():
             j = int(np.argmax(bad))
-            raise RecordingError(self.path, f"not a number: {str(series.iloc[j]).strip()!r}",
-                                 line=int(lines[j]), column=col)
+            value = series.iloc[j]
+            text = self._cell(int(lines[j]), col) if isinstance(value, (bool, np.bool_)) else str(value).strip()
+            raise RecordingError(self.path, f"not a number: {text!r}", line=int(lines[j]), column=col)
         return vals.to_numpy(dtype=np.float64)
 
     def chunks(self, chunk_samples) -> Iterator[dict]:
@@ -337,8 +363,8 @@ class TextSource:
                     raw = {"n": len(df), "lines": lines, "start": start}
                     start += len(df)
 
-                    def get(col, df=df, lines=lines):
-                        return self._num(df[col], col, lines)
+                    def get(col, df=df, lines=lines, allow_bool=False):
+                        return self._num(df[col], col, lines, allow_bool=allow_bool)
 
                     def group(cols):
                         return np.column_stack([get(L.roles[c]) for c in cols])
@@ -353,12 +379,12 @@ class TextSource:
                     else:
                         raw["reference"] = None
                     if "mask" in L.roles:
-                        m = get(L.roles["mask"])
+                        m = get(L.roles["mask"], allow_bool=True)
                         raw["mask"] = np.nan_to_num(m, nan=0.0) != 0
                     else:
                         raw["mask"] = None
                     raw["time"] = get(L.time[0]) if L.time else None
-                    raw["extra"] = {k: get(c) for k, c in L.extra.items()}
+                    raw["extra"] = {k: get(c, allow_bool=True) for k, c in L.extra.items()}
                     yield raw
             except (pd.errors.ParserError, UnicodeDecodeError) as exc:
                 raise self._parser_error(exc) from None
