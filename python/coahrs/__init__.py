@@ -12,6 +12,12 @@ Quaternions are ``[w, x, y, z]`` (Hamilton), rotating sensor coordinates into ea
 >>> import coahrs
 >>> quat = coahrs.estimate(gyr, acc, mag, rate_hz=100.0)          # (N, 4)
 >>> rpy = coahrs.euler_from_quat(quat)                           # roll, pitch, yaw in degrees
+
+A recording file in, an orientation file out, as ``coahrs run`` does (:mod:`coahrs.pipeline`):
+
+>>> result = coahrs.run_file("trial.hdf5", "orientation.parquet",
+...                          estimation=coahrs.EstimationOptions(frame="ENU"))
+>>> print(result.text)                                           # what `coahrs run` prints
 """
 
 from . import _core
@@ -31,6 +37,7 @@ from .magnetic import geomagnetic_field, inclination_from_data, mag_reference
 from .metrics import attitude_errors, error_summary, rmse_deg
 from .motion import dynamic_body_acceleration, linear_acceleration, odba, static_acceleration, vedba
 from .observer import FRAMES, VARIANTS, Estimate, Observer, default_params, estimate, estimate_many
+from .pipeline import EstimationOptions, OutputOptions, ReadOptions, run_file
 
 FLAG_INITIALISED = _core.FLAG_INITIALISED
 FLAG_NO_ACC = _core.FLAG_NO_ACC
@@ -51,6 +58,10 @@ __version__ = "0.1.0"
 
 __all__ = [
     "estimate",
+    "run_file",
+    "ReadOptions",
+    "EstimationOptions",
+    "OutputOptions",
     "estimate_many",
     "Observer",
     "default_params",

@@ -1,8 +1,8 @@
 """``coahrs batch``: many recordings through ``coahrs run``, in parallel on Dask.
 
-Each INPUT goes through exactly the code of ``coahrs run`` (:func:`coahrs.cli._run_file`: the
-same readers, options, chunked estimation and writers) in a Dask worker process, and is written
-to ``OUTDIR/STEM.FORMAT``:
+Each INPUT goes through exactly the code of ``coahrs run`` (:func:`coahrs.pipeline.run_file`:
+the same readers, options, chunked estimation and writers) in a Dask worker process, and is
+written to ``OUTDIR/STEM.FORMAT``:
 
 - locally by default, on a :class:`distributed.LocalCluster` of ``--workers N`` worker processes
   (one thread each), or on an existing cluster with ``--scheduler tcp://HOST:PORT`` (its workers
@@ -24,7 +24,8 @@ to ``OUTDIR/STEM.FORMAT``:
   and seconds.
 
 Exit status: 0 when every file is done or skipped, 1 when any file failed, 2 for a usage error
-(bad options; nothing is processed).
+(bad options; nothing is processed). :func:`run_batch` is the whole command, for Python too: it
+takes the option dataclasses of :mod:`coahrs.pipeline`.
 """
 
 from __future__ import annotations
@@ -45,7 +46,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import List, Optional
 
+from .errors import EXIT_INPUT, EXIT_OK, InputError, UsageError, classify, one_line
 from .files import AtomicPath, json_safe
+from .pipeline import EstimationOptions, OutputOptions, ReadOptions, run_file
 
 __all__ = ["OUTPUT_FORMATS", "SIDECAR_SUFFIX", "process_file", "dask_client", "run_batch"]
 
@@ -56,10 +59,6 @@ SIDECAR_SUFFIX = ".coahrs.json"
 SIDECAR_FORMAT = "coahrs-batch-output"
 SUMMARY_FORMAT = "coahrs-batch-summary"
 FORMAT_VERSION = 1
-
-#: Namespace entries that are ``coahrs batch``'s own, not options of ``coahrs run``.
-_BATCH_ONLY = ("func", "command", "command_line", "inputs", "output_dir", "output_format", "workers", "scheduler",
-               "summary_json", "force", "keep_tree")
 
 _INSTALL_HINT = "pip install 'dask[distributed]' (or: pip install 'coahrs[batch]')"
 
@@ -89,24 +88,18 @@ def _unlink(path) -> None:
 
 
 def process_file(spec: dict) -> dict:
-    """Run ``coahrs run`` on one file (on a worker) and write its sidecar; never raises.
+    """Run :func:`coahrs.pipeline.run_file` on one file (on a worker) and write its sidecar; never raises.
 
-    ``spec``: ``input``, ``output`` (absolute paths), ``args`` (the options of ``coahrs run``
-    as a dict of the parsed namespace), ``key`` and ``options`` (the options' key and what went
-    into it, for the sidecar). Returns a dict with ``status`` "done" or "failed", ``reason`` (the
-    message of ``coahrs run``), ``exit`` (its exit status), ``samples``, ``seconds``,
-    ``warnings`` and ``summary`` (the paragraph ``coahrs run`` prints).
+    ``spec``: ``input``, ``output`` (absolute paths), ``reading``, ``estimation``, ``outputs``
+    (the option dataclasses of :mod:`coahrs.pipeline`), ``key`` and ``options`` (the options' key
+    and what went into it, for the sidecar) and ``spell`` (how messages name an option, see
+    :func:`coahrs.errors.classify`; None: the Python keyword). Returns a dict with ``status``
+    "done" or "failed", ``reason`` (the message ``coahrs run`` gives), ``exit`` (its exit status),
+    ``samples``, ``seconds``, ``warnings`` and ``summary`` (the paragraph ``coahrs run`` prints).
     """
-    import argparse
+    from .errors import message_of
 
-    from . import cli
-
-    try:
-        from .io import RecordingError
-    except ImportError:                        # pragma: no cover
-        RecordingError = ValueError
-    # A worker never draws progress bars, even where its stderr is the terminal of `coahrs batch`.
-    cli._stderr_is_tty = lambda: False
+    spell = spec.get("spell")
     src, out = spec["input"], spec["output"]
     sidecar = out + SIDECAR_SUFFIX
     t0 = time.perf_counter()
@@ -114,34 +107,37 @@ def process_file(spec: dict) -> dict:
               "samples": None, "seconds": None, "warnings": [], "summary": None,
               "worker": f"{socket.gethostname()}:{os.getpid()}"}
     caught = []
+
+    def messages():
+        return list(dict.fromkeys(one_line(message_of(w.message, spell)) for w in caught))
+
     try:
         _unlink(sidecar)                       # the output is about to change: no stale "complete"
         before = _stat(src) if os.path.exists(src) else None
-        ns = argparse.Namespace(**spec["args"])
-        ns.input, ns.output = src, out
         # catch_warnings is process-wide: with several threads per worker a warning may be listed
         # under another file of the same worker (LocalCluster runs one thread per worker).
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            est, text = cli._run_file(ns)
+            # A worker never draws progress bars, even where its stderr is the terminal of `coahrs batch`.
+            run = run_file(src, out, reading=spec["reading"], estimation=spec["estimation"],
+                           outputs=spec["outputs"], progress=False)
         seconds = time.perf_counter() - t0
-        messages = list(dict.fromkeys(cli._one_line(w.message) for w in caught))
+        samples = int(run.summary.samples)
         doc = {"format": SIDECAR_FORMAT, "version": FORMAT_VERSION, "input": src,
                "input_size": before["size"], "input_mtime_ns": before["mtime_ns"], "key": spec["key"],
-               "options": spec.get("options"), "output": out, "samples": int(est.n), "seconds": seconds,
-               "summary": text, "warnings": messages, "worker": result["worker"],
+               "options": spec.get("options"), "output": out, "samples": samples, "seconds": seconds,
+               "summary": run.text, "warnings": messages(), "worker": result["worker"],
                "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
         o = _stat(out)
         doc.update(output_size=o["size"], output_mtime_ns=o["mtime_ns"])
         _write_json(sidecar, doc)
-        result.update(status="done", exit=cli.EXIT_OK, samples=int(est.n), seconds=seconds, warnings=messages,
-                      summary=text)
+        result.update(status="done", exit=EXIT_OK, samples=samples, seconds=seconds, warnings=doc["warnings"],
+                      summary=run.text)
     except Exception as exc:                   # reported, like `coahrs run` does, and the batch goes on
-        status, msg = cli._classify(exc, RecordingError)
-        if status == cli.EXIT_FAILED and msg.startswith("internal error"):
+        status, msg = classify(exc, spell)
+        if status == EXIT_INPUT and msg.startswith("internal error"):
             result["traceback"] = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-        result.update(reason=cli._one_line(msg), exit=status, seconds=time.perf_counter() - t0,
-                      warnings=list(dict.fromkeys(cli._one_line(w.message) for w in caught)))
+        result.update(reason=msg, exit=status, seconds=time.perf_counter() - t0, warnings=messages())
     return result
 
 
@@ -167,33 +163,22 @@ class _Task:
         return self.output + SIDECAR_SUFFIX
 
 
-def _file_digest(path) -> Optional[str]:
-    if not path:
-        return None
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _options_key(args, opts, outputs, output_format) -> tuple:
+def _options_key(reading: ReadOptions, opts: EstimationOptions, outputs: OutputOptions, output_format: str) -> tuple:
     """``(key, options)``: what decides the content of an output, and its SHA-256 (hex)."""
-    from . import __version__, cli
+    from . import __version__
 
+    cal = opts.mag_calibration
     options = json_safe({
         "coahrs_version": __version__, "variant": opts.variant, "params": opts.params, "frame": opts.frame,
-        "initial_quat": opts.initial_quat, "use_mag": opts.use_mag,
-        "mag_calibration_sha256": _file_digest(getattr(args, "mag_calibration", None)),
-        "read": cli._reader_options(args), "outputs": outputs, "output_format": output_format,
+        "initial_quat": None if opts.initial_quat is None else list(opts.initial_quat), "use_mag": opts.use_mag,
+        "mag_calibration": None if cal is None else cal.as_dict(),
+        "read": reading.reader_kwargs(), "outputs": list(outputs.extra), "output_format": output_format,
     })
     text = json.dumps(options, sort_keys=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest(), options
 
 
 def _plan(inputs, outdir: Path, suffix: str, keep_tree: bool) -> List[_Task]:
-    from .cli import UsageError
-
     seen, tasks = set(), []
     absolute = []
     for given in inputs:
@@ -274,7 +259,7 @@ def dask_client(scheduler: Optional[str] = None, workers: int = 1):
         except (OSError, TimeoutError) as exc:
             raise OSError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
         except ValueError as exc:
-            raise ValueError(f"--scheduler {scheduler!r}: {exc}") from None
+            raise InputError(f"{{option}}: {one_line(exc)}", option=("scheduler", scheduler)) from None
         try:
             yield client
         finally:
@@ -334,42 +319,79 @@ def _counts(tasks) -> dict:
     return counts
 
 
-def run_batch(args) -> int:
-    """``coahrs batch`` (``args`` parsed by :func:`coahrs.cli.build_parser`); returns the exit status."""
-    from . import cli
+def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimation: EstimationOptions | None = None,
+              outputs: OutputOptions | None = None, output_format: str = "parquet", workers: int | None = None,
+              scheduler: str | None = None, summary_json=None, force: bool = False, keep_tree: bool = False,
+              command_line=None, debug: bool = False, spell=None) -> int:
+    """``coahrs batch``: :func:`coahrs.pipeline.run_file` on every input, in parallel on Dask.
 
+    Parameters
+    ----------
+    inputs : sequence of str or os.PathLike
+        The recordings (the same file twice is done once).
+    output_dir : str or os.PathLike
+        The folder of the outputs ``STEM.SUFFIX`` (made if missing).
+    reading, estimation, outputs : optional
+        The options of :func:`coahrs.pipeline.run_file`, the same for every file.
+    output_format : {"parquet", "csv", "h5"}
+        Format of the orientation files (see :data:`OUTPUT_FORMATS`).
+    workers : int, optional
+        Worker processes of the local cluster (default: the number of CPUs, at most one per file).
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a Dask cluster to run on instead.
+    summary_json : str or os.PathLike, optional
+        Where to write the summary (default: ``output_dir/summary.json``).
+    force : bool
+        Process every file, even those whose output is complete and up to date.
+    keep_tree : bool
+        Write each output in the folders of its input below the inputs' common folder.
+    command_line : sequence of str, optional
+        The command, recorded in the summary.
+    debug : bool
+        Print the traceback of a file's internal error.
+    spell : callable, optional
+        ``spell(keyword, example) -> str``: how the messages name an option (see
+        :func:`coahrs.errors.classify`); the command line passes its own.
+
+    Returns
+    -------
+    int
+        The exit status: 0 when every file is done or skipped, 1 when any failed.
+
+    Raises
+    ------
+    UsageError
+        A bad option, two inputs writing the same output, or no dask.distributed (nothing is
+        processed).
+    """
     t0 = time.perf_counter()
-    # Everything a usage error can come from, checked once here (then again per file on the workers).
-    opts = cli._estimation_options(args)
-    outputs = cli._extra_outputs(args)
-    cli._reader_options(args)
-    suffix = OUTPUT_FORMATS[args.output_format]
-    outdir = Path(args.output_dir)
+    reading = reading if reading is not None else ReadOptions()
+    estimation = estimation if estimation is not None else EstimationOptions()
+    outputs = outputs if outputs is not None else OutputOptions()
+    if output_format not in OUTPUT_FORMATS:
+        raise UsageError(f"{{option}}: choose from {', '.join(OUTPUT_FORMATS)}", option=("output_format", output_format))
+    suffix = OUTPUT_FORMATS[output_format]
+    outdir = Path(output_dir)
     if outdir.exists() and not outdir.is_dir():
-        raise cli.UsageError(f"-o {outdir}: not a folder")
-    tasks = _plan(args.inputs, outdir, suffix, args.keep_tree)
-    key, options = _options_key(args, opts, outputs, args.output_format)
-    summary_path = Path(args.summary_json) if args.summary_json else outdir / "summary.json"
+        raise UsageError(f"{{option}}: not a folder", option=("output_dir", str(outdir)))
+    tasks = _plan(inputs, outdir, suffix, keep_tree)
+    key, options = _options_key(reading, estimation, outputs, output_format)
+    summary_path = Path(summary_json) if summary_json else outdir / "summary.json"
     try:
         import distributed  # noqa: F401
     except ImportError:
-        raise cli.UsageError(f"coahrs batch runs on Dask: {_INSTALL_HINT}") from None
+        raise UsageError(f"coahrs batch runs on Dask: {_INSTALL_HINT}") from None
     outdir.mkdir(parents=True, exist_ok=True)
-    # The options of `coahrs run`, with every file they name made absolute for the workers.
-    run_args = {k: v for k, v in vars(args).items() if k not in _BATCH_ONLY}
-    for name in ("params", "mag_calibration"):
-        if run_args.get(name):
-            run_args[name] = os.path.abspath(run_args[name])
     todo = []
     for t in tasks:
-        doc = None if args.force else _complete(t, key)
+        doc = None if force else _complete(t, key)
         if doc is not None:
             t.result = {"status": "skipped", "reason": "complete: output, input and options unchanged",
-                        "samples": doc.get("samples"), "seconds": doc.get("seconds"), "exit": cli.EXIT_OK,
+                        "samples": doc.get("samples"), "seconds": doc.get("seconds"), "exit": EXIT_OK,
                         "warnings": [], "summary": doc.get("summary")}
         elif not os.path.isfile(t.input):
             msg = f"{t.label}: no such file" if not os.path.exists(t.input) else f"{t.label}: is a folder, not a file"
-            t.result = {"status": "failed", "reason": msg, "exit": cli.EXIT_FAILED, "samples": None,
+            t.result = {"status": "failed", "reason": msg, "exit": EXIT_INPUT, "samples": None,
                         "seconds": None, "warnings": []}
         else:
             todo.append(t)
@@ -383,20 +405,21 @@ def run_batch(args) -> int:
         if t.result.get("status") == "failed":
             finished += 1
             print(_progress_line(finished, total, t), file=sys.stderr)
-    where = f"scheduler {args.scheduler}" if args.scheduler else None
+    where = f"scheduler {scheduler}" if scheduler else None
     if todo:
-        workers = min(args.workers or os.cpu_count() or 1, len(todo))
+        workers = min(workers or os.cpu_count() or 1, len(todo))
         where = where or f"local cluster of {workers} worker process{'es' if workers != 1 else ''}"
         with contextlib.ExitStack() as stack:
             try:
-                client = stack.enter_context(dask_client(args.scheduler, workers))
+                client = stack.enter_context(dask_client(scheduler, workers))
             except ImportError as exc:
-                raise cli.UsageError(f"coahrs batch: {exc}") from None
+                raise UsageError(f"coahrs batch: {exc}") from None
             from distributed import as_completed
 
             futures = {}
             for t in todo:
-                spec = {"input": t.input, "output": t.output, "args": run_args, "key": key, "options": options}
+                spec = {"input": t.input, "output": t.output, "reading": reading, "estimation": estimation,
+                        "outputs": outputs, "key": key, "options": options, "spell": spell}
                 fut = client.submit(process_file, spec, pure=False,
                                     priority=os.path.getsize(t.input),      # the big files first
                                     key=f"coahrs-batch-{Path(t.input).name}-{os.urandom(4).hex()}")
@@ -412,11 +435,11 @@ def run_batch(args) -> int:
                                     summary=t.as_given(t.result.get("summary")),
                                     warnings=[t.as_given(w) for w in t.result.get("warnings") or []])
                 except Exception as exc:        # the task itself never raises: the cluster failed it
-                    t.result = {"status": "failed", "reason": _failure_of(exc), "exit": cli.EXIT_FAILED,
+                    t.result = {"status": "failed", "reason": _failure_of(exc), "exit": EXIT_INPUT,
                                 "samples": None, "seconds": None, "warnings": []}
                 finished += 1
                 print(_progress_line(finished, total, t), file=sys.stderr, flush=True)
-                if getattr(args, "debug", False) and t.result.get("traceback"):
+                if debug and t.result.get("traceback"):
                     print(t.result["traceback"], file=sys.stderr, end="")
                 for w in t.result.get("warnings") or []:
                     print(f"coahrs batch: warning: {t.label}: {w}", file=sys.stderr)
@@ -425,7 +448,7 @@ def run_batch(args) -> int:
     if not todo:
         where = "nothing to compute"
     doc = {"format": SUMMARY_FORMAT, "version": FORMAT_VERSION,
-           "command": getattr(args, "command_line", None), "output_dir": str(outdir.resolve()), "where": where,
+           "command": None if command_line is None else list(command_line), "output_dir": str(outdir.resolve()), "where": where,
            "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "seconds": seconds,
            "counts": _counts(tasks), "options": options,
            "files": [{"input": t.label, "path": t.input, "output": t.output, "sidecar": t.sidecar,
@@ -436,4 +459,4 @@ def run_batch(args) -> int:
     _write_json(summary_path, doc)
     print(_table(tasks, seconds, where))
     print(f"wrote {summary_path}")
-    return cli.EXIT_FAILED if doc["counts"]["failed"] else cli.EXIT_OK
+    return EXIT_INPUT if doc["counts"]["failed"] else EXIT_OK

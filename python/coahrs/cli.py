@@ -1,7 +1,10 @@
 """The ``coahrs`` command: recordings in, orientations out.
 
-A thin layer over the Python API (:mod:`coahrs.observer`, :mod:`coahrs.io`,
-:mod:`coahrs.evaluation`, :mod:`coahrs.plotting`, :mod:`coahrs.report`)::
+A thin layer over the Python API: the options parsed here become the option dataclasses of
+:mod:`coahrs.pipeline` (:class:`~coahrs.pipeline.ReadOptions`,
+:class:`~coahrs.pipeline.EstimationOptions`, :class:`~coahrs.pipeline.OutputOptions`), the
+commands call the pipeline (and :mod:`coahrs.tuning`, :mod:`coahrs.batch`, :mod:`coahrs.plotting`,
+:mod:`coahrs.report`, :mod:`coahrs.calibration`) and print what they return::
 
     coahrs run RECORDING -o ORIENTATION     estimate, write time/quaternion/Euler (and errors)
     coahrs eval ESTIMATE [--reference REF]  BROAD errors, Euler and quaternion errors, convergence
@@ -14,14 +17,14 @@ A thin layer over the Python API (:mod:`coahrs.observer`, :mod:`coahrs.io`,
     coahrs batch INPUT... -o OUTDIR         coahrs run on many recordings, in parallel on Dask
 
 Exit status: 0 success, 1 failed input (unreadable or malformed file, data the library rejects;
-for ``batch``: any file failed), 2 usage error (bad options, parameter names or values). Errors
-print one line ``coahrs: error: ...`` on stderr; ``--debug`` adds the traceback.
+for ``batch``: any file failed), 2 usage error (bad options, parameter names or values); see
+:func:`coahrs.errors.classify`. Errors print one line ``coahrs: error: ...`` on stderr, naming
+the command-line options (:func:`spell_option`); ``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import math
 import os
@@ -29,40 +32,78 @@ import sys
 import textwrap
 import traceback
 import warnings
-from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from .errors import EXIT_INPUT, EXIT_OK, EXIT_USAGE, InputError, UsageError, classify, message_of, one_line
 from .files import json_safe
+from .pipeline import (
+    DEFAULT_CHUNK_SAMPLES,
+    EXTRA_OUTPUTS,
+    INPUT_FORMATS,
+    EstimationOptions,
+    OutputOptions,
+    ReadOptions,
+    evaluate_estimate,
+    iter_input,
+    load_estimate,
+    require_file,
+    run_file,
+)
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "spell_option"]
 
 PROG = "coahrs"
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-
-#: Error columns written by ``coahrs run`` where the recording has a reference (BROAD definitions).
-ERROR_COLUMNS = ("err_total_deg", "err_heading_deg", "err_inclination_deg")
-INPUT_FORMATS = ("auto", "csv", "xsens", "broad", "parquet", "npz")
 FRAME_CHOICES = ("NED", "ENU")
-DEFAULT_CHUNK = 1_000_000
+#: Default of ``--chunk-samples`` (read when the parser is built).
+DEFAULT_CHUNK = DEFAULT_CHUNK_SAMPLES
+
+#: Python keyword (of :func:`coahrs.io.read_recording` or a field of the pipeline's option
+#: dataclasses) -> (command-line option, its metavar): how the messages name an option here.
+CLI_OPTIONS = {
+    "format": ("--format", "FORMAT"),
+    "columns": ("--column", "ROLE=NAME"),
+    "rate_hz": ("--rate", "HZ"),
+    "time_unit": ("--time-unit", "UNIT"),
+    "gyr_unit": ("--gyr-unit", "UNIT"),
+    "acc_unit": ("--acc-unit", "UNIT"),
+    "variant": ("--variant", "NAME"),
+    "frame": ("--frame", "FRAME"),
+    "params": ("--params", "FILE.json"),
+    "initial_quat": ("--initial-quat", "W,X,Y,Z"),
+    "use_mag": ("--no-mag", None),
+    "mag_calibration": ("--mag-calibration", "CAL.json"),
+    "chunk_samples": ("--chunk-samples", "N"),
+    "extra": ("--outputs", "NAME,..."),
+    "reference": ("--reference", "REF"),
+    "output": ("-o", "OUTPUT"),
+    "output_dir": ("-o", "OUTDIR"),
+    "output_format": ("--output-format", "FORMAT"),
+    "scheduler": ("--scheduler", "tcp://HOST:PORT"),
+}
 
 
-class UsageError(Exception):
-    """Bad options, parameter names or values: exit status 2."""
-
-
-class InputError(Exception):
-    """A file that cannot be read or data the library rejects: exit status 1."""
+def spell_option(keyword: str, example=None) -> str:
+    """How the command line names the option ``keyword`` (a Python keyword), with ``example``
+    (a value, or None for the option's metavar): ``("columns", "gyr_x=NAME")`` -> ``"--column
+    gyr_x=NAME"``, ``("rate_hz", None)`` -> ``"--rate HZ"``. The ``spell`` of
+    :func:`coahrs.errors.classify` and of ``message(spell)`` of :class:`coahrs.io.RecordingError`."""
+    flag, metavar = CLI_OPTIONS.get(keyword, ("--" + str(keyword).replace("_", "-"), None))
+    if example is None or example == "":
+        return flag if metavar is None else f"{flag} {metavar}"
+    if isinstance(example, dict):
+        text = " ".join(f"{flag} {k}={v}" for k, v in example.items())
+        return text or flag
+    if isinstance(example, (list, tuple)):
+        example = ",".join(str(v) for v in example)
+    return f"{flag} {example}"
 
 
 # ------------------------------------------------------------------------------------------------
 # Small helpers
 # ------------------------------------------------------------------------------------------------
-
-
-def _one_line(msg) -> str:
-    return " ".join(str(msg).split())
 
 
 def _stderr_is_tty() -> bool:
@@ -72,49 +113,23 @@ def _stderr_is_tty() -> bool:
         return False
 
 
-def _progress(total=None, desc=None, unit="sample"):
-    """A tqdm bar on stderr, shown only on a terminal and only after the first second."""
+def _bar(desc, unit="sample", total=None):
+    """A tqdm progress bar on stderr, drawn only on a terminal and only after the first second."""
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit=unit, unit_scale=True, file=sys.stderr,
                 disable=not _stderr_is_tty(), delay=1.0, leave=False, dynamic_ncols=True)
 
 
-def _flag_names() -> dict:
-    """``{"INITIALISED": 1, ...}``: the package's ``FLAG_*`` bits, in bit order."""
-    import coahrs
-
-    flags = {name[len("FLAG_"):]: getattr(coahrs, name) for name in coahrs.__all__ if name.startswith("FLAG_")}
-    return dict(sorted(flags.items(), key=lambda item: item[1]))
-
-
-def _require_file(path) -> Path:
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such file")
-    return p
-
-
-def _in_frame(quat, from_frame: str, to_frame: str) -> np.ndarray:
-    """``quat`` re-expressed in ``to_frame``; untouched (same bits) when the frames are equal."""
-    if from_frame == to_frame:
-        return quat
-    from .frames import change_frame
-
-    return change_frame(quat, from_frame, to_frame, keep_invalid=True)
-
-
-def _errors_deg(quat, frame: str, reference, reference_frame: str) -> dict:
-    """Per-sample BROAD errors (deg) of the estimate against the reference, in the reference's frame."""
-    from .metrics import attitude_errors
-
-    e = attitude_errors(_in_frame(quat, frame, reference_frame), reference)
-    return {"err_total_deg": np.degrees(e.total), "err_heading_deg": np.degrees(e.heading),
-            "err_inclination_deg": np.degrees(e.inclination)}
+def _same_file(a, b) -> bool:
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except OSError:
+        return False
 
 
 # ------------------------------------------------------------------------------------------------
-# Options: parameters, initial attitude, reader options
+# Options: argparse -> the pipeline's option dataclasses
 # ------------------------------------------------------------------------------------------------
 
 
@@ -166,17 +181,6 @@ def _parse_quat(text):
     return q
 
 
-@dataclass
-class _EstimationOptions:
-    frame: str | None
-    params: dict
-    initial_quat: list | None
-    use_mag: bool
-    chunk_samples: int
-    variant: str = "paper"
-    mag_calibration: object = None          # a coahrs.calibration.MagCalibration (--mag-calibration)
-
-
 def _resolve_variant(args, file_variant) -> str:
     """``--variant``, else the variant the --params file names, else "paper"."""
     variant = getattr(args, "variant", None)
@@ -184,26 +188,6 @@ def _resolve_variant(args, file_variant) -> str:
         warnings.warn(f"{args.params} holds parameters of variant {file_variant!r}; running --variant {variant}",
                       UserWarning)
     return variant or file_variant or "paper"
-
-
-def _estimation_options(args) -> _EstimationOptions:
-    """Parse and validate the estimation options (a ValueError of the library is a usage error)."""
-    import coahrs
-
-    file_variant, params = _params_and_variant(args)
-    variant = _resolve_variant(args, file_variant)
-    params.update(_model_inclination(args))
-    q0 = _parse_quat(getattr(args, "initial_quat", None))
-    frame = getattr(args, "frame", None)
-    try:
-        coahrs.Observer(None, frame=frame or "NED", variant="extended" if variant == "offline" else variant,
-                        initial_quat=q0, **params)
-    except (ValueError, TypeError) as exc:
-        raise UsageError(_one_line(exc)) from exc
-    return _EstimationOptions(frame=frame, params=params, initial_quat=q0, variant=variant,
-                              use_mag=not getattr(args, "no_mag", False),
-                              chunk_samples=getattr(args, "chunk_samples", None) or DEFAULT_CHUNK,
-                              mag_calibration=_mag_calibration(args))
 
 
 def _model_inclination(args) -> dict:
@@ -227,7 +211,7 @@ def _model_inclination(args) -> dict:
     except ImportError as exc:
         raise UsageError(f"--mag-location needs the ppigrf package (pip install ppigrf): {exc}") from None
     except ValueError as exc:
-        raise UsageError(f"--mag-location/--mag-date: {_one_line(exc)}") from None
+        raise UsageError(f"--mag-location/--mag-date: {one_line(exc)}") from None
     return {"mag_inclination_deg": field.inclination_deg}
 
 
@@ -244,410 +228,33 @@ def _mag_calibration(args):
     return load_mag_calibration(path)
 
 
-def _reader_options(args) -> dict:
-    """Keyword arguments of ``read_recording`` / ``iter_recording`` from the reading options."""
-    opts = {"format": getattr(args, "format", "auto") or "auto"}
-    for key, attr in (("rate_hz", "rate"), ("gyr_unit", "gyr_unit"), ("acc_unit", "acc_unit"),
-                      ("time_unit", "time_unit")):
-        value = getattr(args, attr, None)
-        if value is not None:
-            opts[key] = value
+def _estimation(args) -> EstimationOptions:
+    """The estimation options (a ValueError of the library about them is a usage error)."""
+    file_variant, params = _params_and_variant(args)
+    variant = _resolve_variant(args, file_variant)
+    params.update(_model_inclination(args))
+    return EstimationOptions(variant=variant, frame=getattr(args, "frame", None), params=params,
+                             initial_quat=_parse_quat(getattr(args, "initial_quat", None)),
+                             use_mag=not getattr(args, "no_mag", False), mag_calibration=_mag_calibration(args),
+                             chunk_samples=getattr(args, "chunk_samples", None) or DEFAULT_CHUNK)
+
+
+def _reading(args) -> ReadOptions:
+    """The reading options (``--format``, ``--rate``, the units, ``--column ROLE=NAME``)."""
     columns = {}
     for item in getattr(args, "column", None) or []:
         role, sep, name = item.partition("=")
         if not sep or not role.strip() or not name.strip():
             raise UsageError(f"--column {item!r}: expected ROLE=NAME, e.g. --column gyr_x=GyroX")
         columns[role.strip()] = name.strip()
-    if columns:
-        opts["columns"] = columns
-    return opts
+    return ReadOptions(format=getattr(args, "format", "auto") or "auto", rate_hz=getattr(args, "rate", None),
+                       gyr_unit=getattr(args, "gyr_unit", None), acc_unit=getattr(args, "acc_unit", None),
+                       time_unit=getattr(args, "time_unit", None), columns=columns or None)
 
 
-def _open_reader(fn, path, **kwargs):
-    """``fn(path, **kwargs)`` (a reader of :mod:`coahrs.io`); a ValueError about an option (not a
-    RecordingError about the file) is a usage error."""
-    from .io import RecordingError
-
-    try:
-        return fn(path, **kwargs)
-    except RecordingError:
-        raise
-    except (ValueError, TypeError) as exc:
-        raise UsageError(_one_line(exc)) from exc
-
-
-# ------------------------------------------------------------------------------------------------
-# The estimation engine: Observer.process chunk by chunk, the state carried across
-# ------------------------------------------------------------------------------------------------
-
-
-@dataclass
-class _Block:
-    """The part of a recording chunk the engine uses (so that chunks can be joined)."""
-
-    gyr: np.ndarray
-    acc: np.ndarray
-    mag: np.ndarray | None
-    t_s: np.ndarray | None
-    reference: np.ndarray | None
-    mask: np.ndarray | None
-    rate_hz: float
-    reference_frame: str
-    gaps: list
-
-    def __len__(self):
-        return int(self.gyr.shape[0])
-
-    @classmethod
-    def of(cls, rec, start=0, stop=None, gaps=()):
-        sl = slice(start, stop)
-
-        def cut(a):
-            return None if a is None else np.asarray(a)[sl]
-
-        return cls(gyr=cut(rec.gyr), acc=cut(rec.acc), mag=cut(rec.mag), t_s=cut(getattr(rec, "t_s", None)),
-                   reference=cut(rec.reference), mask=cut(rec.mask), rate_hz=float(rec.rate_hz),
-                   reference_frame=str(getattr(rec, "reference_frame", "ENU")).upper(), gaps=list(gaps))
-
-    def join(self, other: "_Block") -> "_Block":
-        def cat(a, b):
-            return None if a is None or b is None else np.concatenate([a, b])
-
-        return _Block(gyr=cat(self.gyr, other.gyr), acc=cat(self.acc, other.acc), mag=cat(self.mag, other.mag),
-                      t_s=cat(self.t_s, other.t_s), reference=cat(self.reference, other.reference),
-                      mask=cat(self.mask, other.mask), rate_hz=self.rate_hz,
-                      reference_frame=self.reference_frame, gaps=self.gaps + other.gaps)
-
-
-def _blocks_of_chunks(chunks):
-    """Recording chunks from ``iter_recording`` as blocks; a one-sample first chunk joins the next
-    (its time step is the first interval, as in ``estimate(timestamps_s=...)``)."""
-    offset = 0
-    pending = None
-    for chunk in chunks:
-        # A chunk's gap indices count from its first sample (index 0: the step from the previous
-        # chunk); the engine keeps them counted from the start of the recording.
-        gaps = [(int(i) + offset, float(dt)) for i, dt in (getattr(chunk, "gaps", None) or [])]
-        blk = _Block.of(chunk, gaps=gaps)
-        offset += len(blk)
-        if pending is not None:
-            blk = pending.join(blk)
-            pending = None
-        if len(blk) == 0:
-            continue
-        if offset == len(blk) and len(blk) < 2 and blk.t_s is not None:
-            pending = blk
-            continue
-        yield blk
-    if pending is not None:
-        yield pending
-
-
-#: In-memory recordings go through the engine in blocks of at most this many samples, for the
-#: progress bar (the result does not depend on the block size).
-_MEMORY_BLOCK = 100_000
-
-
-def _blocks_of_recording(rec, chunk_samples: int):
-    chunk_samples = min(chunk_samples, _MEMORY_BLOCK)
-    n = len(rec)
-    gaps = [(int(i), float(dt)) for i, dt in (getattr(rec, "gaps", None) or [])]
-    for start in range(0, n, chunk_samples):
-        stop = min(n, start + chunk_samples)
-        yield _Block.of(rec, start, stop, gaps=[g for g in gaps if start <= g[0] < stop])
-
-
-class _OfflineObserver:
-    """``process`` of the offline variant: it needs the whole recording, so it takes exactly one
-    block (``_whole`` joins the chunks first) and refuses a second."""
-
-    def __init__(self, rate_hz, frame, opts):
-        self.rate_hz, self.frame, self.opts, self.used = rate_hz, frame, opts, False
-
-    def process(self, gyr, acc, mag=None, *, dt_s=None, full_output=True):
-        from .observer import _offline, _quat0, _vectors
-
-        if self.used:
-            raise UsageError("--variant offline needs the whole recording in one block")
-        self.used = True
-        # Always the full Estimate, as Observer.process(full_output=True) gives the engine; the
-        # block's own time steps go in as they are.
-        g = _vectors("gyr", gyr)
-        a = _vectors("acc", acc, len(g))
-        m = None if mag is None else _vectors("mag", mag, len(g))
-        dt = None if dt_s is None else np.ascontiguousarray(dt_s, dtype=np.float64)
-        return _offline(self.rate_hz, dt, g, a, m, self.frame, _quat0(self.opts.initial_quat), self.opts.params)
-
-
-def _whole(blocks, variant: str):
-    """The blocks as they come, or, for the offline variant, joined into one."""
-    if variant != "offline":
-        yield from blocks
-        return
-    whole = None
-    for blk in blocks:
-        whole = blk if whole is None else whole.join(blk)
-    if whole is not None:
-        yield whole
-
-
-class _Estimator:
-    """Runs :meth:`coahrs.Observer.process` block after block, keeping the state and the counts."""
-
-    def __init__(self, opts: _EstimationOptions):
-        self.opts = opts
-        self.obs = None
-        self.frame = None
-        self.rate_hz = None
-        self.n = 0
-        self.t_first = None
-        self.t_last = None
-        self.timestamps = None
-        self.has_mag = None
-        self.flag_counts = {name: 0 for name in _flag_names()}
-        self.gaps = []
-
-    def start(self, blk: _Block):
-        import coahrs
-
-        self.frame = self.opts.frame or (blk.reference_frame if blk.reference is not None else "NED")
-        self.rate_hz = blk.rate_hz
-        self.timestamps = blk.t_s is not None
-        self.has_mag = self.opts.use_mag and blk.mag is not None
-        if self.opts.variant == "offline":
-            self.obs = _OfflineObserver(blk.rate_hz, self.frame, self.opts)
-            return
-        try:
-            self.obs = coahrs.Observer(blk.rate_hz, frame=self.frame, variant=self.opts.variant,
-                                       initial_quat=self.opts.initial_quat, **self.opts.params)
-        except ValueError as exc:            # the rate (the parameters were checked already)
-            raise InputError(_one_line(exc)) from exc
-
-    def process(self, blk: _Block):
-        """``(quat, flags, t_s)`` of one block."""
-        if self.obs is None:
-            self.start(blk)
-        n = len(blk)
-        mag = blk.mag if self.has_mag else None
-        if self.has_mag and mag is None:
-            raise InputError("the magnetometer columns stop part-way through the recording")
-        if mag is not None and self.opts.mag_calibration is not None:
-            mag = self.opts.mag_calibration.apply(mag)     # sample by sample: any chunking gives the same
-        if blk.t_s is not None:
-            from .observer import time_steps
-
-            t = np.asarray(blk.t_s, dtype=np.float64)
-            dt = time_steps(t, t_before=self.t_last)
-            if n:
-                if self.t_last is None:
-                    self.t_first = float(t[0])
-                self.t_last = float(t[-1])
-            self.last = self.obs.process(blk.gyr, blk.acc, mag, dt_s=dt, full_output=True)
-        else:
-            t = np.arange(self.n, self.n + n) / self.rate_hz
-            self.last = self.obs.process(blk.gyr, blk.acc, mag, full_output=True)
-        quat, flags = self.last.quat, self.last.flags
-        for name, bit in _flag_names().items():
-            self.flag_counts[name] += int(np.count_nonzero(flags & bit))
-        self.gaps.extend(blk.gaps)
-        self.n += n
-        return quat, flags, t
-
-    @property
-    def duration_s(self) -> float:
-        if self.timestamps and self.t_first is not None:
-            return self.t_last - self.t_first + 1.0 / self.rate_hz     # as Recording.duration_s
-        return self.n / self.rate_hz if self.rate_hz else 0.0
-
-    def summary(self, source: str, written: str | None = None, extra: str | None = None) -> str:
-        """One paragraph: samples, duration, rate, gaps, flags, what was written."""
-        parts = [f"{source}: {self.n} samples, {self.duration_s:.2f} s at {self.rate_hz:.6g} Hz "
-                 f"(time steps from the {'timestamps' if self.timestamps else 'sampling rate'})"]
-        if self.gaps:
-            i, dt = max(self.gaps, key=lambda g: g[1])
-            parts.append(f"{len(self.gaps)} gap{'s' if len(self.gaps) != 1 else ''} in the timestamps "
-                         f"(longest {dt:.3g} s at sample {i})")
-        else:
-            parts.append("no gaps")
-        calibrated = "calibrated " if self.has_mag and self.opts.mag_calibration is not None else ""
-        parts.append(f"estimated in {self.frame}, {'with ' + calibrated if self.has_mag else 'without '}magnetometer")
-        flagged = [f"{name} {count} ({100.0 * count / max(self.n, 1):.1f}%)"
-                   for name, count in self.flag_counts.items() if count]
-        parts.append("flags: " + (", ".join(flagged) if flagged else "none"))
-        text = "; ".join(parts) + "."
-        if extra:
-            text += " " + extra
-        if written:
-            text += f" Wrote {written}."
-        return textwrap.fill(text, width=100)
-
-
-@dataclass
-class _Estimate:
-    """An estimate with everything needed to evaluate, plot and report it."""
-
-    name: str
-    quat: np.ndarray
-    frame: str
-    t_s: np.ndarray
-    rate_hz: float | None
-    rec: object | None = None              # the Recording, when the input was one
-    reference: np.ndarray | None = None
-    reference_frame: str | None = None
-    mask: np.ndarray | None = None
-    estimator: _Estimator | None = None
-    reference_name: str | None = None
-
-    def in_reference_frame(self):
-        if self.reference is None:
-            return self.quat, self.frame
-        return _in_frame(self.quat, self.frame, self.reference_frame), self.reference_frame
-
-
-# ------------------------------------------------------------------------------------------------
-# Reading inputs
-# ------------------------------------------------------------------------------------------------
-
-
-def _read_recording(path, args):
-    from . import io as cio
-
-    _require_file(path)
-    return _open_reader(cio.read_recording, path, **_reader_options(args))
-
-
-def _looks_like_orientation(names) -> bool:
-    """All the columns ``coahrs run`` writes, and no sensor column."""
-    from .io import ORIENTATION_COLUMNS
-
-    names = [str(n).strip().strip('"') for n in names]
-    sensors = any(n.lower().startswith(("gyr", "acc", "mag")) for n in names)
-    return all(c in names for c in ORIENTATION_COLUMNS) and not sensors
-
-
-def _is_orientation_file(path) -> bool:
-    """Whether ``path`` is an orientation file written by ``coahrs run`` rather than a recording,
-    judged from its header: the writer's mark, or its columns (time_s, q_w..q_z, roll_deg,
-    pitch_deg, yaw_deg) without sensor columns."""
-    suffix = Path(path).suffix.lower()
-    try:
-        if suffix in (".csv", ".tsv", ".txt"):
-            with open(path, encoding="utf-8-sig", errors="replace") as fh:
-                for _ in range(50):
-                    line = fh.readline()
-                    if not line:
-                        return False
-                    if line.startswith("# coahrs orientation"):
-                        return True
-                    if line.startswith("#") or not line.strip():
-                        continue
-                    return _looks_like_orientation(line.replace("\t", ",").split(","))
-            return False
-        if suffix in (".parquet", ".pq"):
-            import pyarrow.parquet as pq
-
-            schema = pq.read_schema(path)
-            meta = (schema.metadata or {}).get(b"coahrs")
-            if meta is not None and b'"orientation"' in meta:
-                return True
-            return _looks_like_orientation(schema.names)
-        if suffix in (".h5", ".hdf5"):
-            import h5py
-
-            with h5py.File(path, "r") as f:
-                kind = f.attrs.get("kind")
-                if isinstance(kind, bytes):
-                    kind = kind.decode(errors="replace")
-                return kind == "coahrs orientation" or _looks_like_orientation(list(f.keys()))
-    except Exception:                        # unreadable: let the recording reader say why
-        return False
-    return False
-
-
-def _read_orientation_or_none(path):
-    """The orientation file at ``path`` (a dict), or None when it is a recording instead."""
-    from . import io as cio
-
-    if not _is_orientation_file(path):
-        return None
-    return cio.read_orientation(path)
-
-
-def _estimate_recording(rec, opts: _EstimationOptions, desc=None) -> _Estimate:
-    est = _Estimator(opts)
-    parts_q, parts_t = [], []
-    with _progress(total=len(rec), desc=desc) as bar:
-        for blk in _whole(_blocks_of_recording(rec, opts.chunk_samples), opts.variant):
-            q, _, t = est.process(blk)
-            parts_q.append(q)
-            parts_t.append(t)
-            bar.update(len(blk))
-    if est.obs is None:
-        raise InputError(f"{rec.name or 'the recording'}: no samples")
-    quat = np.concatenate(parts_q)
-    t = np.concatenate(parts_t)
-    return _Estimate(name=rec.name, quat=quat, frame=est.frame, t_s=t, rate_hz=rec.rate_hz, rec=rec,
-                     reference=rec.reference, reference_frame=str(rec.reference_frame).upper(),
-                     mask=rec.mask, estimator=est)
-
-
-def _load_estimate(path, args, *, need_reference: bool) -> _Estimate:
-    """INPUT as an estimate: an orientation file, or a recording estimated first; with the
-    reference of ``--reference REF`` or of the recording itself."""
-    opts = _estimation_options(args)          # usage errors first
-    _require_file(path)
-    orient = _read_orientation_or_none(path)
-    ref_path = getattr(args, "reference", None)
-    if orient is not None and need_reference and not ref_path:
-        raise UsageError(f"{path} is an orientation file: give the recording that holds the reference "
-                         f"with --reference REF")
-    ref_rec = None
-    if ref_path:
-        ref_rec = _read_recording(ref_path, args)
-        if ref_rec.reference is None:
-            raise InputError(f"{ref_path}: the recording has no reference attitude")
-    if orient is not None:
-        if (opts.params or opts.initial_quat is not None or not opts.use_mag or opts.frame
-                or opts.mag_calibration is not None):
-            warnings.warn(f"{path} is an orientation file: the estimation options are not used", UserWarning)
-        quat = np.asarray(orient["quat"], dtype=float)
-        t = orient.get("time_s")
-        t = np.arange(len(quat), dtype=float) if t is None else np.asarray(t, dtype=float)
-        if orient.get("frame") is None:
-            raise InputError(f"{path}: the orientation file does not say its earth frame")
-        est = _Estimate(name=Path(path).stem, quat=quat, frame=str(orient["frame"]).upper(),
-                        t_s=t, rate_hz=orient.get("rate_hz"))
-    else:
-        if ref_rec is not None and opts.frame is None:
-            opts.frame = str(ref_rec.reference_frame).upper()     # estimate where the reference is
-        rec = _read_recording(path, args)
-        est = _estimate_recording(rec, opts, desc="estimate")
-    if ref_rec is not None:
-        if len(ref_rec) != len(est.quat):
-            raise InputError(f"{path} has {len(est.quat)} samples but the reference {ref_path} has "
-                             f"{len(ref_rec)}: they must be the same samples")
-        est.reference = np.asarray(ref_rec.reference, dtype=float)
-        est.reference_frame = str(ref_rec.reference_frame).upper()
-        est.mask = ref_rec.mask
-        est.reference_name = str(ref_path)
-        if est.rec is None:
-            est.rec = ref_rec                  # for the sensor figure
-            est.rate_hz = est.rate_hz or ref_rec.rate_hz
-    elif est.reference is not None:
-        est.reference_name = str(path)
-    if need_reference and est.reference is None:
-        raise InputError(f"{path}: the recording has no reference attitude; give --reference REF")
-    return est
-
-
-def _evaluate(est: _Estimate, convergence_deg: float):
-    from .evaluation import evaluate
-
-    quat, _ = est.in_reference_frame()
-    try:
-        return evaluate(quat, est.reference, mask=est.mask, t_s=est.t_s, convergence_deg=convergence_deg)
-    except ValueError as exc:
-        raise InputError(_one_line(exc)) from exc
+def _outputs(args) -> OutputOptions:
+    """``--outputs NAME,...``."""
+    return OutputOptions(extra=tuple(n.strip() for n in (getattr(args, "outputs", None) or "").split(",") if n.strip()))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -655,98 +262,24 @@ def _evaluate(est: _Estimate, convergence_deg: float):
 # ------------------------------------------------------------------------------------------------
 
 
-#: ``run --outputs``: name -> (columns, function of the block's coahrs.Estimate).
-EXTRA_OUTPUTS = {
-    "bias": (("gyr_bias_x_dps", "gyr_bias_y_dps", "gyr_bias_z_dps"), lambda e: np.degrees(e.gyr_bias)),
-    "flags": (("flags",), lambda e: e.flags.astype(float)),
-    "rest": (("rest",), lambda e: e.rest.astype(float)),
-    "disturbance": (("acc_disturbed", "mag_disturbed"),
-                    lambda e: np.column_stack([e.acc_disturbed, e.mag_disturbed]).astype(float)),
-    "lin_acc_earth": (("lin_acc_earth_x", "lin_acc_earth_y", "lin_acc_earth_z"),
-                      lambda e: e.linear_acceleration("earth")),
-    "lin_acc_sensor": (("lin_acc_sensor_x", "lin_acc_sensor_y", "lin_acc_sensor_z"),
-                       lambda e: e.linear_acceleration("sensor")),
-    "odba": (("odba",), lambda e: _dba(e, "odba")),
-    "vedba": (("vedba",), lambda e: _dba(e, "vedba")),
-}
-
-
-def _dba(est, kind):
-    from . import motion
-
-    dba = est.linear_acceleration("sensor")
-    return motion.odba(dba) if kind == "odba" else motion.vedba(dba)
-
-
-def _extra_outputs(args) -> list:
-    names = [n.strip() for n in (getattr(args, "outputs", None) or "").split(",") if n.strip()]
-    bad = [n for n in names if n not in EXTRA_OUTPUTS]
-    if bad:
-        raise UsageError(f"--outputs {bad[0]!r}: choose from {', '.join(EXTRA_OUTPUTS)}")
-    return list(dict.fromkeys(names))
-
-
 def cmd_run(args) -> int:
-    print(_run_file(args)[1])
+    estimation, reading, outputs = _estimation(args), _reading(args), _outputs(args)
+    result = run_file(args.input, args.output, reading=reading, estimation=estimation, outputs=outputs,
+                      progress=_stderr_is_tty())
+    print(result.text)
     return EXIT_OK
 
 
-def _run_file(args):
-    """What ``coahrs run`` does for one INPUT/OUTPUT, without printing: ``(estimator, summary text)``.
-    ``coahrs batch`` runs it for each file (in worker processes)."""
-    from . import io as cio
-
-    opts = _estimation_options(args)
-    _check_output_suffix(args.output)
-    path = _require_file(args.input)
-    if _same_file(path, args.output):
-        raise UsageError(f"-o {args.output}: the output would replace the input")
-    chunks = _open_reader(cio.iter_recording, path, chunk_samples=opts.chunk_samples, **_reader_options(args))
-    blocks = _whole(_blocks_of_chunks(chunks), opts.variant)
-    first = next(blocks, None)
-    if first is None:
-        raise InputError(f"{path}: the recording has no samples")
-    est = _Estimator(opts)
-    est.start(first)
-    has_ref = first.reference is not None
-    outputs = _extra_outputs(args)
-    extra_cols = tuple(c for o in outputs for c in EXTRA_OUTPUTS[o][0])
-    with _progress(desc="run") as bar, \
-            cio.OrientationWriter(args.output, frame=est.frame, rate_hz=first.rate_hz,
-                                  error_columns=(ERROR_COLUMNS if has_ref else ()) + extra_cols) as writer:
-        for blk in itertools.chain([first], blocks):
-            quat, _, t = est.process(blk)
-            columns = {}
-            if has_ref:
-                columns.update(_errors_deg(quat, est.frame, blk.reference, blk.reference_frame))
-            for o in outputs:
-                names, fn = EXTRA_OUTPUTS[o]
-                columns.update(zip(names, np.asarray(fn(est.last), dtype=float).reshape(len(blk), -1).T))
-            writer.write(quat, t_s=t, errors=columns or None)
-            bar.update(len(blk))
-    cols = "time, quaternion, roll/pitch/yaw" + "".join(", " + c for c in (ERROR_COLUMNS if has_ref else ()) + extra_cols)
-    return est, est.summary(str(path), written=f"{args.output} ({cols})")
-
-
-_ORIENTATION_SUFFIXES = (".csv", ".parquet", ".pq", ".h5", ".hdf5")
-
-
-def _check_output_suffix(path):
-    if Path(path).suffix.lower() not in _ORIENTATION_SUFFIXES:
-        raise UsageError(f"-o {path}: an orientation file is written as .csv, .parquet or .h5/.hdf5 "
-                         f"(by its suffix)")
-
-
-def _same_file(a, b) -> bool:
-    try:
-        return Path(a).resolve() == Path(b).resolve()
-    except OSError:
-        return False
+def _estimate_of_input(path, args, *, need_reference: bool):
+    estimation = _estimation(args)            # usage errors first
+    return load_estimate(path, reading=_reading(args), estimation=estimation,
+                         reference=getattr(args, "reference", None), need_reference=need_reference,
+                         progress=_stderr_is_tty())
 
 
 def cmd_eval(args) -> int:
-    est = _load_estimate(args.estimate, args, need_reference=True)
-    ev = _evaluate(est, args.convergence_deg)
+    est = _estimate_of_input(args.estimate, args, need_reference=True)
+    ev = evaluate_estimate(est, convergence_deg=args.convergence_deg)
     if args.json:
         out = {"estimate": str(args.estimate), "reference": est.reference_name, "frame": est.reference_frame}
         out.update(ev.as_dict())
@@ -765,7 +298,7 @@ def _setup_matplotlib():
 
 def cmd_plot(args) -> int:
     _setup_matplotlib()
-    est = _load_estimate(args.input, args, need_reference=False)
+    est = _estimate_of_input(args.input, args, need_reference=False)
     from . import plotting
 
     outdir = Path(args.output_dir)
@@ -774,17 +307,16 @@ def cmd_plot(args) -> int:
     stem = Path(args.input).stem
     jobs = [("quaternions", lambda: plotting.plot_quaternions(est.t_s, quat, est.reference)),
             ("euler", lambda: plotting.plot_euler(est.t_s, quat, est.reference, frame=frame))]
-    if est.rec is not None:
-        jobs.append(("sensors", lambda: plotting.plot_sensors(est.rec)))
+    if est.recording is not None:
+        jobs.append(("sensors", lambda: plotting.plot_sensors(est.recording)))
     written = []
-    from tqdm import tqdm
-
-    for what, make in tqdm(jobs, desc="figures", unit="figure", file=sys.stderr, disable=not _stderr_is_tty(),
-                           delay=1.0, leave=False):
-        fig = make()
-        path = outdir / f"{stem}-{what}.{args.image_format}"
-        plotting.save_figure(fig, path)
-        written.append(path)
+    with _bar("figures", unit="figure", total=len(jobs)) as bar:
+        for what, make in jobs:
+            fig = make()
+            path = outdir / f"{stem}-{what}.{args.image_format}"
+            plotting.save_figure(fig, path)
+            written.append(path)
+            bar.update(1)
     for p in written:
         print(p)
     return EXIT_OK
@@ -792,16 +324,16 @@ def cmd_plot(args) -> int:
 
 def cmd_report(args) -> int:
     _setup_matplotlib()
-    est = _load_estimate(args.input, args, need_reference=False)
+    est = _estimate_of_input(args.input, args, need_reference=False)
     from .report import write_report
 
-    ev = _evaluate(est, args.convergence_deg) if est.reference is not None else None
+    ev = evaluate_estimate(est, convergence_deg=args.convergence_deg) if est.reference is not None else None
     quat, frame = est.in_reference_frame()
     title = args.title or f"coahrs — {est.name or Path(args.input).stem}"
     write_report(args.output, quat=quat, frame=frame, t_s=est.t_s, rate_hz=est.rate_hz,
-                 reference=est.reference, rec=est.rec, evaluation=ev, title=title, max_frames=args.max_frames)
-    if est.estimator is not None:
-        print(est.estimator.summary(str(args.input)))
+                 reference=est.reference, rec=est.recording, evaluation=ev, title=title, max_frames=args.max_frames)
+    if est.summary is not None:
+        print(est.summary.text())
     if ev is not None:
         print(ev.format_table())
     print(f"wrote {args.output}")
@@ -822,7 +354,7 @@ def cmd_bode(args) -> int:
         coahrs.Observer(None, **params)
         gains = coahrs.loop_gains(inclination_deg=float(inclination), with_mag=with_mag, **params)
     except (ValueError, TypeError) as exc:
-        raise UsageError(_one_line(exc)) from exc
+        raise UsageError(one_line(exc)) from exc
     axes = ("heading", "tilt 1", "tilt 2")
     fc = [float(v) for v in gains.crossover_linear_hz]      # K = k_lin·G: the Bode plot's f_c
     fc_in = [float(v) for v in gains.crossover_hz]          # (k_sat/rho + k_lin)·G, inside the layer
@@ -865,12 +397,13 @@ def cmd_calibrate_mag(args) -> int:
 
     if Path(args.output).suffix.lower() != ".json":
         raise UsageError(f"-o {args.output}: the calibration is written as .json")
-    path = _require_file(args.input)
+    reading = _reading(args)
+    path = require_file(args.input)
     if _same_file(path, args.output):
         raise UsageError(f"-o {args.output}: the output would replace the input")
-    chunks = _open_reader(cio.iter_recording, path, chunk_samples=DEFAULT_CHUNK, **_reader_options(args))
+    chunks = iter_input(path, reading, chunk_samples=DEFAULT_CHUNK)
     parts, unit = [], ""
-    with _progress(desc="read") as bar:
+    with _bar("read") as bar:
         for chunk in chunks:                  # only the magnetometer is kept: any file size
             if chunk.mag is None:
                 raise InputError(f"{path}: the recording has no magnetometer columns")
@@ -883,7 +416,7 @@ def cmd_calibrate_mag(args) -> int:
         cal = fit_mag_calibration(np.concatenate(parts), field_norm=args.field_norm,
                                   unit="" if unit == "unknown" else unit)
     except ValueError as exc:
-        raise InputError(f"{path}: {_one_line(exc)}") from exc
+        raise InputError(f"{path}: {one_line(exc)}") from exc
     cal.save(args.output)
     if args.json:
         print(json.dumps(json_safe(dict(input=str(path), output=str(args.output), **cal.as_dict())),
@@ -902,17 +435,18 @@ def cmd_demo(args) -> int:
     rec = cio.example_recording()
     outdir = Path(args.output_dir)
     outdir.mkdir(parents=True, exist_ok=True)
-    opts = _EstimationOptions(frame="ENU", params={}, initial_quat=None, use_mag=True, chunk_samples=DEFAULT_CHUNK)
-    est = _estimate_recording(rec, opts, desc="demo")
-    ev = _evaluate(est, 5.0)
+    estimation = EstimationOptions(frame="ENU")
     csv_path = outdir / "coahrs-demo-orientation.csv"
     html_path = outdir / "coahrs-demo-report.html"
-    with cio.OrientationWriter(csv_path, frame=est.frame, rate_hz=rec.rate_hz, error_columns=ERROR_COLUMNS) as w:
-        w.write(est.quat, t_s=est.t_s, errors=_errors_deg(est.quat, est.frame, rec.reference, est.reference_frame))
+    result = run_file(rec, csv_path, estimation=estimation, progress=_stderr_is_tty())
+    # The report needs the estimate in memory: the 60-s excerpt is estimated again (a fraction of
+    # a second), by the same engine, so the same bits as the file.
+    est = load_estimate(rec, estimation=estimation)
+    ev = evaluate_estimate(est, convergence_deg=5.0)
     write_report(html_path, quat=est.quat, frame=est.frame, t_s=est.t_s, rate_hz=rec.rate_hz,
                  reference=rec.reference, rec=rec, evaluation=ev,
                  title=f"coahrs demo — {rec.name} (BROAD excerpt)")
-    print(est.estimator.summary(f"example recording {rec.name}"))
+    print(replace(result.summary, source=f"example recording {rec.name}").text())
     print()
     print(f"Error against the optical reference ({est.reference_frame}; BROAD errors over the movement samples):")
     print(ev.format_table())
@@ -929,6 +463,7 @@ def cmd_tune(args) -> int:
 
     file_variant, start = _params_and_variant(args)
     variant = _resolve_variant(args, file_variant)
+    reading = _reading(args)
     folds = None if args.folds == "none" else args.folds
     space = None
     if args.tune:
@@ -942,13 +477,13 @@ def cmd_tune(args) -> int:
         tuning.validate(variant, space=space, start=start, objective=args.objective, folds=folds,
                         workers=args.workers, max_evals=args.max_evals)
     except ValueError as exc:
-        raise UsageError(_one_line(exc)) from exc
+        raise UsageError(one_line(exc)) from exc
     if folds and len(args.data) < 2:
         raise UsageError(f"--folds {folds} needs at least 2 recordings; give more DATA or --folds none")
-    paths = [str(_require_file(p)) for p in args.data]
+    paths = [str(require_file(p)) for p in args.data]
     if any(_same_file(p, args.output) for p in paths):
         raise UsageError(f"-o {args.output}: the output would replace an input")
-    with _progress(desc="tune", unit="run") as bar:
+    with _bar("tune", unit="run") as bar:
         def progress(done, total):
             bar.total = total
             bar.update(done - bar.n)
@@ -956,7 +491,7 @@ def cmd_tune(args) -> int:
         result = tuning.tune(paths, variant=variant, space=space, start=start, workers=args.workers,
                              max_evals=args.max_evals, scheduler=_scheduler(args),
                              folds=folds, objective=args.objective, progress=progress,
-                             read_options=_reader_options(args))
+                             read_options=reading.reader_kwargs())
     command = shlex.join(str(a) for a in getattr(args, "command_line", None) or [PROG, "tune", *paths])
     tuning.save_params(args.output, result.params, variant=variant, provenance=result.provenance(command))
     print(tuning.format_summary(result))
@@ -977,11 +512,18 @@ def _scheduler(args):
     return address
 
 
+
+
 def cmd_batch(args) -> int:
     from .batch import run_batch
 
     _scheduler(args)
-    return run_batch(args)
+    estimation, reading, outputs = _estimation(args), _reading(args), _outputs(args)
+    return run_batch(args.inputs, args.output_dir, reading=reading, estimation=estimation, outputs=outputs,
+                     output_format=args.output_format, workers=args.workers, scheduler=args.scheduler,
+                     summary_json=args.summary_json, force=args.force, keep_tree=args.keep_tree,
+                     command_line=getattr(args, "command_line", None), debug=bool(getattr(args, "debug", False)),
+                     spell=spell_option)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1008,10 +550,10 @@ Exit status: 0 success, 1 failed input, 2 usage error. --debug shows the traceba
 
 
 def _param_epilog() -> str:
-    from .observer import _PARAM_DOC
+    from .observer import PARAM_DOC
 
     lines = ["parameters (--set NAME=VALUE, or the keys of a --params JSON file):"]
-    for name, doc in _PARAM_DOC.items():
+    for name, doc in PARAM_DOC.items():
         lines.append(f"  {name:<20} {doc.replace('None', 'null')}")
     return "\n".join(lines)
 
@@ -1366,17 +908,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
+    print(f"{PROG}: warning: {one_line(message_of(message, spell_option))}", file=sys.stderr)
 
 
 def _error(msg) -> None:
-    print(f"{PROG}: error: {_one_line(msg)}", file=sys.stderr)
-
-
-def _os_message(exc: OSError) -> str:
-    if exc.filename is not None and exc.strerror:
-        return f"{exc.filename}: {exc.strerror.lower() if exc.strerror.istitle() else exc.strerror}"
-    return str(exc)
+    print(f"{PROG}: error: {one_line(msg)}", file=sys.stderr)
 
 
 def main(argv=None) -> int:
@@ -1388,10 +924,6 @@ def main(argv=None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     debug = bool(getattr(args, "debug", False))
-    try:
-        from .io import RecordingError
-    except ImportError:                       # pragma: no cover - io without the reader API
-        RecordingError = ValueError
     with warnings.catch_warnings():
         if not debug:
             warnings.showwarning = _show_warning
@@ -1404,26 +936,13 @@ def main(argv=None) -> int:
             return 130
         except Exception as exc:
             error = exc
-        status, msg = _classify(error, RecordingError)
+        status, msg = classify(error, spell_option)
         if debug:
             traceback.print_exception(type(error), error, error.__traceback__)
-        elif status == EXIT_FAILED and msg.startswith("internal error"):
+        elif status == EXIT_INPUT and msg.startswith("internal error"):
             msg += " (run with --debug for the traceback)"
         _error(msg)
         return status
-
-
-def _classify(exc, recording_error):
-    """``(exit status, message)`` of an exception."""
-    if isinstance(exc, UsageError):
-        return EXIT_USAGE, str(exc)
-    if isinstance(exc, (InputError, recording_error)):
-        return EXIT_FAILED, str(exc)
-    if isinstance(exc, OSError):
-        return EXIT_FAILED, _os_message(exc)
-    if isinstance(exc, ValueError):            # the library rejects the data
-        return EXIT_FAILED, str(exc)
-    return EXIT_FAILED, f"internal error: {type(exc).__name__}: {exc}"
 
 
 if __name__ == "__main__":                    # pragma: no cover

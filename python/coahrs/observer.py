@@ -18,7 +18,7 @@ import numpy as np
 from . import _core
 
 __all__ = ["estimate", "estimate_many", "Observer", "Estimate", "default_params", "time_steps", "VARIANTS", "FRAMES",
-           "DTYPES"]
+           "DTYPES", "PARAM_DOC"]
 
 #: ``paper``: the observer of Fourati et al. 2014 as published. ``extended``: the same structure
 #: with gyro-bias estimation, accelerometer filtering and magnetic-disturbance rejection (causal,
@@ -33,7 +33,8 @@ DTYPES = ("float64", "float32")
 
 
 def _precision(dtype):
-    """``(numpy dtype, core module)`` for a ``dtype`` argument (ValueError naming it otherwise)."""
+    """``(numpy dtype, the core's Observer class)`` for a ``dtype`` argument (ValueError naming it
+    otherwise)."""
     try:
         dt = np.dtype(dtype)
     except TypeError:
@@ -41,16 +42,18 @@ def _precision(dtype):
     if dt is None or dt.name not in DTYPES or dtype is None:
         raise ValueError(f"dtype must be numpy.float64 or numpy.float32 (or their names), got {dtype!r}")
     if dt.name == "float64":
-        return dt, _core
+        return dt, _core.Observer
     try:
-        from . import _core_f
+        # The single-precision build is a module of its own (built from the same _core.cpp).
+        from ._core_f import Observer as single_precision_observer
     except ImportError as exc:  # a build from an older CMakeLists.txt
         raise RuntimeError("dtype=float32 needs coahrs._core_f, the single-precision build of the core, "
                            "which this installation lacks (reinstall coahrs)") from exc
-    return dt, _core_f
+    return dt, single_precision_observer
 
-# User-facing parameter names (units in the name where they have one) and what they mean.
-_PARAM_DOC = {
+#: User-facing parameter names (units in the name where they have one) -> what they mean, with
+#: the variants that take them in brackets where not every variant does (the CLI's help lists them).
+PARAM_DOC = {
     "k_sat": "switching gains k1..k3 of eq. 11 (1/s), scalar or 3 values",
     "k_lin": "linear gains k4..k6 of eq. 11 (1/s), scalar or 3 values",
     "boundary_layer": "boundary layer rho of eq. 13 (dimensionless)",
@@ -119,12 +122,12 @@ _COMMON = {
                  "initialised again from acc/mag; 0 = no limit"),
 }
 for _name, (_c, _f, _k, _doc) in _EXTENDED.items():
-    _PARAM_DOC[_name] = _doc + " [extended, offline]"
+    PARAM_DOC[_name] = _doc + " [extended, offline]"
 for _name, (_c, _f, _k, _doc) in _COMMON.items():
-    _PARAM_DOC[_name] = _doc
-_PARAM_DOC["k_sat"] += " [paper]"
-_PARAM_DOC["k_lin"] += " [paper]"
-_PARAM_DOC["mag_weight"] += " [paper]"
+    PARAM_DOC[_name] = _doc
+PARAM_DOC["k_sat"] += " [paper]"
+PARAM_DOC["k_lin"] += " [paper]"
+PARAM_DOC["mag_weight"] += " [paper]"
 #: Paper-only parameters: the extended variant takes its gains per error component instead
 #: (k_*_incl, k_*_head) and has no joint acc/mag LMA, so no magnetometer weight.
 _PAPER_ONLY = ("k_sat", "k_lin", "mag_weight")
@@ -208,9 +211,9 @@ def _core_params(frame: str, params: dict, variant: str = "paper") -> dict:
     """Translate user-facing parameters into the C ``CoahrsParams`` fields, validating them."""
     if frame not in FRAMES:
         raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
-    unknown = sorted(set(params) - set(_PARAM_DOC))
+    unknown = sorted(set(params) - set(PARAM_DOC))
     if unknown:
-        known = ", ".join(sorted(_PARAM_DOC))
+        known = ", ".join(sorted(PARAM_DOC))
         raise ValueError(f"unknown parameter {unknown[0]!r}; the parameters are: {known}")
     if variant == "paper":
         extended = sorted(set(params) & set(_EXTENDED))
@@ -388,7 +391,7 @@ class Observer:
     def __init__(self, rate_hz=None, *, frame: str = "NED", variant: str = "paper", initial_quat=None,
                  dtype=np.float64, **params):
         _check_variant(variant)
-        self._dtype, core = _precision(dtype)
+        self._dtype, core_observer = _precision(dtype)
         if variant == "offline":
             raise ValueError("variant='offline' uses future samples and needs the whole recording: "
                              "use coahrs.estimate(..., variant='offline'); the streaming Observer runs "
@@ -398,7 +401,7 @@ class Observer:
         self._frame = frame
         self._variant = variant
         self._user_params = dict(params)
-        self._core = core.Observer(_core_params(frame, params, variant))
+        self._core = core_observer(_core_params(frame, params, variant))
         self._bias = None
         self._initial_quat = _quat0(initial_quat)
         self._core.reset(self._initial_quat)
