@@ -127,3 +127,30 @@ def test_a_failed_run_leaves_no_output(tmp_path, short):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv"]
     with pytest.raises(errors.UsageError, match="would replace the input"):
         coahrs.run_file(bad, bad)
+
+
+def test_every_flag_is_a_fault_or_a_normal_state():
+    names = [n[len("FLAG_"):] for n in coahrs.__all__ if n.startswith("FLAG_")]
+    assert sorted(pipeline.FAULT_FLAGS + pipeline.STATE_FLAGS) == sorted(names)
+    assert not set(pipeline.FAULT_FLAGS) & set(pipeline.STATE_FLAGS)
+
+
+def test_summary_lists_faults_apart_from_normal_states(tmp_path):
+    clean = coahrs.run_file(example_recording(), tmp_path / "clean.csv", estimation=EstimationOptions(variant="paper"))
+    words = " ".join(clean.text.split())
+    assert clean.summary.faults == {} and "faults: none;" in words
+    assert clean.summary.states["SATURATED"] > 0.9 * clean.summary.samples      # the sliding mode at work
+    assert "normal states: INITIALISED 1 (0.0%), SATURATED" in words
+    rec = example_recording().slice(0, 2000)
+    rec.gyr = rec.gyr.copy()
+    rec.gyr[100] = np.nan                                                       # a bad gyroscope sample
+    rec.gyr[200:210] = 40.0                                                     # the gyroscope at its range
+    bad = coahrs.run_file(rec, tmp_path / "bad.csv",
+                          estimation=EstimationOptions(variant="paper", params={"gyr_range_dps": 2000.0}))
+    assert bad.summary.faults["BAD_GYR"] == 1 and bad.summary.faults["GYR_SATURATED"] == 10
+    faults = " ".join(bad.text.split()).split("faults: ")[1].split(";")[0]
+    assert faults.startswith("BAD_GYR 1 (0.1%)") and "GYR_SATURATED 10 (0.5%)" in faults
+    assert "SATURATED" not in faults.replace("GYR_SATURATED", "")
+    # without a magnetometer, NO_MAG is the mode chosen, not a fault
+    no_mag = coahrs.run_file(example_recording(), tmp_path / "6d.csv", estimation=EstimationOptions(use_mag=False))
+    assert "NO_MAG" not in no_mag.summary.faults and "without magnetometer" in " ".join(no_mag.text.split())

@@ -36,7 +36,7 @@ from .errors import InputError, UsageError, one_line
 __all__ = ["ReadOptions", "EstimationOptions", "OutputOptions", "RunSummary", "RunResult", "LoadedEstimate",
            "run_file", "load_estimate", "evaluate_estimate", "read_input", "iter_input", "require_file",
            "is_orientation_file",
-           "EXTRA_OUTPUTS", "ERROR_COLUMNS", "ORIENTATION_SUFFIXES",
+           "EXTRA_OUTPUTS", "ERROR_COLUMNS", "ORIENTATION_SUFFIXES", "FAULT_FLAGS", "STATE_FLAGS",
            "DEFAULT_CHUNK_SAMPLES"]
 
 #: Error columns written where the recording has a reference (BROAD definitions).
@@ -46,6 +46,15 @@ INPUT_FORMATS = ("auto", "csv", "xsens", "broad", "parquet", "npz")
 #: Suffixes of the orientation files :func:`run_file` writes (the format follows the suffix).
 ORIENTATION_SUFFIXES = (".csv", ".parquet", ".pq", ".h5", ".hdf5")
 DEFAULT_CHUNK_SAMPLES = 1_000_000
+
+#: Flag bits (``coahrs.FLAG_<NAME>``) that say something is wrong with the data: missing or
+#: unusable samples, a saturated sensor, a gap or a bad time step.
+FAULT_FLAGS = ("NO_ACC", "NO_MAG", "BAD_GYR", "BAD_DT", "GYR_SATURATED", "GAP", "UNINITIALISED")
+#: Flag bits of the observer's normal operation: (re)initialisation, the sliding-mode term
+#: inside its saturation, rest, a disturbance rejected, a new field adopted, the heading set.
+STATE_FLAGS = ("INITIALISED", "SATURATED", "REST", "ACC_DISTURBED", "MAG_DISTURBED", "MAG_NEW_FIELD",
+               "HEADING_SET")
+
 
 def _dba(est, kind):
     from . import motion
@@ -587,8 +596,23 @@ class RunSummary:
     mag_calibrated: bool
     flag_counts: dict
 
+    def _counted(self, names) -> dict:
+        return {n: self.flag_counts[n] for n in self.flag_counts if n in names and self.flag_counts[n]}
+
+    @property
+    def faults(self) -> dict:
+        """``{name: samples}`` of the fault flags (:data:`FAULT_FLAGS`) raised at least once; NO_MAG
+        only where the magnetometer was used (without one it is the mode chosen, not a fault)."""
+        names = [n for n in FAULT_FLAGS if self.with_mag or n != "NO_MAG"]
+        return self._counted(names)
+
+    @property
+    def states(self) -> dict:
+        """``{name: samples}`` of the normal-operation flags (:data:`STATE_FLAGS`) raised at least once."""
+        return self._counted(STATE_FLAGS)
+
     def text(self, written: str | None = None) -> str:
-        """One paragraph: samples, duration, rate, gaps, flags, what was written."""
+        """One paragraph: samples, duration, rate, gaps, faults, normal states, what was written."""
         parts = [f"{self.source}: {self.samples} samples, {self.duration_s:.2f} s at {self.rate_hz:.6g} Hz "
                  f"(time steps from the {'timestamps' if self.timestamps else 'sampling rate'})"]
         if self.gaps:
@@ -600,9 +624,12 @@ class RunSummary:
         calibrated = "calibrated " if self.mag_calibrated else ""
         parts.append(f"estimated in {self.frame}, {'with ' + calibrated if self.with_mag else 'without '}magnetometer")
 
-        flagged = [f"{name} {count} ({100.0 * count / max(self.samples, 1):.1f}%)"
-                   for name, count in self.flag_counts.items() if count]
-        parts.append("flags: " + (", ".join(flagged) if flagged else "none"))
+        def listed(counts):
+            return ", ".join(f"{name} {count} ({100.0 * count / max(self.samples, 1):.1f}%)"
+                             for name, count in counts.items()) or "none"
+
+        parts.append("faults: " + listed(self.faults))
+        parts.append("normal states: " + listed(self.states))
         text = "; ".join(parts) + "."
         if written:
             text += f" Wrote {written}."
