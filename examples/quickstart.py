@@ -3,9 +3,10 @@
 
     python examples/quickstart.py [-o orientation.csv]
 
-Runs the complementary observer (paper mode, default parameters) on the 60-s excerpt of BROAD
-trial 07 that ships with coahrs (Laidig et al. 2021, CC-BY-4.0), prints the BROAD error table
-against the optical reference, and writes time, quaternion and roll/pitch/yaw to a CSV file.
+Runs the complementary observer (the extended variant, the default; default parameters) on the
+60-s excerpt of BROAD trial 07 that ships with coahrs (Laidig et al. 2021, CC-BY-4.0), prints the
+BROAD error table against the optical reference, and writes time, quaternion and roll/pitch/yaw
+to a CSV file.
 """
 
 import argparse

@@ -34,7 +34,7 @@ CPLX3 = GYR + 1j
 
 
 def est(**kw):
-    args = dict(gyr=GYR, acc=ACC, mag=MAG, rate_hz=100.0)
+    args = dict(gyr=GYR, acc=ACC, mag=MAG, rate_hz=100.0, variant="paper")
     args.update(kw)
     return lambda: coahrs.estimate(args.pop("gyr"), args.pop("acc"), args.pop("mag"), **args)
 
@@ -44,12 +44,12 @@ def est_ext(**kw):
 
 
 def obs(**kw):
-    return lambda: coahrs.Observer(**{"rate_hz": 100.0, **kw})
+    return lambda: coahrs.Observer(**{"rate_hz": 100.0, "variant": "paper", **kw})
 
 
 def upd(*args, **kw):
     def call():
-        o = coahrs.Observer(100.0)
+        o = coahrs.Observer(100.0, variant="paper")
         a = {"gyr": GYR[0], "acc": ACC[0], "mag": MAG[0]}
         a.update(zip(("gyr", "acc", "mag"), args))
         a.update(kw)
@@ -61,7 +61,7 @@ def proc(**kw):
     def call():
         a = {"gyr": GYR, "acc": ACC, "mag": MAG}
         a.update(kw)
-        return coahrs.Observer(100.0).process(**a)
+        return coahrs.Observer(100.0, variant="paper").process(**a)
     return call
 
 
@@ -165,7 +165,7 @@ CASES = [
     ("update-mag-text", upd(GYR[0], ACC[0], "abc"), ["mag", "'abc'"]),
     ("update-gyr-strings", upd(["a", "b", "c"]), ["gyr", "'a'"]),
     ("update-dt-text", upd(dt_s="x"), ["dt_s", "'x'"]),
-    ("update-no-rate-no-dt", lambda: coahrs.Observer().update(GYR[0], ACC[0]), ["dt_s", "rate_hz"]),
+    ("update-no-rate-no-dt", lambda: coahrs.Observer(variant="paper").update(GYR[0], ACC[0]), ["dt_s", "rate_hz"]),
     ("process-gyr-n2", proc(gyr=GYR[:, :2]), ["gyr", "(20, 2)"]),
     ("process-acc-short", proc(acc=ACC[:-1]), ["acc", "19", "20"]),
     ("process-gyr-complex", proc(gyr=CPLX3), ["gyr", "complex"]),
@@ -233,7 +233,7 @@ def test_bad_argument_raises_value_error_naming_it(call, tokens):
 def test_mag_calibration_of_the_wrong_kind_is_a_documented_type_error():
     # as_calibration documents TypeError for a value that is neither a calibration, a path nor a dict.
     with pytest.raises(TypeError, match="mag_calibration must be a MagCalibration.*got int"):
-        coahrs.estimate(GYR, ACC, MAG, rate_hz=100.0, mag_calibration=5)
+        coahrs.estimate(GYR, ACC, MAG, rate_hz=100.0, mag_calibration=5, variant="paper")
 
 
 @pytest.mark.parametrize("variant", ["paper", "extended", "offline"])
@@ -245,8 +245,8 @@ def test_empty_input_gives_an_empty_result(variant):
 
 def test_numeric_strings_and_integers_are_converted():
     # Arrays of numbers in another dtype (ints, float32, numeric strings) are converted, not rejected.
-    ref = coahrs.estimate(GYR, ACC, MAG, rate_hz=100.0)
+    ref = coahrs.estimate(GYR, ACC, MAG, rate_hz=100.0, variant="paper")
     for g in (GYR.astype(np.float32).astype(np.float64), GYR.astype(str)):
-        q = coahrs.estimate(g, ACC, MAG, rate_hz=100)
+        q = coahrs.estimate(g, ACC, MAG, rate_hz=100, variant="paper")
         assert q.shape == (N, 4) and np.all(np.isfinite(q))
-    np.testing.assert_allclose(coahrs.estimate(GYR.astype(str), ACC, MAG, rate_hz=100.0), ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(coahrs.estimate(GYR.astype(str), ACC, MAG, rate_hz=100.0, variant="paper"), ref, rtol=0, atol=1e-12)

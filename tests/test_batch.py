@@ -313,7 +313,8 @@ def test_batch_usage_errors(data, tmp_path):
     (twin / "robot.npz").write_bytes(data["robot"].read_bytes())
     r = coahrs("batch", data["robot"], twin / "robot.npz", "-o", tmp_path / "out", expect=2)
     assert "would both write" in r.stderr and "--keep-tree" in r.stderr
-    r = coahrs("batch", data["robot"], "-o", tmp_path / "out", "--set", "k_lin=-1", expect=2)
+    r = coahrs("batch", data["robot"], "-o", tmp_path / "out", "--variant", "paper", "--set", "k_lin=-1",
+               expect=2)
     assert "k_lin" in r.stderr
     assert not (tmp_path / "out").exists()
 
@@ -325,13 +326,13 @@ def test_batch_usage_errors(data, tmp_path):
 
 def test_tune_on_a_cluster(cluster, data, tmp_path):
     paths = [str(data["robot"]), str(data["human"])]
-    kw = dict(max_evals=8, folds=None, start={"k_lin": 2.0})
+    kw = dict(max_evals=8, folds=None, start={"k_lin": 2.0}, variant="paper")
     here = tuning.tune(paths, **kw)
     there = tuning.tune(paths, scheduler=cluster.address, **kw)
     assert there.params == here.params and there.per_recording == here.per_recording
     recs = [_sim("robot", 0), _sim("human", 1, "ENU")]       # Recordings, sent to the workers once
     assert tuning.tune(recs, scheduler=cluster.address, **kw).params == here.params
     coahrs("tune", *paths, "--scheduler", cluster.address, "--max-evals", "8", "--folds", "none",
-           "--set", "k_lin=2.0", "-o", tmp_path / "tuned.json")
+           "--variant", "paper", "--set", "k_lin=2.0", "-o", tmp_path / "tuned.json")
     doc = json.loads((tmp_path / "tuned.json").read_text())
     assert doc["params"] == json.loads(json.dumps(here.params))

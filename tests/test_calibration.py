@@ -408,11 +408,12 @@ def test_cli_calibrate_and_run(distorted_file, tmp_path, capsys):
     assert summary["quality"]["rms_after_pct"] < 0.5 and summary["quality"]["coverage"] > 0.7
 
     raw_out, cal_out, chunked_out = tmp_path / "raw.csv", tmp_path / "cal.csv", tmp_path / "chunked.csv"
-    assert run_cli(capsys, "run", distorted_file, "-o", raw_out)[0] == 0
-    code, out, err = run_cli(capsys, "run", distorted_file, "--mag-calibration", cal_path, "-o", cal_out)
+    assert run_cli(capsys, "run", distorted_file, "--variant", "paper", "-o", raw_out)[0] == 0
+    code, out, err = run_cli(capsys, "run", distorted_file, "--variant", "paper", "--mag-calibration", cal_path,
+                               "-o", cal_out)
     assert code == 0, err
     assert "with calibrated magnetometer" in " ".join(out.split())
-    assert run_cli(capsys, "run", distorted_file, "--mag-calibration", cal_path, "--chunk-samples", 777,
+    assert run_cli(capsys, "run", distorted_file, "--variant", "paper", "--mag-calibration", cal_path, "--chunk-samples", 777,
                    "-o", chunked_out)[0] == 0
     # Calibrating each chunk is calibrating the whole: the same result to the last bit.
     assert np.array_equal(read_orientation(cal_out)["quat"], read_orientation(chunked_out)["quat"])
@@ -420,7 +421,7 @@ def test_cli_calibrate_and_run(distorted_file, tmp_path, capsys):
     # Observed (seed 5): heading RMSE 14.2° with the distorted magnetometer, 1.2° calibrated.
     assert cal_err < 0.25 * raw_err and cal_err < 2.0, (raw_err, cal_err)
 
-    code, out, err = run_cli(capsys, "eval", distorted_file, "--mag-calibration", cal_path, "--json")
+    code, out, err = run_cli(capsys, "eval", distorted_file, "--variant", "paper", "--mag-calibration", cal_path, "--json")
     assert code == 0, err
     assert json.loads(out)["heading_rmse_deg"] == pytest.approx(cal_err, rel=1e-3)    # eval calibrates too
 
@@ -487,7 +488,7 @@ def test_broad_trial33_attached_magnet():
     assert cal.radius == pytest.approx(undisturbed, rel=0.03)       # the magnet adds a constant field
     head = {}
     for name, mag in (("raw", seg.mag), ("calibrated", cal.apply(seg.mag))):
-        q = coahrs.estimate(seg.gyr, seg.acc, mag, rate_hz=seg.rate_hz, frame=seg.reference_frame)
+        q = coahrs.estimate(seg.gyr, seg.acc, mag, rate_hz=seg.rate_hz, frame=seg.reference_frame, variant="paper")
         head[name] = coahrs.error_summary(q, seg.reference, seg.mask).heading
     assert head["calibrated"] < 0.5 * head["raw"], head
     with pytest.warns(CalibrationWarning) as caught:

@@ -73,8 +73,9 @@ def error_lines(r):
     return [line for line in r.stderr.splitlines() if line.strip()]
 
 
-def estimate_of(rec, **kw):
-    return coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame=rec.reference_frame, **kw)
+def estimate_of(rec, variant="paper", **kw):
+    return coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame=rec.reference_frame, variant=variant,
+                           **kw)
 
 
 def assert_same_file_data(a, b):
@@ -136,7 +137,8 @@ def slow(tmp_path_factory, example, short_npz):
     }
     if TRIAL.is_file():
         jobs["broad plot"] = Launched("plot", TRIAL, "-o", d / "broad-figs")
-        jobs["broad report"] = Launched("report", TRIAL, "-o", d / "report.html", "--title", "Trial 35 check")
+        jobs["broad report"] = Launched("report", TRIAL, "-o", d / "report.html", "--title", "Trial 35 check",
+                                        "--variant", "paper")
     yield d, jobs
     for job in jobs.values():
         job.stop()
@@ -167,11 +169,11 @@ def test_help_lists_commands_and_examples():
 
 def test_run_example_equals_estimate_and_chunked_equals_one_pass(tmp_path, example):
     one = tmp_path / "one.h5"
-    r = cli("run", EXAMPLE, "-o", one)
+    r = cli("run", EXAMPLE, "-o", one, "--variant", "paper")
     out = words(r.stdout)
     assert f"{len(example)} samples" in out and "no gaps" in out and "SATURATED" in out
-    cli("run", EXAMPLE, "-o", tmp_path / "chunked.parquet", "--chunk-samples", 1000)
-    cli("run", EXAMPLE, "-o", tmp_path / "one.csv")
+    cli("run", EXAMPLE, "-o", tmp_path / "chunked.parquet", "--chunk-samples", 1000, "--variant", "paper")
+    cli("run", EXAMPLE, "-o", tmp_path / "one.csv", "--variant", "paper")
     a = read_orientation(one)
     assert_same_file_data(a, read_orientation(tmp_path / "chunked.parquet"))
     assert a["frame"] == "ENU"                                       # the reference's frame by default
@@ -199,15 +201,15 @@ def test_run_uses_timestamps_reports_gaps_and_chunks_exactly(tmp_path, example):
     data = np.column_stack([t, example.gyr[:n], example.acc[:n], example.mag[:n]])
     np.savetxt(path, data, delimiter=",", fmt="%.17g",
                header="time_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z", comments="")
-    r = cli("run", path, "-o", tmp_path / "one.parquet", "--frame", "enu")
+    r = cli("run", path, "-o", tmp_path / "one.parquet", "--frame", "enu", "--variant", "paper")
     out = words(r.stdout)
     assert "time steps from the timestamps" in out
     assert "1 gap " in out and "sample 1800" in out
-    cli("run", path, "-o", tmp_path / "chunked.parquet", "--frame", "ENU", "--chunk-samples", 1000)
+    cli("run", path, "-o", tmp_path / "chunked.parquet", "--frame", "ENU", "--chunk-samples", 1000, "--variant", "paper")
     a = read_orientation(tmp_path / "one.parquet")
     assert_same_file_data(a, read_orientation(tmp_path / "chunked.parquet"))
     rec = read_recording(path)
-    want = coahrs.estimate(rec.gyr, rec.acc, rec.mag, timestamps_s=rec.t_s, frame="ENU")
+    want = coahrs.estimate(rec.gyr, rec.acc, rec.mag, timestamps_s=rec.t_s, frame="ENU", variant="paper")
     np.testing.assert_array_equal(a["quat"], want)
     np.testing.assert_array_equal(a["time_s"], rec.t_s)
     assert not any(k.startswith("err_") for k in a)                   # no reference: no error columns
@@ -230,7 +232,7 @@ def test_run_offline_with_timestamps_equals_estimate_in_any_chunking(tmp_path, e
 
 
 def test_eval_example_json_equals_evaluation(example):
-    r = cli("eval", EXAMPLE, "--json", "--convergence-deg", 3)
+    r = cli("eval", EXAMPLE, "--json", "--convergence-deg", 3, "--variant", "paper")
     got = json.loads(r.stdout)
     ev = evaluate(estimate_of(example), example.reference, mask=example.mask,
                   t_s=np.arange(len(example)) / example.rate_hz, convergence_deg=3.0).as_dict()
@@ -245,7 +247,7 @@ def test_eval_example_json_equals_evaluation(example):
 def test_demo_writes_report_and_orientation_and_prints_table(slow, example):
     d, jobs = slow
     r = jobs["demo"].result()
-    s = coahrs.error_summary(estimate_of(example), example.reference, example.mask)
+    s = coahrs.error_summary(estimate_of(example, variant="extended"), example.reference, example.mask)
     assert re.search(rf"total RMSE\s+{s.total:.3f} deg", r.stdout), r.stdout
     assert re.search(rf"heading RMSE\s+{s.heading:.3f} deg", r.stdout)
     assert re.search(rf"inclination RMSE\s+{s.inclination:.3f} deg", r.stdout)
@@ -255,7 +257,7 @@ def test_demo_writes_report_and_orientation_and_prints_table(slow, example):
     assert_self_contained_html(html)
     o = read_orientation(csv)
     assert o["frame"] == "ENU" and all(k in o for k in ERR)
-    np.testing.assert_array_max_ulp(o["quat"], estimate_of(example), maxulp=1)
+    np.testing.assert_array_max_ulp(o["quat"], estimate_of(example, variant="extended"), maxulp=1)
 
 
 def test_plot_orientation_file_against_reference(slow):
@@ -318,7 +320,7 @@ def test_corrupt_csv_is_exit_1_with_line_and_column(tmp_path, example):
 def test_usage_errors_are_exit_2(tmp_path):
     r = cli("run", EXAMPLE, "-o", tmp_path / "o.csv", "--set", "k_foo=1", expect=2)
     assert error_lines(r) == [error_lines(r)[0]] and "k_foo" in r.stderr and "Traceback" not in r.stderr
-    r = cli("eval", EXAMPLE, "--set", "k_lin=-1", expect=2)
+    r = cli("eval", EXAMPLE, "--variant", "paper", "--set", "k_lin=-1", expect=2)
     assert "k_lin" in r.stderr and "Traceback" not in r.stderr
     cli("run", EXAMPLE, "-o", tmp_path / "o.csv", "--format", "matlab", expect=2)
     assert not (tmp_path / "o.csv").exists()
@@ -360,7 +362,7 @@ def broad_rec():
 @pytest.fixture(scope="module")
 def broad_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("broad") / "trial.parquet"
-    r = cli("run", TRIAL, "-o", out)
+    r = cli("run", TRIAL, "-o", out, "--variant", "paper")
     return out, r
 
 
@@ -380,7 +382,7 @@ def test_broad_run_equals_estimate(broad_run, broad_rec):
     out, r = broad_run
     assert f"{len(broad_rec)} samples" in words(r.stdout) and "estimated in ENU" in words(r.stdout)
     o = read_orientation(out)
-    q = coahrs.estimate(broad_rec.gyr, broad_rec.acc, broad_rec.mag, rate_hz=broad_rec.rate_hz, frame="ENU")
+    q = coahrs.estimate(broad_rec.gyr, broad_rec.acc, broad_rec.mag, rate_hz=broad_rec.rate_hz, frame="ENU", variant="paper")
     np.testing.assert_array_equal(o["quat"], q)
     has_ref = np.all(np.isfinite(broad_rec.reference), axis=1)
     assert not has_ref.all()                                         # the trial has occlusions
@@ -390,7 +392,7 @@ def test_broad_run_equals_estimate(broad_run, broad_rec):
 
 @needs_broad
 def test_broad_eval_equals_bench(broad_run, bench_numbers):
-    r = cli("eval", TRIAL, "--json")
+    r = cli("eval", TRIAL, "--json", "--variant", "paper")
     got = json.loads(r.stdout)
     assert (got["total_rmse_deg"], got["heading_rmse_deg"], got["inclination_rmse_deg"]) == \
         (bench_numbers["total"], bench_numbers["heading"], bench_numbers["inclination"])
@@ -400,7 +402,7 @@ def test_broad_eval_equals_bench(broad_run, bench_numbers):
     assert again["reference"] == str(TRIAL)
     for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg", "euler_rmse_deg", "n_samples"):
         assert again[k] == got[k], k
-    r = cli("eval", TRIAL)
+    r = cli("eval", TRIAL, "--variant", "paper")
     for label, key in (("total", "total"), ("heading", "heading"), ("inclination", "inclination")):
         assert re.search(rf"^{label} RMSE\s+{bench_numbers[key]:.3f} deg$", r.stdout, re.M), (label, r.stdout)
     assert re.search(r"^convergence \(< 5 deg\)\s+", r.stdout, re.M)

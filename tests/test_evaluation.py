@@ -12,7 +12,7 @@ from coahrs.quaternion import quat_from_rotvec, quat_mul, quat_normalize
 
 def test_broad_numbers_are_the_metrics_numbers():
     rec = example_recording()
-    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU")
+    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU", variant="paper")
     ev = evaluate(q, rec.reference, mask=rec.mask, rate_hz=rec.rate_hz)
     s = error_summary(q, rec.reference, rec.mask)
     assert (ev.total_rmse_deg, ev.heading_rmse_deg, ev.inclination_rmse_deg) == (s.total, s.heading, s.inclination)

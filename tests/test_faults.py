@@ -243,8 +243,8 @@ def test_non_finite_gyro_holds_the_attitude_and_corrections_go_on():
         g_bad, g_zero = r.gyr.copy(), r.gyr.copy()
         g_bad[1000:1050, 1] = value
         g_zero[1000:1050] = 0.0
-        q_bad, f = coahrs.estimate(g_bad, r.acc, r.mag, rate_hz=RATE, return_flags=True)
-        q_zero = coahrs.estimate(g_zero, r.acc, r.mag, rate_hz=RATE)
+        q_bad, f = coahrs.estimate(g_bad, r.acc, r.mag, rate_hz=RATE, return_flags=True, variant="paper")
+        q_zero = coahrs.estimate(g_zero, r.acc, r.mag, rate_hz=RATE, variant="paper")
         np.testing.assert_array_equal(q_bad, q_zero)
         assert np.all(bits(f[1000:1050], coahrs.FLAG_BAD_GYR))
         # The corrections still act: the attitude moves on the faulty samples.
@@ -252,7 +252,7 @@ def test_non_finite_gyro_holds_the_attitude_and_corrections_go_on():
     # A finite rate whose angle ω·dt is representable is used, however absurd (no flag).
     g = r.gyr.copy()
     g[1000, 0] = 1e150
-    q, f = coahrs.estimate(g, r.acc, r.mag, rate_hz=RATE, return_flags=True)
+    q, f = coahrs.estimate(g, r.acc, r.mag, rate_hz=RATE, return_flags=True, variant="paper")
     assert not bits(f[1000], coahrs.FLAG_BAD_GYR)
     assert_unit(q, np.float64)
 
@@ -358,7 +358,7 @@ def test_paper_slower_magnetometer_gives_nearly_the_full_rate_accuracy(k):
     for kind in KINDS:
         for seed in SEEDS:
             r = recording(kind, seed, "NED", REC_DUR_S)
-            q = coahrs.estimate(r.gyr, r.acc, slow_mag(r.mag, k), rate_hz=RATE)
+            q = coahrs.estimate(r.gyr, r.acc, slow_mag(r.mag, k), rate_hz=RATE, variant="paper")
             rms = np.sqrt(np.mean(errors_deg(q, r)[2][w:] ** 2))
             rms_full = np.sqrt(np.mean(clean_errors(kind, seed, "NED", REC_DUR_S, "paper")[2][w:] ** 2))
             worst = max(worst, rms - rms_full)
@@ -448,7 +448,7 @@ def test_non_finite_or_non_positive_dt_leaves_the_state_untouched(variant, dtype
     t = r.t_s.copy()
     t[10] = np.nan
     with pytest.raises(ValueError, match="timestamps_s"):
-        coahrs.estimate(r.gyr, r.acc, r.mag, timestamps_s=t)
+        coahrs.estimate(r.gyr, r.acc, r.mag, timestamps_s=t, variant="paper")
 
 
 def vectors_only(acc, mag, frame):
@@ -673,7 +673,7 @@ def test_paper_long_accelerometer_outage_does_not_overshoot():
         r = recording("random", seed, "NED", REC_DUR_S)
         a = r.acc.copy()
         a[1500:2500] = np.nan
-        e = errors_deg(coahrs.estimate(r.gyr, a, r.mag, rate_hz=RATE), r)[2]
+        e = errors_deg(coahrs.estimate(r.gyr, a, r.mag, rate_hz=RATE, variant="paper"), r)[2]
         worst = max(worst, e[2500] - e[2499])
     assert worst <= 0.0, worst
 

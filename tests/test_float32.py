@@ -65,22 +65,22 @@ def test_output_dtypes_are_documented_ones(recordings):
     r = recordings[0]
     est = coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=RATE, variant="extended", dtype="float32", full_output=True)
     assert est.quat.dtype == np.float32 and est.gyr_bias.dtype == np.float32 and est.flags.dtype == np.uint32
-    q, f = coahrs.estimate(r.gyr, r.acc, None, rate_hz=RATE, dtype=np.dtype("float32"), return_flags=True)
+    q, f = coahrs.estimate(r.gyr, r.acc, None, rate_hz=RATE, dtype=np.dtype("float32"), return_flags=True, variant="paper")
     assert q.dtype == np.float32 and f.dtype == np.uint32
     # Inputs of any dtype are rounded to float32 first: float32 input gives the same result.
-    q_in32 = coahrs.estimate(r.gyr.astype(np.float32), r.acc.astype(np.float32), None, rate_hz=RATE, dtype=np.float32)
+    q_in32 = coahrs.estimate(r.gyr.astype(np.float32), r.acc.astype(np.float32), None, rate_hz=RATE, dtype=np.float32, variant="paper")
     np.testing.assert_array_equal(q, q_in32)
     # The default stays float64.
-    assert coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=RATE).dtype == np.float64
+    assert coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=RATE, variant="paper").dtype == np.float64
 
 
 @pytest.mark.parametrize("bad", [np.float16, "double64", None, int, np.complex64, "f2", "float128"])
 def test_dtype_is_checked(recordings, bad):
     r = recordings[0]
     with pytest.raises(ValueError, match="dtype"):
-        coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=RATE, dtype=bad)
+        coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=RATE, dtype=bad, variant="paper")
     with pytest.raises(ValueError, match="dtype"):
-        coahrs.Observer(RATE, dtype=bad)
+        coahrs.Observer(RATE, dtype=bad, variant="paper")
 
 
 @pytest.mark.parametrize("variant", ["paper", "extended"])

@@ -27,7 +27,7 @@ def component_errors(est, truth):
 
 def reference_params(frame, **p):
     """The twin's parameter object for the same user-facing parameters as coahrs.estimate."""
-    d = coahrs.default_params()
+    d = coahrs.default_params(variant="paper")
     d.update(p)
     incl = d.pop("mag_inclination_deg")
     mounts = {k: np.eye(3) if d[k] is None else np.asarray(d[k]) for k in ("mount_gyr", "mount_acc", "mount_mag")}
@@ -85,7 +85,7 @@ def test_c_core_matches_reference_twin(frame, case, with_mag):
     # Variable time steps exercise the per-sample dt path of the batch loop.
     t = np.cumsum(rng.uniform(0.005, 0.015, size=len(gyr)))
     got, flags = coahrs.estimate(gyr, acc, mag, timestamps_s=t, frame=frame, initial_quat=quat0,
-                                 return_flags=True, **params)
+                                 return_flags=True, variant="paper", **params)
     dt = np.empty_like(t)
     dt[1:] = np.diff(t)
     dt[0] = dt[1]
@@ -105,8 +105,8 @@ def human():
 
 
 def test_streaming_equals_batch_bit_for_bit(human):
-    batch = coahrs.estimate(human.gyr, human.acc, human.mag, rate_hz=100.0)
-    obs = coahrs.Observer(rate_hz=100.0)
+    batch = coahrs.estimate(human.gyr, human.acc, human.mag, rate_hz=100.0, variant="paper")
+    obs = coahrs.Observer(rate_hz=100.0, variant="paper")
     stream = np.array([obs.update(g, a, m) for g, a, m in zip(human.gyr, human.acc, human.mag)])
     np.testing.assert_array_equal(stream, batch)
     np.testing.assert_array_equal(obs.quat, batch[-1])
@@ -114,8 +114,8 @@ def test_streaming_equals_batch_bit_for_bit(human):
 
 def test_state_restore_and_pickle_resume_exactly(human):
     n = len(human.gyr)
-    full = coahrs.estimate(human.gyr, human.acc, human.mag, rate_hz=100.0, k_lin=0.7)
-    obs = coahrs.Observer(rate_hz=100.0, k_lin=0.7)
+    full = coahrs.estimate(human.gyr, human.acc, human.mag, rate_hz=100.0, k_lin=0.7, variant="paper")
+    obs = coahrs.Observer(rate_hz=100.0, k_lin=0.7, variant="paper")
     first = obs.process(human.gyr[: n // 3], human.acc[: n // 3], human.mag[: n // 3])
     saved = obs.state
     blob = pickle.dumps(obs)
@@ -132,10 +132,10 @@ def test_state_restore_and_pickle_resume_exactly(human):
 @pytest.mark.parametrize("frame", ["NED", "ENU"])
 def test_init_from_first_sample(frame):
     rec = sim.make_recording("random", duration_s=1.0, rate_hz=100.0, frame=frame, seed=5, sensor=None)
-    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame=frame)
+    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame=frame, variant="paper")
     assert err_deg(q[:1], rec.quat[:1])[0] < 1e-6
     # 6D: gravity matched exactly on the first sample.
-    q6 = coahrs.estimate(rec.gyr, rec.acc, None, rate_hz=100.0, frame=frame)
+    q6 = coahrs.estimate(rec.gyr, rec.acc, None, rate_hz=100.0, frame=frame, variant="paper")
     up = np.array([0, 0, -1.0]) if frame == "NED" else np.array([0, 0, 1.0])
     from coahrs.quaternion import quat_rotate
 
@@ -147,7 +147,7 @@ def test_rest_reads_up():
     n = 50
     acc = np.tile([0.0, 0.0, 9.81], (n, 1))
     mag = np.tile([0.0, 20.0, -40.0], (n, 1))   # north and down, in ENU body = earth axes
-    q = coahrs.estimate(np.zeros((n, 3)), acc, mag, rate_hz=100.0, frame="ENU")
+    q = coahrs.estimate(np.zeros((n, 3)), acc, mag, rate_hz=100.0, frame="ENU", variant="paper")
     assert err_deg(q[-1:], np.array([[1.0, 0, 0, 0]]))[0] < 1e-9
 
 
@@ -164,7 +164,7 @@ def test_static_converges_from_far(frame):
         start_err = np.radians(90.0 + 89.9 * k / 11)
         quat0 = quat_mul(quat_from_rotvec(axis / np.linalg.norm(axis) * start_err), rec.quat[0])
         q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame=frame, initial_quat=quat0,
-                            mag_inclination_deg=65.0)
+                            mag_inclination_deg=65.0, variant="paper")
         e = err_deg(q, rec.quat)
         assert e[-1] < 2.0, f"start error {np.degrees(start_err):.1f}°: final error {e[-1]:.2f}°"
         times.append(np.argmax(e < 5.0) / 100.0)
@@ -181,7 +181,7 @@ def test_robot_path_paper_result():
     for seed in range(100, 112):
         traj = sim.robot_path(90.0, 100.0, frame="NED", seed=seed)
         rec = sim.simulate(traj, sensor=MTI, seed=seed + 10)
-        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0)
+        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, variant="paper")
         comp = component_errors(q, rec.quat)[200:]
         worst.append(np.abs(comp).max())
     print(f"\nrobot path: worst |quaternion error component| after 2 s per seed: {np.round(worst, 4)}")
@@ -192,7 +192,7 @@ def test_robot_path_with_datasheet_bias_stays_bounded():
     """With the MTi's worst-case 1 °/s bias the error stays bounded (the sliding term holds any
     bias below 2·k_sat, the linear term the rest), though above the paper's ±0.015."""
     rec = sim.make_recording("robot", duration_s=120.0, rate_hz=100.0, frame="NED", seed=21)
-    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0)
+    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, variant="paper")
     e = err_deg(q, rec.quat)
     print(f"\nrobot path, 1 °/s bias: max error after 2 s {e[200:].max():.2f}°, last 30 s {e[-3000:].max():.2f}°")
     assert e[200:].max() < 8.0
@@ -202,7 +202,7 @@ def test_robot_path_with_datasheet_bias_stays_bounded():
 def test_human_segment_paper_result():
     """Human-segment motions: roll/pitch around 2°, yaw around 3° (paper Section IV-C)."""
     rec = sim.make_recording("human", duration_s=80.0, rate_hz=100.0, frame="NED", seed=4, sensor=MTI)
-    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0)
+    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, variant="paper")
     d = coahrs.euler_from_quat(q) - coahrs.euler_from_quat(rec.quat)
     d = (d + 180.0) % 360.0 - 180.0
     rms = np.sqrt(np.mean(d[200:] ** 2, axis=0))
@@ -217,7 +217,7 @@ def _static_bias_error(k_sat, k_lin, bias_dps, rho):
     gyr = rec.gyr + np.radians(bias_dps) * np.array([1.0, -1.0, 1.0]) / np.sqrt(3)
     # lma_lambda tiny and alpha 1: q_m is the true attitude, so only the observer's gains act.
     q = coahrs.estimate(gyr, rec.acc, rec.mag, rate_hz=100.0, k_sat=k_sat, k_lin=k_lin, boundary_layer=rho,
-                        lma_lambda=1e-6, lma_iterations=3, mag_inclination_deg=60.0)
+                        lma_lambda=1e-6, lma_iterations=3, mag_inclination_deg=60.0, variant="paper")
     return err_deg(q, rec.quat)[-1000:].mean()
 
 
@@ -253,7 +253,7 @@ def test_rate_independence(kind):
         # The human motion starts at t = 0, so its first sample is no place to learn the
         # inclination (and the attitude starts off by the linear acceleration's tilt).
         incl = coahrs.inclination_from_data(rec.acc, rec.mag)
-        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rate, mag_inclination_deg=incl)
+        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rate, mag_inclination_deg=incl, variant="paper")
         e = err_deg(q, rec.quat)
         rms.append(np.sqrt(np.mean(e[int(2 * rate):] ** 2)))
     print(f"\n{kind}: RMS error at 50/100/286/1000 Hz: {np.round(rms, 3)} deg")
@@ -262,8 +262,8 @@ def test_rate_independence(kind):
 
 def test_ned_and_enu_results_are_the_same_attitude():
     ned = sim.make_recording("human", duration_s=20.0, rate_hz=100.0, frame="NED", seed=3)
-    q_ned = coahrs.estimate(ned.gyr, ned.acc, ned.mag, rate_hz=100.0, frame="NED")
-    q_enu = coahrs.estimate(ned.gyr, ned.acc, ned.mag, rate_hz=100.0, frame="ENU")
+    q_ned = coahrs.estimate(ned.gyr, ned.acc, ned.mag, rate_hz=100.0, frame="NED", variant="paper")
+    q_enu = coahrs.estimate(ned.gyr, ned.acc, ned.mag, rate_hz=100.0, frame="ENU", variant="paper")
     assert err_deg(coahrs.ned_to_enu(q_ned), q_enu).max() < 1e-9
 
 
@@ -273,7 +273,7 @@ def test_output_unit_norm_and_flags_on_bad_samples():
     acc[100] = 0.0
     mag[200] = np.nan
     gyr[300] = np.inf
-    q, flags = coahrs.estimate(gyr, acc, mag, rate_hz=100.0, return_flags=True)
+    q, flags = coahrs.estimate(gyr, acc, mag, rate_hz=100.0, return_flags=True, variant="paper")
     assert np.all(np.isfinite(q))
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
     assert flags[0] & coahrs.FLAG_INITIALISED
@@ -286,12 +286,12 @@ def test_output_unit_norm_and_flags_on_bad_samples():
 def test_mounting_rotation_is_applied_before_fusion():
     """A magnetometer chip mounted with other axes gives the same result once its mounting is given."""
     rec = sim.make_recording("human", duration_s=10.0, rate_hz=100.0, seed=6)
-    plain = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0)
+    plain = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, variant="paper")
     chip_to_body = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     mag_chip = rec.mag @ chip_to_body          # body = chip_to_body @ chip  →  chip = chip_to_bodyᵀ body
-    mounted = coahrs.estimate(rec.gyr, rec.acc, mag_chip, rate_hz=100.0, mount_mag=chip_to_body)
+    mounted = coahrs.estimate(rec.gyr, rec.acc, mag_chip, rate_hz=100.0, mount_mag=chip_to_body, variant="paper")
     assert err_deg(mounted, plain).max() < 1e-9
-    unmounted = coahrs.estimate(rec.gyr, rec.acc, mag_chip, rate_hz=100.0)
+    unmounted = coahrs.estimate(rec.gyr, rec.acc, mag_chip, rate_hz=100.0, variant="paper")
     assert err_deg(unmounted, rec.quat)[100:].mean() > 10.0
 
 
@@ -314,17 +314,17 @@ def test_mounting_rotation_is_applied_before_fusion():
 def test_parameters_are_validated_with_clear_messages(kwargs, match):
     z = np.zeros((5, 3)) + [0, 0, -9.81]
     with pytest.raises(ValueError, match=match):
-        coahrs.estimate(z * 0, z, None, rate_hz=100.0, **kwargs)
+        coahrs.estimate(z * 0, z, None, rate_hz=100.0, **{"variant": "paper", **kwargs})
 
 
 @pytest.mark.parametrize("call,match", [
-    (lambda z: coahrs.estimate(z, z[:4], None, rate_hz=100.0), r"acc has 4 samples but gyr has 5"),
-    (lambda z: coahrs.estimate(z[:, :2], z[:, :2], None, rate_hz=100.0), r"gyr must be shaped \(N, 3\)"),
-    (lambda z: coahrs.estimate(z, z, None), r"exactly one of rate_hz and timestamps_s"),
-    (lambda z: coahrs.estimate(z, z, None, rate_hz=-5), r"rate_hz must be a positive"),
-    (lambda z: coahrs.estimate(z, z, None, timestamps_s=np.arange(4.0)), r"timestamps_s must be shaped \(5,\)"),
-    (lambda z: coahrs.estimate(z, z, [["a"] * 3] * 5, rate_hz=1.0), r"mag must be an array of real numbers.*got list"),
-    (lambda z: coahrs.estimate(z, z, None, rate_hz=1.0, initial_quat=[0, 0, 0, 0]), r"initial_quat must be"),
+    (lambda z: coahrs.estimate(z, z[:4], None, rate_hz=100.0, variant="paper"), r"acc has 4 samples but gyr has 5"),
+    (lambda z: coahrs.estimate(z[:, :2], z[:, :2], None, rate_hz=100.0, variant="paper"), r"gyr must be shaped \(N, 3\)"),
+    (lambda z: coahrs.estimate(z, z, None, variant="paper"), r"exactly one of rate_hz and timestamps_s"),
+    (lambda z: coahrs.estimate(z, z, None, rate_hz=-5, variant="paper"), r"rate_hz must be a positive"),
+    (lambda z: coahrs.estimate(z, z, None, timestamps_s=np.arange(4.0), variant="paper"), r"timestamps_s must be shaped \(5,\)"),
+    (lambda z: coahrs.estimate(z, z, [["a"] * 3] * 5, rate_hz=1.0, variant="paper"), r"mag must be an array of real numbers.*got list"),
+    (lambda z: coahrs.estimate(z, z, None, rate_hz=1.0, initial_quat=[0, 0, 0, 0], variant="paper"), r"initial_quat must be"),
 ])
 def test_inputs_are_validated_with_clear_messages(call, match):
     with pytest.raises(ValueError, match=match):
@@ -340,7 +340,7 @@ def test_crossover_frequency_matches_the_linear_analysis():
     rec = sim.simulate(traj, sensor=None, seed=4)
     quat0 = quat_mul(quat_from_rotvec(np.radians([1.0, 0.5, 0.0])), rec.quat[0])   # inside the layer
     q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=200.0, initial_quat=quat0, k_sat=k_sat, k_lin=k_lin,
-                        boundary_layer=rho, lma_lambda=1e-6, lma_iterations=3, mag_inclination_deg=60.0)
+                        boundary_layer=rho, lma_lambda=1e-6, lma_iterations=3, mag_inclination_deg=60.0, variant="paper")
     e = err_deg(q, rec.quat)
     tau = (np.argmax(e < e[0] / np.e) + 1) / 200.0
     assert tau == pytest.approx(1.0 / K, rel=0.05)
@@ -357,7 +357,7 @@ def test_heading_decays_with_the_lma_damped_loop_gain():
     rec = sim.simulate(traj, sensor=None, seed=4)
     quat0 = quat_from_rotvec(np.radians([0.0, 0.0, 2.0]))   # 2° of heading error, level
     q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, initial_quat=quat0,
-                        mag_inclination_deg=60.0, **params)
+                        mag_inclination_deg=60.0, variant="paper", **params)
     e = err_deg(q, rec.quat)
     tau = (np.argmax(e < e[0] / np.e) + 1) / 100.0
     assert tau == pytest.approx(1.0 / k_heading, rel=0.1)

@@ -38,7 +38,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 def real():
     """The shipped BROAD excerpt, its estimate in ENU (the reference's frame) and its time base."""
     rec = example_recording()
-    quat = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU")
+    quat = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU", variant="paper")
     t = np.arange(len(rec)) / rec.rate_hz
     return rec, quat, t
 
@@ -452,7 +452,7 @@ def test_report_converts_the_recording_reference_to_the_frame(tmp_path, real):
     sl = slice(2000, 2300)                                   # past the NaN rows at the start
     small = Recording(gyr=rec.gyr[sl], acc=rec.acc[sl], mag=rec.mag[sl], rate_hz=rec.rate_hz,
                       reference=rec.reference[sl], reference_frame="ENU", name="small")
-    q_ned = coahrs.estimate(small.gyr, small.acc, small.mag, rate_hz=small.rate_hz, frame="NED")
+    q_ned = coahrs.estimate(small.gyr, small.acc, small.mag, rate_hz=small.rate_hz, frame="NED", variant="paper")
     p = write_report(tmp_path / "r.html", quat=q_ned, frame="NED", rec=small, figures=False)
     html = p.read_text(encoding="utf-8")
     assert "converted from ENU" in html

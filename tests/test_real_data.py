@@ -26,7 +26,7 @@ def excerpt():
 
 
 def test_shipped_excerpt_is_accurate(excerpt):
-    q = coahrs.estimate(excerpt.gyr, excerpt.acc, excerpt.mag, rate_hz=excerpt.rate_hz, frame="ENU")
+    q = coahrs.estimate(excerpt.gyr, excerpt.acc, excerpt.mag, rate_hz=excerpt.rate_hz, frame="ENU", variant="paper")
     s = coahrs.error_summary(q, excerpt.reference, excerpt.mask)
     assert np.all(np.isfinite(q))
     assert s.total < 4.0 and s.inclination < 2.5
@@ -36,8 +36,8 @@ def test_c_core_matches_twin_on_recorded_data(excerpt):
     """The twin and the core agree on real data too (a few seconds: the twin is slow)."""
     sl = slice(7000, 8500)                       # movement starts near sample 7573
     dt = 1.0 / excerpt.rate_hz
-    got = coahrs.estimate(excerpt.gyr[sl], excerpt.acc[sl], excerpt.mag[sl], rate_hz=excerpt.rate_hz, frame="ENU")
-    d = coahrs.default_params()
+    got = coahrs.estimate(excerpt.gyr[sl], excerpt.acc[sl], excerpt.mag[sl], rate_hz=excerpt.rate_hz, frame="ENU", variant="paper")
+    d = coahrs.default_params(variant="paper")
     p = reference.ReferenceParams(frame="ENU", k_sat=d["k_sat"], k_lin=d["k_lin"], boundary_layer=d["boundary_layer"],
                                   lma_lambda=d["lma_lambda"], lma_alpha=d["lma_alpha"], mag_weight=d["mag_weight"])
     want, _ = reference.estimate(excerpt.gyr[sl], excerpt.acc[sl], excerpt.mag[sl], dt=dt, params=p)
@@ -45,8 +45,8 @@ def test_c_core_matches_twin_on_recorded_data(excerpt):
 
 
 def test_chunked_with_saved_state_equals_one_pass_on_recorded_data(excerpt):
-    one = coahrs.estimate(excerpt.gyr, excerpt.acc, excerpt.mag, rate_hz=excerpt.rate_hz, frame="ENU")
-    obs = coahrs.Observer(excerpt.rate_hz, frame="ENU")
+    one = coahrs.estimate(excerpt.gyr, excerpt.acc, excerpt.mag, rate_hz=excerpt.rate_hz, frame="ENU", variant="paper")
+    obs = coahrs.Observer(excerpt.rate_hz, frame="ENU", variant="paper")
     parts = []
     for start in range(0, len(excerpt), 4000):
         sl = slice(start, start + 4000)
@@ -79,10 +79,10 @@ def test_readme_python_example_runs():
 @pytest.mark.parametrize("path", TRIALS, ids=[p.stem[:2] for p in TRIALS])
 def test_broad_trial_finite_and_unit_norm(path):
     rec = read_broad(path)
-    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU")
+    q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU", variant="paper")
     assert np.all(np.isfinite(q))
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
-    q_ned = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="NED")
+    q_ned = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="NED", variant="paper")
     # The same attitude in both frames, on real data.
     e = coahrs.attitude_errors(coahrs.ned_to_enu(q_ned), q).total
     assert np.degrees(e).max() < 1e-6

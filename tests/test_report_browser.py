@@ -45,7 +45,7 @@ def reports(tmp_path_factory):
     reference and with a reference that starts with NaN rows."""
     folder = tmp_path_factory.mktemp("reports")
     rec = example_recording()
-    quat = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU")
+    quat = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU", variant="paper")
     full = write_report(folder / "example.html", quat=quat, frame="ENU", rec=rec, evaluation=EVALUATION)
     n = 400
     bare = write_report(folder / "bare.html", quat=quat[2000:2000 + n], frame="ENU", max_frames=300,

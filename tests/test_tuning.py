@@ -46,7 +46,7 @@ def data(tmp_path_factory):
 @pytest.fixture(scope="module")
 def fitted(data):
     """Paper mode from the bad start, no folds, in-process."""
-    return tuning.tune(data, start=BAD, max_evals=30, folds=None, workers=1)
+    return tuning.tune(data, start=BAD, max_evals=30, folds=None, workers=1, variant="paper")
 
 
 def cli(*args, expect=0, cwd=None):
@@ -75,31 +75,32 @@ def test_fit_beats_the_bad_start(fitted, data):
     # the score is what coahrs.estimate + error_summary give, in the reference's frame
     for path, score in zip(data, r.per_recording):
         rec = read_recording(path)
-        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, timestamps_s=rec.t_s, frame=rec.reference_frame, **r.params)
+        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, timestamps_s=rec.t_s, frame=rec.reference_frame, variant="paper",
+                            **r.params)
         assert coahrs.error_summary(q, rec.reference, rec.mask).total == score
     json.dumps(r.as_dict(), allow_nan=False)
 
 
 def test_workers_and_executors_do_not_change_the_result(fitted, data):
-    two = tuning.tune(data, start=BAD, max_evals=30, folds=None, workers=2)
+    two = tuning.tune(data, start=BAD, max_evals=30, folds=None, workers=2, variant="paper")
     assert two.params == fitted.params and two.score == fitted.score
     assert two.per_recording == fitted.per_recording and two.n_evals == fitted.n_evals
     with ThreadPoolExecutor(2) as ex:                 # any Executor-like object, recordings by path
-        other = tuning.tune(data, start=BAD, max_evals=30, folds=None, executor=ex)
+        other = tuning.tune(data, start=BAD, max_evals=30, folds=None, executor=ex, variant="paper")
     assert other.params == fitted.params and other.score == fitted.score
     # Recording objects (not paths) in worker processes: loaded once by the initializer
     recs = [read_recording(p) for p in data]
-    objs = tuning.tune(recs, start=BAD, max_evals=30, folds=None, workers=2)
+    objs = tuning.tune(recs, start=BAD, max_evals=30, folds=None, workers=2, variant="paper")
     assert objs.params == fitted.params and objs.score == fitted.score
 
 
 def test_held_out_scores(data):
-    loo = tuning.tune(data, start=BAD, max_evals=20, folds="loo")
+    loo = tuning.tune(data, start=BAD, max_evals=20, folds="loo", variant="paper")
     assert len(loo.held_out) == len(data) and all(math.isfinite(v) for v in loo.held_out)
     assert loo.fold_test == [[0], [1], [2]] and loo.fold_train == [[1, 2], [0, 2], [0, 1]]
     assert len(loo.fold_params) == 3
     assert loo.held_out_score == pytest.approx(np.mean(loo.held_out), rel=1e-12)
-    half = tuning.tune(data[:2], start=BAD, max_evals=15)          # split-half is the default
+    half = tuning.tune(data[:2], start=BAD, max_evals=15, variant="paper")          # split-half is the default
     assert half.folds == "split-half" and half.fold_train == [[0], [1]] and half.fold_test == [[1], [0]]
     assert len(half.held_out) == 2
     text = tuning.format_summary(loo)
@@ -110,11 +111,11 @@ def test_rejected_values_count_as_infinite_not_a_crash(data):
     # boundary_layer must be in [1e-6, 1]: most of this space (and the start) is rejected
     space = {"boundary_layer": (1e-9, 100.0, "log"), "k_lin": (1e-3, 10.0, "log")}
     assert tuning.evaluate_params({"boundary_layer": 5.0}, "paper", data[0]) == math.inf
-    r = tuning.tune(data[:2], space=space, start={"boundary_layer": 5.0}, max_evals=20, folds=None)
+    r = tuning.tune(data[:2], space=space, start={"boundary_layer": 5.0}, max_evals=20, folds=None, variant="paper")
     assert r.start_score == math.inf and math.isfinite(r.score)
     assert 1e-6 <= r.params["boundary_layer"] <= 1.0
     with pytest.raises(ValueError, match="no parameter set"):
-        tuning.tune(data[:1], space={"boundary_layer": (2.0, 100.0, "log")}, max_evals=5, folds=None)
+        tuning.tune(data[:1], space={"boundary_layer": (2.0, 100.0, "log")}, max_evals=5, folds=None, variant="paper")
 
 
 def test_bad_inputs_name_the_problem(tmp_path, data):
@@ -123,23 +124,23 @@ def test_bad_inputs_name_the_problem(tmp_path, data):
     noref = tmp_path / "no_reference.npz"
     write_recording(noref, rec)
     with pytest.raises(ValueError, match="no_reference.npz.*no reference attitude"):
-        tuning.tune([data[0], str(noref)], folds=None, max_evals=3)
+        tuning.tune([data[0], str(noref)], folds=None, max_evals=3, variant="paper")
     with pytest.raises(ValueError, match="no recordings"):
-        tuning.tune([], max_evals=3)
+        tuning.tune([], max_evals=3, variant="paper")
     with pytest.raises(ValueError, match="unknown parameter 'k_foo' in the search space"):
-        tuning.tune(data, space={"k_foo": (0.1, 1.0, "log")}, max_evals=3)
+        tuning.tune(data, space={"k_foo": (0.1, 1.0, "log")}, max_evals=3, variant="paper")
     with pytest.raises(ValueError, match="unknown parameter 'k_bar' in start"):
-        tuning.tune(data, start={"k_bar": 1.0}, max_evals=3)
+        tuning.tune(data, start={"k_bar": 1.0}, max_evals=3, variant="paper")
     with pytest.raises(ValueError, match=r"start k_lin=50.0 is outside the search space"):
-        tuning.tune(data, start={"k_lin": 50.0}, max_evals=3)
+        tuning.tune(data, start={"k_lin": 50.0}, max_evals=3, variant="paper")
     with pytest.raises(ValueError, match="'log' parameter needs low > 0"):
         tuning.search_space("paper", {"k_lin": (0.0, 1.0, "log")})
     with pytest.raises(ValueError, match="needs at least 2 recordings"):
-        tuning.tune(data[:1], folds="loo", max_evals=3)
+        tuning.tune(data[:1], folds="loo", max_evals=3, variant="paper")
     with pytest.raises(ValueError, match="variant must be one of"):
         tuning.tune(data, variant="nonsense", max_evals=3)
     with pytest.raises(ValueError, match="objective must be one of"):
-        tuning.tune(data, objective="yaw", max_evals=3)
+        tuning.tune(data, objective="yaw", max_evals=3, variant="paper")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -194,8 +195,8 @@ def test_params_file_errors_give_the_place(tmp_path):
 
 def test_cli_tune(tmp_path, data):
     out = tmp_path / "tuned.json"
-    r = cli("tune", *data, "--set", "k_lin=5", "--set", "lma_lambda=0.5", "--max-evals", 12, "--folds", "loo",
-            "--workers", 2, "-o", out)
+    r = cli("tune", *data, "--variant", "paper", "--set", "k_lin=5", "--set", "lma_lambda=0.5", "--max-evals", 12,
+            "--folds", "loo", "--workers", 2, "-o", out)
     text = " ".join(r.stdout.split())
     assert "default parameters" in text and "fitted" in text and "Held-out mean" in text and f"wrote {out}" in text
     for p in data:

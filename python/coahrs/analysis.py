@@ -78,7 +78,7 @@ def loop_gains(*, inclination_deg: float = 60.0, with_mag: bool = True, **params
     """
     from .observer import default_params
 
-    p = default_params()
+    p = default_params("paper")          # the linearised loop is the paper observer's
     unknown = set(params) - set(p)
     if unknown:
         raise ValueError(f"unknown parameter {sorted(unknown)[0]!r}")
@@ -111,7 +111,7 @@ def crossover_hz(k_sat=None, k_lin=None, boundary_layer=None) -> float:
     """
     from .observer import default_params
 
-    d = default_params()
+    d = default_params("paper")
     ks = d["k_sat"][0] if k_sat is None else float(k_sat)
     kl = d["k_lin"][0] if k_lin is None else float(k_lin)
     rho = d["boundary_layer"] if boundary_layer is None else float(boundary_layer)

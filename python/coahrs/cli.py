@@ -182,12 +182,12 @@ def _parse_quat(text):
 
 
 def _resolve_variant(args, file_variant) -> str:
-    """``--variant``, else the variant the --params file names, else "paper"."""
+    """``--variant``, else the variant the --params file names, else "extended"."""
     variant = getattr(args, "variant", None)
     if variant and file_variant and variant != file_variant:
         warnings.warn(f"{args.params} holds parameters of variant {file_variant!r}; running --variant {variant}",
                       UserWarning)
-    return variant or file_variant or "paper"
+    return variant or file_variant or "extended"
 
 
 def _model_inclination(args) -> dict:
@@ -351,7 +351,7 @@ def cmd_bode(args) -> int:
         inclination = 60.0
     with_mag = not args.no_mag
     try:
-        coahrs.Observer(None, **params)
+        coahrs.Observer(None, variant="paper", **params)     # the linearised loop is the paper's
         gains = coahrs.loop_gains(inclination_deg=float(inclination), with_mag=with_mag, **params)
     except (ValueError, TypeError) as exc:
         raise UsageError(one_line(exc)) from exc
@@ -605,7 +605,8 @@ def _add_variant(group):
     from .observer import VARIANTS
 
     group.add_argument("--variant", choices=tuple(VARIANTS), default=None,
-                       help="algorithm variant (default: the one the --params file names, else paper)")
+                       help="algorithm variant (default: the one the --params file names, else extended; "
+                            "paper: the observer of Fourati et al. 2014 as published)")
 
 
 def _parents():
@@ -805,7 +806,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "demo", parents=[common], formatter_class=_Formatter,
         help="the whole job on the example recording shipped with coahrs",
-        description=_fill("Runs the observer (paper mode, default parameters, ENU) on the 60-s excerpt of BROAD "
+        description=_fill("Runs the observer (extended variant, default parameters, ENU) on the 60-s excerpt of BROAD "
                     "trial 07 shipped with coahrs (Laidig et al. 2021, CC-BY-4.0), prints the errors against "
                     "the optical reference and writes coahrs-demo-orientation.csv and "
                     "coahrs-demo-report.html."),

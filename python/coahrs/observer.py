@@ -137,7 +137,7 @@ def _core_variant(variant: str) -> str:
     return "paper" if variant == "paper" else "extended"
 
 
-def default_params(variant: str = "paper") -> dict:
+def default_params(variant: str = "extended") -> dict:
     """The default parameters of ``variant``, with their user-facing names (see ``docs/algorithm.md``).
 
     The paper variant has no extended parameters; ``extended`` and ``offline`` share theirs.
@@ -207,7 +207,7 @@ def _gains(name: str, value) -> list:
     return [float(v) for v in arr]
 
 
-def _core_params(frame: str, params: dict, variant: str = "paper") -> dict:
+def _core_params(frame: str, params: dict, variant: str = "extended") -> dict:
     """Translate user-facing parameters into the C ``CoahrsParams`` fields, validating them."""
     if frame not in FRAMES:
         raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
@@ -365,8 +365,10 @@ class Observer:
         Nominal sampling rate (Hz); ``update`` uses ``1/rate_hz`` unless given ``dt_s``.
     frame : {"NED", "ENU"}
         Earth frame of the output quaternion.
-    variant : {"paper"}
-        Algorithm variant; ``"paper"`` is the observer of Fourati et al. 2014 as published.
+    variant : {"extended", "paper"}
+        Algorithm variant (default ``"extended"``: with gyro-bias estimation, accelerometer
+        filtering and magnetic-disturbance rejection); ``"paper"`` is the observer of Fourati et
+        al. 2014 as published, to reproduce the paper.
     initial_quat : array_like, optional
         Initial attitude ``[w, x, y, z]`` (sensor → earth). By default the first usable
         accelerometer/magnetometer sample sets it (closed form), so the output is right at once.
@@ -388,7 +390,7 @@ class Observer:
     ...     q = obs.update(g, a, m)
     """
 
-    def __init__(self, rate_hz=None, *, frame: str = "NED", variant: str = "paper", initial_quat=None,
+    def __init__(self, rate_hz=None, *, frame: str = "NED", variant: str = "extended", initial_quat=None,
                  dtype=np.float64, **params):
         _check_variant(variant)
         self._dtype, core_observer = _precision(dtype)
@@ -706,7 +708,7 @@ def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params, dtype=np.float64
 
 
 def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str = "NED",
-             variant: str = "paper", initial_quat=None, return_flags: bool = False,
+             variant: str = "extended", initial_quat=None, return_flags: bool = False,
              full_output: bool = False, mag_calibration=None, dtype=np.float64, **params):
     """Estimate the attitude over a whole recording (the batch loop runs in C, GIL released).
 
@@ -726,9 +728,10 @@ def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str 
         Per-sample time (s); the observer uses ``dt = t[i] − t[i−1]``.
     frame : {"NED", "ENU"}
         Earth frame of the output.
-    variant : {"paper", "extended", "offline"}
-        ``paper``: Fourati et al. 2014 as published. ``extended``: with gyro-bias estimation,
-        accelerometer filtering and magnetic-disturbance rejection. ``offline``: the extended
+    variant : {"extended", "paper", "offline"}
+        ``extended`` (the default): with gyro-bias estimation, accelerometer filtering and
+        magnetic-disturbance rejection. ``paper``: Fourati et al. 2014 as published (to reproduce
+        the paper). ``offline``: the extended
         observer forward and backward over the whole recording, averaged (see ``docs/algorithm.md``).
     initial_quat : array_like, optional
         Initial attitude; by default the first usable accelerometer/magnetometer sample sets it.

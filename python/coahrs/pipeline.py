@@ -153,8 +153,9 @@ class EstimationOptions:
 
     Parameters
     ----------
-    variant : {"paper", "extended", "offline"}
-        Algorithm variant (see :data:`coahrs.VARIANTS`); ``"paper"`` reproduces Fourati et al. 2014.
+    variant : {"extended", "paper", "offline"}
+        Algorithm variant (see :data:`coahrs.VARIANTS`; default ``"extended"``); ``"paper"``
+        reproduces Fourati et al. 2014.
     frame : {"NED", "ENU"}, optional
         Earth frame of the estimate; default: the reference's frame where the recording has
         one, else NED.
@@ -175,7 +176,7 @@ class EstimationOptions:
         (a ValueError) naming the field and the value, or the parameter, for a bad option.
     """
 
-    variant: str = "paper"
+    variant: str = "extended"
     frame: Optional[str] = None
     params: Mapping = field(default_factory=dict)
     initial_quat: Optional[tuple] = None

@@ -333,7 +333,7 @@ def bode_data(*, frequency_hz=None, n_points=400, inclination_deg=None, with_mag
     else:
         kw = {"inclination_deg": float(inclination_deg)}
     gains = loop_gains(with_mag=with_mag, **kw, **params)
-    used = default_params()
+    used = default_params("paper")        # the Bode plot is of the paper observer's loop
     used.update(params)
     if "inclination_deg" in kw:
         inc_used = kw["inclination_deg"]

@@ -203,7 +203,7 @@ def _check_variant(variant) -> str:
     return variant
 
 
-def search_space(variant: str = "paper", space=None) -> Dict[str, Tuple[float, float, str]]:
+def search_space(variant: str = "extended", space=None) -> Dict[str, Tuple[float, float, str]]:
     """The search space, checked: ``space`` or the variant's default from :data:`SEARCH_SPACES`.
 
     Every entry is ``name: (low, high, "log" | "lin")`` (a pair ``(low, high)`` means "log" when
@@ -253,7 +253,7 @@ def _scalar(name, value):
     return float(arr[0])
 
 
-def validate(variant: str = "paper", space=None, start=None, *, objective: str = "total",
+def validate(variant: str = "extended", space=None, start=None, *, objective: str = "total",
              folds="split-half", workers: int = 1, max_evals: int = DEFAULT_MAX_EVALS, method: str = "Nelder-Mead"):
     """Check the options of :func:`tune` without running anything; returns ``(space, start, fixed)``.
 
@@ -733,7 +733,7 @@ def _fold_sets(n: int, folds) -> List[Tuple[List[int], List[int]]]:
     return [(a, b), (b, a)]
 
 
-def tune(recordings, *, variant: str = "paper", space=None, start=None, workers: int = 1,
+def tune(recordings, *, variant: str = "extended", space=None, start=None, workers: int = 1,
          max_evals: int = DEFAULT_MAX_EVALS, folds="split-half", objective: str = "total",
          progress: Optional[Callable[[int, int], None]] = None, executor=None, method: str = "Nelder-Mead",
          read_options: Optional[dict] = None, scheduler: Optional[str] = None) -> TuneResult:
@@ -745,7 +745,7 @@ def tune(recordings, *, variant: str = "paper", space=None, start=None, workers:
         Each must have a reference (``rec.reference``); errors count over ``rec.mask``.  Paths are
         read with :func:`coahrs.io.read_recording` (``read_options`` as its keywords).
     variant : str
-        One of :data:`coahrs.VARIANTS`.
+        One of :data:`coahrs.VARIANTS` (default ``"extended"``, as :func:`coahrs.estimate`).
     space : dict, optional
         ``{name: (low, high, "log" | "lin")}``; default ``SEARCH_SPACES[variant]``.  Vector gains
         (``k_sat``, ``k_lin``) are tuned as one value for all axes.
