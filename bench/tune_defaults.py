@@ -46,7 +46,7 @@ def robot_recordings():
 def robot_error(params, recs) -> float:
     worst = 0.0
     for rec in recs:
-        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, **params)
+        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, variant="paper", **params)
         sign = np.sign(np.sum(q * rec.quat, axis=1, keepdims=True))
         worst = max(worst, float(np.abs((q * sign - rec.quat)[200:]).max()))
     return worst
@@ -55,7 +55,7 @@ def robot_error(params, recs) -> float:
 def broad_error(params, trials) -> float:
     totals = []
     for rec in trials:
-        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU", **params)
+        q = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=rec.rate_hz, frame="ENU", variant="paper", **params)
         totals.append(error_summary(q, rec.reference, rec.mask).total)
     return float(np.mean(totals))
 
