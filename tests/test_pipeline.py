@@ -70,6 +70,7 @@ def test_load_and_evaluate_equal_the_library():
     (lambda: ReadOptions(format="xls"), "format", "xls"),
     (lambda: ReadOptions(rate_hz=-1.0), "rate_hz", -1.0),
     (lambda: ReadOptions(columns={"gyr_x": ""}), "columns", {"gyr_x": ""}),
+    (lambda: ReadOptions(columns={"gyro": "GX"}), "columns", {"gyro": "GX"}),
     (lambda: EstimationOptions(variant="kalman"), "variant", "kalman"),
     (lambda: EstimationOptions(frame="NWU"), "frame", "NWU"),
     (lambda: EstimationOptions(chunk_samples=0), "chunk_samples", 0),

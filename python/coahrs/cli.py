@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import EXIT_INPUT, EXIT_OK, EXIT_USAGE, InputError, UsageError, classify, message_of, one_line
-from .files import json_safe
+from .files import json_safe, same_file
 from .pipeline import (
     DEFAULT_CHUNK_SAMPLES,
     EXTRA_OUTPUTS,
@@ -119,13 +119,6 @@ def _bar(desc, unit="sample", total=None):
 
     return tqdm(total=total, desc=desc, unit=unit, unit_scale=True, file=sys.stderr,
                 disable=not _stderr_is_tty(), delay=1.0, leave=False, dynamic_ncols=True)
-
-
-def _same_file(a, b) -> bool:
-    try:
-        return Path(a).resolve() == Path(b).resolve()
-    except OSError:
-        return False
 
 
 # ------------------------------------------------------------------------------------------------
@@ -399,7 +392,7 @@ def cmd_calibrate_mag(args) -> int:
         raise UsageError(f"-o {args.output}: the calibration is written as .json")
     reading = _reading(args)
     path = require_file(args.input)
-    if _same_file(path, args.output):
+    if same_file(path, args.output):
         raise UsageError(f"-o {args.output}: the output would replace the input")
     chunks = iter_input(path, reading, chunk_samples=DEFAULT_CHUNK)
     parts, unit = [], ""
@@ -481,7 +474,7 @@ def cmd_tune(args) -> int:
     if folds and len(args.data) < 2:
         raise UsageError(f"--folds {folds} needs at least 2 recordings; give more DATA or --folds none")
     paths = [str(require_file(p)) for p in args.data]
-    if any(_same_file(p, args.output) for p in paths):
+    if any(same_file(p, args.output) for p in paths):
         raise UsageError(f"-o {args.output}: the output would replace an input")
     with _bar("tune", unit="run") as bar:
         def progress(done, total):

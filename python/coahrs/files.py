@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["json_safe", "temp_path", "AtomicPath", "atomic_write"]
+__all__ = ["json_safe", "temp_path", "AtomicPath", "atomic_write", "same_file"]
 
 
 def json_safe(obj):
@@ -92,3 +92,12 @@ def atomic_write(path, write) -> Path:
         with open(tmp, "wb") as fh:
             write(fh)
     return path
+
+
+def same_file(a, b) -> bool:
+    """Whether the paths ``a`` and ``b`` name the same file (after resolving links); False where
+    either cannot be resolved. Writing an output over its own input is refused with this."""
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except OSError:
+        return False

@@ -32,6 +32,7 @@ from typing import Mapping, Optional
 import numpy as np
 
 from .errors import InputError, UsageError, one_line
+from .files import same_file
 
 __all__ = ["ReadOptions", "EstimationOptions", "OutputOptions", "RunSummary", "RunResult", "LoadedEstimate",
            "run_file", "load_estimate", "evaluate_estimate", "read_input", "iter_input", "require_file",
@@ -135,6 +136,12 @@ class ReadOptions:
             for role, name in self.columns.items():
                 if not (isinstance(role, str) and role.strip() and isinstance(name, str) and name.strip()):
                     raise _bad("columns", {role: name}, "must map roles to column names, e.g. gyr_x=GyroX")
+            from .io import ROLES
+
+            unknown = [r for r in self.columns if r.strip() not in ROLES]
+            if unknown:
+                raise _bad("columns", {unknown[0]: self.columns[unknown[0]]},
+                           f"unknown role; the roles are {', '.join(ROLES)}")
             object.__setattr__(self, "columns", {r.strip(): n.strip() for r, n in self.columns.items()} or None)
 
     def reader_kwargs(self) -> dict:
@@ -205,11 +212,28 @@ class EstimationOptions:
             from .calibration import as_calibration
 
             object.__setattr__(self, "mag_calibration", as_calibration(self.mag_calibration))
+        _check_variant_takes(self.variant, self.params)
         try:                                   # the parameters, as the observer checks them
             Observer(None, frame=self.frame or "NED", variant="extended" if self.variant == "offline" else self.variant,
                      initial_quat=self.initial_quat, **self.params)
         except (ValueError, TypeError) as exc:
             raise UsageError(one_line(exc)) from exc
+
+
+def _check_variant_takes(variant: str, params: Mapping) -> None:
+    """A parameter of another variant is a usage error naming the variant as an option (the
+    observer's own message names the keyword)."""
+    from .observer import PARAM_DOC, default_params
+
+    takes = set(default_params(variant))
+    other = sorted(n for n in params if n in PARAM_DOC and n not in takes)
+    if not other:
+        return
+    if variant == "paper":
+        raise UsageError(f"parameter {other[0]!r} belongs to the extended and offline variants, not to {{option}}",
+                         option=("variant", "paper"))
+    raise UsageError(f"parameter {other[0]!r} belongs to {{option}}; the {variant} variant takes k_sat_incl, "
+                     f"k_sat_head, k_lin_incl, k_lin_head (1/s) and has no mag_weight", option=("variant", "paper"))
 
 
 def _initial_quat(value) -> tuple:
@@ -663,13 +687,6 @@ def _errors_deg(quat, frame: str, reference, reference_frame: str) -> dict:
             "err_inclination_deg": np.degrees(e.inclination)}
 
 
-def _same_file(a, b) -> bool:
-    try:
-        return Path(a).resolve() == Path(b).resolve()
-    except OSError:
-        return False
-
-
 # ------------------------------------------------------------------------------------------------
 # One recording to one orientation file
 # ------------------------------------------------------------------------------------------------
@@ -747,7 +764,7 @@ def run_file(source, output_path, *, reading: ReadOptions | None = None,
                          f"(by its suffix)", option=("output", str(output_path)))
     if isinstance(source, (str, bytes)) or hasattr(source, "__fspath__"):
         path = require_file(source)
-        if _same_file(path, output_path):
+        if same_file(path, output_path):
             raise UsageError("{option}: the output would replace the input", option=("output", str(output_path)))
         name, blocks = str(path), _blocks_of_chunks(iter_input(path, reading, chunk_samples=estimation.chunk_samples))
     else:
