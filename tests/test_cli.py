@@ -344,9 +344,8 @@ def test_unit_warning_is_one_line(tmp_path, example):
     np.savetxt(path, data, delimiter=",", header="gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z", comments="")
     r = cli("run", path, "--rate", example.rate_hz, "-o", tmp_path / "o.parquet", "--no-mag")
     warn = [line for line in error_lines(r) if line.startswith("coahrs: warning:")]
-    # the fix: UnitWarning.option is ("acc_unit", "g"); the CLI prints str(warning), the Python
-    # spelling, until it renders warning.message(spell) as --acc-unit g
-    assert len(warn) == 1 and ("--acc-unit g" in warn[0] or "acc_unit='g'" in warn[0])
+    # the fix in command-line terms (UnitWarning.option is ("acc_unit", "g"), spelled by the CLI)
+    assert len(warn) == 1 and "--acc-unit g" in warn[0] and "acc_unit=" not in warn[0]
     assert error_lines(r) == warn                                    # nothing else on stderr
     assert "without magnetometer" in words(r.stdout)
 

@@ -33,6 +33,7 @@ import numpy as np
 
 from .errors import InputError, UsageError, one_line
 from .files import same_file
+from .io.registry import FORMAT_NAMES
 
 __all__ = ["ReadOptions", "EstimationOptions", "OutputOptions", "RunSummary", "RunResult", "LoadedEstimate",
            "run_file", "load_estimate", "evaluate_estimate", "read_input", "iter_input", "require_file",
@@ -42,8 +43,8 @@ __all__ = ["ReadOptions", "EstimationOptions", "OutputOptions", "RunSummary", "R
 
 #: Error columns written where the recording has a reference (BROAD definitions).
 ERROR_COLUMNS = ("err_total_deg", "err_heading_deg", "err_inclination_deg")
-#: ``ReadOptions.format``.
-INPUT_FORMATS = ("auto", "csv", "xsens", "broad", "parquet", "npz")
+#: ``ReadOptions.format``: the formats of the reader registry (``coahrs.io.registry``), and ``auto``.
+INPUT_FORMATS = FORMAT_NAMES
 #: Suffixes of the orientation files :func:`run_file` writes (the format follows the suffix).
 ORIENTATION_SUFFIXES = (".csv", ".parquet", ".pq", ".h5", ".hdf5")
 DEFAULT_CHUNK_SAMPLES = 1_000_000
