@@ -128,7 +128,16 @@ NOI static inline bool isfinite(R a) { return __builtin_isfinite(a.v); }
 // The core, with coahrs_real (and every other double in it) an R.
 #define double R
 #include "../core/src/lma.c"
+#include "../core/src/params.c"
+#include "../core/src/earth.c"
 #include "../core/src/observer.c"
+#include "../core/src/paper.c"
+#include "../core/src/extended.c"
+#include "../core/src/rest.c"
+#include "../core/src/bias.c"
+#include "../core/src/acc_filter.c"
+#include "../core/src/mag_monitor.c"
+#include "../core/src/hard_iron.c"
 #undef double
 
 NOI int main(int argc, char **argv) {

@@ -335,7 +335,8 @@ def count_ops(exe: Path, data_file: Path, n: int, rate: float, variant: str) -> 
     for k in kids.get(0, []):
         for op, v in inclusive(k).items():
             total[op] += v
-    update = next((nid for nid, nd in nodes.items() if nd["name"] == f"update_{variant}"), None)
+    update = next((nid for nid, nd in nodes.items() if nd["name"] in (f"coahrs_update_{variant}", f"update_{variant}")),
+                  None)
     steps = []
     if update is not None:
         body = dict(nodes[update]["self"])
@@ -348,9 +349,9 @@ def count_ops(exe: Path, data_file: Path, n: int, rate: float, variant: str) -> 
             else:
                 steps.append({"step": name, "calls_per_sample": nodes[k]["calls"] / n,
                               **{op: v / n for op, v in inc.items()}})
-        steps.append({"step": f"update_{variant} itself (+ inline helpers)", "calls_per_sample": 1.0,
+        steps.append({"step": f"{nodes[update]['name']} itself (+ inline helpers)", "calls_per_sample": 1.0,
                       **{op: v / n for op, v in body.items()}})
-        # whatever lies outside update_<variant> (coahrs_observer_update's dispatch)
+        # whatever lies outside coahrs_update_<variant> (coahrs_observer_update's dispatch)
         rest = {op: total[op] - sum(s[op] * n for s in steps) for op in OPS}
         if any(rest.values()):
             steps.append({"step": "outside", "calls_per_sample": 1.0, **{op: v / n for op, v in rest.items()}})

@@ -92,8 +92,8 @@ def test_core_references_no_heap_no_stdio_and_only_libm_and_mem_functions(core):
     unexpected = {s for s in external
                   if not (s in LIBC_MEM or s in FLOAT_LIBM or s.startswith("__aeabi_") or es.is_double_routine(s))}
     assert not unexpected, f"the core needs more than libm and memcpy/memset: {sorted(unexpected)}"
-    assert "sqrtf" in external or "vsqrt" in subprocess.run(
-        [es.tool("objdump"), "-d", str(core["objects"]["observer.c"])], capture_output=True, text=True).stdout
+    assert "sqrtf" in external or any("vsqrt" in subprocess.run(
+        [es.tool("objdump"), "-d", str(obj)], capture_output=True, text=True).stdout for obj in core["objects"].values())
 
 
 @needs_cross
@@ -105,7 +105,7 @@ def test_core_has_no_mutable_global_state(core):
         assert not writable, f"{name}: writable globals {writable}"
         assert sizes["text"] > 0
     # Only const tables are data: the two default parameter sets are read-only.
-    syms = es.defined_symbols(core["objects"]["observer.c"])
+    syms = es.defined_symbols(core["objects"]["params.c"])
     for table in ("coahrs_params_default", "coahrs_params_extended_default"):
         assert syms[table][0] == "R", (table, syms[table])
 

@@ -116,8 +116,8 @@ static void fz_fail(const char *file, int line, const char *what, long sample) {
                 "  bias [%.17g, %.17g, %.17g], last_error [%.17g, %.17g, %.17g]\n",
                 fz_context_obs->params.variant == COAHRS_VARIANT_EXTENDED ? "extended" : "paper",
                 (unsigned long)fz_context_flags, (double)fz_context_dt, s->initialised, (double)s->quat[0],
-                (double)s->quat[1], (double)s->quat[2], (double)s->quat[3], (double)s->gyr_bias[0],
-                (double)s->gyr_bias[1], (double)s->gyr_bias[2], (double)s->last_error[0], (double)s->last_error[1],
+                (double)s->quat[1], (double)s->quat[2], (double)s->quat[3], (double)s->bias.gyr[0],
+                (double)s->bias.gyr[1], (double)s->bias.gyr[2], (double)s->last_error[0], (double)s->last_error[1],
                 (double)s->last_error[2]);
         fprintf(stderr, "  sample:");
         fz_print_vec("gyr", fz_context_in[0], 3);
@@ -125,7 +125,7 @@ static void fz_fail(const char *file, int line, const char *what, long sample) {
         fz_print_vec("mag", fz_context_in[2], 3);
         fprintf(stderr, "\n  before: initialised %d,", fz_context_before.initialised);
         fz_print_vec("q", fz_context_before.quat, 4);
-        fz_print_vec("bias", fz_context_before.gyr_bias, 3);
+        fz_print_vec("bias", fz_context_before.bias.gyr, 3);
         fprintf(stderr, "\n");
     }
     abort();
@@ -488,7 +488,7 @@ static int fz_state_equal(const CoahrsState *a, const CoahrsState *b) {
 static void fz_check_set_params_keeps_state(const CoahrsState *before, CoahrsObserver *obs, const CoahrsParams *p) {
     CoahrsState once;
     FZ_REQUIRE(memcmp(before->quat, obs->state.quat, sizeof before->quat) == 0, -1);
-    FZ_REQUIRE(memcmp(before->gyr_bias, obs->state.gyr_bias, sizeof before->gyr_bias) == 0, -1);
+    FZ_REQUIRE(memcmp(before->bias.gyr, obs->state.bias.gyr, sizeof before->bias.gyr) == 0, -1);
     FZ_REQUIRE(before->initialised == obs->state.initialised, -1);
     memset(&once, 0, sizeof once);
     once = obs->state;
@@ -621,26 +621,26 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(acc_elapsed, k);
     FZ_NO_NAN(mag_elapsed, k);
     FZ_NO_NAN(last_error, k);
-    FZ_NO_NAN(gyr_bias, k);
-    FZ_NO_NAN(quat_gyr, k);
-    FZ_NO_NAN(acc_lp, k);
-    FZ_NO_NAN(acc_filter_dt, k);
-    FZ_NO_NAN(acc_filter_coef, k);
-    FZ_NO_NAN(rest_gyr_lp, k);
-    FZ_NO_NAN(rest_acc_lp, k);
-    FZ_NO_NAN(rest_dev, k);
-    FZ_NO_NAN(rest_time, k);
-    FZ_NO_NAN(acc_norm_ref, k);
-    FZ_NO_NAN(mag_norm_ref, k);
-    FZ_NO_NAN(mag_dip_ref, k);
-    FZ_NO_NAN(mag_cand_norm, k);
-    FZ_NO_NAN(mag_cand_dip, k);
-    FZ_NO_NAN(mag_cand_time, k);
-    FZ_NO_NAN(mag_ok_time, k);
-    FZ_NO_NAN(mag_hard_iron, k);
-    FZ_NO_NAN(mag_hi_scale, k);
-    FZ_NO_NAN(mag_hi_radius, k);
-    FZ_NO_NAN(mag_hi_sums, k);
+    FZ_NO_NAN(bias.gyr, k);
+    FZ_NO_NAN(acc_filter.quat_gyr, k);
+    FZ_NO_NAN(acc_filter.z, k);
+    FZ_NO_NAN(acc_filter.dt, k);
+    FZ_NO_NAN(acc_filter.coef, k);
+    FZ_NO_NAN(rest.gyr_lp, k);
+    FZ_NO_NAN(rest.acc_lp, k);
+    FZ_NO_NAN(rest.dev, k);
+    FZ_NO_NAN(rest.time, k);
+    FZ_NO_NAN(rest.acc_norm_ref, k);
+    FZ_NO_NAN(mag_monitor.norm_ref, k);
+    FZ_NO_NAN(mag_monitor.dip_ref, k);
+    FZ_NO_NAN(mag_monitor.cand_norm, k);
+    FZ_NO_NAN(mag_monitor.cand_dip, k);
+    FZ_NO_NAN(mag_monitor.cand_time, k);
+    FZ_NO_NAN(mag_monitor.ok_time, k);
+    FZ_NO_NAN(hard_iron.offset, k);
+    FZ_NO_NAN(hard_iron.scale, k);
+    FZ_NO_NAN(hard_iron.radius, k);
+    FZ_NO_NAN(hard_iron.sums, k);
 }
 
 /* The derived coefficients the observer remembers per dt: as finite a concern as the state, since a
@@ -681,7 +681,7 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
     fz_context_in[2] = mag_s;
     fz_context_before = *before;
     FZ_REQUIRE(memcmp(q, s->quat, sizeof q) == 0, k);
-    FZ_REQUIRE(memcmp(b, s->gyr_bias, sizeof b) == 0, k);
+    FZ_REQUIRE(memcmp(b, s->bias.gyr, sizeof b) == 0, k);
 
     /* Attitude: finite and unit. */
     FZ_REQUIRE(fz_finite(q, 4), k);
@@ -1006,7 +1006,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
                         ever_initialised, bias_max_seen, ever_extended, (long)k);
         ever_initialised |= a.state.initialised;
         memcpy(ref.quat + 4 * k, a.state.quat, 4 * sizeof(coahrs_real));
-        memcpy(ref.bias + 3 * k, a.state.gyr_bias, 3 * sizeof(coahrs_real));
+        memcpy(ref.bias + 3 * k, a.state.bias.gyr, 3 * sizeof(coahrs_real));
         ref.flags[k] = f;
     }
 
@@ -1040,7 +1040,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
             coahrs_observer_update(&c, s.gyr + 3 * k, s.acc + 3 * k, s.has_mag[k] ? s.mag + 3 * k : NULL, s.dt[k]);
         FZ_REQUIRE(f == ref.flags[k], k);
         FZ_REQUIRE(memcmp(c.state.quat, ref.quat + 4 * k, 4 * sizeof(coahrs_real)) == 0, k);
-        FZ_REQUIRE(memcmp(c.state.gyr_bias, ref.bias + 3 * k, 3 * sizeof(coahrs_real)) == 0, k);
+        FZ_REQUIRE(memcmp(c.state.bias.gyr, ref.bias + 3 * k, 3 * sizeof(coahrs_real)) == 0, k);
     }
     FZ_REQUIRE(fz_state_equal(&a.state, &c.state), (long)s.n);
 

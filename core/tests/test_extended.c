@@ -178,10 +178,10 @@ static double max_abs_diff3(const coahrs_real a[3], const double b[3]) {
 static int state_equal(const CoahrsState *a, const CoahrsState *b) {
 #define SAME(f) (memcmp(&a->f, &b->f, sizeof a->f) == 0)
     return SAME(quat) && SAME(mag_ref) && SAME(initialised) && SAME(mag_ref_set) && SAME(last_error) &&
-           SAME(last_flags) && SAME(gyr_bias) && SAME(quat_gyr) && SAME(acc_lp) && SAME(acc_filter_dt) &&
-           SAME(rest_gyr_lp) && SAME(rest_acc_lp) && SAME(rest_dev) && SAME(rest_time) && SAME(acc_norm_ref) &&
-           SAME(mag_norm_ref) && SAME(mag_dip_ref) && SAME(mag_cand_norm) && SAME(mag_cand_dip) &&
-           SAME(mag_cand_time) && SAME(mag_ok_time);
+           SAME(last_flags) && SAME(bias.gyr) && SAME(acc_filter.quat_gyr) && SAME(acc_filter.z) && SAME(acc_filter.dt) &&
+           SAME(rest.gyr_lp) && SAME(rest.acc_lp) && SAME(rest.dev) && SAME(rest.time) && SAME(rest.acc_norm_ref) &&
+           SAME(mag_monitor.norm_ref) && SAME(mag_monitor.dip_ref) && SAME(mag_monitor.cand_norm) && SAME(mag_monitor.cand_dip) &&
+           SAME(mag_monitor.cand_time) && SAME(mag_monitor.ok_time);
 #undef SAME
 }
 
@@ -522,15 +522,15 @@ static void test_reset(void) {
             CHECK(b[i] == COAHRS_R(0.0));
         }
         coahrs_observer_get_state(&obs, &st);
-        CHECK(st.rest_time == COAHRS_R(0.0));
+        CHECK(st.rest.time == COAHRS_R(0.0));
         CHECK(st.initialised == explicit_q);
         CHECK(st.last_flags == 0u);
         for (i = 0; i < 3; ++i) {
-            CHECK(st.rest_gyr_lp[i] == COAHRS_R(0.0));
-            CHECK(st.gyr_bias[i] == COAHRS_R(0.0));
+            CHECK(st.rest.gyr_lp[i] == COAHRS_R(0.0));
+            CHECK(st.bias.gyr[i] == COAHRS_R(0.0));
         }
-        CHECK(st.rest_dev[0] == COAHRS_R(0.0) && st.rest_dev[1] == COAHRS_R(0.0));
-        CHECK(st.acc_norm_ref == COAHRS_R(0.0) && st.mag_norm_ref == COAHRS_R(0.0));
+        CHECK(st.rest.dev[0] == COAHRS_R(0.0) && st.rest.dev[1] == COAHRS_R(0.0));
+        CHECK(st.rest.acc_norm_ref == COAHRS_R(0.0) && st.mag_monitor.norm_ref == COAHRS_R(0.0));
         /* the rest must be seen again for rest_min_time before REST and bias learning resume */
         for (k = 0; k < 2000; ++k) {
             const double t = (double)k * DT;
@@ -964,8 +964,8 @@ static void test_6d(void) {
         {
             CoahrsState st;
             coahrs_observer_get_state(&obs, &st);
-            CHECK(check_all_finite(st.quat, 4) && check_all_finite(st.gyr_bias, 3) &&
-                  check_all_finite(st.quat_gyr, 4) && check_all_finite(st.acc_lp, 9) &&
+            CHECK(check_all_finite(st.quat, 4) && check_all_finite(st.bias.gyr, 3) &&
+                  check_all_finite(st.acc_filter.quat_gyr, 4) && check_all_finite(st.acc_filter.z, 9) &&
                   check_all_finite(st.last_error, 3));
         }
         CHECK_MSG(t1 >= 0.0 && t1 <= (from_data ? 0.0 : SIXD_CONV_S), "inclination error below 1 deg only at %.2f s",
@@ -1216,18 +1216,15 @@ static void test_paper_unaffected(void) {
         coahrs_observer_get_state(&a, &sa);
         coahrs_observer_get_state(&b, &sb);
 #define SAME_AS_RESET(st, f) CHECK(memcmp(&(st).f, &s0.f, sizeof s0.f) == 0)
-        SAME_AS_RESET(sa, gyr_bias);
-        SAME_AS_RESET(sa, quat_gyr);
-        SAME_AS_RESET(sa, acc_lp);
-        SAME_AS_RESET(sa, rest_gyr_lp);
-        SAME_AS_RESET(sa, rest_dev);
-        SAME_AS_RESET(sa, rest_time);
-        SAME_AS_RESET(sa, acc_norm_ref);
-        SAME_AS_RESET(sa, mag_norm_ref);
-        SAME_AS_RESET(sa, mag_ok_time);
-        SAME_AS_RESET(sb, gyr_bias);
-        SAME_AS_RESET(sb, rest_time);
-        SAME_AS_RESET(sb, mag_cand_time);
+        /* each extension's state, whole */
+        SAME_AS_RESET(sa, bias);
+        SAME_AS_RESET(sa, acc_filter);
+        SAME_AS_RESET(sa, rest);
+        SAME_AS_RESET(sa, mag_monitor);
+        SAME_AS_RESET(sa, hard_iron);
+        SAME_AS_RESET(sb, bias);
+        SAME_AS_RESET(sb, rest);
+        SAME_AS_RESET(sb, mag_monitor);
 #undef SAME_AS_RESET
         /* and the paper run is not the extended run (the comparison above can fail) */
         {
@@ -1251,8 +1248,8 @@ static void check_state_finite(const CoahrsObserver *obs) {
     const CoahrsCoeffs *c = &obs->coeffs;
     CHECK(check_all_finite(st->quat, 4));
     CHECK(check_all_finite(st->last_error, 3));
-    CHECK(check_all_finite(st->acc_filter_coef, 5));
-    CHECK(check_all_finite(&st->acc_filter_dt, 1));
+    CHECK(check_all_finite(st->acc_filter.coef, 5));
+    CHECK(check_all_finite(&st->acc_filter.dt, 1));
     CHECK(check_all_finite(&st->acc_elapsed, 1) && check_all_finite(&st->mag_elapsed, 1));
     CHECK(check_all_finite(c->k_sat_dt, 3) && check_all_finite(c->k_lin_dt, 3));
     CHECK(check_all_finite(c->inv_rho_dt, 3) && check_all_finite(c->gain_dt, 3));

@@ -475,14 +475,33 @@ struct StateVector {
     size_t offset;
     size_t n;
 };
-#define COAHRS_STATE_FIELD(f, n) {#f, offsetof(CoahrsState, f), n}
+// The keys are the names the fields had when CoahrsState was flat; the core now keeps each extension's
+// state in a struct of its own (CoahrsState.bias, .acc_filter, .rest, .mag_monitor, .hard_iron), and
+// the dict stays as it was.
+#define COAHRS_STATE_FIELD(name, member, n) {name, offsetof(CoahrsState, member), n}
 const StateVector kStateVectors[] = {
-    COAHRS_STATE_FIELD(gyr_bias, 3),      COAHRS_STATE_FIELD(quat_gyr, 4),      COAHRS_STATE_FIELD(acc_lp, 9), COAHRS_STATE_FIELD(acc_filter_dt, 1), COAHRS_STATE_FIELD(acc_filter_coef, 5),
-    COAHRS_STATE_FIELD(rest_gyr_lp, 3),   COAHRS_STATE_FIELD(rest_acc_lp, 3),   COAHRS_STATE_FIELD(rest_time, 1), COAHRS_STATE_FIELD(rest_dev, 2),
-    COAHRS_STATE_FIELD(acc_norm_ref, 1),  COAHRS_STATE_FIELD(mag_norm_ref, 1),  COAHRS_STATE_FIELD(mag_dip_ref, 1),
-    COAHRS_STATE_FIELD(mag_cand_norm, 1), COAHRS_STATE_FIELD(mag_cand_dip, 1),  COAHRS_STATE_FIELD(mag_cand_time, 1), COAHRS_STATE_FIELD(mag_ok_time, 1),
-    COAHRS_STATE_FIELD(mag_hard_iron, 3), COAHRS_STATE_FIELD(mag_hi_scale, 1), COAHRS_STATE_FIELD(mag_hi_radius, 1),  COAHRS_STATE_FIELD(mag_hi_sums, 15),
-    COAHRS_STATE_FIELD(acc_elapsed, 1),   COAHRS_STATE_FIELD(mag_elapsed, 1),
+    COAHRS_STATE_FIELD("gyr_bias", bias.gyr, 3),
+    COAHRS_STATE_FIELD("quat_gyr", acc_filter.quat_gyr, 4),
+    COAHRS_STATE_FIELD("acc_lp", acc_filter.z, 9),
+    COAHRS_STATE_FIELD("acc_filter_dt", acc_filter.dt, 1),
+    COAHRS_STATE_FIELD("acc_filter_coef", acc_filter.coef, 5),
+    COAHRS_STATE_FIELD("rest_gyr_lp", rest.gyr_lp, 3),
+    COAHRS_STATE_FIELD("rest_acc_lp", rest.acc_lp, 3),
+    COAHRS_STATE_FIELD("rest_time", rest.time, 1),
+    COAHRS_STATE_FIELD("rest_dev", rest.dev, 2),
+    COAHRS_STATE_FIELD("acc_norm_ref", rest.acc_norm_ref, 1),
+    COAHRS_STATE_FIELD("mag_norm_ref", mag_monitor.norm_ref, 1),
+    COAHRS_STATE_FIELD("mag_dip_ref", mag_monitor.dip_ref, 1),
+    COAHRS_STATE_FIELD("mag_cand_norm", mag_monitor.cand_norm, 1),
+    COAHRS_STATE_FIELD("mag_cand_dip", mag_monitor.cand_dip, 1),
+    COAHRS_STATE_FIELD("mag_cand_time", mag_monitor.cand_time, 1),
+    COAHRS_STATE_FIELD("mag_ok_time", mag_monitor.ok_time, 1),
+    COAHRS_STATE_FIELD("mag_hard_iron", hard_iron.offset, 3),
+    COAHRS_STATE_FIELD("mag_hi_scale", hard_iron.scale, 1),
+    COAHRS_STATE_FIELD("mag_hi_radius", hard_iron.radius, 1),
+    COAHRS_STATE_FIELD("mag_hi_sums", hard_iron.sums, 15),
+    COAHRS_STATE_FIELD("acc_elapsed", acc_elapsed, 1),
+    COAHRS_STATE_FIELD("mag_elapsed", mag_elapsed, 1),
 };
 #undef COAHRS_STATE_FIELD
 
@@ -630,7 +649,7 @@ nb::tuple update_batch(PyObserver &self, const RealArray &gyr, const RealArray &
     // NumPy's allocator and its huge-page hint for large ones). The bias is constant where the core
     // never changes it (paper mode): zero there, from numpy.zeros (pages nobody writes), and the
     // loop is asked for no bias.
-    const real *sb = self.obs.state.gyr_bias;
+    const real *sb = self.obs.state.bias.gyr;
     const bool zero_bias = self.obs.params.variant == COAHRS_VARIANT_PAPER && sb[0] == 0 && sb[1] == 0 && sb[2] == 0;
     void *q_ptr = nullptr, *f_ptr = nullptr, *b_ptr = nullptr;
     nb::object quat = new_array(n, 4, COAHRS_REAL_NAME, false, &q_ptr);

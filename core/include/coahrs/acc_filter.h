@@ -1,0 +1,143 @@
+/**
+ * @file acc_filter.h
+ * @brief Accelerometer low-pass of the extended variant, in a gyro-integrated frame
+ *        (docs/algorithm.md, "Accelerometer filter in the gyro-integrated frame").
+ *
+ * The specific force is taken into the gyro-only attitude q_g, an almost inertial frame: there the
+ * body's accelerations integrate to velocity changes and average out, while gravity stays put.
+ * It is low-passed there by a second-order Butterworth filter and taken back to body axes through
+ * the same frame, so it carries no lag with respect to the motion.
+ *
+ * Settings (CoahrsParams, params.h): acc_filter_tau (s; 0: no filter, the raw accelerometer).
+ */
+#ifndef COAHRS_ACC_FILTER_H
+#define COAHRS_ACC_FILTER_H
+
+#include "coahrs/common.h"
+#include "coahrs/quaternion.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** State of the filter (part of CoahrsState). */
+typedef struct {
+    coahrs_real quat_gyr[4]; /**< gyro-only attitude [w,x,y,z] (never corrected): the filter's frame. */
+    coahrs_real z[9];        /**< filter states in that frame (2nd-order Butterworth): e1, e2 (deviations
+                                  of the direct form's states, 3 axes each), m (last output). */
+    coahrs_real dt;          /**< time step (s) the coefficients below are computed for (0: never seeded). */
+    coahrs_real coef[5];     /**< those coefficients, [b0, b1, b2, a1, a2] (a cache of τ and dt:
+                                  coahrs_acc_filter_retune computes them again for a new τ). */
+} CoahrsAccFilter;
+
+/** Frame at attitude q [w,x,y,z], no coefficients, states zero. */
+void coahrs_acc_filter_reset(CoahrsAccFilter *f, const coahrs_real q[4]);
+
+/**
+ * @brief Start at the observer's initialisation: frame q, and (tau > 0) the filter steady at this
+ *        specific force acc (body axes), with coefficients for the step dt (s; 0.01 s when dt is
+ *        not a positive number).
+ */
+void coahrs_acc_filter_start(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real q[4], const coahrs_real acc[3],
+                             coahrs_real dt);
+
+/** After a change of τ (s): the coefficients for the step they were computed for, if any. */
+void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau);
+
+/** Predict the frame with the gyro's increment dq (eq. 1): q_g ← normalise(q_g ⊗ dq). */
+static inline void coahrs_acc_filter_predict(CoahrsAccFilter *f, const coahrs_real dq[4]) {
+    coahrs_quat_mul(f->quat_gyr, dq, f->quat_gyr);
+    (void)coahrs_quat_normalize(f->quat_gyr);
+}
+
+/* Private to the core (used by coahrs_acc_filter_update below): a new step dt_acc (s) for the
+ * coefficients, a_i the sample in the filter's frame (core/src/acc_filter.c). */
+void coahrs_acc_filter_new_step_(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real a_i[3], coahrs_real dt_acc);
+
+/* The per-sample pieces are inline (like quaternion.h and lma.h), so that the observer's loop
+ * inlines them. */
+
+/* The transposed direct form II, y = b0 x + z1, z1 ← b1 x − a1 y + z2, z2 ← b2 x − a2 y, written
+ * about the previous output m: with e1 = z1 − (1 − b0) m and e2 = z2 − (b2 − a2) m (zero when
+ * steady, since b0 + b1 + b2 = 1 + a1 + a2), y = m + b0 (x − m) + e1, e1 ← b1 (x − y) + e2 +
+ * (b2 − a2)(m − y), e2 ← b2 (x − y), m ← y. The same filter; but where the direct form sums terms
+ * of the size of g that cancel to the size of g (a1 ≈ −2, a2 ≈ 1 for τ ≫ dt) and so loses, in
+ * float, ε·g per sample to an integrator with a gain near 1/(1 − p)², this form only carries the
+ * deviations, and its DC gain is exactly 1. z = [e1 (3 axes), e2 (3), m (3)]. */
+static inline void coahrs_acc_filter_step_(const coahrs_real coef[5], const coahrs_real x[3], coahrs_real z[9], coahrs_real y[3]) {
+    int i;
+    for (i = 0; i < 3; ++i) {
+        const coahrs_real m = z[6 + i];
+        y[i] = m + coef[0] * (x[i] - m) + z[i];
+        z[i] = coef[1] * (x[i] - y[i]) + z[3 + i] + (coef[2] - coef[4]) * (m - y[i]);
+        z[3 + i] = coef[2] * (x[i] - y[i]);
+        z[6 + i] = y[i];
+    }
+}
+
+/* The filter's states for a steady input x (output x from the first sample on). */
+static inline void coahrs_acc_filter_init_(const coahrs_real x[3], coahrs_real z[9]) {
+    int i;
+    for (i = 0; i < 3; ++i) {
+        z[i] = COAHRS_R(0.0);
+        z[3 + i] = COAHRS_R(0.0);
+        z[6 + i] = x[i];
+    }
+}
+
+/* The level the filter holds: its output if the input stayed at it, m + e1/(1 − b0) (the direct
+ * form's z1/(1 − b0)). */
+static inline coahrs_real coahrs_acc_filter_level_(const coahrs_real coef[5], const coahrs_real z[9], int i) {
+    return z[6 + i] + z[i] / (COAHRS_R(1.0) - coef[0]);
+}
+
+/**
+ * @brief One accelerometer sample through the filter (tau > 0).
+ * @param q      the predicted attitude [w,x,y,z].
+ * @param acc    specific force (body axes, any unit).
+ * @param dt_acc time since the previous accelerometer sample (s).
+ * @param f_n    the filtered specific force's unit direction in earth axes (through q ⊗ q̄_g).
+ * @return 0 when that direction does not exist (zero or non-finite).
+ */
+static inline int coahrs_acc_filter_update(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real q[4], const coahrs_real acc[3],
+                             coahrs_real dt_acc, coahrs_real f_n[3]) {
+    coahrs_real a_i[3];
+    coahrs_real a_f[3];
+    int i;
+    coahrs_quat_rotate(f->quat_gyr, acc, a_i);
+    if (dt_acc != f->dt) {
+        coahrs_acc_filter_new_step_(f, tau, a_i, dt_acc);
+    }
+    if (dt_acc >= COAHRS_R(2.0) * tau) {
+        /* Beyond the bilinear transform's useful range (its coefficients turn unstable near
+         * 3 τ): nothing to filter, and the filter waits at this sample. */
+        coahrs_acc_filter_init_(a_i, f->z);
+        for (i = 0; i < 3; ++i) {
+            a_f[i] = a_i[i];
+        }
+    } else {
+        coahrs_acc_filter_step_(f->coef, a_i, f->z, a_f);
+    }
+    /* Back to body axes through the gyro frame, then to earth axes through q, as one rotation
+     * by q ⊗ q̄_gyr; its direction is the LMA's specific force. */
+    {
+        coahrs_real q_rel[4];
+        coahrs_quat_conj(f->quat_gyr, q_rel);
+        coahrs_quat_mul(q, q_rel, q_rel);
+        coahrs_quat_rotate(q_rel, a_f, a_i);
+    }
+    return coahrs_vec_normalize(a_i, f_n);
+}
+
+/**
+ * @brief Coefficients [b0, b1, b2, a1, a2] of the second-order Butterworth low-pass (bilinear
+ *        transform) with corner frequency f_c = √2/(2πτ), for a step of dt (s); a step of 2τ or
+ *        more gets those of 2τ.
+ */
+void coahrs_acc_filter_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real coef[5]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* COAHRS_ACC_FILTER_H */

@@ -1,0 +1,82 @@
+/* Accelerometer low-pass of the extended variant in the gyro-integrated frame (acc_filter.h;
+ * docs/algorithm.md, "Accelerometer filter in the gyro-integrated frame"). */
+#include "coahrs/acc_filter.h"
+
+#include <math.h>
+
+#include "coahrs/quaternion.h"
+
+/* Second-order Butterworth low-pass (bilinear transform, transposed direct form II) with corner
+ * frequency f_c = √2/(2πτ), so that the non-oscillating part of its step response has time
+ * constant τ. coef = [b0, b1, b2, a1, a2] for a step of dt; z holds two states per axis.
+ * The prewarped argument π f_c dt is computed as (√2/2)·dt/τ, since f_c alone overflows for a
+ * subnormal τ (then Inf·dt, tan(Inf) = NaN). A step of 2τ or more is beyond the filter's useful
+ * range (coahrs_acc_filter_update bypasses the filter there): its coefficients are those of 2τ, finite
+ * whatever dt is (tan of a huge argument, squared, overflowed: Inf/Inf = NaN in the state). */
+void coahrs_acc_filter_coeffs(coahrs_real tau, coahrs_real dt, coahrs_real coef[5]) {
+    const coahrs_real sqrt2 = COAHRS_R(1.4142135623730951);
+    const coahrs_real steps = dt < COAHRS_R(2.0) * tau ? dt / tau : COAHRS_R(2.0); /* dt/τ, at most 2 */
+    const coahrs_real cc = COAHRS_TAN(COAHRS_R(0.5) * sqrt2 * steps);
+    const coahrs_real d = cc * cc + sqrt2 * cc + COAHRS_R(1.0);
+    coef[0] = cc * cc / d;
+    coef[1] = COAHRS_R(2.0) * coef[0];
+    coef[2] = coef[0];
+    coef[3] = COAHRS_R(2.0) * (cc * cc - COAHRS_R(1.0)) / d;
+    coef[4] = (COAHRS_R(1.0) - sqrt2 * cc + cc * cc) / d;
+}
+
+void coahrs_acc_filter_reset(CoahrsAccFilter *f, const coahrs_real q[4]) {
+    int i;
+    for (i = 0; i < 4; ++i) {
+        f->quat_gyr[i] = q[i];
+    }
+    for (i = 0; i < 9; ++i) {
+        f->z[i] = COAHRS_R(0.0);
+    }
+    f->dt = COAHRS_R(0.0);
+    for (i = 0; i < 5; ++i) {
+        f->coef[i] = COAHRS_R(0.0);
+    }
+}
+
+void coahrs_acc_filter_start(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real q[4], const coahrs_real acc[3],
+                             coahrs_real dt) {
+    coahrs_real a_i[3];
+    int i;
+    for (i = 0; i < 4; ++i) {
+        f->quat_gyr[i] = q[i];
+    }
+    coahrs_quat_rotate(f->quat_gyr, acc, a_i);
+    if (tau > COAHRS_R(0.0)) {
+        f->dt = dt > COAHRS_R(0.0) ? dt : COAHRS_R(0.01);
+        coahrs_acc_filter_coeffs(tau, f->dt, f->coef);
+        coahrs_acc_filter_init_(a_i, f->z);
+    }
+}
+
+void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau) {
+    if (f->dt > COAHRS_R(0.0)) {
+        coahrs_acc_filter_coeffs(tau, f->dt, f->coef);
+    }
+}
+
+/* Coefficients for this step, computed again only when the step changes. Jitter and a missing
+ * sample or two (within a factor 2.5) keep the states: the filter goes on. A larger change (a new
+ * rate, the first step after an initialisation) re-seeds them, steady, at the level the filter
+ * holds, z0/(1 − b0) (exact when steady): the filtered gravity does not restart from a raw
+ * sample. a_i: this sample in the filter's frame. */
+void coahrs_acc_filter_new_step_(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real a_i[3], coahrs_real dt_acc) {
+    const int jitter = dt_acc < COAHRS_R(2.5) * f->dt && dt_acc > f->dt / COAHRS_R(2.5);
+    coahrs_real level[3];
+    int i;
+    for (i = 0; i < 3; ++i) {
+        /* Never seeded (started from an explicit attitude): from this sample. */
+        level[i] = f->dt > COAHRS_R(0.0) ? coahrs_acc_filter_level_(f->coef, f->z, i) : a_i[i];
+    }
+    coahrs_acc_filter_coeffs(tau, dt_acc, f->coef);
+    f->dt = dt_acc;
+    if (!jitter) {
+        coahrs_acc_filter_init_(level, f->z);
+    }
+}
+

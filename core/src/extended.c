@@ -1,0 +1,362 @@
+/* The extended variant, one sample (docs/algorithm.md, "Extended variant"). The CO structure is
+ * kept: gyro prediction, an LMA measurement and the switching + linear corrections of eqs. 9-11
+ * and 13. What changes: the rate is bias-corrected; the LMA sees the accelerometer low-passed in an
+ * almost inertial frame; the error is taken in the earth frame so that the magnetometer's part (a
+ * yaw angle from the horizontal field) corrects heading only; disturbed samples are left out.
+ * coahrs_update_extended is the sequence of steps of docs/algorithm.md, each a call; each
+ * extension is a unit of its own (rest.c, bias.c, acc_filter.c, mag_monitor.c, hard_iron.c). */
+#include <math.h>
+
+#include "coahrs/lma.h"
+#include "coahrs/quaternion.h"
+#include "steps.h"
+
+/* One sample's sensors and what the steps found out about them. */
+typedef struct {
+    coahrs_real gyr[3];   /* mounted rate (rad/s) */
+    coahrs_real acc[3];   /* mounted specific force */
+    coahrs_real mag[3];   /* mounted field, hard-iron offset removed */
+    coahrs_real f_b[3];   /* unit specific force, body axes */
+    coahrs_real h_b[3];   /* unit field, body axes */
+    coahrs_real omega[3]; /* bias-corrected rate (rad/s) */
+    coahrs_real acc_norm;
+    coahrs_real mag_norm;
+    coahrs_real dt_acc;   /* time since the previous accelerometer sample: the inclination's interval */
+    coahrs_real dt_mag;   /* the same for the magnetometer: the heading's */
+    int have_gyr;
+    int have_acc;
+    int have_mag;
+} ExtSample;
+
+/* How the heading may be corrected on this sample (step 6). */
+typedef struct {
+    int use;           /* e₃ is corrected */
+    int trusted;       /* at full gain: the field agrees with the reference */
+    coahrs_real scale; /* fraction of the heading gains */
+} ExtHeading;
+
+/* R(q)ᵀ v: earth axes to body axes. */
+static void rotate_inverse(const coahrs_real q[4], const coahrs_real v[3], coahrs_real r[3]) {
+    coahrs_real qc[4];
+    coahrs_quat_conj(q, qc);
+    coahrs_quat_rotate(qc, v, r);
+}
+
+/* Step 1: mounting, then (mag_hard_iron_tracking) the hard-iron fit updated and its adopted offset
+ * subtracted from the field, whose direction and usability are then those of the corrected one. */
+static uint32_t read_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
+                              const coahrs_real *mag_s, coahrs_real dt, ExtSample *x) {
+    CoahrsState *s = &obs->state;
+    uint32_t flags = read_sensors(obs, gyr_s, acc_s, mag_s, x->gyr, x->acc, x->mag, x->f_b, x->h_b, &x->have_acc,
+                                  &x->have_mag, &x->acc_norm, &x->mag_norm);
+    int i;
+    for (i = 0; i < 3; ++i) {
+        x->omega[i] = COAHRS_R(0.0);
+    }
+    if (obs->params.mag_hard_iron_tracking && mag_s != NULL && all_finite3(x->mag)) {
+        if (isfinite(dt) && dt > COAHRS_R(0.0) && coahrs_vec_norm(x->mag) > COAHRS_R(0.0) &&
+            coahrs_hard_iron_update(&s->hard_iron, &obs->params, x->mag, dt)) {
+            coahrs_mag_monitor_forget(&s->mag_monitor); /* a new sphere: learn the corrected field */
+        }
+        for (i = 0; i < 3; ++i) {
+            x->mag[i] -= s->hard_iron.offset[i];
+        }
+        x->have_mag = mag_direction(x->mag, x->have_acc ? x->f_b : NULL, x->h_b, &x->mag_norm);
+        flags = x->have_mag ? (flags & ~(uint32_t)COAHRS_FLAG_NO_MAG) : (flags | COAHRS_FLAG_NO_MAG);
+    }
+    x->have_gyr = all_finite3(x->gyr);
+    return flags;
+}
+
+/* Step 2, initialisation (first usable accelerometer sample, or after a gap): the TRIAD attitude
+ * with the learned (or fixed) field, and every filter started at this sample. */
+static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt) {
+    const CoahrsCoeffs *c = &obs->coeffs;
+    CoahrsState *s = &obs->state;
+    if (x->have_mag) {
+        coahrs_real up[3];
+        coahrs_real mag_dir[3];
+        coahrs_mag_monitor_start(&s->mag_monitor, obs->params.mag_inclination_from_data, x->f_b, x->h_b, x->mag_norm);
+        coahrs_reference_vectors_(obs->params.frame, s->mag_monitor.dip_ref, up, mag_dir);
+        (void)coahrs_attitude_from_vectors(x->f_b, x->h_b, c->acc_ref, mag_dir, s->quat);
+    } else {
+        (void)coahrs_attitude_from_vectors(x->f_b, NULL, c->acc_ref, c->mag_ref_fixed, s->quat);
+    }
+    s->heading_pending = !x->have_mag; /* gravity alone: the heading is arbitrary */
+    coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, s->quat, x->acc, dt);
+    coahrs_rest_start(&s->rest, all_finite3(x->gyr) ? x->gyr : NULL, x->acc, x->acc_norm);
+    s->initialised = 1;
+}
+
+/* Step 3: prediction (eq. 1) with the bias-corrected rate, for the estimate and the filter's
+ * gyro-integrated frame. Returns 0 when there is no usable rotation. */
+static int predict_extended(CoahrsState *s, ExtSample *x, coahrs_real dt, coahrs_real q[4]) {
+    coahrs_real dq[4];
+    int i;
+    if (!x->have_gyr) {
+        return 0;
+    }
+    for (i = 0; i < 3; ++i) {
+        x->omega[i] = x->gyr[i] - s->bias.gyr[i];
+    }
+    if (!rotation_increment(x->omega, dt, dq)) {
+        return 0;
+    }
+    coahrs_quat_mul(q, dq, q);
+    coahrs_acc_filter_predict(&s->acc_filter, dq);
+    return 1;
+}
+
+/* Step 4: rest detection; at rest the gyro bias and ‖g‖ are averaged. Returns 1 at rest. */
+static int rest_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt, uint32_t flags) {
+    const CoahrsParams *p = &obs->params;
+    CoahrsCoeffs *cm = &obs->coeffs; /* it remembers the gains per dt (lowpass_gain_memo) */
+    CoahrsState *s = &obs->state;
+    coahrs_real k_g = COAHRS_R(0.0);
+    coahrs_real k_a = COAHRS_R(0.0);
+    coahrs_real k;
+    if (x->have_gyr) {
+        k_g = lowpass_gain_memo(cm, COAHRS_LOWPASS_REST_FILTER, dt);
+        /* dt_acc is dt whenever the accelerometer kept pace: one gain then serves both. */
+        k_a = x->dt_acc == dt ? k_g : lowpass_gain(x->dt_acc, p->rest_filter_tau);
+    }
+    if (!coahrs_rest_update(&s->rest, p, x->have_gyr ? x->gyr : NULL, x->have_acc ? x->acc : NULL, k_g, k_a, dt)) {
+        return 0;
+    }
+    k = lowpass_gain_memo(cm, COAHRS_LOWPASS_BIAS_REST, dt);
+    if (x->have_acc) {
+        /* At rest the specific force is g: a better estimate of its norm than the first sample's. */
+        coahrs_rest_learn_gravity(&s->rest, x->acc_norm, x->dt_acc == dt ? k : lowpass_gain(x->dt_acc, p->bias_rest_tau));
+    }
+    if (p->bias_at_rest && !(flags & COAHRS_FLAG_GYR_SATURATED)) {
+        coahrs_bias_learn_at_rest(&s->bias, p, s->rest.gyr_lp, k);
+    }
+    return 1;
+}
+
+/* Step 5: the inclination error e₁, e₂ (earth axes) by the LMA on gravity alone, from the
+ * filtered accelerometer; 0 when there is none (no sample, rejected, or no direction). */
+static int inclination_error(CoahrsObserver *obs, const ExtSample *x, const coahrs_real q[4], coahrs_real e[3],
+                             uint32_t *flags) {
+    const CoahrsParams *p = &obs->params;
+    const CoahrsCoeffs *c = &obs->coeffs;
+    CoahrsState *s = &obs->state;
+    coahrs_real f_n0[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)}; /* unit specific force, earth axes */
+    coahrs_real q_e[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+    CoahrsLmaGain gain;
+    int incl_ok = x->have_acc;
+    int it;
+    int i;
+    if (x->have_acc && p->acc_rejection) {
+        const coahrs_real rel = x->acc_norm / s->rest.acc_norm_ref - COAHRS_R(1.0);
+        if (COAHRS_FABS(rel) > p->acc_rejection_norm ||
+            (x->have_gyr && coahrs_vec_norm(x->omega) > p->acc_rejection_gyr)) {
+            incl_ok = 0;
+            *flags |= COAHRS_FLAG_ACC_DISTURBED;
+        }
+    }
+    if (x->have_acc && p->acc_filter_tau > COAHRS_R(0.0)) {
+        if (!coahrs_acc_filter_update(&s->acc_filter, p->acc_filter_tau, q, x->acc, x->dt_acc, f_n0)) {
+            incl_ok = 0;
+        }
+    } else if (x->have_acc) {
+        coahrs_quat_rotate(q, x->f_b, f_n0);
+    }
+    if (!incl_ok) {
+        return 0;
+    }
+    /* The LMA in earth axes (coahrs_lma_error): each iteration's correction is a left factor of q,
+     * so their product is the earth-frame error q_m ⊗ q̄ itself. */
+    coahrs_lma_gain(f_n0, NULL, &c->lma, &gain);
+    for (it = 0; it < p->lma_iterations; ++it) {
+        coahrs_real f_n[3];
+        coahrs_real dx[3];
+        if (it == 0) {
+            f_n[0] = f_n0[0];
+            f_n[1] = f_n0[1];
+            f_n[2] = f_n0[2];
+        } else {
+            coahrs_quat_rotate(q_e, f_n0, f_n);
+        }
+        coahrs_lma_error(&gain, f_n, NULL, c->acc_ref, NULL, dx);
+        compose_correction(q_e, dx, it == 0, 1);
+    }
+    /* Its vertical part (second order for a pure tilt) is dropped: only the magnetometer speaks
+     * about heading. */
+    if (q_e[0] < COAHRS_R(0.0)) {
+        for (i = 0; i < 4; ++i) {
+            q_e[i] = -q_e[i];
+        }
+    }
+    e[0] = q_e[1];
+    e[1] = q_e[2];
+    return 1;
+}
+
+/* Step 6: the heading error e₃ from the field through the predicted attitude, after the
+ * disturbance monitor (mag_monitor.c) says whether and how strongly to correct it. */
+static ExtHeading heading_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real q[4], coahrs_real e[3],
+                               uint32_t *flags) {
+    ExtHeading h = {0, 0, COAHRS_R(1.0)};
+    coahrs_real m_e[3];
+    coahrs_real k;
+    if (!x->have_mag) {
+        return h;
+    }
+    coahrs_quat_rotate(q, x->mag, m_e);
+    k = lowpass_gain_memo(&obs->coeffs, COAHRS_LOWPASS_MAG_REF, x->dt_mag);
+    h.use = coahrs_mag_monitor_update(&obs->state.mag_monitor, &obs->params, x->mag_norm,
+                                      coahrs_mag_dip(obs->coeffs.acc_ref, m_e, x->mag_norm), x->dt_mag, k, flags,
+                                      &h.trusted, &h.scale);
+    if (h.use) {
+        e[2] = heading_error(obs, m_e);
+    }
+    return h;
+}
+
+/* Step 7: eqs. 9-11 and 13 on the earth-frame error, applied from the left:
+ * q ← normalise(δ_K2 ⊗ δ_K1 ⊗ q). Returns the SATURATED flag. */
+static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const coahrs_real e[3],
+                                 coahrs_real head_scale, coahrs_real q[4]) {
+    const CoahrsParams *p = &obs->params;
+    CoahrsCoeffs *cm = &obs->coeffs; /* it remembers the gains per dt (correction_gains) */
+    uint32_t flags = 0;
+    coahrs_real d1[4];
+    coahrs_real d2[4];
+    coahrs_real k1[3];
+    coahrs_real rho[3];
+    coahrs_real inv_rho[3];
+    coahrs_real e_incl; /* norm of the inclination error */
+    int i;
+    d1[0] = COAHRS_R(1.0);
+    d2[0] = COAHRS_R(1.0);
+    for (i = 0; i < 3; ++i) {
+        /* k·dt is capped at 1 (the whole error in one sample): with the large inclination gain
+         * the tuning chose, a low sampling rate would otherwise overshoot. */
+        coahrs_real k_lin;
+        correction_gains(cm, p, i, i < 2 ? x->dt_acc : x->dt_mag, &k1[i], &k_lin);
+        d2[i + 1] = k_lin * e[i];
+        /* The boundary layer is at least one sample's switching step: inside it the correction
+         * k1·e/ρ must not exceed e, or the sliding mode chatters at the sampling rate. */
+        rho[i] = k1[i] > p->boundary_layer ? k1[i] : p->boundary_layer;
+        inv_rho[i] = cm->inv_rho_dt[i];
+    }
+    /* Eq. 13 on the inclination error as one horizontal vector (its norm clipped, not each
+     * axis): a heading change turns that vector about the vertical, and the correction turns
+     * with it, so the magnetometer, which moves only the heading, cannot move the tilt. */
+    e_incl = COAHRS_SQRT(e[0] * e[0] + e[1] * e[1]);
+    if (e_incl > p->boundary_layer || COAHRS_FABS(e[2]) > p->boundary_layer) {
+        flags |= COAHRS_FLAG_SATURATED;
+    }
+    {
+        const coahrs_real scale = e_incl > rho[0] ? k1[0] / e_incl : k1[0] * inv_rho[0];
+        d1[1] = scale * e[0];
+        d1[2] = scale * e[1];
+    }
+    d1[3] = k1[2] * saturation(e[2] * inv_rho[2]);
+    d1[3] *= head_scale;
+    d2[3] *= head_scale;
+    /* Forced normalisation once, after both products (a scale factor commutes with them). */
+    coahrs_quat_mul(d2, d1, d1);
+    coahrs_quat_mul(d1, q, q);
+    (void)coahrs_quat_normalize(q);
+    return flags;
+}
+
+/* The last step: the heading after a gyro saturation or a start from gravity alone, then q into
+ * the state. */
+static void finish_extended(CoahrsObserver *obs, const ExtSample *x, int head_trusted, coahrs_real q[4],
+                            uint32_t *flags) {
+    CoahrsState *s = &obs->state;
+    int i;
+    if (*flags & COAHRS_FLAG_GYR_SATURATED) {
+        /* A clipped rate turned the prediction by less than the body turned: the heading, which
+         * only the (slow) magnetometer correction brings back, is not known any more. */
+        s->heading_pending = 1;
+    } else if (s->heading_pending && head_trusted && coahrs_quat_normalize(q)) {
+        /* The first trusted field after a start from gravity alone or a saturation: set the
+         * heading from it instead of correcting it at the heading gain's pace. */
+        coahrs_set_heading_(obs, x->mag, q);
+        s->heading_pending = 0;
+        *flags |= COAHRS_FLAG_HEADING_SET;
+    }
+    if (coahrs_quat_normalize(q)) {
+        for (i = 0; i < 4; ++i) {
+            s->quat[i] = q[i];
+        }
+    }
+}
+
+uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
+                                const coahrs_real *mag_s, coahrs_real dt) {
+    const CoahrsParams *p = &obs->params;
+    CoahrsState *s = &obs->state;
+    ExtSample x;
+    ExtHeading head;
+    uint32_t flags;
+    coahrs_real q[4];
+    coahrs_real e[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)}; /* earth-frame error */
+    int incl_ok;
+    int at_rest;
+    int i;
+
+    flags = read_extended(obs, gyr_s, acc_s, mag_s, dt, &x); /* 1. mounting, hard iron */
+    if (!s->initialised) {                                   /* 2. initialisation */
+        if (!x.have_acc) {
+            flags |= COAHRS_FLAG_UNINITIALISED;
+        } else {
+            init_extended(obs, &x, dt);
+            flags |= COAHRS_FLAG_INITIALISED;
+        }
+        s->last_flags = flags;
+        return flags;
+    }
+    if (!(isfinite(dt) && dt > COAHRS_R(0.0))) {
+        flags |= COAHRS_FLAG_BAD_DT;
+        s->last_flags = flags;
+        return flags;
+    }
+    if (x.have_acc) {
+        coahrs_rest_gravity_if_unknown(&s->rest, x.acc_norm); /* initialised from an explicit quaternion */
+    }
+    /* Sensors slower than the gyroscope (or missing samples) give NaN rows in between: each
+     * correction, filter and timer of a sensor then steps over the time since its previous sample. */
+    x.dt_acc = sensor_interval(s->acc_elapsed, dt);
+    x.dt_mag = sensor_interval(s->mag_elapsed, dt);
+    s->acc_elapsed = x.have_acc ? COAHRS_R(0.0) : x.dt_acc;
+    s->mag_elapsed = x.have_mag ? COAHRS_R(0.0) : x.dt_mag;
+    for (i = 0; i < 4; ++i) {
+        q[i] = s->quat[i];
+    }
+
+    x.have_gyr = predict_extended(s, &x, dt, q); /* 3. prediction */
+    if (!x.have_gyr) {
+        flags |= COAHRS_FLAG_BAD_GYR;
+    }
+    at_rest = rest_step(obs, &x, dt, flags);     /* 4. rest detection, bias and ‖g‖ at rest */
+    if (at_rest) {
+        flags |= COAHRS_FLAG_REST;
+    }
+    incl_ok = inclination_error(obs, &x, q, e, &flags); /* 5. inclination error */
+    head = heading_step(obs, &x, q, e, &flags);         /* 6. heading error */
+    if (incl_ok || head.use) {
+        coahrs_real e_b[3];
+        /* Not while the heading waits for a known field after a saturation either: the error then
+         * holds what the clipped rate missed, not a bias. */
+        const int after_saturation = s->heading_pending && s->mag_monitor.norm_ref > COAHRS_R(0.0);
+        flags |= correct_extended(obs, &x, e, head.scale, q); /* 7. correction */
+        rotate_inverse(q, e, e_b);
+        for (i = 0; i < 3; ++i) {
+            s->last_error[i] = e_b[i];
+        }
+        if (p->bias_in_motion && !at_rest && x.have_gyr && (incl_ok || head.trusted) &&
+            !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) { /* 8. bias in motion */
+            coahrs_real z_b[3];
+            earth_z_in_body(q, z_b);
+            coahrs_bias_learn_in_motion(&s->bias, p, z_b, e, s->last_error, incl_ok, x.dt_acc, head.trusted, x.dt_mag);
+        }
+    }
+    finish_extended(obs, &x, head.trusted, q, &flags);
+    s->last_flags = flags;
+    return flags;
+}
