@@ -1,0 +1,157 @@
+/**
+ * Unit tests of the rest detector (rest.h) on its own, both precisions: rest is declared after
+ * rest_min_time of quiet data and not before; a gyro bias below the threshold is still rest;
+ * rotation, the start of a motion and a shaking accelerometer are not; an unusable gyro sample
+ * ends rest; a sample whose square overflows leaves the filters as they were (no Inf or NaN in
+ * them); g_ref is learned.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "check.h"
+#include "coahrs/rest.h"
+
+#define DT 0.01
+#define G 9.81
+
+/* The filters' gain for a step of DT, as the observer computes it. */
+static coahrs_real gain(const CoahrsParams *p) {
+    return COAHRS_R(1.0) - COAHRS_EXP(-(coahrs_real)DT / p->rest_filter_tau);
+}
+
+/* One noisy sample about a rate w (rad/s) and a specific force [0, 0, −G] + a_amp·noise. */
+static void sample(CheckRng *r, const double w[3], double gyr_sigma, double acc_sigma, coahrs_real gyr[3],
+                   coahrs_real acc[3]) {
+    int i;
+    for (i = 0; i < 3; ++i) {
+        gyr[i] = (coahrs_real)(w[i] + gyr_sigma * check_rng_normal(r));
+        acc[i] = (coahrs_real)((i == 2 ? -G : 0.0) + acc_sigma * check_rng_normal(r));
+    }
+}
+
+/* Runs n samples; returns the index of the first sample at rest (−1: none) and the last verdict. */
+static long run(CoahrsRest *rest, const CoahrsParams *p, CheckRng *r, long n, const double w[3], double gyr_sigma,
+                double acc_sigma, int *last) {
+    const coahrs_real k = gain(p);
+    long first = -1;
+    long i;
+    *last = 0;
+    for (i = 0; i < n; ++i) {
+        coahrs_real gyr[3];
+        coahrs_real acc[3];
+        sample(r, w, gyr_sigma, acc_sigma, gyr, acc);
+        *last = coahrs_rest_update(rest, p, gyr, acc, k, k, (coahrs_real)DT);
+        if (*last && first < 0) {
+            first = i;
+        }
+    }
+    return first;
+}
+
+static void start(CoahrsRest *rest, const double w[3]) {
+    const coahrs_real gyr[3] = {(coahrs_real)w[0], (coahrs_real)w[1], (coahrs_real)w[2]};
+    const coahrs_real acc[3] = {COAHRS_R(0.0), COAHRS_R(0.0), (coahrs_real)-G};
+    coahrs_rest_reset(rest);
+    coahrs_rest_start(rest, gyr, acc, (coahrs_real)G);
+}
+
+static void test_rest_after_min_time(void) {
+    const CoahrsParams p = coahrs_params_extended_default;
+    /* a bias of 0.5 °/s (threshold 2 °/s) and small noise: rest */
+    const double w[3] = {0.5 * CHECK_DEG, -0.3 * CHECK_DEG, 0.2 * CHECK_DEG};
+    const long n_min = (long)ceil((double)p.rest_min_time / DT);
+    CheckRng r = check_rng(1);
+    CoahrsRest rest;
+    int last;
+    long first;
+    start(&rest, w);
+    CHECK_NEAR(rest.acc_norm_ref, G, 1e-6);
+    first = run(&rest, &p, &r, 3 * n_min, w, 0.05 * CHECK_DEG, 0.01, &last);
+    /* rest_time adds DT per quiet sample: the first rest sample is the one that reaches
+     * rest_min_time (±1 for the rounding of the sum) */
+    CHECK_MSG(first >= n_min - 2 && first <= n_min + 1, "first rest sample %ld, expected about %ld", first, n_min);
+    CHECK(last == 1);
+    CHECK_NEAR(rest.time, (double)(3 * n_min) * DT, 1e-3);
+    /* the low-passed rate is the bias */
+    CHECK_NEAR(rest.gyr_lp[0], w[0], 0.05 * CHECK_DEG);
+    CHECK_NEAR(rest.gyr_lp[2], w[2], 0.05 * CHECK_DEG);
+}
+
+static void test_not_rest_in_motion(void) {
+    const CoahrsParams p = coahrs_params_extended_default;
+    const double still[3] = {0.0, 0.0, 0.0};
+    const double turning[3] = {0.0, 0.0, 5.0 * CHECK_DEG}; /* a slow, steady turn: above 2 °/s */
+    CheckRng r = check_rng(2);
+    CoahrsRest rest;
+    int last;
+    /* a steady turn: its deviation is small, its low-passed rate is not */
+    start(&rest, turning);
+    CHECK_EQ_INT(run(&rest, &p, &r, 1000, turning, 0.05 * CHECK_DEG, 0.01, &last), -1);
+    /* a shaking accelerometer (RMS 0.5 m/s², threshold 0.02475 g = 0.24 m/s²) */
+    start(&rest, still);
+    CHECK_EQ_INT(run(&rest, &p, &r, 1000, still, 0.05 * CHECK_DEG, 0.5, &last), -1);
+    /* the first sample of a motion ends rest at once (the deviation grows before the mean) */
+    start(&rest, still);
+    (void)run(&rest, &p, &r, 400, still, 0.05 * CHECK_DEG, 0.01, &last);
+    CHECK(last == 1);
+    {
+        const double jump[3] = {30.0 * CHECK_DEG, 0.0, 0.0};
+        CHECK_EQ_INT(run(&rest, &p, &r, 1, jump, 0.0, 0.01, &last), -1);
+        CHECK(rest.time == COAHRS_R(0.0));
+    }
+    /* no usable gyro sample: not rest */
+    start(&rest, still);
+    (void)run(&rest, &p, &r, 400, still, 0.05 * CHECK_DEG, 0.01, &last);
+    CHECK(last == 1);
+    CHECK(coahrs_rest_update(&rest, &p, NULL, NULL, gain(&p), gain(&p), (coahrs_real)DT) == 0);
+    CHECK(rest.time == COAHRS_R(0.0));
+}
+
+static void test_overflow_keeps_filters(void) {
+    const CoahrsParams p = coahrs_params_extended_default;
+    const double still[3] = {0.0, 0.0, 0.0};
+    /* finite, but its square overflows */
+#ifdef COAHRS_USE_FLOAT
+    const coahrs_real huge = COAHRS_R(1e30);
+#else
+    const coahrs_real huge = COAHRS_R(1e200);
+#endif
+    const coahrs_real gyr[3] = {huge, COAHRS_R(0.0), COAHRS_R(0.0)};
+    const coahrs_real acc[3] = {COAHRS_R(0.0), COAHRS_R(0.0), (coahrs_real)-G};
+    CheckRng r = check_rng(3);
+    CoahrsRest rest;
+    CoahrsRest before;
+    int last;
+    start(&rest, still);
+    (void)run(&rest, &p, &r, 300, still, 0.05 * CHECK_DEG, 0.01, &last);
+    before = rest;
+    /* (the verdict is then that of the filters as they were: the sample is as if not seen) */
+    (void)coahrs_rest_update(&rest, &p, gyr, acc, gain(&p), gain(&p), (coahrs_real)DT);
+    CHECK(check_all_finite(rest.gyr_lp, 3) && check_all_finite(rest.dev, 2));
+    CHECK(memcmp(rest.gyr_lp, before.gyr_lp, sizeof rest.gyr_lp) == 0);
+    CHECK(memcmp(rest.acc_lp, before.acc_lp, sizeof rest.acc_lp) == 0);
+    CHECK(memcmp(rest.dev, before.dev, sizeof rest.dev) == 0);
+    /* and rest comes back after rest_min_time */
+    CHECK(run(&rest, &p, &r, 300, still, 0.05 * CHECK_DEG, 0.01, &last) >= 0);
+}
+
+static void test_learn_gravity(void) {
+    CoahrsRest rest;
+    int i;
+    coahrs_rest_reset(&rest);
+    coahrs_rest_gravity_if_unknown(&rest, COAHRS_R(9.7));
+    coahrs_rest_gravity_if_unknown(&rest, COAHRS_R(3.0)); /* known now: kept */
+    CHECK_NEAR(rest.acc_norm_ref, 9.7, 1e-6);
+    for (i = 0; i < 2000; ++i) {
+        coahrs_rest_learn_gravity(&rest, COAHRS_R(9.81), COAHRS_R(0.01));
+    }
+    CHECK_NEAR(rest.acc_norm_ref, 9.81, CHECK_TOL(1e-9, 1e-4)); /* float: steps below half an ulp stop it */
+}
+
+int main(void) {
+    test_rest_after_min_time();
+    test_not_rest_in_motion();
+    test_overflow_keeps_filters();
+    test_learn_gravity();
+    return check_report("test_rest");
+}
