@@ -74,7 +74,7 @@ if(COAHRS_BUILD_PYTHON)
     install(TARGETS ${_module} LIBRARY DESTINATION coahrs)
   endforeach()
   # In the modules the core's functions are internal: hidden visibility lets the compiler call
-  # lma.c from observer.c directly (no PLT). The static libraries' own users are unaffected.
+  # one unit of the core from another directly (no PLT). The static libraries' own users are unaffected.
   set_target_properties(coahrs_core coahrs_core_f PROPERTIES C_VISIBILITY_PRESET hidden)
   # sqrt, exp, ... need not set errno (nothing reads it): sqrt becomes the bare instruction, without
   # the branch to the library for negative arguments, and sin/cos pairs may share one sincos call.

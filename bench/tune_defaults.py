@@ -10,7 +10,7 @@ noise, 0.1 °/s constant gyro bias plus its random walk) — as a penalty. A coa
 start, Nelder–Mead in log-parameters refines it. The tuned parameters are ``k_lin``, ``k_sat``
 (the same on all axes), ``boundary_layer``, ``mag_weight`` and ``lma_lambda``; ``lma_alpha = 1``
 and one LMA iteration as in the paper. The result printed last is what
-``core/src/observer.c`` ships as ``coahrs_params_default`` (rounded); ``tests/test_observer.py``
+``core/src/params.c`` ships as ``coahrs_params_default`` (rounded); ``tests/test_observer.py``
 checks the robot result on other seeds (100+) than the eight tuned on (0-7).
 """
 

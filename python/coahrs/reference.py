@@ -1,15 +1,16 @@
 """The complementary observer in plain NumPy, to be read next to the paper.
 
-This is the readable twin of the C core (``core/src/lma.c``, ``core/src/observer.c``): same
+This is the readable twin of the C core (``core/src/lma.c``, ``core/src/paper.c``): same
 algorithm, same names, one function per equation group, and the tests hold the C core to it within
 1e-10 on random inputs.  It is slow (a Python loop over samples); use :func:`coahrs.estimate` for
 real work.
 
 The paper variant is :class:`ReferenceObserver` (eqs. 1, 7–13 and Section II-C); the extended
-variant (``update_extended`` in ``core/src/observer.c``: bias-corrected prediction, rest detection,
+variant (``coahrs_update_extended`` in ``core/src/extended.c``: bias-corrected prediction, rest detection,
 accelerometer filter, earth-frame error, magnetic-disturbance handling) is
 :class:`ExtendedReferenceObserver`, which takes the C parameter dict of
-``coahrs._core.default_params("extended")`` and exposes the C state fields under their C names.
+``coahrs._core.default_params("extended")`` and exposes the C state fields under the names of
+the binding's state dict (``Observer.state``).
 
 Reference: H. Fourati, N. Manamanni, L. Afilal, Y. Handrich, "Complementary Observer for Body
 Segments Motion Capturing by Inertial and Magnetic Sensors", IEEE/ASME Trans. Mechatronics 19(1),
@@ -363,7 +364,8 @@ def estimate(gyr, acc, mag, *, dt, params: ReferenceParams | None = None, quat0=
 
 
 # =============================================================================================
-# Extended variant: the twin of update_extended and its helpers in core/src/observer.c
+# Extended variant: the twin of coahrs_update_extended (core/src/extended.c) and its units
+# (rest.h, bias.h, acc_filter.h/.c, mag_monitor.h/.c, hard_iron.c)
 # (docs/algorithm.md, "Extended variant").  The CO structure is kept — gyro prediction (eq. 1), an
 # LMA measurement (Section II-C) and the switching + linear corrections (eqs. 9–11, 13) — with a
 # bias-corrected rate, the accelerometer low-passed in an almost inertial frame, the error taken in
