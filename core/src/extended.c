@@ -263,6 +263,22 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
     return flags;
 }
 
+/* Step 8: integral action on the observer's error (bias.h), with a usable gyro sample, on the
+ * errors that were measured on this sample. Not on a saturated gyro sample, and not while the
+ * heading waits for a known field after a saturation: the error then holds what the clipped rate
+ * missed, not a bias. */
+static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real q[4], const coahrs_real e[3],
+                      int incl_ok, int head_trusted, uint32_t flags) {
+    CoahrsState *s = &obs->state;
+    const int after_saturation = s->heading_pending && s->mag_monitor.norm_ref > COAHRS_R(0.0);
+    if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
+        coahrs_real z_b[3];
+        earth_z_in_body(q, z_b);
+        coahrs_bias_learn_in_motion(&s->bias, &obs->params, z_b, e, s->last_error, incl_ok, x->dt_acc, head_trusted,
+                                    x->dt_mag);
+    }
+}
+
 /* The last step: the heading after a gyro saturation or a start from gravity alone, then q into
  * the state. */
 static void finish_extended(CoahrsObserver *obs, const ExtSample *x, int head_trusted, coahrs_real q[4],
@@ -340,20 +356,10 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     incl_ok = inclination_error(obs, &x, q, e, &flags); /* 5. inclination error */
     head = heading_step(obs, &x, q, e, &flags);         /* 6. heading error */
     if (incl_ok || head.use) {
-        coahrs_real e_b[3];
-        /* Not while the heading waits for a known field after a saturation either: the error then
-         * holds what the clipped rate missed, not a bias. */
-        const int after_saturation = s->heading_pending && s->mag_monitor.norm_ref > COAHRS_R(0.0);
         flags |= correct_extended(obs, &x, e, head.scale, q); /* 7. correction */
-        rotate_inverse(q, e, e_b);
-        for (i = 0; i < 3; ++i) {
-            s->last_error[i] = e_b[i];
-        }
-        if (p->bias_in_motion && !at_rest && x.have_gyr && (incl_ok || head.trusted) &&
-            !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) { /* 8. bias in motion */
-            coahrs_real z_b[3];
-            earth_z_in_body(q, z_b);
-            coahrs_bias_learn_in_motion(&s->bias, p, z_b, e, s->last_error, incl_ok, x.dt_acc, head.trusted, x.dt_mag);
+        rotate_inverse(q, e, s->last_error);                   /* the error in body axes */
+        if (p->bias_in_motion && !at_rest) {                   /* 8. bias in motion */
+            bias_step(obs, &x, q, e, incl_ok, head.trusted, flags);
         }
     }
     finish_extended(obs, &x, head.trusted, q, &flags);
