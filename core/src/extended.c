@@ -108,7 +108,7 @@ static int predict_extended(CoahrsState *s, ExtSample *x, coahrs_real dt, coahrs
 }
 
 /* Step 4: rest detection; at rest the gyro bias and ‖g‖ are averaged. Returns 1 at rest. */
-static int rest_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt, uint32_t flags) {
+COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt, uint32_t flags) {
     const CoahrsParams *p = &obs->params;
     CoahrsCoeffs *cm = &obs->coeffs; /* it remembers the gains per dt (lowpass_gain_memo) */
     CoahrsState *s = &obs->state;
@@ -195,8 +195,8 @@ static int inclination_error(CoahrsObserver *obs, const ExtSample *x, const coah
 
 /* Step 6: the heading error e₃ from the field through the predicted attitude, after the
  * disturbance monitor (mag_monitor.c) says whether and how strongly to correct it. */
-static ExtHeading heading_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real q[4], coahrs_real e[3],
-                               uint32_t *flags) {
+COAHRS_NOINLINE static ExtHeading heading_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real q[4],
+                                               coahrs_real e[3], uint32_t *flags) {
     ExtHeading h = {0, 0, COAHRS_R(1.0)};
     coahrs_real m_e[3];
     coahrs_real k;
@@ -281,8 +281,8 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
 
 /* The last step: the heading after a gyro saturation or a start from gravity alone, then q into
  * the state. */
-static void finish_extended(CoahrsObserver *obs, const ExtSample *x, int head_trusted, coahrs_real q[4],
-                            uint32_t *flags) {
+COAHRS_NOINLINE static void finish_extended(CoahrsObserver *obs, const ExtSample *x, int head_trusted,
+                                            coahrs_real q[4], uint32_t *flags) {
     CoahrsState *s = &obs->state;
     int i;
     if (*flags & COAHRS_FLAG_GYR_SATURATED) {

@@ -23,6 +23,17 @@
 #define COAHRS_FORCE_INLINE static inline
 #endif
 
+/* The other way round: a step of the extended variant that calls out of the core's inline code
+ * (libm's asin and exp, another unit) is kept out of coahrs_update_extended. Inlined there, the
+ * registers its calls clobber constrain the allocation of the whole per-sample path: at the same
+ * instruction count the extended variant took 5-6 % longer (bench/README.md, "The core by
+ * concept"). Where the build optimises for size (-Os) the compiler decides. */
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(__OPTIMIZE_SIZE__)
+#define COAHRS_NOINLINE __attribute__((noinline))
+#else
+#define COAHRS_NOINLINE
+#endif
+
 static inline int all_finite3(const coahrs_real v[3]) {
     return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
 }
