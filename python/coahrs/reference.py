@@ -627,7 +627,7 @@ def acc_filter_level(coef, z):
 
 
 class ExtendedReferenceObserver:
-    """Sample-by-sample twin of the C extended variant (``update_extended``, ``init_extended``).
+    """Sample-by-sample twin of the C extended variant (``coahrs_update_extended``, ``init_extended``).
 
     ``params`` is the dict of C ``CoahrsParams`` field names returned by
     ``coahrs._core.default_params("extended")`` (or ``Observer.params``), so one dict configures
@@ -979,7 +979,7 @@ class ExtendedReferenceObserver:
         self.gyr_bias = np.where(np.isfinite(b), b, self.gyr_bias)  # clamp lets NaN through
 
     def track_hard_iron(self, mag, dt):
-        """Online hard-iron tracking (``hard_iron_track``; docs/algorithm.md, "Online hard-iron
+        """Online hard-iron tracking (``coahrs_hard_iron_update``; docs/algorithm.md, "Online hard-iron
         tracking"): samples on the sphere ``‖m − b‖ = r`` satisfy ``‖m‖² = 2 m·b + c``; exponentially
         weighted least squares (weight ``Δt``, forgetting ``mag_hard_iron_tau``) in the centred form
         ``2 Cov(m) b = Cov(m, ‖m‖²)``, m in units of the first field's norm.  ``mag_hard_iron`` is
@@ -1054,14 +1054,14 @@ class ExtendedReferenceObserver:
         self.mag_hi_radius = math.sqrt(r2) * self.mag_hi_scale
 
     def update(self, gyr, acc, mag, dt):
-        """One sample of ``coahrs_observer_update`` (the gap test, then ``update_extended``); returns its
+        """One sample of ``coahrs_observer_update`` (the gap test, then ``coahrs_update_extended``); returns its
         ``FLAG_*`` bits (also in ``last_flags``)."""
         gap = gap_restart(self, float(dt))
         self.last_flags = self._update(gyr, acc, mag, dt) | gap
         return self.last_flags
 
     def _update(self, gyr, acc, mag, dt):
-        """``update_extended``."""
+        """``coahrs_update_extended``."""
         p = self.p
         flags = FLAG_GYR_SATURATED if gyr_saturated(gyr, p["gyr_range"]) else 0
         dt = float(dt)
