@@ -324,6 +324,10 @@ def cell_case(draw):
 @given(cell_case())
 @example(("csv", GENERIC, generic_table(5)[1][:2] + [["0.02", "0.1", "0.2"]] + generic_table(5)[1][3:], ",", [],
           dict(newline="\n", bom=False, final_newline=True), (2, 0)))
+# Found by the explore run of issue 12: a 400-digit integer in the last row of an Xsens export made
+# pandas.to_numeric raise OverflowError (a traceback, not an error of the reader).
+@example(("xsens", XSENS, [r if k != 3 else r[:2] + ["9" * 400] + r[3:] for k, r in enumerate(xsens_table(4)[1])],
+          "\t", XSENS_PRE, dict(newline="\n", bom=False, final_newline=False), (3, 2)))
 def test_text_reader_with_one_junk_cell(case):
     kind, header, rows, sep, pre, style, (i, j) = case
     with tempfile.TemporaryDirectory() as d:

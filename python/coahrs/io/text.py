@@ -7,6 +7,8 @@ The helpers for reading text by line numbers (:func:`open_text`, :func:`count_fi
 
 from __future__ import annotations
 
+import math
+
 import os
 import re
 import warnings
@@ -325,7 +327,12 @@ class TextSource:
         if series.dtype.kind == "b":
             vals, bad = series, np.ones(len(series), dtype=bool)
         else:
-            vals = pd.to_numeric(series, errors="coerce")
+            try:
+                vals = pd.to_numeric(series, errors="coerce")
+            except OverflowError:
+                # an integer of hundreds of digits: pandas cannot make it a float, Python makes it
+                # ±inf, as it does "1e999"
+                vals = pd.Series([_to_float(v) for v in series], index=series.index, dtype=np.float64)
             bad = vals.isna().to_numpy() & series.notna().to_numpy()
             if not allow_bool and series.dtype == object:
                 bad |= np.fromiter((isinstance(v, (bool, np.bool_)) for v in series), dtype=bool, count=len(series))
@@ -395,6 +402,16 @@ class TextSource:
 
     def no_data(self) -> RecordingError:
         return RecordingError(self.path, f"no data rows after the column header (line {self.header_line})")
+
+
+def _to_float(value) -> float:
+    """``float(value)``, NaN where it is not a number, ±inf for an integer beyond the float range."""
+    try:
+        return float(value)
+    except OverflowError:                 # an int of hundreds of digits (pandas parses some as int)
+        return math.inf if value > 0 else -math.inf
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def _quat_from_euler_deg(rpy: np.ndarray) -> np.ndarray:
