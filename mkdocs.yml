@@ -59,6 +59,7 @@ nav:
       - Architecture: architecture.md
   - API reference:
       - coahrs: reference/coahrs.md
+      - coahrs.pipeline and errors: reference/pipeline.md
       - coahrs.io: reference/io.md
       - coahrs.observer: reference/observer.md
       - coahrs.frames: reference/frames.md

@@ -33,8 +33,12 @@ def test_run_file_writes_the_bytes_of_coahrs_run(tmp_path, short):
                    "--set", "k_lin_incl=0.3", "--outputs", "bias,rest")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "py.csv").read_bytes() == (tmp_path / "cli.csv").read_bytes()
-    # the summary `coahrs run` prints (up to the output's name)
-    assert r.stdout.split(" Wrote ")[0] == result.text.split(" Wrote ")[0]
+    # the summary `coahrs run` prints (up to the output's name; the command wraps it to the terminal,
+    # so where the lines break depends on the length of the paths)
+    def words(text):
+        return " ".join(text.split()).split(" Wrote ")[0]
+
+    assert words(r.stdout) == words(result.text)
     assert result.summary.samples == 3000 and result.output == str(tmp_path / "py.csv")
     assert result.columns == pipeline.ERROR_COLUMNS + ("gyr_bias_x_dps", "gyr_bias_y_dps", "gyr_bias_z_dps", "rest")
 

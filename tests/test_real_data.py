@@ -69,7 +69,8 @@ def test_quickstart_example_runs(tmp_path):
     assert not list(tmp_path.glob("*.tmp"))
 
 
-def test_readme_python_example_runs():
+def test_readme_python_example_runs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)             # the example writes its output where it runs
     text = (ROOT / "README.md").read_text()
     block = re.search(r"```python\n(.*?)```", text, re.S).group(1)
     exec(compile(block, "README.md", "exec"), {})
