@@ -328,6 +328,8 @@ def cell_case(draw):
 # pandas.to_numeric raise OverflowError (a traceback, not an error of the reader).
 @example(("xsens", XSENS, [r if k != 3 else r[:2] + ["9" * 400] + r[3:] for k, r in enumerate(xsens_table(4)[1])],
           "\t", XSENS_PRE, dict(newline="\n", bom=False, final_newline=False), (3, 2)))
+@example(("csv", GENERIC, [generic_table(2)[1][0], ["1e-320"] + generic_table(2)[1][1][1:]], ",", [],
+          dict(newline="\n", bom=False, final_newline=False), (1, 0)))
 def test_text_reader_with_one_junk_cell(case):
     kind, header, rows, sep, pre, style, (i, j) = case
     with tempfile.TemporaryDirectory() as d:
@@ -341,6 +343,10 @@ def test_text_reader_with_one_junk_cell(case):
             at = [f"{p}:{line}:"]
             if col in TIME_COLUMNS:
                 at.append(f"{p}:{line + 1}:{col}:")   # a time too large shows at the next row
+                if len(rows) == 2:
+                    # two rows: the junk time is the one step the rate is inferred from, and the
+                    # file as a whole has no plausible rate (the explore run of issue 12)
+                    at.append(f"{p}: cannot infer the sampling rate from the time stamps")
             assert any(msg.startswith(a) for a in at), (msg, at)
             if "not a number" in msg or "time" in msg.split(": ", 1)[1][:5]:
                 assert msg.startswith(f"{p}:{line}:{col}:") or msg.startswith(f"{p}:{line + 1}:{col}:"), msg
