@@ -287,7 +287,10 @@ def calibration_of_sphere():
 JUNK_CELLS = ["", " ", "NaN", "nan", "NA", "null", "inf", "-inf", "1e999", "-1e999", "1e308", "-1e308",
               "9" * 400, "1e-320", "abc", "1.2.3", "0x10", "\x00", "é", '"', "1,5", "--1", "+", "TRUE",
               "1e5", "-0", "12345678901234567890", "٣"]
-MISSING = {"", "NaN", "nan", "NA", "null"}     # pandas' missing values among the junk
+# pandas' default missing values (read_csv's na_values), which the readers take as missing samples;
+# the explore run of issue 12 drew "None", which the list here lacked.
+MISSING = {"", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN", "-nan", "1.#IND", "1.#QNAN", "<NA>",
+           "N/A", "NA", "NULL", "NaN", "None", "n/a", "nan", "null"}
 
 
 def cell_value(text):
@@ -311,7 +314,9 @@ def cell_case(draw):
     header, rows = generic_table(n) if kind == "csv" else xsens_table(n)
     i = draw(st.integers(0, n - 1))
     j = draw(st.integers(0, len(header) - 1))
-    junk = draw(st.sampled_from(JUNK_CELLS) | st.text(st.characters(blacklist_characters="\r\n"), max_size=6))
+    # any text but a line break, and no lone surrogate (a UTF-8 file cannot hold one)
+    junk = draw(st.sampled_from(JUNK_CELLS)
+                | st.text(st.characters(blacklist_categories=("Cs",), blacklist_characters="\r\n"), max_size=6))
     rows[i][j] = junk
     sep = draw(st.sampled_from(SEPS[kind]))
     comments = draw(st.sampled_from([(), ("# logger v1",), ("# a", "# b")])) if kind == "csv" else XSENS_PRE
