@@ -95,7 +95,6 @@ def test_suffix_and_reference_errors_name_the_options(capsys, tmp_path):
     assert "give the recording that holds the reference with --reference REF" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(not hasattr(RecordingError, "message"), reason="coahrs.io's RecordingError has no option yet")
 def test_reader_errors_name_command_line_options(capsys, tmp_path):
     """With the io package's RecordingError(option=...): the fix as an option of the command line."""
     path = tmp_path / "no_rate.csv"
@@ -105,3 +104,23 @@ def test_reader_errors_name_command_line_options(capsys, tmp_path):
     assert cli.main(["run", str(path), "-o", str(tmp_path / "o.csv")]) == errors.EXIT_INPUT
     err = capsys.readouterr().err
     assert "--rate" in err and "rate_hz" not in err, err
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".hdf5"])
+def test_columns_for_a_format_that_names_its_own_datasets(capsys, tmp_path, suffix):
+    """--column on a BROAD or .npz file: a usage error that says which formats take it, in words
+    that fit the command line and Python alike (it said "columns= applies to ...")."""
+    path = tmp_path / f"in{suffix}"
+    if suffix == ".npz":
+        write_recording(path, example_recording().slice(0, 100))
+    else:
+        import h5py
+
+        rec = example_recording().slice(0, 100)
+        with h5py.File(path, "w") as f:
+            f.attrs["sampling_rate"] = rec.rate_hz
+            f["imu_gyr"], f["imu_acc"], f["imu_mag"] = rec.gyr, rec.acc, rec.mag
+    assert cli.main(["run", str(path), "--column", "gyr_x=a", "-o", str(tmp_path / "o.csv")]) == errors.EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "columns can be chosen in csv, xsens, parquet files only" in err and "columns=" not in err, err
+    assert not (tmp_path / "o.csv").exists()

@@ -35,8 +35,6 @@ class BroadSource:
         import h5py
 
         self.path = path
-        if opts.get("columns"):
-            raise ValueError("columns= applies to CSV, Xsens and Parquet files only")
         try:
             f = h5py.File(path, "r")
         except OSError as exc:

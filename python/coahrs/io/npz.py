@@ -39,8 +39,6 @@ class NpzSource:
 
     def __init__(self, path, opts):
         self.path = path
-        if opts.get("columns"):
-            raise ValueError("columns= applies to CSV, Xsens and Parquet files only")
         try:
             d = np.load(path, allow_pickle=False)
         except _NPZ_ERRORS as exc:

@@ -19,6 +19,8 @@ from .recording import DEFAULT_CHUNK
 __all__ = ["NAME", "SUFFIXES", "open_source", "arrow_np", "coahrs_meta", "ParquetSource"]
 
 NAME = "parquet"
+#: The columns are the file's own: ``columns=`` may name them.
+TAKES_COLUMNS = True
 SUFFIXES = (".parquet", ".pq")
 
 

@@ -88,4 +88,10 @@ def open_source(path, format, opts):
         raise RecordingError(path, "is a folder, not a file")
     if not os.path.exists(path):
         raise RecordingError(path, "no such file")
-    return format_of(path, format).open_source(path, opts)
+    fmt = format_of(path, format)
+    if opts.get("columns") and not getattr(fmt, "TAKES_COLUMNS", False):
+        # BROAD and coahrs' own files name their datasets themselves
+        takes = ", ".join(f.NAME for f in FORMATS if getattr(f, "TAKES_COLUMNS", False))
+        raise ValueError(f"{path}: columns can be chosen in {takes} files only; a file of format {fmt.NAME} names its "
+                         f"own datasets")
+    return fmt.open_source(path, opts)

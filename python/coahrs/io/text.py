@@ -27,6 +27,8 @@ __all__ = ["NAME", "SUFFIXES", "open_source", "Sniff", "open_text", "text_encodi
            "count_fields", "LineCursor", "TextSource"]
 
 NAME = "csv"
+#: The columns are the file's own: ``columns=`` may name them.
+TAKES_COLUMNS = True
 SUFFIXES = (".csv", ".tsv", ".txt", ".dat")
 
 

@@ -20,6 +20,8 @@ from .text import SUFFIXES, TextSource, sniff_text, text_encoding
 __all__ = ["NAME", "SUFFIXES", "claims", "open_source", "XsensSource"]
 
 NAME = "xsens"
+#: The columns are the file's own: ``columns=`` may name them.
+TAKES_COLUMNS = True
 
 
 def claims(path) -> bool:
