@@ -1044,3 +1044,27 @@ def test_parquet_boolean_sensor_column_is_not_a_number(tmp_path, column):
     pq.write_table(pa.table({k: pa.array(v) for k, v in table.items()}), p)
     rec, err = read_both_ways(p)
     assert err is not None and str(err) == f"{p}:{column}: not a number column (bool)", err
+
+
+def test_quoted_header_with_a_line_break_gives_a_one_line_error(tmp_path):
+    """Regression (explore run, issue 12): a quote opened before the header and closed on the next
+    line makes one column name hold a line break; the error listing the names is still one line."""
+    header, rows = generic_table(5)
+    text = '"' + ",".join(header) + '\n"' + "\n".join(",".join(r) for r in rows) + "\n"
+    p = write(tmp_path, "rec.csv", text)
+    rec, err = read_both_ways(p)
+    assert err is not None and "\\n" in str(err) and "\n" not in str(err), err
+
+
+def test_parquet_column_name_that_is_not_utf8(tmp_path):
+    """Regression (explore run, issue 12): a column name with a byte that is not UTF-8 made pyarrow
+    raise UnicodeDecodeError out of the reader; it is a RecordingError naming the file."""
+    table = {r: np.linspace(0.0, 1.0, 6) for r in ("gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z", "quat_x")}
+    good = tmp_path / "good.parquet"
+    pq.write_table(pa.table({k: pa.array(v) for k, v in table.items()}), good)
+    p = tmp_path / "rec.parquet"
+    p.write_bytes(good.read_bytes().replace(b"quat_x", b"\x80uat_x"))
+    rec, err = read_both_ways(p)
+    assert err is not None and str(err).startswith(f"{p}: "), (rec, err)
+    out, err = attempt(lambda: read_orientation(p))
+    assert err is not None and str(err).startswith(f"{p}"), (out, err)

@@ -135,8 +135,9 @@ def _parse_name(name: str) -> Optional[Tuple[str, Optional[str]]]:
 
 
 def found(names) -> str:
-    """The column names of a file for an error message (the first 40)."""
-    names = [str(n) for n in names]
+    """The column names of a file for an error message (the first 40), on one line: a quoted name
+    may hold a line break, which the message shows as ``\\n``."""
+    names = [str(n).replace("\r", "\\r").replace("\n", "\\n") for n in names]
     if not names:
         return "no columns"
     shown = ", ".join(names[:40])

@@ -217,7 +217,7 @@ def _read_orientation_parquet(path):
     try:
         _require_orientation_columns(path, pq.read_schema(path).names)
         table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
+    except (OSError, pa.ArrowException, UnicodeDecodeError) as exc:
         raise RecordingError(path, f"not a readable Parquet file ({one_line(exc)})") from None
     frame, rate, cols = None, None, {}
     meta = coahrs_meta(table.schema.metadata)

@@ -55,7 +55,7 @@ class ParquetSource:
         self.path = path
         try:
             self.pf = pq.ParquetFile(str(path))
-        except (OSError, pa.ArrowException) as exc:
+        except (OSError, pa.ArrowException, UnicodeDecodeError) as exc:
             raise RecordingError(path, f"not a readable Parquet file ({one_line(exc)})") from None
         schema = self.pf.schema_arrow
         names = list(schema.names)
@@ -106,7 +106,7 @@ class ParquetSource:
         try:
             for group in range(self.pf.num_row_groups):
                 yield from self.pf.iter_batches(batch_size=size, columns=columns, row_groups=[group])
-        except (OSError, pa.ArrowException) as exc:    # data pages that do not decode
+        except (OSError, pa.ArrowException, UnicodeDecodeError) as exc:    # data pages that do not decode
             raise RecordingError(self.path, f"not a readable Parquet file ({one_line(exc)})") from None
 
     def chunks(self, chunk_samples) -> Iterator[dict]:
