@@ -179,7 +179,7 @@ if(COAHRS_BUILD_TESTS)
               $<TARGET_FILE:coahrs_heap_canary>)
     # Passes only if the checker rejects the canary for its malloc call (not for any other error).
     set_tests_properties(core_no_heap_checker_selftest PROPERTIES
-      PASS_REGULAR_EXPRESSION "forbidden symbols:[\r\n\t ]*[A-Za-z0-9_;]*malloc")
+      PASS_REGULAR_EXPRESSION "forbidden[\r\n\t ]+symbols:[\r\n\t ]*[A-Za-z0-9_;]*malloc")
   else()
     message(WARNING "coahrs: nm not found; the no-heap symbol test is not registered")
   endif()
