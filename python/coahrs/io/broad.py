@@ -11,7 +11,7 @@ import numpy as np
 
 from .clock import file_rate
 from .columns import Layout
-from .errors import HDF5_ERRORS, RecordingError, one_line
+from .errors import HDF5_ERRORS, RecordingError, one_line, read_hdf5
 
 __all__ = ["NAME", "SUFFIXES", "open_source", "BroadSource"]
 
@@ -35,17 +35,7 @@ class BroadSource:
         import h5py
 
         self.path = path
-        try:
-            f = h5py.File(path, "r")
-        except OSError as exc:
-            raise RecordingError(path, f"not a readable HDF5 file ({exc})") from None
-        try:
-            with f:
-                self._check(f, h5py)
-        except RecordingError:
-            raise
-        except HDF5_ERRORS as exc:     # a damaged object header, B-tree or heap
-            raise RecordingError(path, f"not a readable HDF5 file ({one_line(exc)})") from None
+        read_hdf5(path, lambda f: self._check(f, h5py))
         g, a = opts.get("gyr_unit"), opts.get("acc_unit")
         self.layout = Layout(roles={}, units={"gyr": (g, "option") if g else ("rad/s", "file"),
                                                "acc": (a, "option") if a else ("m/s2", "file")})

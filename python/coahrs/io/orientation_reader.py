@@ -13,7 +13,7 @@ import numpy as np
 from ..frames import FRAMES
 from .clock import file_rate
 from .columns import found
-from .errors import HDF5_ERRORS, RecordingError, one_line, short
+from .errors import RecordingError, one_line, read_hdf5, short
 from .orientation import ORIENTATION_COLUMNS, SIDECAR_FORMAT, euler_deg, file_sha256, sidecar_path
 from .parquet import arrow_np, coahrs_meta
 from .text import LineCursor, count_fields, open_text
@@ -65,17 +65,7 @@ def read_orientation(path) -> dict:
     elif suffix in (".h5", ".hdf5"):
         import h5py
 
-        try:
-            f = h5py.File(path, "r")
-        except OSError as exc:
-            raise RecordingError(path, f"not a readable HDF5 file ({exc})") from None
-        try:
-            with f:
-                frame, rate, cols = _read_orientation_hdf5(path, f, h5py)
-        except RecordingError:
-            raise
-        except HDF5_ERRORS as exc:
-            raise RecordingError(path, f"not a readable HDF5 file ({one_line(exc)})") from None
+        frame, rate, cols = read_hdf5(path, lambda f: _read_orientation_hdf5(path, f, h5py))
     else:
         raise RecordingError(path, f"unknown orientation file type {suffix or '(no suffix)'!r} "
                                    f"(.csv, .parquet, .h5, .hdf5)")
