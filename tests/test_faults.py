@@ -197,12 +197,8 @@ def inject(r, faults):
 # ----------------------------------------------------------------------------------------------
 
 
-@prop
-@given(rec=recordings, variant=st.sampled_from(["paper", "extended"]), dtype=st.sampled_from(DTYPES),
-       data=st.data())
-def test_sensor_faults_are_flagged_exactly_and_the_output_stays_unit(rec, variant, dtype, data):
+def check_sensor_faults(rec, variant, dtype, faults):
     r = recording(*rec, FLAG_DUR_S)
-    faults = data.draw(sensor_faults(len(r)))
     g, a, m, bad, no_mag = inject(r, faults)
     est = coahrs.estimate(g, a, m, rate_hz=RATE, frame=rec[2], variant=variant, dtype=dtype, full_output=True)
     assert_unit(est.quat, dtype)
@@ -212,11 +208,40 @@ def test_sensor_faults_are_flagged_exactly_and_the_output_stays_unit(rec, varian
     assert not np.any(bits(est.flags, coahrs.FLAG_UNINITIALISED | coahrs.FLAG_BAD_DT | coahrs.FLAG_GAP))
     assert_exact(est.flags, coahrs.FLAG_INITIALISED, np.arange(len(r)) == 0, "INITIALISED")
     if variant == "extended":
-        # No bias is learned from a sample without gyro, or without both accelerometer and
-        # magnetometer (the heading error alone feeds the vertical part): it is held exactly.
-        held = (bad["gyr"] | (bad["acc"] & no_mag))[1:]
+        # No bias is learned from a sample without gyro; in motion, none from a sample without
+        # both accelerometer and magnetometer (the heading error alone feeds the vertical part).
+        # At rest the bias is the low-passed rate, learned from the gyro alone (rest.h: a missing
+        # accelerometer sample holds its deviation), so a rest sample is not held.
+        rest = bits(est.flags, coahrs.FLAG_REST)
+        held = (bad["gyr"] | (bad["acc"] & no_mag & ~rest))[1:]
         b = np.asarray(est.gyr_bias, dtype=np.float64)
         np.testing.assert_array_equal(b[1:][held], b[:-1][held])
+        # ... and a bias that did move on a sample without accelerometer and magnetometer moved
+        # because of rest, which needs the gyro.
+        moved = np.any(b[1:] != b[:-1], axis=1) & (bad["acc"] & no_mag)[1:]
+        assert np.all(rest[1:][moved] & ~bad["gyr"][1:][moved])
+
+
+@prop
+@given(rec=recordings, variant=st.sampled_from(["paper", "extended"]), dtype=st.sampled_from(DTYPES),
+       data=st.data())
+def test_sensor_faults_are_flagged_exactly_and_the_output_stays_unit(rec, variant, dtype, data):
+    r = recording(*rec, FLAG_DUR_S)
+    check_sensor_faults(rec, variant, dtype, data.draw(sensor_faults(len(r))))
+
+
+def test_bias_at_rest_is_learned_without_accelerometer_and_magnetometer():
+    """Explore run (issue 12): the robot recording is at rest from sample 151 on, while the
+    accelerometer and the magnetometer are NaN up to it; the rest bias learns there from the gyro
+    alone. The property once asserted it held (it holds in motion only)."""
+    faults = [("acc_bad", 1, 151, (0,), np.nan), ("gyr_bad", 1, 1, (0,), np.nan),
+              ("mag_bad", 1, 151, (0,), np.nan)]
+    check_sensor_faults(("robot", 0, "NED"), "extended", np.float64, faults)
+    r = recording("robot", 0, "NED", FLAG_DUR_S)
+    g, a, m, bad, _ = inject(r, faults)
+    est = coahrs.estimate(g, a, m, rate_hz=RATE, frame="NED", variant="extended", full_output=True)
+    assert bits(est.flags[151], coahrs.FLAG_REST) and bad["acc"][151]
+    assert np.any(est.gyr_bias[151] != est.gyr_bias[150])
 
 
 @few
