@@ -62,19 +62,25 @@ few = examples(12, suppress_health_check=[HealthCheck.too_slow])
 REC_LEN = {"gyr": (1, 20), "acc": (1, 300), "mag": (1, 300), "sat": (1, 300)}
 SAT_FRACTION = (0.5, 0.95)      # the range, as a fraction of the stretch's peak |omega_i|
 RECOVERY = {  # (variant, fault): (t_incl s, margin_incl deg, t_head s, margin_head deg)
-    # measured: worst excess at those times over 1400-2800 random trials (deg)
-    ("paper", "gyr"): (20.0, 1.0, 45.0, 1.0),     # incl 0.43, head 0.19 (1.58 at 30 s)
-    ("paper", "acc"): (15.0, 1.0, 20.0, 1.5),     # incl 0.40, head 0.91
-    ("paper", "mag"): (0.0, 1.0, 15.0, 0.5),      # incl 0.58, head 0.24
-    ("paper", "sat"): (15.0, 1.0, 30.0, 1.5),     # incl 0.00, head 0.01 (range above 99 % of the rates)
-    ("extended", "gyr"): (45.0, 1.5, 60.0, 6.0),  # incl 0.64, head 3.57 (heading gain 0.026/s: slow,
+    # measured: worst excess at those times over 3000 random trials each (python tests/test_faults.py;
+    # 2026-12-20, after the interval cap of sensor_interval: the first sample after an outage stands
+    # for at most 2.5 intervals, not for the outage)
+    ("paper", "gyr"): (20.0, 1.0, 45.0, 1.0),     # incl 0.38, head 0.18
+    ("paper", "acc"): (15.0, 1.0, 20.0, 1.5),     # incl 0.08, head 0.39 (before the cap 0.51, 1.19)
+    ("paper", "mag"): (0.0, 1.0, 15.0, 0.5),      # incl 0.57, head 0.23 (before the cap 3.70, 0.61)
+    ("paper", "sat"): (15.0, 1.0, 30.0, 1.5),     # incl 0.01, head 0.01 (range above 99 % of the rates)
+    ("extended", "gyr"): (45.0, 1.5, 60.0, 6.0),  # incl 0.59, head 1.98 (heading gain 0.026/s: slow,
                                                   # and a perturbed bias estimate settles slowly)
-    ("extended", "mag"): (0.0, 0.5, 0.0, 0.5),    # incl 0.00, head 0.26
+    ("extended", "mag"): (0.0, 0.5, 0.0, 2.0),    # incl 0.01, head 1.51 (0.97 at 15 s, 0.34 at 60 s;
+                                                  # before the cap 0.27: the heading, still converging
+                                                  # from the start at the heading gain's pace, lags the
+                                                  # clean run by the correction it missed; the first
+                                                  # sample after the outage no longer makes it up)
     ("extended", "sat"): (10.0, 0.5, 10.0, 0.5),  # incl 0.17, head 0.17 (the heading is set again from
                                                   # the first trusted field after the episode)
-    ("extended", "acc"): (20.0, 1.0, 60.0, 2.0),  # incl 0.44, head 1.19 (400 trials; the heading gain
-                                                  # is slow; tests of their own below: bias step,
-                                                  # filter continuity)
+    ("extended", "acc"): (20.0, 1.0, 60.0, 1.0),  # incl 0.03, head 0.51 (before the cap 0.45, 3.10: the
+                                                  # first sample after the outage tilted the estimate;
+                                                  # tests of their own below: bias step, filter continuity)
 }
 
 # Magnetometer slower than the gyro (every k-th row, NaN rows between), extended and offline:
@@ -282,6 +288,21 @@ def test_non_finite_gyro_holds_the_attitude_and_corrections_go_on():
     assert_unit(q, np.float64)
 
 
+def test_a_rate_whose_square_overflows_is_not_rest():
+    """A finite rate whose angle is representable but whose square overflows (10¹⁵⁵ rad/s at 100 Hz) leaves
+    the rest detector's filters as they were, and that sample is not rest (docs/robustness.md)."""
+    r = recording("static", 0, "NED", FLAG_DUR_S)
+    rest = bits(coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=RATE, variant="extended", full_output=True).flags,
+                coahrs.FLAG_REST)
+    k = np.flatnonzero(rest)[200]
+    g = r.gyr.copy()
+    g[k] = [1e155, 0.0, 0.0]  # (ω·dt)² = 1e306 is finite, ω² overflows
+    est = coahrs.estimate(g, r.acc, r.mag, rate_hz=RATE, variant="extended", full_output=True)
+    got = bits(est.flags, coahrs.FLAG_REST)
+    assert not bits(est.flags[k], coahrs.FLAG_BAD_GYR) and not got[k] and got[k - 1]
+    assert np.all(np.isfinite(est.gyr_bias))
+
+
 # ----------------------------------------------------------------------------------------------
 # 2. Recovery after a fault.
 # ----------------------------------------------------------------------------------------------
@@ -329,6 +350,31 @@ def test_error_returns_below_the_clean_bound_after_a_fault(rec, variant, data):
     xi, xh = recovery_excess(variant, fault, rec, i0, length, axis, value, fraction, [t_incl, t_head])
     assert xi[0] <= margin_incl, (fault, length, xi[0])
     assert xh[1] <= margin_head, (fault, length, xh[1])
+
+
+@pytest.mark.parametrize("variant, fault, rec, i0, length", [
+    # The explore run's two findings (issue 12), then the worst of 3000 random stretches each.
+    ("paper", "mag", ("human", 2, "NED"), 1134, 190),
+    ("extended", "acc", ("human", 1, "NED"), 1062, 228),
+    ("paper", "mag", ("human", 2, "ENU"), 1511, 299),
+    ("extended", "acc", ("human", 1, "NED"), 1040, 265),
+])
+def test_the_first_sample_after_an_outage_stands_for_one_interval(variant, fault, rec, i0, length):
+    """The first sample after a stretch without that sensor once stood for the whole stretch: on
+    the "human" recording (linear accelerations) it moved the estimate by its own error (extended,
+    accelerometer: inclination 4.5° → 13.9° in one sample, the bias 0.4 °/s off and the heading
+    still 2–3° worse a minute later; paper, magnetometer: inclination 4.4° → 9.8°). It now stands for
+    at most 2.5 intervals (sensor_interval in core/src/steps.h)."""
+    t_incl, margin_incl, t_head, margin_head = RECOVERY[(variant, fault)]
+    r = recording(*rec, REC_DUR_S)
+    xi, xh = recovery_excess(variant, fault, rec, i0, length, 0, np.nan, 0.5, [0.0, t_incl, t_head])
+    assert xi[1] <= margin_incl and xh[2] <= margin_head, (xi, xh)
+    # The sample itself: the error does not jump when the sensor comes back.
+    g, a, m = r.gyr, r.acc.copy(), r.mag.copy()
+    (a if fault == "acc" else m)[i0:i0 + length] = np.nan
+    q = coahrs.estimate(g, a, m, rate_hz=RATE, frame=rec[2], variant=variant)
+    incl = errors_deg(q, r)[0]
+    assert incl[i0 + length] - incl[i0 + length - 1] < 0.5, incl[i0 + length - 1:i0 + length + 1]
 
 
 # ----------------------------------------------------------------------------------------------

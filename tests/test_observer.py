@@ -59,9 +59,24 @@ def random_rotation_matrix(rng):
 
 CASES = list(itertools.product(
     ["NED", "ENU"],
-    ["defaults", "linear_only", "sliding_only", "thick_layer", "lma3_alpha", "fixed_incl", "mount", "quat0"],
+    ["defaults", "linear_only", "sliding_only", "thick_layer", "lma3_alpha", "fixed_incl", "mount", "quat0",
+     "outages"],
     [True, False],   # with magnetometer
 ))
+
+
+def outages(gyr, acc, mag):
+    """Accelerometer and magnetometer outages (NaN rows) long enough for the interval cap of
+    sensor_interval to bind, and a stretch where the magnetometer has every third row only."""
+    acc = acc.copy()
+    acc[150:260] = np.nan
+    if mag is not None:
+        mag = mag.copy()
+        mag[300:420] = np.nan
+        every_third = mag[450:550:3].copy()
+        mag[450:550] = np.nan
+        mag[450:550:3] = every_third
+    return gyr, acc, mag
 
 
 @pytest.mark.parametrize("frame,case,with_mag", CASES)
@@ -80,7 +95,10 @@ def test_c_core_matches_reference_twin(frame, case, with_mag):
         "mount": {"mount_gyr": random_rotation_matrix(rng), "mount_acc": random_rotation_matrix(rng),
                   "mount_mag": random_rotation_matrix(rng)},
         "quat0": {},
+        "outages": {},
     }[case]
+    if case == "outages":
+        gyr, acc, mag = outages(gyr, acc, mag)
     quat0 = quat_normalize(rng.normal(size=4)) if case == "quat0" else None
     # Variable time steps exercise the per-sample dt path of the batch loop.
     t = np.cumsum(rng.uniform(0.005, 0.015, size=len(gyr)))

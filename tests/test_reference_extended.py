@@ -111,6 +111,20 @@ def bad_samples_recording(frame, seed):
     return rec
 
 
+def outage_recording(frame, seed):
+    """Human motion with accelerometer and magnetometer outages (NaN rows) long enough for the
+    interval cap of sensor_interval to bind, and a stretch where the magnetometer has every third
+    row only (a slower sensor: its intervals are not shortened)."""
+    rec = human_recording(frame, seed)
+    rec.acc, rec.mag = rec.acc.copy(), rec.mag.copy()
+    rec.acc[100:180] = np.nan
+    rec.mag[200:280] = np.nan
+    every_third = rec.mag[300:380:3].copy()
+    rec.mag[300:380] = np.nan
+    rec.mag[300:380:3] = every_third
+    return rec
+
+
 def hard_iron_recording(frame, seed):
     """Fast rotation with a sensor-fixed offset of 60 % of the field from 4 s on (a magnet attached):
     the online hard-iron fit restarts when the samples leave the first sphere and adopts the new
@@ -144,6 +158,7 @@ CASES = {
         "boundary_layer": 0.05, "acc_filter_tau": 0.5, "bias_gain": 0.05}, []),
     "initial_quat": (accel_recording, {"acc_filter_tau": 1.0}, []),
     "bad_samples": (bad_samples_recording, {}, ["UNINITIALISED", "BAD_GYR", "NO_ACC", "BAD_DT"]),
+    "outages": (outage_recording, {}, ["NO_ACC"]),
     # Magnetometer switches (cases that run with a magnetometer only):
     "mag_disturbance": (mag_disturbed_recording, {}, ["MAG_DISTURBED"]),
     "mag_no_rejection": (mag_disturbed_recording, {"mag_rejection": False}, []),

@@ -620,6 +620,8 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(mag_ref, k);
     FZ_NO_NAN(acc_elapsed, k);
     FZ_NO_NAN(mag_elapsed, k);
+    FZ_NO_NAN(acc_interval, k);
+    FZ_NO_NAN(mag_interval, k);
     FZ_NO_NAN(last_error, k);
     FZ_NO_NAN(bias.gyr, k);
     FZ_NO_NAN(acc_filter.quat_gyr, k);

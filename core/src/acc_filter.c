@@ -5,6 +5,7 @@
 #include <math.h>
 
 #include "coahrs/quaternion.h"
+#include "steps.h"
 
 /* Second-order Butterworth low-pass (bilinear transform, transposed direct form II) with corner
  * frequency f_c = √2/(2πτ), so that the non-oscillating part of its step response has time
@@ -66,7 +67,7 @@ void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau) {
  * holds, z0/(1 − b0) (exact when steady): the filtered gravity does not restart from a raw
  * sample. a_i: this sample in the filter's frame. */
 void coahrs_acc_filter_new_step_(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real a_i[3], coahrs_real dt_acc) {
-    const int jitter = dt_acc < COAHRS_R(2.5) * f->dt && dt_acc > f->dt / COAHRS_R(2.5);
+    const int jitter = dt_acc <= COAHRS_INTERVAL_GROWTH * f->dt && dt_acc >= f->dt / COAHRS_INTERVAL_GROWTH;
     coahrs_real level[3];
     int i;
     for (i = 0; i < 3; ++i) {

@@ -336,11 +336,10 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         coahrs_rest_gravity_if_unknown(&s->rest, x.acc_norm); /* initialised from an explicit quaternion */
     }
     /* Sensors slower than the gyroscope (or missing samples) give NaN rows in between: each
-     * correction, filter and timer of a sensor then steps over the time since its previous sample. */
-    x.dt_acc = sensor_interval(s->acc_elapsed, dt);
-    x.dt_mag = sensor_interval(s->mag_elapsed, dt);
-    s->acc_elapsed = x.have_acc ? COAHRS_R(0.0) : x.dt_acc;
-    s->mag_elapsed = x.have_mag ? COAHRS_R(0.0) : x.dt_mag;
+     * correction, filter and timer of a sensor then steps over the time since its previous sample
+     * (capped after an outage: sensor_interval). */
+    x.dt_acc = sensor_step(&s->acc_elapsed, &s->acc_interval, x.have_acc, dt);
+    x.dt_mag = sensor_step(&s->mag_elapsed, &s->mag_interval, x.have_mag, dt);
     for (i = 0; i < 4; ++i) {
         q[i] = s->quat[i];
     }

@@ -104,6 +104,8 @@ int coahrs_observer_reset(CoahrsObserver *obs, const coahrs_real *quat0) {
     s->last_flags = 0;
     s->acc_elapsed = COAHRS_R(0.0);
     s->mag_elapsed = COAHRS_R(0.0);
+    s->acc_interval = COAHRS_R(0.0);
+    s->mag_interval = COAHRS_R(0.0);
     coahrs_bias_reset(&s->bias);
     coahrs_acc_filter_reset(&s->acc_filter, q);
     coahrs_rest_reset(&s->rest);

@@ -164,12 +164,11 @@ uint32_t coahrs_update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
         s->last_flags = flags;
         return flags;
     }
-    /* A correction stands for the whole time since the previous accelerometer sample (one with a
-     * slower accelerometer, or after missing samples), so its gains use that interval. */
-    dt_acc = sensor_interval(s->acc_elapsed, dt);
-    s->acc_elapsed = have_acc ? COAHRS_R(0.0) : dt_acc;
-    dt_mag = sensor_interval(s->mag_elapsed, dt);
-    s->mag_elapsed = have_mag ? COAHRS_R(0.0) : dt_mag;
+    /* A correction stands for the time since the previous accelerometer sample (one with a slower
+     * accelerometer, or after missing samples; capped after an outage: sensor_interval), so its
+     * gains use that interval. */
+    dt_acc = sensor_step(&s->acc_elapsed, &s->acc_interval, have_acc, dt);
+    dt_mag = sensor_step(&s->mag_elapsed, &s->mag_interval, have_mag, dt);
 
     /* Prediction, eq. 1. */
     for (i = 0; i < 4; ++i) {

@@ -42,12 +42,50 @@ static inline coahrs_real clamp(coahrs_real x, coahrs_real lo, coahrs_real hi) {
     return x < lo ? lo : (x > hi ? hi : x);
 }
 
+/* How much longer than its previous interval a sensor's interval may stand for: time-stamp jitter
+ * and one missed sample (×2) are within it; the accelerometer filter keeps its state within the
+ * same factor (acc_filter.c). */
+#define COAHRS_INTERVAL_GROWTH COAHRS_R(2.5)
+
 /* The time since a sensor's previous sample, elapsed + dt, held finite: only a recording with no
  * gap limit (max_dt 0) and huge steps gets there, and an infinite interval would make k·dt of a
  * zero gain (0·Inf) and the rest of that sensor's coefficients NaN. */
-static inline coahrs_real sensor_interval(coahrs_real elapsed, coahrs_real dt) {
+static inline coahrs_real sensor_elapsed(coahrs_real elapsed, coahrs_real dt) {
     const coahrs_real t = elapsed + dt;
     return t <= COAHRS_REAL_MAX ? t : COAHRS_REAL_MAX;
+}
+
+/* The interval a sensor's sample stands for (its gains k·Δt, filters and timers): the elapsed time
+ * t, but after missed rows (elapsed > 0) at most COAHRS_INTERVAL_GROWTH times the sensor's previous
+ * interval prev (0: none yet), and never less than this row's dt. A slower sensor's samples stand
+ * for their whole interval; the first sample after an outage stands for about one interval, not
+ * for the outage: one sample under linear acceleration, weighted as the hundreds that were missed,
+ * tilted the estimate by 9 degrees (explore run, issue 12; test_faults.py). */
+static inline coahrs_real sensor_interval(coahrs_real elapsed, coahrs_real t, coahrs_real dt, coahrs_real prev) {
+    if (elapsed > COAHRS_R(0.0) && prev > COAHRS_R(0.0)) {
+        coahrs_real cap = COAHRS_INTERVAL_GROWTH * prev;
+        if (cap < dt) {
+            cap = dt;
+        }
+        if (t > cap) {
+            t = cap;
+        }
+    }
+    return t;
+}
+
+/* One row for one sensor (have: a usable sample on it): its interval, and its state (elapsed,
+ * interval: CoahrsState's acc_* or mag_*) for the next row. */
+static inline coahrs_real sensor_step(coahrs_real *elapsed, coahrs_real *interval, int have, coahrs_real dt) {
+    const coahrs_real t = sensor_elapsed(*elapsed, dt);
+    const coahrs_real w = sensor_interval(*elapsed, t, dt, *interval);
+    if (have) {
+        *elapsed = COAHRS_R(0.0);
+        *interval = w;
+    } else {
+        *elapsed = t;
+    }
+    return w;
 }
 
 /* Eq. 13 with the inequality signs restored: element-wise clip to [−1, 1]. */

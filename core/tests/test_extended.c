@@ -1251,6 +1251,7 @@ static void check_state_finite(const CoahrsObserver *obs) {
     CHECK(check_all_finite(st->acc_filter.coef, 5));
     CHECK(check_all_finite(&st->acc_filter.dt, 1));
     CHECK(check_all_finite(&st->acc_elapsed, 1) && check_all_finite(&st->mag_elapsed, 1));
+    CHECK(check_all_finite(&st->acc_interval, 1) && check_all_finite(&st->mag_interval, 1));
     CHECK(check_all_finite(c->k_sat_dt, 3) && check_all_finite(c->k_lin_dt, 3));
     CHECK(check_all_finite(c->inv_rho_dt, 3) && check_all_finite(c->gain_dt, 3));
 }

@@ -502,6 +502,8 @@ const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("mag_hi_sums", hard_iron.sums, 15),
     COAHRS_STATE_FIELD("acc_elapsed", acc_elapsed, 1),
     COAHRS_STATE_FIELD("mag_elapsed", mag_elapsed, 1),
+    COAHRS_STATE_FIELD("acc_interval", acc_interval, 1),
+    COAHRS_STATE_FIELD("mag_interval", mag_interval, 1),
 };
 #undef COAHRS_STATE_FIELD
 

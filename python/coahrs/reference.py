@@ -259,6 +259,8 @@ class ReferenceObserver:
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.acc_elapsed = 0.0
         self.mag_elapsed = 0.0
+        self.acc_interval = 0.0
+        self.mag_interval = 0.0
         self.initialised = quat0 is not None
         if quat0 is not None:
             self.quat = quat_normalize(np.asarray(quat0, dtype=float))
@@ -311,11 +313,11 @@ class ReferenceObserver:
             # Without a time step neither the integration nor the per-sample gains k·dt exist.
             self.quat = q
             return flags | FLAG_BAD_DT
-        # A correction stands for the whole time since the previous accelerometer sample.
-        dt_acc = sensor_interval(self.acc_elapsed, dt)
-        self.acc_elapsed = 0.0 if f_b is not None else dt_acc
-        dt_mag = sensor_interval(self.mag_elapsed, dt)
-        self.mag_elapsed = 0.0 if h_b is not None else dt_mag
+        # A correction stands for the time since the previous accelerometer sample (sensor_step).
+        dt_acc, self.acc_elapsed, self.acc_interval = sensor_step(self.acc_elapsed, self.acc_interval,
+                                                                  f_b is not None, dt)
+        dt_mag, self.mag_elapsed, self.mag_interval = sensor_step(self.mag_elapsed, self.mag_interval,
+                                                                  h_b is not None, dt)
         q_pred = predict(q, gyr, dt) if np.all(np.isfinite(gyr)) else None
         if q_pred is not None and np.all(np.isfinite(q_pred)):
             q = q_pred
@@ -402,7 +404,7 @@ EXTENDED_STATE_FIELDS = {
     "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
-    "acc_elapsed": 1, "mag_elapsed": 1,
+    "acc_elapsed": 1, "mag_elapsed": 1, "acc_interval": 1, "mag_interval": 1,
 }
 
 
@@ -573,11 +575,25 @@ def earth_correction_quaternions(e, k_sat, k_lin, boundary_layer, dt, head_scale
     return quat_normalize(chi1), quat_normalize(chi2)
 
 
-def sensor_interval(elapsed, dt) -> float:
-    """The time since a sensor's previous sample, ``elapsed + Δt``, held finite (at the largest
-    double): only huge steps with no gap limit get there, and an infinite interval would make
-    ``k·Δt`` of a zero gain NaN.  C: ``sensor_interval``."""
-    return min(elapsed + dt, _REAL_MAX)
+#: How much longer than its previous interval a sensor's interval may stand for (jitter, one missed
+#: sample); the accelerometer filter keeps its state within the same factor.  C: COAHRS_INTERVAL_GROWTH.
+INTERVAL_GROWTH = 2.5
+
+
+def sensor_step(elapsed, interval, have, dt) -> tuple[float, float, float]:
+    """One row for one sensor: ``(Δt_s, elapsed, interval)``, the interval its sample stands for and
+    its state for the next row.  The time since the sensor's previous sample, ``elapsed + Δt``, held
+    finite (at the largest double: an infinite interval would make ``k·Δt`` of a zero gain NaN);
+    after missed rows at most ``INTERVAL_GROWTH`` times the previous ``interval`` (0: none yet) and
+    never less than ``Δt``: the first sample after an outage stands for about one interval, not for
+    the outage.  C: ``sensor_step`` and ``sensor_interval`` (steps.h)."""
+    t = min(elapsed + dt, _REAL_MAX)
+    w = t
+    if elapsed > 0.0 and interval > 0.0:
+        w = min(t, max(INTERVAL_GROWTH * interval, dt))
+    if have:
+        return w, 0.0, w
+    return w, t, interval
 
 
 def butterworth_coeffs(tau, dt) -> np.ndarray:
@@ -720,6 +736,8 @@ class ExtendedReferenceObserver:
         self.mag_hi_sums = np.zeros(15)
         self.acc_elapsed = 0.0
         self.mag_elapsed = 0.0
+        self.acc_interval = 0.0
+        self.mag_interval = 0.0
 
     def get_state(self) -> dict:
         """The state as ``coahrs._core.Observer.get_state()`` returns it (scalars as 1-element arrays)."""
@@ -824,12 +842,13 @@ class ExtendedReferenceObserver:
             dev_a = acc - self.rest_acc_lp
             rest_dev[1] = rest_dev[1] + k_a * (float(dev_a @ dev_a) - rest_dev[1])
         self.rest_dev = rest_dev
-        if not (np.all(np.isfinite(self.rest_dev)) and np.all(np.isfinite(self.rest_gyr_lp))
-                and np.all(np.isfinite(self.rest_acc_lp))):
+        finite = (np.all(np.isfinite(self.rest_dev)) and np.all(np.isfinite(self.rest_gyr_lp))
+                  and np.all(np.isfinite(self.rest_acc_lp)))
+        if not finite:
             # A reading so large that its square overflows: not rest; the filters keep their values.
             self.rest_gyr_lp, self.rest_acc_lp, self.rest_dev = saved
         th_a = p["rest_acc_th"] * self.acc_norm_ref
-        if (self.rest_dev[0] < p["rest_gyr_th"] ** 2 and _norm(self.rest_gyr_lp) < p["rest_gyr_th"]
+        if (finite and self.rest_dev[0] < p["rest_gyr_th"] ** 2 and _norm(self.rest_gyr_lp) < p["rest_gyr_th"]
                 and self.rest_dev[1] < th_a * th_a):
             self.rest_time += dt
         else:
@@ -868,7 +887,7 @@ class ExtendedReferenceObserver:
         # sample or two (within a factor 2.5) keep the states; a larger change re-seeds them, steady, at the level the filter
         # holds, z0/(1 − b0).
         if dt != self.acc_filter_dt:
-            jitter = dt < 2.5 * self.acc_filter_dt and dt > self.acc_filter_dt / 2.5
+            jitter = dt <= INTERVAL_GROWTH * self.acc_filter_dt and dt >= self.acc_filter_dt / INTERVAL_GROWTH
             # never seeded (started from an explicit attitude): from this sample
             level = acc_filter_level(self.acc_filter_coef, self.acc_lp) if self.acc_filter_dt > 0.0 else a_i
             self.acc_filter_coef = butterworth_coeffs(tau, dt)
@@ -1116,10 +1135,8 @@ class ExtendedReferenceObserver:
             self.acc_norm_ref = acc_norm  # initialised from an explicit quaternion
         # Slower sensors (NaN rows between their samples) and missing samples: each sensor's
         # corrections, filters and timers step over the time since its previous sample.
-        dt_acc = sensor_interval(self.acc_elapsed, dt)
-        dt_mag = sensor_interval(self.mag_elapsed, dt)
-        self.acc_elapsed = 0.0 if have_acc else dt_acc
-        self.mag_elapsed = 0.0 if have_mag else dt_mag
+        dt_acc, self.acc_elapsed, self.acc_interval = sensor_step(self.acc_elapsed, self.acc_interval, have_acc, dt)
+        dt_mag, self.mag_elapsed, self.mag_interval = sensor_step(self.mag_elapsed, self.mag_interval, have_mag, dt)
 
         # Step 3, prediction (eq. 1) with the bias-corrected rate, for the estimate and the frame.
         q = self.quat.copy()

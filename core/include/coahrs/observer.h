@@ -63,8 +63,11 @@ typedef struct {
                                         (and, extended variant, after a saturated gyro sample); the next
                                         usable (extended: trusted) field sets it (COAHRS_FLAG_HEADING_SET). */
     coahrs_real acc_elapsed;       /**< time (s) since the last usable accelerometer sample, before this one:
-                                        a correction stands for the whole interval (slower sensors, gaps). */
+                                        a correction stands for the interval (slower sensors, gaps). */
     coahrs_real mag_elapsed;       /**< the same for the magnetometer. */
+    coahrs_real acc_interval;      /**< interval (s) the last accelerometer sample stood for (0: none yet):
+                                        after an outage the next one stands for at most 2.5 times it. */
+    coahrs_real mag_interval;      /**< the same for the magnetometer. */
     coahrs_real last_error[3];     /**< q_e vector part of the last corrected sample (diagnostic). */
     uint32_t last_flags;           /**< flags of the last sample (diagnostic). */
 

@@ -46,12 +46,13 @@ void coahrs_rest_start(CoahrsRest *rest, const coahrs_real *gyr, const coahrs_re
 /* The per-sample pieces are inline (like quaternion.h and lma.h), so that the observer's loop
  * inlines them. */
 
-/* The filters and the squared deviations, y ← y + k (x − y): the gyroscope's step with each gyro
+/* The filters and the squared deviations, y ← y + k (x − y) (returns 0 for a reading whose square
+ * overflows, the filters restored): the gyroscope's step with each gyro
  * sample, the accelerometer's with each of its own (a slower accelerometer holds its deviation in
  * between). Mean squared deviations over the same time constant: one noisy sample does not end a
  * rest, and the test does not depend on the sampling rate. */
-static inline void coahrs_rest_filters_(CoahrsRest *rest, const coahrs_real gyr[3], const coahrs_real *acc, coahrs_real k_g,
-                                        coahrs_real k_a) {
+static inline int coahrs_rest_filters_(CoahrsRest *rest, const coahrs_real gyr[3], const coahrs_real *acc, coahrs_real k_g,
+                                       coahrs_real k_a) {
     coahrs_real dev[3];
     coahrs_real saved[8];
     int i;
@@ -84,7 +85,9 @@ static inline void coahrs_rest_filters_(CoahrsRest *rest, const coahrs_real gyr[
         }
         rest->dev[0] = saved[6];
         rest->dev[1] = saved[7];
+        return 0;
     }
+    return 1;
 }
 
 /**
@@ -99,10 +102,9 @@ static inline void coahrs_rest_filters_(CoahrsRest *rest, const coahrs_real gyr[
 static inline int coahrs_rest_update(CoahrsRest *rest, const CoahrsParams *p, const coahrs_real *gyr,
                                      const coahrs_real *acc, coahrs_real k_g, coahrs_real k_a, coahrs_real dt) {
     if (gyr != NULL) {
-        coahrs_real th_a;
-        coahrs_rest_filters_(rest, gyr, acc, k_g, k_a);
-        th_a = p->rest_acc_th * rest->acc_norm_ref;
-        if (rest->dev[0] < p->rest_gyr_th * p->rest_gyr_th &&
+        const int finite = coahrs_rest_filters_(rest, gyr, acc, k_g, k_a);
+        const coahrs_real th_a = p->rest_acc_th * rest->acc_norm_ref;
+        if (finite && rest->dev[0] < p->rest_gyr_th * p->rest_gyr_th &&
             coahrs_vec_dot(rest->gyr_lp, rest->gyr_lp) < p->rest_gyr_th * p->rest_gyr_th &&
             rest->dev[1] < th_a * th_a) {
             rest->time += dt;
