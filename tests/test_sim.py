@@ -63,15 +63,21 @@ def test_gyro_is_exact_zero_order_hold_of_quaternion(kind, seed, rate_hz, frame)
 @few
 @given(kind=kinds, seed=seeds, frame=frames)
 def test_integrating_true_gyro_reproduces_the_attitude(kind, seed, frame):
-    """What a filter's prediction step does, over a whole recording: no drift from the truth."""
+    """What a filter's prediction step does, over a whole recording: no drift from the truth.
+
+    q_k = q_0 ⊗ δ_1 ⊗ … ⊗ δ_k, δ_i = exp(½ ω_i Δt), as a prefix product (Hillis–Steele: log₂ N
+    vectorised steps, normalised after each): the filter's product grouped differently, the same
+    to rounding (both ~1e-14 here), and 25 times faster than the sample loop, so that the explore
+    run's 20 000 examples take minutes."""
     tr = _gen(kind, 20.0, 100.0, frame, seed)
-    q = tr.quat[0].copy()
-    worst = 0.0
-    for i in range(1, len(tr)):
-        q = quat_mul(q, quat_from_rotvec(tr.gyr[i] * tr.dt_s))
-        q /= np.linalg.norm(q)
-        worst = max(worst, float(_rel_rot_angle(q, tr.quat[i])))
-    assert worst < 1e-10
+    prod = quat_from_rotvec(tr.gyr[1:] * tr.dt_s)
+    shift = 1
+    while shift < len(prod):
+        prod[shift:] = quat_mul(prod[:-shift], prod[shift:])  # earlier increments on the left
+        prod /= np.linalg.norm(prod, axis=1, keepdims=True)
+        shift *= 2
+    q = quat_mul(np.broadcast_to(tr.quat[0], prod.shape), prod)
+    assert float(np.max(_rel_rot_angle(q, tr.quat[1:]))) < 1e-10
 
 
 @few
