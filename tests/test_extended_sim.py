@@ -603,7 +603,8 @@ def test_taps_do_not_move_the_inclination():
 
 @examples(6)
 @given(seed=seeds, frame=frames)
-@example(seed=376078, frame="NED")  # explore run (issue 12): failed the former ratio bound
+@example(seed=376078, frame="NED")  # explore runs (issue 12): failed the former ratio bound
+@example(seed=4265179, frame="NED")  # (0.413 vs 1.2 × 0.342)
 def test_6d_inclination_matches_9d(seed, frame):
     rec = sim.make_recording("random", 90.0, RATE, frame=frame, seed=seed)  # MTi: 1 °/s bias, random walk
     e9, e6 = run(rec), run(rec, mag=False)
