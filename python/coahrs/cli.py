@@ -616,7 +616,7 @@ def _parents():
     g.add_argument("--rate", "--rate-hz", dest="rate", type=_positive_float, metavar="HZ",
                    help="nominal sampling rate (Hz); needed for files with neither timestamps nor a rate, "
                         "overrides the file's (timestamps, where present, still give the time steps)")
-    g.add_argument("--gyr-unit", choices=("rad/s", "deg/s"),
+    g.add_argument("--gyr-unit", choices=("rad/s", "deg/s", "mrad/s"),
                    help="gyroscope unit in the file (default: from the column names, else rad/s)")
     g.add_argument("--acc-unit", choices=("m/s2", "g"),
                    help="accelerometer unit in the file (default: from the column names, else m/s2)")

@@ -102,7 +102,8 @@ class ReadOptions:
         Nominal sampling rate (Hz), for files with neither timestamps nor a rate; overrides the
         file's (timestamps, where present, still give the time steps).
     gyr_unit : str, optional
-        Gyroscope unit in the file (``"rad/s"``, ``"deg/s"``); default: from the column names.
+        Gyroscope unit in the file (``"rad/s"``, ``"deg/s"``, ``"mrad/s"``); default: from the
+        column names.
     acc_unit : str, optional
         Accelerometer unit in the file (``"m/s2"``, ``"g"``); default: from the column names.
     time_unit : str, optional

@@ -15,7 +15,13 @@ chunks without loading the file (concatenating the chunks gives exactly what
     Generic CSV/TSV/whitespace text with one header line, columns found by their names
     (``gyr_x``/``Gyr_X``/``gyro_x``/``gx``/``wx``..., ``acc_x``/``ax``..., ``mag_x``/``mx``...,
     ``time``/``timestamp``/``t``..., ``quat_w..quat_z``/``q0..q3``/``qw..qz``); a unit suffix in
-    the name (``gyr_x_deg_s``, ``acc_x_g``, ``gyr_x [deg/s]``, ``time_ms``) sets the unit.
+    the name (``gyr_x_deg_s``, ``acc_x_g``, ``gyr_x [deg/s]``, ``time_ms``) or a row of units
+    under the header sets the unit.  Vendors' layouts read as they are exported: Shimmer
+    Consensys (``"sep=<tab>"``, ``<Device>_Gyro_X_CAL``, ``_Accel_LN_``/``_Accel_WR_``,
+    ``_Mag_X_CAL``, ``_Timestamp_Unix_CAL`` in ms, rows of formats and units), EuRoC/ASL
+    ``imu0/data.csv`` (``#timestamp [ns],w_RS_S_x [rad s^-1],...,a_RS_S_x [m s^-2],...``),
+    biologging tags (CATS: ``Date (UTC)``, ``Time (UTC)``, ``Gyroscope X [mrad/s]``, Latin-1),
+    data loggers (``%`` comment lines), ISO-8601 time stamps; see :func:`read_recording`.
 ``xsens``
     MT Manager text/CSV exports: a block of ``//`` header lines (``// Update Rate: 100.0Hz``,
     ``// Coordinate system: ENU``...), then ``PacketCounter  SampleTimeFine  Acc_X ... Quat_q3``.
@@ -62,6 +68,8 @@ One module per concept; the names above are re-exported here.
 ``errors``              :class:`RecordingError`, :class:`UnitWarning`, message helpers
 ``columns``             column names → roles and units (:func:`coahrs.io.columns.detect`)
 ``clock``               time columns checked and converted to seconds
+``timestamps``          time stamps written as text (ISO 8601, date and time-of-day columns)
+``preamble``            the lines around a text header: comments, ``sep=``, ``#`` header, unit rows
 ``text``                generic CSV/TSV/whitespace text (format ``csv``)
 ``xsens``               Xsens MT Manager exports, a flavour of ``text`` (format ``xsens``)
 ``broad``               BROAD HDF5 trials (format ``broad``)

@@ -63,7 +63,7 @@ class Clock:
         if bad.any():
             j = int(np.argmax(bad))
             self._fail("time is missing or not finite", j, raw)
-        if self.kind == "plain":
+        if self.kind in ("plain", "datetime"):     # datetime: seconds since 1970 already
             # Checked in seconds: a step that overflows, or vanishes in the unit conversion, is bad too.
             t = v * self.scale if self.scale != 1.0 else v.copy()
             full = v if self.prev_raw is None else np.concatenate(([self.prev_raw], v))

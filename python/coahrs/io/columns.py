@@ -18,17 +18,17 @@ from ..frames import STANDARD_GRAVITY
 from .errors import RecordingError
 
 __all__ = ["ROLES", "TIME_SCALE", "GYR_SCALE", "ACC_SCALE", "GROUP_TITLE", "LOOKED_FOR", "canon_unit",
-           "name_key", "found", "Layout", "detect"]
+           "name_key", "is_unit", "recognised", "found", "Layout", "detect"]
 
 #: Roles a file column can play (keys of the ``columns`` option of :func:`read_recording`).
-ROLES = ("time",
+ROLES = ("time", "date",
          "gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z", "mag_x", "mag_y", "mag_z",
          "quat_w", "quat_x", "quat_y", "quat_z", "mask")
 
 #: Seconds per unit of a time column.
 TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 #: rad/s per unit of a gyroscope column, m/s² per unit of an accelerometer column.
-GYR_SCALE = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
+GYR_SCALE = {"rad/s": 1.0, "deg/s": math.pi / 180.0, "mrad/s": 1e-3}
 ACC_SCALE = {"m/s2": 1.0, "g": STANDARD_GRAVITY, "mg": STANDARD_GRAVITY * 1e-3}
 
 _GROUP_WORDS = {
@@ -41,6 +41,7 @@ _QUAT_WORDS = ("quat", "q", "quaternion", "quatq", "refquat", "optquat", "orient
 _QUAT_PARTS = {"w": "w", "x": "x", "y": "y", "z": "z", "0": "w", "1": "x", "2": "y", "3": "z"}
 _TIME_WORDS = ("time", "timestamp", "timestamps", "t", "times", "sampletime")
 _MASK_WORDS = ("mask", "movement")
+_DATE_WORDS = ("date", "day")
 
 LOOKED_FOR = {
     "gyr": "gyr_x/Gyr_X/gyro_x/gx/GyrX/wx/omega_x/gyr_x_deg_s/...",
@@ -62,12 +63,27 @@ for _w in _TIME_WORDS:
     _NAME_TO_ROLE[_w] = "time"
 for _w in _MASK_WORDS:
     _NAME_TO_ROLE[_w] = "mask"
+for _w in _DATE_WORDS:
+    _NAME_TO_ROLE[_w] = "date"
+
+# Vendors' names that the word lists above do not cover.  Shimmer (Consensys): "<Device>_<Signal>
+# _CAL", calibrated values; "_RAW"/"_UNCAL" columns are ADC counts and stay unrecognised (extra).
+# Shimmer3 has a low-noise and a wide-range accelerometer: the low-noise one is taken, the
+# wide-range one goes to extra (rank 1); of two time stamps the Unix one is taken.
+_SHIMMER = re.compile(r"^(?:.+?_)?(?P<sig>timestamp_unix|timestamp|accel_ln|accel_wr|accel|gyro|mag)"
+                      r"(?:_(?P<axis>[xyz]))?_cal$", re.IGNORECASE)
+_SHIMMER_ROLE = {"accel_ln": ("acc", 0), "accel_wr": ("acc", 1), "accel": ("acc", 0), "gyro": ("gyr", 0),
+                 "mag": ("mag", 0)}
+# EuRoC/ASL (Kalibr): w_RS_S_x is the angular velocity of S relative to R in S, a_RS_S_x the
+# specific force.
+_EUROC = re.compile(r"^(?P<q>[wa])_[a-z]+_[a-z]+_(?P<axis>[xyz])$", re.IGNORECASE)
 
 # Unit suffixes written as name tokens (gyr_x_deg_s, acc_x_g, time_ms), longest first.
 _SUFFIX_UNITS = [
     (("deg", "per", "s"), "deg/s"), (("rad", "per", "s"), "rad/s"), (("m", "s", "2"), "m/s2"),
     (("deg", "s"), "deg/s"), (("deg", "sec"), "deg/s"), (("rad", "s"), "rad/s"), (("rad", "sec"), "rad/s"),
     (("m", "s2"), "m/s2"), (("m", "ss"), "m/s2"),
+    (("mrad", "s"), "mrad/s"), (("mrads",), "mrad/s"),
     (("degs",), "deg/s"), (("dps",), "deg/s"), (("degps",), "deg/s"), (("rads",), "rad/s"), (("radps",), "rad/s"),
     (("ms2",), "m/s2"), (("mps2",), "m/s2"), (("g",), "g"), (("mg",), "mg"),
     (("ut",), "uT"), (("nt",), "nT"), (("gauss",), "G"), (("mgauss",), "mG"), (("au",), "a.u."),
@@ -75,6 +91,7 @@ _SUFFIX_UNITS = [
 ]
 _UNIT_ALIASES = {
     "deg/s": "deg/s", "deg/sec": "deg/s", "dps": "deg/s", "degs": "deg/s", "degps": "deg/s", "degs-1": "deg/s",
+    "mrad/s": "mrad/s", "mrads": "mrad/s", "mrads-1": "mrad/s", "mrad/sec": "mrad/s",
     "rad/s": "rad/s", "rad/sec": "rad/s", "rads": "rad/s", "radps": "rad/s", "rads-1": "rad/s",
     "m/s2": "m/s2", "m/s/s": "m/s2", "ms-2": "m/s2", "m/sec2": "m/s2", "mps2": "m/s2", "ms2": "m/s2",
     "g": "g", "mg": "mg", "ut": "uT", "microtesla": "uT", "nt": "nT", "mt": "mT", "gauss": "G", "mgauss": "mG",
@@ -82,7 +99,8 @@ _UNIT_ALIASES = {
     "s": "s", "sec": "s", "secs": "s", "second": "s", "seconds": "s", "ms": "ms", "msec": "ms",
     "us": "us", "usec": "us", "ns": "ns", "nsec": "ns",
 }
-_GROUP_UNITS = {"gyr": ("rad/s", "deg/s"), "acc": ("m/s2", "g", "mg"), "time": tuple(TIME_SCALE),
+_KNOWN_UNITS = frozenset(_UNIT_ALIASES.values())
+_GROUP_UNITS = {"gyr": ("rad/s", "deg/s", "mrad/s"), "acc": ("m/s2", "g", "mg"), "time": tuple(TIME_SCALE),
                 "quat": (), "mask": ()}
 _MAG_FROM_ACC_UNIT = {"g": "G", "mg": "mG"}   # mag_x_g is gauss, not g
 _UNIT_EXAMPLE = {"gyr": "deg/s", "acc": "g"}    # for the fix of a unit error: a value the option takes
@@ -91,7 +109,7 @@ _UNIT_EXAMPLE = {"gyr": "deg/s", "acc": "g"}    # for the fix of a unit error: a
 def canon_unit(text: str) -> str:
     """The canonical spelling of a unit (``"°/s"``, ``"deg/sec"`` → ``"deg/s"``); unknown text unchanged."""
     t = (text.strip().lower().replace(" ", "").replace("°", "deg").replace("µ", "u").replace("μ", "u")
-         .replace("²", "2").replace("^", "").replace("**", ""))
+         .replace("²", "2").replace("^", "").replace("**", "").replace("(", "").replace(")", ""))
     return _UNIT_ALIASES.get(t, text.strip())
 
 
@@ -103,8 +121,51 @@ def name_key(text: str) -> str:
     return key
 
 
+def is_unit(text: str) -> bool:
+    """Whether ``text`` is a unit coahrs knows (``"deg/s"``, ``"m/(s^2)"``, ``"ms"``, ``"µT"``...)."""
+    return canon_unit(text) in _KNOWN_UNITS
+
+
+def recognised(name: str) -> bool:
+    """Whether the column name ``name`` plays a role of :data:`ROLES`."""
+    return _parse_name(name) is not None
+
+
 def _group_of(role: str) -> str:
-    return role.split("_")[0] if role not in ("time", "mask") else role
+    return role.split("_")[0] if role not in ("time", "mask", "date") else role
+
+
+def _vendor_role(base: str) -> Optional[Tuple[str, Optional[str], int]]:
+    """``(role, unit, rank)`` of a vendor's column name (Shimmer, EuRoC), else None."""
+    m = _SHIMMER.match(base)
+    if m:
+        sig, axis = m.group("sig").lower(), m.group("axis")
+        if sig.startswith("timestamp"):
+            # Shimmer's calibrated time stamps are milliseconds (Consensys user manual)
+            return ("time", "ms", 0 if sig == "timestamp_unix" else 1) if axis is None else None
+        if axis is None:
+            return None
+        group, rank = _SHIMMER_ROLE[sig]
+        return f"{group}_{axis.lower()}", None, rank
+    m = _EUROC.match(base)
+    if m:
+        return f"{'gyr' if m.group('q').lower() == 'w' else 'acc'}_{m.group('axis').lower()}", None, 0
+    return None
+
+
+def _role_of(base: str) -> Optional[str]:
+    role = _NAME_TO_ROLE.get(name_key(base))
+    if role is None:
+        v = _vendor_role(base)
+        role = v[0] if v else None
+    return role
+
+
+def _rank(name: str) -> int:
+    """0, or 1 for a column that gives way to another of the same role (Shimmer's wide-range
+    accelerometer, its time stamp from the start)."""
+    v = _vendor_role(str(name).strip())
+    return v[2] if v else 0
 
 
 def _parse_name(name: str) -> Optional[Tuple[str, Optional[str]]]:
@@ -112,7 +173,7 @@ def _parse_name(name: str) -> Optional[Tuple[str, Optional[str]]]:
     text = str(name).strip()
     m = re.match(r"^(?P<base>.*?)\s*[\[\(\{](?P<unit>[^\]\)\}]*)[\]\)\}]\s*$", text)
     if m and m.group("base"):
-        role = _NAME_TO_ROLE.get(name_key(m.group("base")))
+        role = _role_of(m.group("base"))
         if role is not None:
             unit = canon_unit(m.group("unit"))
             if role.startswith("mag"):
@@ -131,7 +192,10 @@ def _parse_name(name: str) -> Optional[Tuple[str, Optional[str]]]:
             if unit in _GROUP_UNITS.get(group, ()):
                 return role, unit
     role = _NAME_TO_ROLE.get(name_key(text))
-    return (role, None) if role is not None else None
+    if role is None:
+        v = _vendor_role(text)
+        return v[:2] if v else None
+    return role, None
 
 
 def found(names) -> str:
@@ -150,17 +214,45 @@ class Layout:
 
     roles: Dict[str, str]                          # role -> column name
     units: Dict[str, Tuple[Optional[str], str]]    # group -> (unit in the file, where it comes from)
-    time: Optional[Tuple[str, str, float]] = None  # (column, kind "plain"/"stf"/"packet", scale)
+    time: Optional[Tuple[str, str, float]] = None  # (column, kind "plain"/"datetime"/"stf"/"packet", scale)
     euler: Optional[Tuple[str, str, str]] = None   # Xsens Roll, Pitch, Yaw (degrees)
     time_from: str = "file"                        # where the time unit comes from ("assumed": no unit given)
     extra: Dict[str, str] = field(default_factory=dict)   # extra key -> column name
+    date: Optional[str] = None                     # the date column of a "datetime" time column
+
+
+def _one_sensor(path, names):
+    """RecordingError for a file of one sensor's ``X``/``Y``/``Z`` columns (phyphox writes one
+    file per sensor: ``Time (s),X (rad/s),Y (rad/s),Z (rad/s)``), else None."""
+    axes = {}
+    for n in names:
+        m = re.match(r"^\s*([xyz])\s*[\[\(\{](?P<unit>[^\]\)\}]*)[\]\)\}]\s*$", n, re.IGNORECASE)
+        if m:
+            axes[m.group(1).lower()] = canon_unit(m.group("unit"))
+    if sorted(axes) != ["x", "y", "z"]:
+        return None
+    unit = axes["x"]
+    what = next((GROUP_TITLE[g] for g, units in (("gyr", _GROUP_UNITS["gyr"]), ("acc", _GROUP_UNITS["acc"]),
+                                                 ("mag", ("uT", "nT", "mT", "G", "mG")))
+                 if unit in units), "one sensor")
+    return RecordingError(path, f"holds one sensor only (X, Y, Z in {unit}: {what}); coahrs needs gyroscope "
+                                f"and accelerometer in one file, and a session of per-sensor files (phyphox) "
+                                f"is not yet supported")
 
 
 def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
            numeric: Optional[set] = None, empty: Optional[set] = None,
-           defaults: Optional[dict] = None) -> Layout:
-    """Roles of the columns ``names`` (explicit ``columns`` option first, then by name)."""
+           defaults: Optional[dict] = None, row_units: Optional[dict] = None,
+           datetimes: Optional[set] = None) -> Layout:
+    """Roles of the columns ``names`` (explicit ``columns`` option first, then by name).
+
+    ``row_units``: ``{column: unit}`` from a row of units under the header, for names without
+    one.  ``datetimes``: the columns whose text is a date or a time of day (``2016-07-27T16:29:38``,
+    ``27.07.2016``, ``16:29:38.0025``): a time column among them is read as date and time.
+    """
     names = [str(n) for n in names]
+    row_units = row_units or {}
+    datetimes = datetimes or set()
     explicit = dict(opts.get("columns") or {})
     roles: Dict[str, str] = {}
     name_units: Dict[str, Optional[str]] = {}
@@ -169,7 +261,7 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
             raise RecordingError(path, f"column {col!r} (given for {role}) is not in the file; found: {found(names)}")
         roles[role] = col
         parsed = _parse_name(col)
-        name_units[role] = parsed[1] if parsed else None
+        name_units[role] = (parsed[1] if parsed else None) or _row_unit(row_units, col)
     taken = set(roles.values())
     special = {}
     for col in names:
@@ -186,10 +278,13 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         if role in explicit:
             continue
         if role in roles:
-            raise RecordingError(path, f"columns {roles[role]!r} and {col!r} both look like {role}",
-                                 option=("columns", f"{role}=NAME"))
+            if _rank(col) > _rank(roles[role]):
+                continue
+            if _rank(col) == _rank(roles[role]):
+                raise RecordingError(path, f"columns {roles[role]!r} and {col!r} both look like {role}",
+                                     option=("columns", f"{role}=NAME"))
         roles[role] = col
-        name_units[role] = unit
+        name_units[role] = unit or _row_unit(row_units, col)
 
     units: Dict[str, Tuple[Optional[str], str]] = {}
     for group in ("gyr", "acc", "mag", "quat"):
@@ -197,6 +292,9 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         have = [f"{group}_{p}" for p in parts if f"{group}_{p}" in roles]
         if not have:
             if group in ("gyr", "acc"):
+                one = _one_sensor(path, names)
+                if one is not None:
+                    raise one
                 raise RecordingError(path, f"no {GROUP_TITLE[group]} columns found (looked for "
                                            f"{LOOKED_FOR[group]}, any case; found: {found(names)})",
                                      option=("columns", f"{group}_x=NAME"))
@@ -242,15 +340,20 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         time = ("packet", special["packetcounter"])
     elif "time" in roles:
         time = ("plain", roles["time"])
-    layout_time, time_from = None, "file"
+    layout_time, time_from, date = None, "file", None
     if time is not None:
         kind, col = time
         roles.pop("time", None)
-        if kind == "plain":
+        if kind == "plain" and col in datetimes:
+            # text dates and times: seconds since 1970 (UTC where the text has no zone)
+            layout_time = (col, "datetime", 1.0)
+            date = roles.get("date") if roles.get("date") in datetimes else None
+        elif kind == "plain":
             unit, time_from = opts.get("time_unit"), "option"
             if unit is None:
                 parsed = _parse_name(col)
                 unit = parsed[1] if parsed and parsed[0] == "time" else None
+                unit = unit or _row_unit(row_units, col)
                 time_from = "column name" if unit else "assumed"
                 unit = unit or "s"
                 if unit not in TIME_SCALE:
@@ -261,11 +364,13 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
             layout_time = (col, kind, 1e-4 if kind == "stf" else 1.0)
     else:
         roles.pop("time", None)
+    roles.pop("date", None)
 
     euler = None
     if xsens and "quat_w" not in roles and all(k in special for k in ("roll", "pitch", "yaw")):
         euler = (special["roll"], special["pitch"], special["yaw"])
-    used = set(roles.values()) | ({layout_time[0]} if layout_time else set()) | set(euler or ())
+    used = (set(roles.values()) | ({layout_time[0]} if layout_time else set()) | set(euler or ())
+            | ({date} if date else set()))
     extra = {}
     for col in names:
         if col in used or col.startswith("Unnamed: "):
@@ -273,4 +378,11 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         if numeric is not None and col not in numeric:
             continue
         extra[col] = col
-    return Layout(roles=roles, units=units, time=layout_time, euler=euler, extra=extra, time_from=time_from)
+    return Layout(roles=roles, units=units, time=layout_time, euler=euler, extra=extra, time_from=time_from,
+                  date=date)
+
+
+def _row_unit(row_units, col) -> Optional[str]:
+    """The canonical unit of ``col`` in the units row, None where there is none."""
+    text = (row_units.get(col) or "").strip()
+    return canon_unit(text) if text else None

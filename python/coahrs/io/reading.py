@@ -47,7 +47,7 @@ def _options(rate_hz, gyr_unit, acc_unit, columns, time_unit) -> dict:
     if time_unit is not None and time_unit not in TIME_SCALE:
         raise ValueError(f"time_unit must be one of {', '.join(TIME_SCALE)}; got {time_unit!r}")
     return {"rate_hz": rate_hz,
-            "gyr_unit": _norm_option(gyr_unit, "gyr_unit", ("rad/s", "deg/s")),
+            "gyr_unit": _norm_option(gyr_unit, "gyr_unit", ("rad/s", "deg/s", "mrad/s")),
             "acc_unit": _norm_option(acc_unit, "acc_unit", ("m/s2", "g")),
             "columns": columns, "time_unit": time_unit}
 
@@ -70,9 +70,10 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
         Parquet and npz files, BROAD's ``sampling_rate``) and the rate inferred from the time
         stamps (1 / median of the first :data:`RATE_STEPS` steps).  Required when the file has
         neither a rate nor time stamps.  Time stamps, where present, are kept as they are.
-    gyr_unit : {"rad/s", "deg/s"}, optional
+    gyr_unit : {"rad/s", "deg/s", "mrad/s"}, optional
         Unit of the gyroscope columns in the file; converted to rad/s.  Overrides a unit in the
-        column names (``gyr_x_deg_s``, ``gyr_x [deg/s]``).  Default: from the names, else rad/s.
+        column names (``gyr_x_deg_s``, ``gyr_x [deg/s]``, ``Gyroscope X [mrad/s]``) or in a row of
+        units under the header.  Default: from the names or the units row, else rad/s.
     acc_unit : {"m/s2", "g"}, optional
         Unit of the accelerometer columns; converted to m/s² (1 g = 9.80665 m/s²).  Default: from
         the names (``acc_x_g``), else m/s².
@@ -119,13 +120,32 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     L is defined as ... X positive to the East, Y positive to the North, Z positive when pointing
     up"; NED and NWU are alignment options of the device).
 
-    **Generic CSV.**  One header line (it may follow ``#`` comment lines); delimiter comma,
-    semicolon (with decimal comma where the data have one), tab or whitespace, taken from the
-    header line.  Names are matched case-insensitively, ignoring ``_``, spaces and dots, with an
+    **Generic CSV.**  One header line; delimiter comma, semicolon (with decimal comma where the
+    numbers of the first data row have one), tab or whitespace, taken from the header line or from
+    Excel's ``sep=,`` / ``"sep=;"`` hint on the first line (Xsens DOT, Shimmer), which then wins.
+    Before the header: blank lines and comment lines starting with ``//``, ``#`` or ``%``, and a
+    row of device names with no known column name (Shimmer).  A ``#`` line just before the first
+    data row, with as many fields, is the header (EuRoC/ASL ``#timestamp [ns],w_RS_S_x [rad
+    s^-1],...``).  Under the header, up to two rows without numbers that hold mostly units or
+    ``CAL``/``RAW`` (Shimmer: ``ms``, ``m/(s^2)``, ``deg/s``, ``local_flux*``) give the unit of each
+    column whose name has none.  Vendors' names: Shimmer ``<Device>_Gyro_X_CAL``,
+    ``_Accel_LN_X_CAL`` (taken before ``_Accel_WR_X_CAL``, which goes to ``extra``),
+    ``_Mag_X_CAL``, ``_Timestamp_Unix_CAL`` (ms, taken before ``_Timestamp_CAL``; ``_RAW``
+    columns are ADC counts and stay unrecognised); EuRoC ``w_RS_S_x``, ``a_RS_S_x``;
+    ``Gyroscope X [mrad/s]``, ``Accelerometer X [m/s²]``, ``Magnetometer X [µT]`` (biologging
+    tags).  A file of one sensor's ``X (rad/s), Y (rad/s), Z (rad/s)`` (phyphox writes one file
+    per sensor) is refused: sessions of per-sensor files are not yet supported.  Time: a number in
+    the unit of its name (``time_ms``, ``timestamp [ns]``, Unix time included), or text: ISO 8601
+    (``2024-03-01T10:00:00.010Z``; UTC where no zone is given) or a ``Date`` column day first
+    (``27.07.2016``) with a time-of-day column (``16:29:38.002500``), all as seconds since
+    1970-01-01 UTC (float64: about 0.2 µs resolution today).  A file that is not UTF-8 is read as
+    Latin-1 (``m/s²``, ``µT`` in the header).  Names are matched case-insensitively, ignoring ``_``, spaces and dots, with an
     optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go
     to ``extra`` as float64 (text in one of them later in the file is an error, as in any column
     read).  Blank lines are skipped; every other row has the header's fields (a trailing
-    delimiter is fine), an empty cell being a missing value (NaN).
+    delimiter is fine), an empty cell being a missing value (NaN); where every row of the start
+    of the file is one field short and the header's last column is empty and plays no role, the
+    exporter dropped a trailing empty cell and the rows are full.
     """
     opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit)
     src = open_source(path, format, opts)

@@ -1,5 +1,6 @@
-"""Generic CSV/TSV/whitespace text: one header line (after optional ``#`` comment lines), columns
-found by their names (:mod:`coahrs.io.columns`).
+"""Generic CSV/TSV/whitespace text: one header line (after optional comment and hint lines, with
+optional unit rows under it: :mod:`coahrs.io.preamble`), columns found by their names
+(:mod:`coahrs.io.columns`).
 
 The helpers for reading text by line numbers (:func:`open_text`, :func:`count_fields`,
 :class:`LineCursor`) serve the Xsens flavour and the orientation reader too.
@@ -12,7 +13,7 @@ import math
 import os
 import re
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, List, Tuple
 
@@ -21,7 +22,9 @@ import numpy as np
 from ..frames import quat_from_euler
 from .columns import detect
 from .errors import RecordingError
+from .preamble import find_header, split_fields
 from .recording import DEFAULT_CHUNK
+from .timestamps import looks_like_datetime, to_seconds
 
 __all__ = ["NAME", "SUFFIXES", "open_source", "Sniff", "open_text", "text_encoding", "sniff_text",
            "count_fields", "LineCursor", "TextSource"]
@@ -44,10 +47,16 @@ class Sniff:
     skip: int                  # lines before the column header
     comments: List[str]        # the comment lines among them
     comment_lines: List[int]   # their 1-based line numbers
-    header: str                # the column header line
+    header: str                # the column header line (a "#" header without its "#")
     sep: str                   # delimiter for pandas
     decimal: str
     data_lines: List[str]      # a few data lines after the header
+    unit_rows: List[str] = field(default_factory=list)   # unit/format rows under the header
+    hashed: bool = False       # the header is a "#" comment line (EuRoC)
+
+
+_COMMA_NUMBER = re.compile(r"^[-+]?\d*,\d+([eE][-+]?\d+)?$")
+_POINT_NUMBER = re.compile(r"^[-+]?\d*\.\d+([eE][-+]?\d+)?$")
 
 
 def open_text(path, encoding="utf-8-sig"):
@@ -79,22 +88,17 @@ def sniff_text(path, encoding) -> Sniff:
     if size == 0 or not head.strip():
         raise RecordingError(path, "empty file")
     lines = head.split("\n")          # as readline() and pandas split (newlines are translated)
-    comments, comment_lines, skip, header = [], [], 0, None
-    for i, line in enumerate(lines):
-        s = line.strip()
-        if not s or s.startswith("//") or s.startswith("#"):
-            if s:
-                comments.append(s)
-                comment_lines.append(i + 1)
-            continue
-        skip, header = i, line
-        break
-    if header is None:
+    pre = find_header(lines)
+    if pre is None:
         if len(head) < (1 << 18):
             raise RecordingError(path, "empty file (no column header, only comment lines)")
         raise RecordingError(path, "no column header in the first 256 KiB")
-    data = [ln for ln in lines[skip + 1: skip + 6] if ln.strip()]
-    if "\t" in header:
+    skip, header = pre.header_index, pre.header
+    first = skip + 1 + len(pre.unit_rows)
+    data = [ln for ln in lines[first: first + 5] if ln.strip()]
+    if pre.sep is not None:                 # declared by a "sep=" line: Excel's and the exporter's
+        sep = pre.sep
+    elif "\t" in header:
         sep = "\t"
     elif ";" in header:
         sep = ";"
@@ -102,11 +106,16 @@ def sniff_text(path, encoding) -> Sniff:
         sep = ","
     else:
         sep = r"\s+"
+    comments, comment_lines = pre.comments, pre.comment_lines
     decimal = "."
-    if sep != "," and data and "," in data[0] and "." not in data[0]:
-        decimal = ","
+    if sep != "," and data:
+        # a decimal comma where the numbers of the first row have one and none has a point (a date
+        # "27.07.2016" or a time "16:29:38.0025" is no number with a point)
+        fields = [f.strip() for f in split_fields(data[0], sep)]
+        if any(_COMMA_NUMBER.match(f) for f in fields) and not any(_POINT_NUMBER.match(f) for f in fields):
+            decimal = ","
     return Sniff(skip=skip, comments=comments, comment_lines=comment_lines, header=header, sep=sep,
-                  decimal=decimal, data_lines=data)
+                 decimal=decimal, data_lines=data, unit_rows=pre.unit_rows, hashed=pre.hashed)
 
 
 def count_fields(line: str, sep: str) -> int:
@@ -128,7 +137,8 @@ def _last_line(path) -> Tuple[bytes, int]:
                 break
     stripped = block.rstrip()
     cut = stripped.rfind(b"\n")
-    return stripped[cut + 1:], pos + cut + 1
+    # the line as written: a trailing tab is a (trailing) empty field, not white space to strip
+    return block[cut + 1:].split(b"\n", 1)[0].rstrip(b"\r"), pos + cut + 1
 
 
 def _line_number(path, offset) -> int:
@@ -193,8 +203,12 @@ class TextSource:
         sn = sniff_text(path, self.encoding)
         self.sniff = sn
         self.header_line = sn.skip + 1
+        #: The line of the first data row (after the unit rows).
+        self.first_line = self.header_line + 1 + len(sn.unit_rows)
         self.read_kw = dict(sep=sn.sep, decimal=sn.decimal, header=0, index_col=False,
                             skip_blank_lines=False)
+        if sn.unit_rows:
+            self.read_kw["skiprows"] = list(range(1, 1 + len(sn.unit_rows)))
         try:
             with open_text(path, self.encoding) as fh:
                 for _ in range(sn.skip):
@@ -206,23 +220,60 @@ class TextSource:
             raise self._parser_error(exc) from None
         except pd.errors.EmptyDataError:
             raise RecordingError(path, "empty file") from None
+        if sn.hashed:        # "#timestamp [ns]": the "#" marks the header, it is no part of the name
+            sample = sample.rename(columns={sample.columns[0]: str(sample.columns[0]).lstrip().lstrip("#").strip()})
         names = [str(c) for c in sample.columns]
         self.names = names
         numeric = {str(c) for c in sample.columns if sample[c].dtype.kind in "fiub"}
         empty = {str(c) for c in sample.columns if len(sample) and sample[c].isna().all()}
+        datetimes = set()
+        for c in sample.columns:
+            if str(c) not in numeric and str(c) not in empty:
+                filled = sample[c].dropna()
+                if len(filled) and looks_like_datetime(filled.iloc[0]):
+                    datetimes.add(str(c))
         self.meta = self.header_meta(sn.comments, sn.comment_lines)
         self.layout = detect(path, names, opts, xsens=self.xsens, numeric=numeric, empty=empty,
-                             defaults=self.unit_defaults)
+                             defaults=self.unit_defaults, row_units=self._row_units(names),
+                             datetimes=datetimes)
         self.rate_hz = self.meta.get("rate_hz")
         self.reference_frame = self.meta.get("frame", "ENU")
         self.name = Path(path).stem
         L = self.layout
-        used = set(L.roles.values()) | set(L.extra.values()) | set(L.euler or ()) | ({L.time[0]} if L.time else set())
+        self.width = self._width(names, empty)
+        if self.width < len(names):        # the phantom last column is no extra column
+            L.extra.pop(names[-1], None)
+        used = (set(L.roles.values()) | set(L.extra.values()) | set(L.euler or ())
+                | ({L.time[0]} if L.time else set()) | ({L.date} if L.date else set()))
         # Fields a row needs: pandas fills the fields missing from a short row with NaN, as if empty.
         self.need = max((i + 1 for i, n in enumerate(names) if n in used), default=0)
         self._check_last_line()
 
     # -- header and errors ------------------------------------------------------------------
+    def _row_units(self, names) -> dict:
+        """``{column: unit text}`` from the unit rows under the header (not their ``CAL``/``RAW``)."""
+        units = {}
+        for row in self.sniff.unit_rows:
+            for name, text in zip(names, split_fields(row, self.sniff.sep)):
+                text = text.strip()
+                if text and text.lower() not in ("cal", "raw", "uncal"):
+                    units.setdefault(name, text)
+        return units
+
+    def _width(self, names, empty) -> int:
+        """Fields a full row has: the header's, or one fewer where every row of the start of the
+        file is one short, so that the header's last column is empty and plays no role: an
+        exporter that drops a trailing empty cell, as some loggers do, rather than truncated rows."""
+        sep = self.sniff.sep
+        want = count_fields(self.sniff.header, sep)
+        rows = self.sniff.data_lines
+        L = self.layout
+        roles = set(L.roles.values()) | set(L.euler or ()) | ({L.time[0]} if L.time else set()) | {L.date}
+        if (rows and names and names[-1] in empty and names[-1] not in roles
+                and all(count_fields(r.rstrip("\r"), sep) == want - 1 for r in rows)):
+            return want - 1
+        return want
+
     def header_meta(self, comments, lines) -> dict:
         """``rate_hz`` and ``frame`` from the comment lines before the column header (none here)."""
         return {}
@@ -293,7 +344,7 @@ class TextSource:
 
     def _check_last_line(self):
         last, offset = _last_line(self.path)
-        want = count_fields(self.sniff.header, self.sniff.sep)
+        want = self.width
         got = count_fields(last.decode(self.encoding, errors="replace").strip("\r\ufeff"), self.sniff.sep)
         if got < want:
             line_no = _line_number(self.path, offset)
@@ -357,16 +408,18 @@ class TextSource:
                 reader = pd.read_csv(fh, chunksize=chunk_samples or DEFAULT_CHUNK, **self.read_kw)
                 start = 0
                 for df, lost in self._lost_fields(reader):
+                    if self.sniff.hashed:
+                        df.columns = self.names
                     if lost and len(df):              # every line again: too long, or too short
-                        for line_no in range(self.header_line + 1 + int(df.index[0]),
-                                             self.header_line + 2 + int(df.index[-1])):
+                        for line_no in range(self.first_line + int(df.index[0]),
+                                             self.first_line + 1 + int(df.index[-1])):
                             self._check_fields(cursor.line(line_no), line_no)
                     blank = df.isna().all(axis=1).to_numpy()
                     if blank.any():
                         df = df[~blank]
                     if len(df) == 0:
                         continue
-                    lines = self.header_line + 1 + df.index.to_numpy()
+                    lines = self.first_line + df.index.to_numpy()
                     if self.need and not lost:
                         self._check_short_rows(df, lines, cursor)
                     raw = {"n": len(df), "lines": lines, "start": start}
@@ -392,7 +445,11 @@ class TextSource:
                         raw["mask"] = np.nan_to_num(m, nan=0.0) != 0
                     else:
                         raw["mask"] = None
-                    raw["time"] = get(L.time[0]) if L.time else None
+                    if L.time and L.time[1] == "datetime":
+                        raw["time"] = to_seconds(self.path, df[L.time[0]], df[L.date] if L.date else None,
+                                                 lines=lines, column=L.time[0], date_column=L.date)
+                    else:
+                        raw["time"] = get(L.time[0]) if L.time else None
                     raw["extra"] = {k: get(c, allow_bool=True) for k, c in L.extra.items()}
                     yield raw
             except (pd.errors.ParserError, UnicodeDecodeError) as exc:
