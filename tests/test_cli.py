@@ -156,8 +156,8 @@ def test_help_lists_commands_and_examples():
     assert "examples:" in r.stdout and "coahrs demo" in r.stdout
     r = cli("run", "--help")
     assert r.stdout.startswith("usage: coahrs run")
-    for opt in ("--format", "--frame", "--rate", "--gyr-unit", "--acc-unit", "--no-mag", "--params", "--set",
-                "--initial-quat", "--chunk-samples", "--debug"):
+    for opt in ("--format", "--frame", "--rate", "--gyr-unit", "--acc-unit", "--repeated-times", "--no-mag", "--params",
+                "--set", "--initial-quat", "--chunk-samples", "--debug"):
         assert opt in r.stdout, opt
     assert "k_sat" in r.stdout and "examples:" in r.stdout
 

@@ -67,6 +67,7 @@ CLI_OPTIONS = {
     "columns": ("--column", "ROLE=NAME"),
     "rate_hz": ("--rate", "HZ"),
     "time_unit": ("--time-unit", "UNIT"),
+    "repeated_times": ("--repeated-times", "POLICY"),
     "gyr_unit": ("--gyr-unit", "UNIT"),
     "acc_unit": ("--acc-unit", "UNIT"),
     "variant": ("--variant", "NAME"),
@@ -242,7 +243,8 @@ def _reading(args) -> ReadOptions:
         columns[role.strip()] = name.strip()
     return ReadOptions(format=getattr(args, "format", "auto") or "auto", rate_hz=getattr(args, "rate", None),
                        gyr_unit=getattr(args, "gyr_unit", None), acc_unit=getattr(args, "acc_unit", None),
-                       time_unit=getattr(args, "time_unit", None), columns=columns or None)
+                       time_unit=getattr(args, "time_unit", None), columns=columns or None,
+                       repeated_times=getattr(args, "repeated_times", None))
 
 
 def _outputs(args) -> OutputOptions:
@@ -622,9 +624,13 @@ def _parents():
                    help="accelerometer unit in the file (default: from the column names, else m/s2)")
     g.add_argument("--time-unit", choices=("s", "ms", "us", "ns"),
                    help="unit of the time column (default: from its name, else s)")
+    g.add_argument("--repeated-times", choices=("first", "mean", "refuse"),
+                   help="samples whose time stamp repeats or goes back: keep the first of a repeated stamp, "
+                        "average them, or refuse the file (default: keep the first where they are at most "
+                        "0.1%% of the rows, else refuse); the samples going back are dropped")
     g.add_argument("--column", action="append", metavar="ROLE=NAME", default=[],
                    help="use column NAME for ROLE (repeatable; roles: time, gyr_x..gyr_z, acc_x..acc_z, "
-                        "mag_x..mag_z, quat_w..quat_z, mask)")
+                        "mag_x..mag_z, quat_w..quat_z, mask, date: the date column of a time-of-day column)")
 
     estimation = argparse.ArgumentParser(add_help=False)
     g = estimation.add_argument_group("estimation")

@@ -34,6 +34,7 @@ import numpy as np
 from .errors import InputError, UsageError, one_line
 from .files import same_file
 from .io.registry import FORMAT_NAMES
+from .io.repeats import POLICIES as REPEAT_POLICIES
 
 __all__ = ["ReadOptions", "EstimationOptions", "OutputOptions", "RunSummary", "RunResult", "LoadedEstimate",
            "run_file", "load_estimate", "evaluate_estimate", "read_input", "iter_input", "require_file",
@@ -110,7 +111,11 @@ class ReadOptions:
         Unit of the time column (``"s"``, ``"ms"``, ``"us"``, ``"ns"``); default: from its name.
     columns : mapping, optional
         ``{role: column name}``, e.g. ``{"gyr_x": "GyroX"}`` (roles: time, gyr_x..gyr_z,
-        acc_x..acc_z, mag_x..mag_z, quat_w..quat_z, mask).
+        acc_x..acc_z, mag_x..mag_z, quat_w..quat_z, mask, date).
+    repeated_times : {"first", "mean", "refuse"}, optional
+        Samples whose time stamp repeats or goes back: keep the first of a repeated stamp,
+        average them, or refuse the file; default: keep the first where they are at most 0.1 %
+        of the rows, else refuse (see :func:`coahrs.io.read_recording`).
 
     Raises
     ------
@@ -124,10 +129,13 @@ class ReadOptions:
     acc_unit: Optional[str] = None
     time_unit: Optional[str] = None
     columns: Optional[Mapping[str, str]] = None
+    repeated_times: Optional[str] = None
 
     def __post_init__(self):
         if self.format not in INPUT_FORMATS:
             raise _bad("format", self.format, f"choose from {', '.join(INPUT_FORMATS)}")
+        if self.repeated_times is not None and self.repeated_times not in REPEAT_POLICIES:
+            raise _bad("repeated_times", self.repeated_times, f"choose from {', '.join(REPEAT_POLICIES)}")
         if self.rate_hz is not None:
             ok = isinstance(self.rate_hz, numbers.Real) and not isinstance(self.rate_hz, bool)
             if not (ok and math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -149,7 +157,7 @@ class ReadOptions:
     def reader_kwargs(self) -> dict:
         """The keyword arguments of :func:`coahrs.io.read_recording` (the options given)."""
         opts = {"format": self.format}
-        for key in ("rate_hz", "gyr_unit", "acc_unit", "time_unit", "columns"):
+        for key in ("rate_hz", "gyr_unit", "acc_unit", "time_unit", "columns", "repeated_times"):
             value = getattr(self, key)
             if value is not None:
                 opts[key] = dict(value) if key == "columns" else value

@@ -43,8 +43,10 @@ otherwise (a CLI: ``...; pass --column gyr_x=NAME``).  A folder or a missing fil
 An empty or ``NaN`` cell of a sensor column is a missing value: NaN in the arrays, a sample the
 observer skips (flags ``NO_ACC``, ``NO_MAG``, ``BAD_GYR``); in a quaternion column, a NaN row of
 ``reference``.  ``inf`` (and a number past the float64 range) reads as infinite, which the observer
-treats alike.  Anything else is a :class:`RecordingError`: text in a number column, a time stamp
-that is missing, not finite or not increasing, a row with fewer fields than the columns in use or
+treats alike.  Time stamps that repeat or go back follow the ``repeated_times`` option of
+:func:`read_recording` (by default a handful, at most 0.1 % of the rows, are dropped with a
+:class:`TimeStampWarning`).  Anything else is a :class:`RecordingError`: text in a number column,
+a time stamp that is missing or not finite (or repeated or going back beyond the policy), a row with fewer fields than the columns in use or
 with more than the header (beyond empty ones: a trailing delimiter), a rate in the file that is
 not a positive number, arrays of the wrong shape or dtype in a binary file, a damaged file.
 
@@ -76,6 +78,7 @@ One module per concept; the names above are re-exported here.
 ``parquet``             Parquet files (format ``parquet``)
 ``npz``                 coahrs ``.npz`` files (format ``npz``)
 ``registry``            the formats, and how ``format="auto"`` picks one
+``repeats``             the ``repeated_times`` policy for time stamps that repeat or go back
 ``assembly``            raw chunks → Recording chunks (units, rate, gaps, unit warnings)
 ``reading``             :func:`read_recording`, :func:`iter_recording` and the shortcuts
 ``recording_writer``    :func:`write_recording`, :func:`write_npz`
@@ -101,7 +104,7 @@ Then add the module to :data:`coahrs.io.registry.FORMATS`: one line.
 
 from .assembly import RATE_STEPS
 from .columns import ROLES
-from .errors import RecordingError, UnitWarning
+from .errors import RecordingError, TimeStampWarning, UnitWarning
 from .orientation import ORIENTATION_COLUMNS
 from .orientation_reader import read_orientation
 from .orientation_writer import OrientationWriter, write_orientation
@@ -113,6 +116,7 @@ __all__ = [
     "Recording",
     "RecordingError",
     "UnitWarning",
+    "TimeStampWarning",
     "read_recording",
     "iter_recording",
     "write_recording",

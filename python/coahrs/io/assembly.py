@@ -1,4 +1,5 @@
-"""Assembly: a source's raw chunks become Recording chunks (units, time stamps, nominal rate, gaps).
+"""Assembly: a source's raw chunks become Recording chunks (units, time stamps and their repeats,
+nominal rate, gaps).
 
 A raw chunk is a dict in the file's units: ``n`` (samples), ``start`` (index of its first
 sample), ``lines`` (1-based line of each sample in a text file, else None), ``gyr``, ``acc``
@@ -20,6 +21,7 @@ from .clock import Clock
 from .columns import ACC_SCALE, GYR_SCALE, LOOKED_FOR, found
 from .errors import RATE_OPTION, RecordingError, UnitWarning
 from .recording import Recording, find_gaps
+from .repeats import Repeats
 
 __all__ = ["RATE_STEPS", "Assembler", "concat"]
 
@@ -42,10 +44,12 @@ class Assembler:
         mag_unit = L.units.get("mag", (None, ""))[0] or getattr(src, "mag_unit", None) or "unknown"
         self.units = {"gyr": "rad/s", "acc": "m/s2", "mag": mag_unit}
         self.rate = opts.get("rate_hz") or src.rate_hz
-        self.clock = None
+        self.clock = self.repeats = None
         if L.time is not None:
             col, kind, scale = L.time
-            self.clock = Clock(src.path, col, kind, scale, rate_hz=self.rate)
+            if kind in ("plain", "datetime"):
+                self.repeats = Repeats(src.path, col, opts.get("repeated_times"))
+            self.clock = Clock(src.path, col, kind, scale, rate_hz=self.rate, ordered=self.repeats is None)
         elif not self.rate:
             names = found(src.names) if hasattr(src, "names") else None
             raise RecordingError(src.path, "no time column (looked for " + LOOKED_FOR["time"]
@@ -76,19 +80,31 @@ class Assembler:
                          units={k: v for k, v in self.units.items() if k != "mag" or part["mag"] is not None},
                          source=str(self.src.path), gaps=gaps)
 
+    def _parts(self, chunk_samples) -> Iterator[dict]:
+        """The converted chunks, after the ``repeated_times`` policy (none of them empty)."""
+        for raw in self.src.chunks(chunk_samples):
+            if raw["n"] == 0:
+                continue
+            part = self._convert(raw)
+            if self.repeats is not None:
+                part = self.repeats(part)
+            if part["n"]:
+                yield part
+        if self.repeats is not None:
+            tail = self.repeats.finish()
+            if tail is not None and tail["n"]:
+                yield tail
+
     def iterate(self, chunk_samples, warn_prefix) -> Iterator[Recording]:
         buffer, nbuf = [], 0
         streaming = False
         t_before = None
         seen = 0
-        for raw in self.src.chunks(chunk_samples):
-            if raw["n"] == 0:
-                continue
-            part = self._convert(raw)
-            seen += raw["n"]
+        for part in self._parts(chunk_samples):
+            seen += part["n"]
             if not streaming:
                 buffer.append(part)
-                nbuf += raw["n"]
+                nbuf += part["n"]
                 if nbuf <= RATE_STEPS:
                     continue
                 streaming = True

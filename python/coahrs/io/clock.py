@@ -39,8 +39,11 @@ class Clock:
 
     _MODULUS = {"stf": 2 ** 32, "packet": 2 ** 16}
 
-    def __init__(self, path, column, kind, scale, rate_hz=None):
+    def __init__(self, path, column, kind, scale, rate_hz=None, ordered=True):
         self.path, self.column, self.kind, self.scale = path, column, kind, scale
+        #: False: a time column of numbers or dates may repeat or go back (the ``repeated_times``
+        #: policy of :mod:`coahrs.io.repeats` deals with it); the counters must increase.
+        self.ordered = ordered or kind not in ("plain", "datetime")
         self.rate = None
         if kind == "packet":
             if not rate_hz:
@@ -71,6 +74,8 @@ class Clock:
             with np.errstate(over="ignore", invalid="ignore"):
                 step = np.diff(full_s)
             back = np.flatnonzero(~((step > 0) & np.isfinite(step)))
+            if back.size and not self.ordered:
+                back = back[full[back + 1] > full[back]]     # not a repeat or a step back
             if back.size:
                 k = int(back[0])
                 j = k + (0 if self.prev_raw is None else -1) + 1

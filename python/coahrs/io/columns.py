@@ -21,9 +21,9 @@ __all__ = ["ROLES", "TIME_SCALE", "GYR_SCALE", "ACC_SCALE", "GROUP_TITLE", "LOOK
            "name_key", "is_unit", "recognised", "found", "Layout", "detect"]
 
 #: Roles a file column can play (keys of the ``columns`` option of :func:`read_recording`).
-ROLES = ("time", "date",
+ROLES = ("time",
          "gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z", "mag_x", "mag_y", "mag_z",
-         "quat_w", "quat_x", "quat_y", "quat_z", "mask")
+         "quat_w", "quat_x", "quat_y", "quat_z", "mask", "date")
 
 #: Seconds per unit of a time column.
 TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}

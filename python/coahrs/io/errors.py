@@ -2,7 +2,8 @@
 
 Every problem with a file is a :class:`RecordingError` whose message starts with the place
 (``path:line:column:``); data that contradict the declared or assumed unit give a
-:class:`UnitWarning`.
+:class:`UnitWarning`, time stamps that repeat or go back and were let through a
+:class:`TimeStampWarning`.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["RecordingError", "UnitWarning", "python_spelling", "RATE_OPTION", "one_line", "short", "HDF5_ERRORS", "read_hdf5"]
+__all__ = ["RecordingError", "UnitWarning", "TimeStampWarning", "python_spelling", "RATE_OPTION", "one_line", "short", "HDF5_ERRORS", "read_hdf5"]
 
 # What h5py raises for a damaged file once it is open (KeyError: an object header that does not
 # decode; OSError: a chunk that does not decompress; RuntimeError, ValueError: other damage).
@@ -134,7 +135,21 @@ class RecordingError(_Hinted, ValueError):
         return {"line": self.line, "column": self.column, "option": self.option}
 
 
-class UnitWarning(_Hinted, UserWarning):
+class _FileWarning(_Hinted, UserWarning):
+    """A warning about a file: ``"{path}: {problem}; pass {fix}"``."""
+
+    def __init__(self, path, problem=None, *, option=None):
+        self._set(path, problem, option)
+        super().__init__(self.message(python_spelling))
+
+    def _place(self) -> str:
+        return "" if self.path is None else self.path
+
+    def _keywords(self) -> dict:
+        return {"option": self.option}
+
+
+class UnitWarning(_FileWarning):
     """The data look like another unit than the declared or assumed one.
 
     ``"{path}: {problem}; pass {fix}"`` as :class:`RecordingError`: :attr:`option` is the
@@ -151,15 +166,32 @@ class UnitWarning(_Hinted, UserWarning):
         The fix, as for :class:`RecordingError`.
     """
 
-    def __init__(self, path, problem=None, *, option=None):
-        self._set(path, problem, option)
-        super().__init__(self.message(python_spelling))
 
-    def _place(self) -> str:
-        return "" if self.path is None else self.path
+class TimeStampWarning(_FileWarning):
+    """Time stamps that repeat or go back were dropped or averaged (the ``repeated_times`` policy
+    of :func:`coahrs.io.read_recording`, :mod:`coahrs.io.repeats`).
+
+    ``"{path}: {counts} ({first lines}): {what was done}; pass repeated_times='refuse'"``.
+
+    Parameters
+    ----------
+    path, problem, option
+        As for :class:`UnitWarning`.
+    repeated, backward : int
+        How many samples had the time of the sample before them, how many an earlier one.
+
+    Attributes
+    ----------
+    repeated, backward
+        As given.
+    """
+
+    def __init__(self, path, problem=None, *, option=None, repeated=0, backward=0):
+        self.repeated, self.backward = int(repeated), int(backward)
+        super().__init__(path, problem, option=option)
 
     def _keywords(self) -> dict:
-        return {"option": self.option}
+        return {"option": self.option, "repeated": self.repeated, "backward": self.backward}
 
 
 def _rebuild(cls, path, problem, keywords):

@@ -12,6 +12,7 @@ from .assembly import Assembler, concat
 from .columns import ROLES, TIME_SCALE, canon_unit
 from .recording import DEFAULT_CHUNK, Recording
 from .registry import open_source
+from .repeats import POLICIES
 
 __all__ = ["read_recording", "iter_recording", "read_broad", "read_npz", "example_recording"]
 
@@ -25,7 +26,7 @@ def _norm_option(value, name, allowed):
     return canon
 
 
-def _options(rate_hz, gyr_unit, acc_unit, columns, time_unit) -> dict:
+def _options(rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times=None) -> dict:
     if rate_hz is not None:
         try:
             rate_hz = float(rate_hz)
@@ -46,14 +47,17 @@ def _options(rate_hz, gyr_unit, acc_unit, columns, time_unit) -> dict:
         columns = {r: str(c) for r, c in columns.items()}
     if time_unit is not None and time_unit not in TIME_SCALE:
         raise ValueError(f"time_unit must be one of {', '.join(TIME_SCALE)}; got {time_unit!r}")
-    return {"rate_hz": rate_hz,
+    if repeated_times is not None and repeated_times not in POLICIES:
+        raise ValueError(f"repeated_times must be one of {', '.join(POLICIES)}; got {repeated_times!r}")
+    return {"repeated_times": repeated_times,
+            "rate_hz": rate_hz,
             "gyr_unit": _norm_option(gyr_unit, "gyr_unit", ("rad/s", "deg/s", "mrad/s")),
             "acc_unit": _norm_option(acc_unit, "acc_unit", ("m/s2", "g")),
             "columns": columns, "time_unit": time_unit}
 
 
 def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit=None, columns=None,
-                   time_unit=None) -> Recording:
+                   time_unit=None, repeated_times=None) -> Recording:
     """Read a recording from a file.
 
     Parameters
@@ -80,10 +84,21 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     columns : mapping of str to str, optional
         Role → column name, overriding the detection for these roles.  Roles: ``time``,
         ``gyr_x``, ``gyr_y``, ``gyr_z``, ``acc_x``..``acc_z``, ``mag_x``..``mag_z``,
-        ``quat_w``..``quat_z`` (scalar first) and ``mask``.  CSV, Xsens and Parquet only.
+        ``quat_w``..``quat_z`` (scalar first), ``mask`` and ``date`` (the date column of a text
+        time-of-day column).  CSV, Xsens and Parquet only.
     time_unit : {"s", "ms", "us", "ns"}, optional
         Unit of the time column.  Default: from the name (``time_ms``, ``timestamp_us``,
         ``time [s]``), else seconds.  (Xsens ``SampleTimeFine`` is always 100 µs ticks.)
+    repeated_times : {"first", "mean", "refuse"}, optional
+        What to do with samples whose time stamp repeats the latest one or goes back (see
+        :mod:`coahrs.io.repeats`): ``"first"`` keeps the first sample of a repeated stamp,
+        ``"mean"`` averages the samples of a repeated stamp; both drop the samples whose stamp
+        goes back and warn (:class:`TimeStampWarning`) with the counts.  ``"refuse"``: a
+        RecordingError at the first.  Default: ``"first"`` where they are a handful, at most 0.1 %
+        of the rows (:data:`coahrs.io.repeats.HANDFUL`: a logger's occasional hiccup), else a
+        RecordingError naming the lines and this option (a clock coarser than the sampling, or
+        merged files, which dropping rows would hide).  Time columns of numbers or dates only; the
+        Xsens counters must increase.
 
     Returns
     -------
@@ -105,6 +120,8 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
         with m/s² ("looks like g"), between 0.5 g and 2 g times 9.81 with g ("looks like m/s²"),
         gyroscope above 50 rad/s with rad/s ("looks like deg/s"), time step of a second or more
         ("not in seconds?").
+    TimeStampWarning
+        Where repeated or backward time stamps were dropped or averaged (``repeated_times``).
 
     Notes
     -----
@@ -147,7 +164,7 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     of the file is one field short and the header's last column is empty and plays no role, the
     exporter dropped a trailing empty cell and the rows are full.
     """
-    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit)
+    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times)
     src = open_source(path, format, opts)
     reader = Assembler(src, opts)
     rec = concat(list(reader.iterate(None, warn_prefix=False)))
@@ -156,7 +173,7 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
 
 
 def iter_recording(path, *, chunk_samples=DEFAULT_CHUNK, format="auto", rate_hz=None, gyr_unit=None,
-                   acc_unit=None, columns=None, time_unit=None) -> Iterator[Recording]:
+                   acc_unit=None, columns=None, time_unit=None, repeated_times=None) -> Iterator[Recording]:
     """Read a recording in consecutive chunks without loading the whole file.
 
     Parameters
@@ -165,9 +182,12 @@ def iter_recording(path, *, chunk_samples=DEFAULT_CHUNK, format="auto", rate_hz=
         The file.
     chunk_samples : int, default 1_000_000
         Largest number of samples per chunk (CSV chunks can be a little shorter where the file
-        has blank lines, Parquet chunks where a row group ends).
-    format, rate_hz, gyr_unit, acc_unit, columns, time_unit
-        As for :func:`read_recording`.
+        has blank lines, Parquet chunks where a row group ends, any chunk where time stamps that
+        repeat or go back are dropped or, ``repeated_times="mean"``, averaged: the last stamp of
+        a chunk then waits for the next chunk).
+    format, rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times
+        As for :func:`read_recording` (by default, too many repeated time stamps are refused when
+        the last chunk is read).
 
     Returns
     -------
@@ -187,7 +207,7 @@ def iter_recording(path, *, chunk_samples=DEFAULT_CHUNK, format="auto", rate_hz=
     """
     if isinstance(chunk_samples, bool) or not isinstance(chunk_samples, (int, np.integer)) or chunk_samples < 1:
         raise ValueError(f"chunk_samples must be a positive integer; got {chunk_samples!r}")
-    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit)
+    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times)
     src = open_source(path, format, opts)
     reader = Assembler(src, opts)
     return reader.iterate(int(chunk_samples), warn_prefix=True)
