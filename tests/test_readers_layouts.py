@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, strategies as st
 from profiles import examples
 
-from coahrs.io import RecordingError, iter_recording, read_recording
+from coahrs.io import RecordingError, UnitWarning, iter_recording, read_recording
 from coahrs.io.assembly import concat
 
 N = 30
@@ -45,9 +45,11 @@ def gyr_acc(i):
 # ---------------------------------------------------------------------------------------------
 
 
-def _shimmer_lines(sep="\t", device="Shimmer_8A9D", names_row=False):
-    """A Shimmer Consensys export: ``"sep=<tab>"``, the signal names ``<Device>_<Signal>_CAL``, a
-    row of formats (CAL) and a row of units, every line ending with the delimiter."""
+def _shimmer_lines(sep="\t", device="Shimmer_8A9D", names_row=False, format_row=False):
+    """A Shimmer Consensys export: ``"sep=<tab>"``, the signal names ``<Device>_<Signal>_CAL`` and a
+    row of units (``ms``, ``m/(s^2)``, ``deg/s``, ``local_flux*``), every line ending with the
+    delimiter; optionally a row of formats (``CAL``) before the units, a row of device names
+    above the signal names."""
     sig = (["Timestamp_Unix_CAL"] + [f"Accel_LN_{a}_CAL" for a in "XYZ"] + [f"Accel_WR_{a}_CAL" for a in "XYZ"]
            + [f"Gyro_{a}_CAL" for a in "XYZ"] + [f"Mag_{a}_CAL" for a in "XYZ"])
     names = [f"{device}_{s}" for s in sig]
@@ -55,7 +57,10 @@ def _shimmer_lines(sep="\t", device="Shimmer_8A9D", names_row=False):
     lines = [f'"sep={sep}"']
     if names_row:
         lines.append(sep.join([device] * len(names)) + sep)
-    lines += [sep.join(names) + sep, sep.join(["CAL"] * len(names)) + sep, sep.join(units) + sep]
+    lines.append(sep.join(names) + sep)
+    if format_row:
+        lines.append(sep.join(["CAL"] * len(names)) + sep)
+    lines.append(sep.join(units) + sep)
     for i in range(N):
         g, a = gyr_acc(i)
         wr = [x + 0.05 for x in a]
@@ -64,9 +69,9 @@ def _shimmer_lines(sep="\t", device="Shimmer_8A9D", names_row=False):
     return lines
 
 
-@pytest.mark.parametrize("names_row", [False, True])
-def test_shimmer_consensys_export(tmp_path, names_row):
-    p = write(tmp_path / "shimmer.csv", _shimmer_lines(names_row=names_row))
+@pytest.mark.parametrize("names_row,format_row", [(False, False), (False, True), (True, True)])
+def test_shimmer_consensys_export(tmp_path, names_row, format_row):
+    p = write(tmp_path / "shimmer.csv", _shimmer_lines(names_row=names_row, format_row=format_row))
     rec = read_both_ways(p)
     assert len(rec) == N
     g, a = gyr_acc(3)
@@ -78,8 +83,22 @@ def test_shimmer_consensys_export(tmp_path, names_row):
     assert rec.t_s[0] == pytest.approx(1469636978.0)
 
 
+def test_shimmer_units_in_the_names_and_other_time_stamps(tmp_path):
+    # "<name> (<unit>)" in one header row, a device label for prefix, all three time stamps
+    names = ["ECG_Timestamp_CAL (ms)", "ECG_Timestamp_Unix_CAL (ms)", "ECG_TimestampSync_Unix_CAL (ms)",
+             "ECG_Accel_LN_X_CAL (m/(s^2))", "ECG_Accel_LN_Y_CAL (m/(s^2))", "ECG_Accel_LN_Z_CAL (m/(s^2))",
+             "ECG_Gyro_X_CAL (deg/s)", "ECG_Gyro_Y_CAL (deg/s)", "ECG_Gyro_Z_CAL (deg/s)", "ECG_GSR_Range_CAL (no_units)",
+             "ECG_Gyro_X_RAW (no_units)"]
+    lines = [",".join(names)] + [f"{10.0 * i},{1.6e12 + 10.0 * i},{1.6e12 + 1 + 10.0 * i},0,0,9.8,{i},0,0,1,{300 + i}"
+                                 for i in range(N)]
+    rec = read_both_ways(write(tmp_path / "ecg.csv", lines))
+    assert rec.t_s[0] == pytest.approx(1.6e9)                   # the Unix time stamp
+    np.testing.assert_allclose(rec.gyr[:, 0], np.radians(np.arange(N)))
+    assert {"ECG_Timestamp_CAL (ms)", "ECG_TimestampSync_Unix_CAL (ms)", "ECG_Gyro_X_RAW (no_units)"} <= set(rec.extra)
+
+
 def test_shimmer_error_after_the_unit_rows_names_the_line(tmp_path):
-    lines = _shimmer_lines()
+    lines = _shimmer_lines(format_row=True)
     fields = lines[6].split("\t")
     fields[8] = "abc"
     lines[6] = "\t".join(fields)
@@ -247,6 +266,14 @@ def test_iso8601_time_stamps(tmp_path, stamp, step):
     np.testing.assert_allclose(np.diff(rec.t_s), step, atol=1e-6)
 
 
+def test_a_date_column_in_another_format_is_refused(tmp_path):
+    lines = [_cats_lines()[0]] + [ln.replace("27.07.2016", "07/27/2016") for ln in _cats_lines()[1:]]
+    p = write(tmp_path / "us.csv", lines, encoding="latin-1")
+    with pytest.raises(RecordingError, match=re.escape(f"{p}:Date (UTC): the date column 'Date (UTC)' is not in a date "
+                                                       "format coahrs reads (2016-07-27, 27.07.2016)")):
+        read_recording(p)
+
+
 @pytest.mark.parametrize("name,scale", [("time_ms", 1e-3), ("timestamp [ns]", 1e-9), ("Timestamp_Unix_CAL", 1e-3)])
 def test_unix_time_with_the_unit_from_the_name(tmp_path, name, scale):
     t0 = 1_700_000_000.0
@@ -280,3 +307,10 @@ def test_latin1_header_units(tmp_path):
     rec = read_recording(write(tmp_path / "latin.csv", lines, encoding="latin-1"))
     np.testing.assert_allclose(rec.gyr[:, 0], np.radians(np.arange(N)))
     assert rec.units["mag"] == "uT"
+
+
+def test_a_unit_warning_says_the_unit_came_from_the_units_row(tmp_path):
+    lines = ["time,gx,gy,gz,ax,ay,az", "s,rad/s,rad/s,rad/s,m/s2,m/s2,m/s2"]
+    lines += [f"{0.01 * i:.2f},0,0,0,0,0,1.0" for i in range(N)]          # 1 "m/s²": g in truth
+    with pytest.warns(UnitWarning, match=r"looks like g, not m/s² \(units row\)"):
+        read_recording(write(tmp_path / "u.csv", lines))

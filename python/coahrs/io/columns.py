@@ -39,7 +39,7 @@ _GROUP_WORDS = {
 }
 _QUAT_WORDS = ("quat", "q", "quaternion", "quatq", "refquat", "optquat", "orientation")
 _QUAT_PARTS = {"w": "w", "x": "x", "y": "y", "z": "z", "0": "w", "1": "x", "2": "y", "3": "z"}
-_TIME_WORDS = ("time", "timestamp", "timestamps", "t", "times", "sampletime")
+_TIME_WORDS = ("time", "timestamp", "timestamps", "t", "times", "sampletime", "datetime")
 _MASK_WORDS = ("mask", "movement")
 _DATE_WORDS = ("date", "day")
 
@@ -69,8 +69,9 @@ for _w in _DATE_WORDS:
 # Vendors' names that the word lists above do not cover.  Shimmer (Consensys): "<Device>_<Signal>
 # _CAL", calibrated values; "_RAW"/"_UNCAL" columns are ADC counts and stay unrecognised (extra).
 # Shimmer3 has a low-noise and a wide-range accelerometer: the low-noise one is taken, the
-# wide-range one goes to extra (rank 1); of two time stamps the Unix one is taken.
-_SHIMMER = re.compile(r"^(?:.+?_)?(?P<sig>timestamp_unix|timestamp|accel_ln|accel_wr|accel|gyro|mag)"
+# wide-range one goes to extra (rank 1); of the time stamps the Unix one is taken, then the one
+# synchronised between devices, then the one counting from the start.
+_SHIMMER = re.compile(r"^(?:.+?_)?(?P<sig>timestamp_unix|timestampsync_unix|timestamp|accel_ln|accel_wr|accel|gyro|mag)"
                       r"(?:_(?P<axis>[xyz]))?_cal$", re.IGNORECASE)
 _SHIMMER_ROLE = {"accel_ln": ("acc", 0), "accel_wr": ("acc", 1), "accel": ("acc", 0), "gyro": ("gyr", 0),
                  "mag": ("mag", 0)}
@@ -100,6 +101,8 @@ _UNIT_ALIASES = {
     "us": "us", "usec": "us", "ns": "ns", "nsec": "ns",
 }
 _KNOWN_UNITS = frozenset(_UNIT_ALIASES.values())
+# A unit in brackets at the end of a name: "acc_x [g]", "Time (s)", Shimmer's "... (m/(s^2))".
+_UNIT_TAIL = re.compile(r"^(?P<base>.*?)\s*[\[\(\{](?P<unit>(?:[^\]\)\}\(]|\([^\)]*\))*)[\]\)\}]\s*$")
 _GROUP_UNITS = {"gyr": ("rad/s", "deg/s", "mrad/s"), "acc": ("m/s2", "g", "mg"), "time": tuple(TIME_SCALE),
                 "quat": (), "mask": ()}
 _MAG_FROM_ACC_UNIT = {"g": "G", "mg": "mG"}   # mag_x_g is gauss, not g
@@ -142,7 +145,8 @@ def _vendor_role(base: str) -> Optional[Tuple[str, Optional[str], int]]:
         sig, axis = m.group("sig").lower(), m.group("axis")
         if sig.startswith("timestamp"):
             # Shimmer's calibrated time stamps are milliseconds (Consensys user manual)
-            return ("time", "ms", 0 if sig == "timestamp_unix" else 1) if axis is None else None
+            rank = {"timestamp_unix": 0, "timestampsync_unix": 1}.get(sig, 2)
+            return ("time", "ms", rank) if axis is None else None
         if axis is None:
             return None
         group, rank = _SHIMMER_ROLE[sig]
@@ -164,14 +168,15 @@ def _role_of(base: str) -> Optional[str]:
 def _rank(name: str) -> int:
     """0, or 1 for a column that gives way to another of the same role (Shimmer's wide-range
     accelerometer, its time stamp from the start)."""
-    v = _vendor_role(str(name).strip())
+    m = _UNIT_TAIL.match(str(name).strip())                 # without "(ms)"
+    v = _vendor_role(m.group("base") if m and m.group("base") else str(name).strip())
     return v[2] if v else 0
 
 
 def _parse_name(name: str) -> Optional[Tuple[str, Optional[str]]]:
     """``(role, unit)`` of a column name, or None; unit None where the name has none."""
     text = str(name).strip()
-    m = re.match(r"^(?P<base>.*?)\s*[\[\(\{](?P<unit>[^\]\)\}]*)[\]\)\}]\s*$", text)
+    m = _UNIT_TAIL.match(text)
     if m and m.group("base"):
         role = _role_of(m.group("base"))
         if role is not None:
@@ -322,7 +327,8 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
                 col = next(c for c, u in named.items() if u == unit)
                 raise RecordingError(path, f"unknown {GROUP_TITLE[group]} unit {unit!r}", column=col,
                                      option=(f"{group}_unit", _UNIT_EXAMPLE[group])) from None
-            units[group] = (unit, "column name")
+            from_row = all(_parse_name(c) is None or _parse_name(c)[1] is None for c in named)
+            units[group] = (unit, "units row" if from_row else "column name")
         elif defaults and group in defaults:
             units[group] = defaults[group]
         else:
@@ -347,14 +353,19 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         if kind == "plain" and col in datetimes:
             # text dates and times: seconds since 1970 (UTC where the text has no zone)
             layout_time = (col, "datetime", 1.0)
-            date = roles.get("date") if roles.get("date") in datetimes else None
+            date = roles.get("date")
+            if date is not None and date not in datetimes:
+                # a time of day without its date would silently start every day at 1970-01-01
+                raise RecordingError(path, f"the date column {date!r} is not in a date format coahrs reads "
+                                           f"(2016-07-27, 27.07.2016)", column=date)
         elif kind == "plain":
             unit, time_from = opts.get("time_unit"), "option"
             if unit is None:
                 parsed = _parse_name(col)
                 unit = parsed[1] if parsed and parsed[0] == "time" else None
-                unit = unit or _row_unit(row_units, col)
                 time_from = "column name" if unit else "assumed"
+                if unit is None and _row_unit(row_units, col):
+                    unit, time_from = _row_unit(row_units, col), "units row"
                 unit = unit or "s"
                 if unit not in TIME_SCALE:
                     raise RecordingError(path, f"unknown time unit {unit!r} (known: {', '.join(TIME_SCALE)})",

@@ -30,7 +30,7 @@ __all__ = ["COMMENT_PREFIXES", "Preamble", "find_header", "split_fields"]
 COMMENT_PREFIXES = ("//", "#", "%")
 # Excel's "sep=X" hint: a whole first line, optionally quoted (a tab as the separator is kept).
 _SEP_HINT = re.compile(r'^\s*"?sep=(.)"?\s*$', re.IGNORECASE)
-_FORMAT_WORDS = {"cal", "raw", "uncal"}
+_FORMAT_WORDS = {"cal", "raw", "uncal", "no_units"}   # "no_units": Shimmer's unit of a unitless signal
 #: Rows under the header that may be units or formats (Shimmer has at most two).
 _MAX_UNIT_ROWS = 2
 

@@ -147,17 +147,19 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     ``CAL``/``RAW`` (Shimmer: ``ms``, ``m/(s^2)``, ``deg/s``, ``local_flux*``) give the unit of each
     column whose name has none.  Vendors' names: Shimmer ``<Device>_Gyro_X_CAL``,
     ``_Accel_LN_X_CAL`` (taken before ``_Accel_WR_X_CAL``, which goes to ``extra``),
-    ``_Mag_X_CAL``, ``_Timestamp_Unix_CAL`` (ms, taken before ``_Timestamp_CAL``; ``_RAW``
-    columns are ADC counts and stay unrecognised); EuRoC ``w_RS_S_x``, ``a_RS_S_x``;
+    ``_Mag_X_CAL``, ``_Timestamp_Unix_CAL`` (ms, taken before ``_TimestampSync_Unix_CAL`` and
+    ``_Timestamp_CAL``; ``_RAW`` columns are ADC counts and stay unrecognised), a unit in the name
+    too (``..._CAL (m/(s^2))``); EuRoC ``w_RS_S_x``, ``a_RS_S_x``;
     ``Gyroscope X [mrad/s]``, ``Accelerometer X [m/s²]``, ``Magnetometer X [µT]`` (biologging
     tags).  A file of one sensor's ``X (rad/s), Y (rad/s), Z (rad/s)`` (phyphox writes one file
     per sensor) is refused: sessions of per-sensor files are not yet supported.  Time: a number in
     the unit of its name (``time_ms``, ``timestamp [ns]``, Unix time included), or text: ISO 8601
     (``2024-03-01T10:00:00.010Z``; UTC where no zone is given) or a ``Date`` column day first
     (``27.07.2016``) with a time-of-day column (``16:29:38.002500``), all as seconds since
-    1970-01-01 UTC (float64: about 0.2 µs resolution today).  A file that is not UTF-8 is read as
-    Latin-1 (``m/s²``, ``µT`` in the header).  Names are matched case-insensitively, ignoring ``_``, spaces and dots, with an
-    optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go
+    1970-01-01 UTC (float64: about 0.2 µs resolution today).  A ``Date`` column in another format
+    (``07/27/2016``) is refused rather than dropped.  A file that is not UTF-8 is read as Latin-1
+    (``m/s²``, ``µT`` in the header).  Names are matched case-insensitively, ignoring ``_``,
+    spaces and dots, with an optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go
     to ``extra`` as float64 (text in one of them later in the file is an error, as in any column
     read).  Blank lines are skipped; every other row has the header's fields (a trailing
     delimiter is fine), an empty cell being a missing value (NaN); where every row of the start
