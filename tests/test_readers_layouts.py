@@ -144,7 +144,7 @@ def test_euroc_imu0_data_csv(tmp_path):
     assert len(rec) == N                                    # the first data row is data, not names
     np.testing.assert_allclose(rec.gyr[:, 0], 0.01 * np.arange(N))
     np.testing.assert_allclose(rec.acc[0], [8.1, -1.9, -0.6])
-    assert rec.rate_hz == pytest.approx(200.0, rel=1e-4)
+    assert rec.rate_hz == pytest.approx(200.0, rel=1e-12)             # from the integer steps, not float seconds
     assert rec.t_s[0] == pytest.approx(1403636579.758555392)
 
 
@@ -277,11 +277,12 @@ def test_a_date_column_in_another_format_is_refused(tmp_path):
 @pytest.mark.parametrize("name,scale", [("time_ms", 1e-3), ("timestamp [ns]", 1e-9), ("Timestamp_Unix_CAL", 1e-3)])
 def test_unix_time_with_the_unit_from_the_name(tmp_path, name, scale):
     t0 = 1_700_000_000.0
-    raw = [int(round((t0 + 0.01 * i) / scale)) for i in range(N)]
+    raw = [int(round(t0 / scale)) + i * int(round(0.01 / scale)) for i in range(N)]     # exact integer steps
     p = write(tmp_path / "unix.csv", [f"{name},gx,gy,gz,ax,ay,az"] + [f"{r},0,0,0,0,0,9.8" for r in raw])
     rec = read_recording(p)
     assert rec.t_s[0] == pytest.approx(t0)
     np.testing.assert_allclose(np.diff(rec.t_s), 0.01, atol=1e-6)
+    assert rec.rate_hz == pytest.approx(100.0, rel=1e-9)
 
 
 def test_rows_one_field_short_of_the_header(tmp_path):

@@ -129,6 +129,15 @@ class Assembler:
                 raise RecordingError(self.src.path, "a single sample: cannot infer the sampling rate from the time "
                                                     "stamps", option=RATE_OPTION)
             step = float(np.median(np.diff(t)))
+            col, kind, scale = self.src.layout.time
+            if kind == "plain" and scale != 1.0:
+                # From the stamps as written: Unix time in ns or ms (1.4e18 ns) loses the last digits
+                # in float64 seconds, which put a 200 Hz EuRoC file at 199.995 Hz.
+                raw = np.concatenate([np.asarray(p["time"]) for p in buffer])[: RATE_STEPS + 1]
+                with np.errstate(over="ignore", invalid="ignore"):
+                    exact = float(np.median(np.diff(raw))) * scale     # int64 stamps: exact steps
+                if math.isfinite(exact) and exact > 0:
+                    step = exact
             with np.errstate(over="ignore", divide="ignore"):
                 self.rate = float(1.0 / step)
             if not (math.isfinite(self.rate) and self.rate > 0):

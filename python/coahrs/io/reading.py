@@ -72,7 +72,8 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     rate_hz : float, optional
         Nominal sampling rate.  Overrides the file's rate (Xsens ``Update Rate``, the metadata of
         Parquet and npz files, BROAD's ``sampling_rate``) and the rate inferred from the time
-        stamps (1 / median of the first :data:`RATE_STEPS` steps).  Required when the file has
+        stamps (1 / median of the first :data:`RATE_STEPS` steps, taken in the file's unit:
+        integer Unix stamps in ns or ms give their exact steps).  Required when the file has
         neither a rate nor time stamps.  Time stamps, where present, are kept as they are.
     gyr_unit : {"rad/s", "deg/s", "mrad/s"}, optional
         Unit of the gyroscope columns in the file; converted to rad/s.  Overrides a unit in the

@@ -448,6 +448,8 @@ class TextSource:
                     if L.time and L.time[1] == "datetime":
                         raw["time"] = to_seconds(self.path, df[L.time[0]], df[L.date] if L.date else None,
                                                  lines=lines, column=L.time[0], date_column=L.date)
+                    elif L.time and df[L.time[0]].dtype.kind == "i":
+                        raw["time"] = df[L.time[0]].to_numpy(dtype=np.int64)   # exact, for the rate
                     else:
                         raw["time"] = get(L.time[0]) if L.time else None
                     raw["extra"] = {k: get(c, allow_bool=True) for k, c in L.extra.items()}
