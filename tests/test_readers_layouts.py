@@ -192,6 +192,16 @@ def test_phyphox_single_sensor_file_is_refused_clearly(tmp_path):
     p = write(tmp_path / "Accelerometer.csv", ['"Time (s)","X (m/s^2)","Y (m/s^2)","Z (m/s^2)"', "0,0,0,9.8"])
     with pytest.raises(RecordingError, match=re.escape(f"{p}: holds one sensor only (X, Y, Z in m/s2: accelerometer)")):
         read_recording(p)
+    # newer phyphox versions name the sensor in each column
+    p = write(tmp_path / "Gyroscope2.csv", ['"Time (s)","Gyroscope x (rad/s)","Gyroscope y (rad/s)","Gyroscope z (rad/s)"',
+                                            "0,0.1,0.2,0.3"])
+    with pytest.raises(RecordingError, match=re.escape(f"{p}: holds one sensor only (Gyroscope x (rad/s), Gyroscope y "
+                                                       "(rad/s), Gyroscope z (rad/s): gyroscope)")):
+        read_recording(p)
+    p = write(tmp_path / "Accelerometer2.csv", ['"Time (s)","Acceleration x (m/s^2)","Acceleration y (m/s^2)",'
+                                                '"Acceleration z (m/s^2)"', "0,0,0,9.8"])
+    with pytest.raises(RecordingError, match=re.escape(f"{p}: holds one sensor only (Acceleration x (m/s^2), ")):
+        read_recording(p)
 
 
 def test_milliradians_per_second(tmp_path):

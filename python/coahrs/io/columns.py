@@ -226,23 +226,32 @@ class Layout:
     date: Optional[str] = None                     # the date column of a "datetime" time column
 
 
-def _one_sensor(path, names):
-    """RecordingError for a file of one sensor's ``X``/``Y``/``Z`` columns (phyphox writes one
-    file per sensor: ``Time (s),X (rad/s),Y (rad/s),Z (rad/s)``), else None."""
+def _one_sensor(path, names, roles):
+    """RecordingError for a file that holds one sensor only, else None: phyphox writes one file
+    per sensor, ``Time (s),X (rad/s),Y (rad/s),Z (rad/s)`` (older versions) or ``Time (s),
+    Gyroscope x (rad/s),...`` (newer ones).  ``roles``: the roles found so far."""
     axes = {}
     for n in names:
         m = re.match(r"^\s*([xyz])\s*[\[\(\{](?P<unit>[^\]\)\}]*)[\]\)\}]\s*$", n, re.IGNORECASE)
         if m:
             axes[m.group(1).lower()] = canon_unit(m.group("unit"))
-    if sorted(axes) != ["x", "y", "z"]:
-        return None
-    unit = axes["x"]
-    what = next((GROUP_TITLE[g] for g, units in (("gyr", _GROUP_UNITS["gyr"]), ("acc", _GROUP_UNITS["acc"]),
-                                                 ("mag", ("uT", "nT", "mT", "G", "mG")))
-                 if unit in units), "one sensor")
-    return RecordingError(path, f"holds one sensor only (X, Y, Z in {unit}: {what}); coahrs needs gyroscope "
-                                f"and accelerometer in one file, and a session of per-sensor files (phyphox) "
-                                f"is not yet supported")
+    if sorted(axes) == ["x", "y", "z"]:
+        unit = axes["x"]
+        what = next((GROUP_TITLE[g] for g, units in (("gyr", _GROUP_UNITS["gyr"]), ("acc", _GROUP_UNITS["acc"]),
+                                                     ("mag", ("uT", "nT", "mT", "G", "mG")))
+                     if unit in units), "one sensor")
+        held = f"X, Y, Z in {unit}: {what}"
+    else:
+        # phyphox's own time column and units in brackets: another file with three axes only
+        # keeps the "no ... columns found" message and its fix (columns=...)
+        groups = {_group_of(r) for r in roles} - {"time"}
+        others = [n for n in names if n not in roles.values()]
+        if (len(groups) != 1 or others or len(roles) != 4 or roles.get("time", "").strip() != "Time (s)"
+                or not all(_UNIT_TAIL.match(c) for r, c in roles.items() if r != "time")):
+            return None
+        held = f"{', '.join(roles[r] for r in sorted(roles) if r != 'time')}: {GROUP_TITLE[groups.pop()]}"
+    return RecordingError(path, f"holds one sensor only ({held}); coahrs needs gyroscope and accelerometer in "
+                                f"one file, and a session of per-sensor files (phyphox) is not yet supported")
 
 
 def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
@@ -297,7 +306,7 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         have = [f"{group}_{p}" for p in parts if f"{group}_{p}" in roles]
         if not have:
             if group in ("gyr", "acc"):
-                one = _one_sensor(path, names)
+                one = _one_sensor(path, names, roles)
                 if one is not None:
                     raise one
                 raise RecordingError(path, f"no {GROUP_TITLE[group]} columns found (looked for "

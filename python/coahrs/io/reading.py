@@ -152,8 +152,9 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     ``_Timestamp_CAL``; ``_RAW`` columns are ADC counts and stay unrecognised), a unit in the name
     too (``..._CAL (m/(s^2))``); EuRoC ``w_RS_S_x``, ``a_RS_S_x``;
     ``Gyroscope X [mrad/s]``, ``Accelerometer X [m/s²]``, ``Magnetometer X [µT]`` (biologging
-    tags).  A file of one sensor's ``X (rad/s), Y (rad/s), Z (rad/s)`` (phyphox writes one file
-    per sensor) is refused: sessions of per-sensor files are not yet supported.  Time: a number in
+    tags).  A file of one sensor's ``X (rad/s), Y (rad/s), Z (rad/s)`` or ``Time (s), Gyroscope
+    x (rad/s), ...`` and nothing else (phyphox writes one file per sensor) is refused, saying so:
+    sessions of per-sensor files are not yet supported.  Time: a number in
     the unit of its name (``time_ms``, ``timestamp [ns]``, Unix time included), or text: ISO 8601
     (``2024-03-01T10:00:00.010Z``; UTC where no zone is given) or a ``Date`` column day first
     (``27.07.2016``) with a time-of-day column (``16:29:38.002500``), all as seconds since
