@@ -325,3 +325,13 @@ def test_a_unit_warning_says_the_unit_came_from_the_units_row(tmp_path):
     lines += [f"{0.01 * i:.2f},0,0,0,0,0,1.0" for i in range(N)]          # 1 "m/s²": g in truth
     with pytest.warns(UnitWarning, match=r"looks like g, not m/s² \(units row\)"):
         read_recording(write(tmp_path / "u.csv", lines))
+
+
+def test_decimal_comma_beside_a_dotted_date(tmp_path):
+    # a European export: ';' with decimal commas, and a date whose dots are no decimal points
+    rows = [ln.split(",") for ln in _cats_lines()[1:]]
+    lines = [CATS_HEADER.replace(",", ";")] + [";".join(r[:2] + [f.replace(".", ",") for f in r[2:]]) for r in rows]
+    rec = read_both_ways(write(tmp_path / "eu.csv", lines, encoding="latin-1"))
+    np.testing.assert_allclose(rec.acc[0], [0.1, 0.2, 9.8])
+    np.testing.assert_array_equal(rec.extra["Temperature (imu) [°C]"], 12.5)
+    np.testing.assert_allclose(np.diff(rec.t_s), 0.04, atol=1e-6)
