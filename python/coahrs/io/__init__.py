@@ -15,7 +15,13 @@ chunks without loading the file (concatenating the chunks gives exactly what
     Generic CSV/TSV/whitespace text with one header line, columns found by their names
     (``gyr_x``/``Gyr_X``/``gyro_x``/``gx``/``wx``..., ``acc_x``/``ax``..., ``mag_x``/``mx``...,
     ``time``/``timestamp``/``t``..., ``quat_w..quat_z``/``q0..q3``/``qw..qz``); a unit suffix in
-    the name (``gyr_x_deg_s``, ``acc_x_g``, ``gyr_x [deg/s]``, ``time_ms``) sets the unit.
+    the name (``gyr_x_deg_s``, ``acc_x_g``, ``gyr_x [deg/s]``, ``time_ms``) or a row of units
+    under the header sets the unit.  Vendors' layouts read as they are exported: Shimmer
+    Consensys (``"sep=<tab>"``, ``<Device>_Gyro_X_CAL``, ``_Accel_LN_``/``_Accel_WR_``,
+    ``_Mag_X_CAL``, ``_Timestamp_Unix_CAL`` in ms, rows of formats and units), EuRoC/ASL
+    ``imu0/data.csv`` (``#timestamp [ns],w_RS_S_x [rad s^-1],...,a_RS_S_x [m s^-2],...``),
+    biologging tags (CATS: ``Date (UTC)``, ``Time (UTC)``, ``Gyroscope X [mrad/s]``, Latin-1),
+    data loggers (``%`` comment lines), ISO-8601 time stamps; see :func:`read_recording`.
 ``xsens``
     MT Manager text/CSV exports: a block of ``//`` header lines (``// Update Rate: 100.0Hz``,
     ``// Coordinate system: ENU``...), then ``PacketCounter  SampleTimeFine  Acc_X ... Quat_q3``.
@@ -37,8 +43,10 @@ otherwise (a CLI: ``...; pass --column gyr_x=NAME``).  A folder or a missing fil
 An empty or ``NaN`` cell of a sensor column is a missing value: NaN in the arrays, a sample the
 observer skips (flags ``NO_ACC``, ``NO_MAG``, ``BAD_GYR``); in a quaternion column, a NaN row of
 ``reference``.  ``inf`` (and a number past the float64 range) reads as infinite, which the observer
-treats alike.  Anything else is a :class:`RecordingError`: text in a number column, a time stamp
-that is missing, not finite or not increasing, a row with fewer fields than the columns in use or
+treats alike.  Time stamps that repeat or go back follow the ``repeated_times`` option of
+:func:`read_recording` (by default a handful, at most 0.1 % of the rows, are dropped with a
+:class:`TimeStampWarning`).  Anything else is a :class:`RecordingError`: text in a number column,
+a time stamp that is missing or not finite (or repeated or going back beyond the policy), a row with fewer fields than the columns in use or
 with more than the header (beyond empty ones: a trailing delimiter), a rate in the file that is
 not a positive number, arrays of the wrong shape or dtype in a binary file, a damaged file.
 
@@ -62,12 +70,15 @@ One module per concept; the names above are re-exported here.
 ``errors``              :class:`RecordingError`, :class:`UnitWarning`, message helpers
 ``columns``             column names → roles and units (:func:`coahrs.io.columns.detect`)
 ``clock``               time columns checked and converted to seconds
+``timestamps``          time stamps written as text (ISO 8601, date and time-of-day columns)
+``preamble``            the lines around a text header: comments, ``sep=``, ``#`` header, unit rows
 ``text``                generic CSV/TSV/whitespace text (format ``csv``)
 ``xsens``               Xsens MT Manager exports, a flavour of ``text`` (format ``xsens``)
 ``broad``               BROAD HDF5 trials (format ``broad``)
 ``parquet``             Parquet files (format ``parquet``)
 ``npz``                 coahrs ``.npz`` files (format ``npz``)
 ``registry``            the formats, and how ``format="auto"`` picks one
+``repeats``             the ``repeated_times`` policy for time stamps that repeat or go back
 ``assembly``            raw chunks → Recording chunks (units, rate, gaps, unit warnings)
 ``reading``             :func:`read_recording`, :func:`iter_recording` and the shortcuts
 ``recording_writer``    :func:`write_recording`, :func:`write_npz`
@@ -93,7 +104,7 @@ Then add the module to :data:`coahrs.io.registry.FORMATS`: one line.
 
 from .assembly import RATE_STEPS
 from .columns import ROLES
-from .errors import RecordingError, UnitWarning
+from .errors import RecordingError, TimeStampWarning, UnitWarning
 from .orientation import ORIENTATION_COLUMNS
 from .orientation_reader import read_orientation
 from .orientation_writer import OrientationWriter, write_orientation
@@ -105,6 +116,7 @@ __all__ = [
     "Recording",
     "RecordingError",
     "UnitWarning",
+    "TimeStampWarning",
     "read_recording",
     "iter_recording",
     "write_recording",

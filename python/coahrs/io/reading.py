@@ -12,6 +12,7 @@ from .assembly import Assembler, concat
 from .columns import ROLES, TIME_SCALE, canon_unit
 from .recording import DEFAULT_CHUNK, Recording
 from .registry import open_source
+from .repeats import POLICIES
 
 __all__ = ["read_recording", "iter_recording", "read_broad", "read_npz", "example_recording"]
 
@@ -25,7 +26,7 @@ def _norm_option(value, name, allowed):
     return canon
 
 
-def _options(rate_hz, gyr_unit, acc_unit, columns, time_unit) -> dict:
+def _options(rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times=None) -> dict:
     if rate_hz is not None:
         try:
             rate_hz = float(rate_hz)
@@ -46,14 +47,17 @@ def _options(rate_hz, gyr_unit, acc_unit, columns, time_unit) -> dict:
         columns = {r: str(c) for r, c in columns.items()}
     if time_unit is not None and time_unit not in TIME_SCALE:
         raise ValueError(f"time_unit must be one of {', '.join(TIME_SCALE)}; got {time_unit!r}")
-    return {"rate_hz": rate_hz,
-            "gyr_unit": _norm_option(gyr_unit, "gyr_unit", ("rad/s", "deg/s")),
+    if repeated_times is not None and repeated_times not in POLICIES:
+        raise ValueError(f"repeated_times must be one of {', '.join(POLICIES)}; got {repeated_times!r}")
+    return {"repeated_times": repeated_times,
+            "rate_hz": rate_hz,
+            "gyr_unit": _norm_option(gyr_unit, "gyr_unit", ("rad/s", "deg/s", "mrad/s")),
             "acc_unit": _norm_option(acc_unit, "acc_unit", ("m/s2", "g")),
             "columns": columns, "time_unit": time_unit}
 
 
 def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit=None, columns=None,
-                   time_unit=None) -> Recording:
+                   time_unit=None, repeated_times=None) -> Recording:
     """Read a recording from a file.
 
     Parameters
@@ -68,21 +72,34 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     rate_hz : float, optional
         Nominal sampling rate.  Overrides the file's rate (Xsens ``Update Rate``, the metadata of
         Parquet and npz files, BROAD's ``sampling_rate``) and the rate inferred from the time
-        stamps (1 / median of the first :data:`RATE_STEPS` steps).  Required when the file has
+        stamps (1 / median of the first :data:`RATE_STEPS` steps, taken in the file's unit:
+        integer Unix stamps in ns or ms give their exact steps).  Required when the file has
         neither a rate nor time stamps.  Time stamps, where present, are kept as they are.
-    gyr_unit : {"rad/s", "deg/s"}, optional
+    gyr_unit : {"rad/s", "deg/s", "mrad/s"}, optional
         Unit of the gyroscope columns in the file; converted to rad/s.  Overrides a unit in the
-        column names (``gyr_x_deg_s``, ``gyr_x [deg/s]``).  Default: from the names, else rad/s.
+        column names (``gyr_x_deg_s``, ``gyr_x [deg/s]``, ``Gyroscope X [mrad/s]``) or in a row of
+        units under the header.  Default: from the names or the units row, else rad/s.
     acc_unit : {"m/s2", "g"}, optional
         Unit of the accelerometer columns; converted to m/s² (1 g = 9.80665 m/s²).  Default: from
         the names (``acc_x_g``), else m/s².
     columns : mapping of str to str, optional
         Role → column name, overriding the detection for these roles.  Roles: ``time``,
         ``gyr_x``, ``gyr_y``, ``gyr_z``, ``acc_x``..``acc_z``, ``mag_x``..``mag_z``,
-        ``quat_w``..``quat_z`` (scalar first) and ``mask``.  CSV, Xsens and Parquet only.
+        ``quat_w``..``quat_z`` (scalar first), ``mask`` and ``date`` (the date column of a text
+        time-of-day column).  CSV, Xsens and Parquet only.
     time_unit : {"s", "ms", "us", "ns"}, optional
         Unit of the time column.  Default: from the name (``time_ms``, ``timestamp_us``,
         ``time [s]``), else seconds.  (Xsens ``SampleTimeFine`` is always 100 µs ticks.)
+    repeated_times : {"first", "mean", "refuse"}, optional
+        What to do with samples whose time stamp repeats the latest one or goes back (see
+        :mod:`coahrs.io.repeats`): ``"first"`` keeps the first sample of a repeated stamp,
+        ``"mean"`` averages the samples of a repeated stamp; both drop the samples whose stamp
+        goes back and warn (:class:`TimeStampWarning`) with the counts.  ``"refuse"``: a
+        RecordingError at the first.  Default: ``"first"`` where they are a handful, at most 0.1 %
+        of the rows (:data:`coahrs.io.repeats.HANDFUL`: a logger's occasional hiccup), else a
+        RecordingError naming the lines and this option (a clock coarser than the sampling, or
+        merged files, which dropping rows would hide).  Time columns of numbers or dates only; the
+        Xsens counters must increase.
 
     Returns
     -------
@@ -104,6 +121,8 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
         with m/s² ("looks like g"), between 0.5 g and 2 g times 9.81 with g ("looks like m/s²"),
         gyroscope above 50 rad/s with rad/s ("looks like deg/s"), time step of a second or more
         ("not in seconds?").
+    TimeStampWarning
+        Where repeated or backward time stamps were dropped or averaged (``repeated_times``).
 
     Notes
     -----
@@ -119,15 +138,37 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     L is defined as ... X positive to the East, Y positive to the North, Z positive when pointing
     up"; NED and NWU are alignment options of the device).
 
-    **Generic CSV.**  One header line (it may follow ``#`` comment lines); delimiter comma,
-    semicolon (with decimal comma where the data have one), tab or whitespace, taken from the
-    header line.  Names are matched case-insensitively, ignoring ``_``, spaces and dots, with an
-    optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go
+    **Generic CSV.**  One header line; delimiter comma, semicolon (with decimal comma where the
+    numbers of the first data row have one), tab or whitespace, taken from the header line or from
+    Excel's ``sep=,`` / ``"sep=;"`` hint on the first line (Xsens DOT, Shimmer), which then wins.
+    Before the header: blank lines and comment lines starting with ``//``, ``#`` or ``%``, and a
+    row of device names with no known column name (Shimmer).  A ``#`` line just before the first
+    data row, with as many fields, is the header (EuRoC/ASL ``#timestamp [ns],w_RS_S_x [rad
+    s^-1],...``).  Under the header, up to two rows without numbers that hold mostly units or
+    ``CAL``/``RAW`` (Shimmer: ``ms``, ``m/(s^2)``, ``deg/s``, ``local_flux*``) give the unit of each
+    column whose name has none.  Vendors' names: Shimmer ``<Device>_Gyro_X_CAL``,
+    ``_Accel_LN_X_CAL`` (taken before ``_Accel_WR_X_CAL``, which goes to ``extra``),
+    ``_Mag_X_CAL``, ``_Timestamp_Unix_CAL`` (ms, taken before ``_TimestampSync_Unix_CAL`` and
+    ``_Timestamp_CAL``; ``_RAW`` columns are ADC counts and stay unrecognised), a unit in the name
+    too (``..._CAL (m/(s^2))``); EuRoC ``w_RS_S_x``, ``a_RS_S_x``;
+    ``Gyroscope X [mrad/s]``, ``Accelerometer X [m/s²]``, ``Magnetometer X [µT]`` (biologging
+    tags).  A file of one sensor's ``X (rad/s), Y (rad/s), Z (rad/s)`` or ``Time (s), Gyroscope
+    x (rad/s), ...`` and nothing else (phyphox writes one file per sensor) is refused, saying so:
+    sessions of per-sensor files are not yet supported.  Time: a number in
+    the unit of its name (``time_ms``, ``timestamp [ns]``, Unix time included), or text: ISO 8601
+    (``2024-03-01T10:00:00.010Z``; UTC where no zone is given) or a ``Date`` column day first
+    (``27.07.2016``) with a time-of-day column (``16:29:38.002500``), all as seconds since
+    1970-01-01 UTC (float64: about 0.2 µs resolution today).  A ``Date`` column in another format
+    (``07/27/2016``) is refused rather than dropped.  A file that is not UTF-8 is read as Latin-1
+    (``m/s²``, ``µT`` in the header).  Names are matched case-insensitively, ignoring ``_``,
+    spaces and dots, with an optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go
     to ``extra`` as float64 (text in one of them later in the file is an error, as in any column
     read).  Blank lines are skipped; every other row has the header's fields (a trailing
-    delimiter is fine), an empty cell being a missing value (NaN).
+    delimiter is fine), an empty cell being a missing value (NaN); where every row of the start
+    of the file is one field short and the header's last column is empty and plays no role, the
+    exporter dropped a trailing empty cell and the rows are full.
     """
-    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit)
+    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times)
     src = open_source(path, format, opts)
     reader = Assembler(src, opts)
     rec = concat(list(reader.iterate(None, warn_prefix=False)))
@@ -136,7 +177,7 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
 
 
 def iter_recording(path, *, chunk_samples=DEFAULT_CHUNK, format="auto", rate_hz=None, gyr_unit=None,
-                   acc_unit=None, columns=None, time_unit=None) -> Iterator[Recording]:
+                   acc_unit=None, columns=None, time_unit=None, repeated_times=None) -> Iterator[Recording]:
     """Read a recording in consecutive chunks without loading the whole file.
 
     Parameters
@@ -145,9 +186,12 @@ def iter_recording(path, *, chunk_samples=DEFAULT_CHUNK, format="auto", rate_hz=
         The file.
     chunk_samples : int, default 1_000_000
         Largest number of samples per chunk (CSV chunks can be a little shorter where the file
-        has blank lines, Parquet chunks where a row group ends).
-    format, rate_hz, gyr_unit, acc_unit, columns, time_unit
-        As for :func:`read_recording`.
+        has blank lines, Parquet chunks where a row group ends, any chunk where time stamps that
+        repeat or go back are dropped or, ``repeated_times="mean"``, averaged: the last stamp of
+        a chunk then waits for the next chunk).
+    format, rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times
+        As for :func:`read_recording` (by default, too many repeated time stamps are refused when
+        the last chunk is read).
 
     Returns
     -------
@@ -167,7 +211,7 @@ def iter_recording(path, *, chunk_samples=DEFAULT_CHUNK, format="auto", rate_hz=
     """
     if isinstance(chunk_samples, bool) or not isinstance(chunk_samples, (int, np.integer)) or chunk_samples < 1:
         raise ValueError(f"chunk_samples must be a positive integer; got {chunk_samples!r}")
-    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit)
+    opts = _options(rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times)
     src = open_source(path, format, opts)
     reader = Assembler(src, opts)
     return reader.iterate(int(chunk_samples), warn_prefix=True)
