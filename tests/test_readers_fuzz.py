@@ -307,6 +307,18 @@ def cell_value(text):
 SEPS = {"csv": [",", ";", "\t", " "], "xsens": ["\t", ","]}
 
 
+def row_as_read(row, sep, width):
+    """The fields of a rendered (unquoted) row as the file holds them: a junk cell may hold the
+    separator. A lone empty field beyond the header's width is no field, as pandas reads
+    "...,20," (found by the explore run of issue 12: the junk cell "," in the last column of a
+    comma-separated file is that last cell empty plus such a field, and reads as a missing value)."""
+    line = sep.join(row)
+    fields = line.split() if sep == " " else line.split(sep)
+    if len(fields) == width + 1 and fields[-1].strip() == "":
+        fields = fields[:-1]
+    return fields
+
+
 @st.composite
 def cell_case(draw):
     kind = draw(st.sampled_from(["csv", "xsens"]))
@@ -335,6 +347,9 @@ def cell_case(draw):
           "\t", XSENS_PRE, dict(newline="\n", bom=False, final_newline=False), (3, 2)))
 @example(("csv", GENERIC, [generic_table(2)[1][0], ["1e-320"] + generic_table(2)[1][1][1:]], ",", [],
           dict(newline="\n", bom=False, final_newline=False), (1, 0)))
+# Explore run (issue 12): "," in the last column of a comma-separated Xsens export (see row_as_read).
+@example(("xsens", XSENS, [xsens_table(2)[1][0][:-1] + [","], xsens_table(2)[1][1]], ",", XSENS_PRE,
+          dict(newline="\n", bom=False, final_newline=False), (0, len(XSENS) - 1)))
 def test_text_reader_with_one_junk_cell(case):
     kind, header, rows, sep, pre, style, (i, j) = case
     with tempfile.TemporaryDirectory() as d:
@@ -357,7 +372,8 @@ def test_text_reader_with_one_junk_cell(case):
                 assert msg.startswith(f"{p}:{line}:{col}:") or msg.startswith(f"{p}:{line + 1}:{col}:"), msg
             return
         # Read: every value is the number in its cell, NaN only where the cell is missing.
-        cells = [r for r in rows]
+        cells = [row_as_read(r, sep, len(header)) for r in rows]
+        assert all(len(r) == len(header) for r in cells), "a row of another width was read"
         for c, name in enumerate(header):
             if name not in TARGET:
                 continue
