@@ -1072,6 +1072,33 @@ def test_quoted_header_with_a_line_break_gives_a_one_line_error(tmp_path):
     assert err is not None and "\\n" in str(err) and "\n" not in str(err), err
 
 
+@pytest.mark.parametrize("kind", ["orientation"])
+def test_hdf5_dataset_claiming_more_rows_than_memory_is_a_recording_error(tmp_path, kind):
+    """Explore run (issue 12): a mutated dataspace claimed 3.2e9 rows and the orientation reader
+    raised numpy's MemoryError. Here a chunked dataset resized to 10^12 rows (the file stays
+    small: nothing is written) claims the same of any machine."""
+    import h5py
+
+    p = tmp_path / f"{kind}.h5"
+    n = 12
+    with h5py.File(p, "w") as f:
+        if kind == "orientation":
+            out = make_recording(n)
+            f.create_dataset("time_s", data=np.arange(n) / 100.0, maxshape=(None,), chunks=(4,))
+            f["time_s"].resize((10**12,))
+            for k, c in enumerate("wxyz"):
+                f.create_dataset(f"q_{c}", data=out.reference[:, k], maxshape=(None,), chunks=(4,))
+                f[f"q_{c}"].resize((10**12,))
+        else:
+            for name, v in broad_arrays(n).items():
+                f.create_dataset(name, data=v, maxshape=(None,) + v.shape[1:], chunks=(4,) + v.shape[1:])
+                f[name].resize((10**12,) + v.shape[1:])
+            f.attrs["sampling_rate"] = 100.0
+    reader = read_orientation if kind == "orientation" else read_recording
+    with pytest.raises(RecordingError, match="too large to read into memory"):
+        reader(p)
+
+
 def test_parquet_column_name_that_is_not_utf8(tmp_path):
     """Regression (explore run, issue 12): a column name with a byte that is not UTF-8 made pyarrow
     raise UnicodeDecodeError out of the reader; it is a RecordingError naming the file."""

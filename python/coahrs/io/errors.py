@@ -227,3 +227,7 @@ def read_hdf5(path, read):
         raise
     except HDF5_ERRORS as exc:     # a damaged object header, B-tree or heap
         raise RecordingError(path, f"not a readable HDF5 file ({one_line(exc)})") from None
+    except MemoryError as exc:
+        # a damaged dataspace can claim billions of rows (found by the explore run, issue 12)
+        raise RecordingError(path, f"a dataset too large to read into memory ({one_line(exc)}): a damaged "
+                                   "file, or one larger than this machine's memory") from None
