@@ -8,7 +8,7 @@ import numpy as np
 
 from .errors import RATE_OPTION, RecordingError, short
 
-__all__ = ["file_rate", "Clock"]
+__all__ = ["file_rate", "format_value", "Clock"]
 
 
 def file_rate(path, value, what) -> float:
@@ -21,7 +21,8 @@ def file_rate(path, value, what) -> float:
     return rate
 
 
-def _fmt(v) -> str:
+def format_value(v) -> str:
+    """A time-stamp value as the file would write it: an integer without a point, else 15 digits."""
     v = float(v)
     if v.is_integer() and abs(v) < 1e16:
         return str(int(v))
@@ -79,7 +80,7 @@ class Clock:
             if back.size:
                 k = int(back[0])
                 j = k + (0 if self.prev_raw is None else -1) + 1
-                a, b = _fmt(full[k + 1]), _fmt(full[k])
+                a, b = format_value(full[k + 1]), format_value(full[k])
                 if step[k] > 0:
                     self._fail(f"time step too long to be a number ({a} after {b})", j, raw)
                 if full[k + 1] > full[k]:
@@ -90,7 +91,7 @@ class Clock:
         bad = (v != np.floor(v)) | (v < 0) | (v >= 2.0 ** 53)
         if np.any(bad):
             j = int(np.argmax(bad))
-            self._fail(f"{self.column} is not a counter: {_fmt(v[j])}", j, raw)
+            self._fail(f"{self.column} is not a counter: {format_value(v[j])}", j, raw)
         mod = self._MODULUS[self.kind]
         r = v.astype(np.int64)
         full = r if self.prev_raw is None else np.concatenate(([self.prev_raw], r))
@@ -99,7 +100,7 @@ class Clock:
         if back.size:
             k = int(back[0])
             j = k + (0 if self.prev_raw is None else -1) + 1
-            self._fail(f"time does not increase ({_fmt(full[k + 1])} after {_fmt(full[k])})", j, raw)
+            self._fail(f"time does not increase ({format_value(full[k + 1])} after {format_value(full[k])})", j, raw)
         start = int(r[0]) if self.prev_u is None else self.prev_u
         if self.prev_u is None:
             u = np.concatenate(([start], start + np.cumsum(d)))

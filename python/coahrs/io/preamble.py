@@ -18,6 +18,7 @@ Exporters put more than one header line around the column names:
 
 from __future__ import annotations
 
+import csv
 import re
 from dataclasses import dataclass, field
 from typing import List, Optional
@@ -52,11 +53,9 @@ def split_fields(line: str, sep: str) -> List[str]:
     """The fields of ``line`` (``sep`` ``\\s+``: whitespace), unquoted where quoted."""
     if sep == r"\s+":
         return line.split()
-    import csv
-
     try:
         return next(csv.reader([line], delimiter=sep))
-    except (csv.Error, StopIteration):
+    except (csv.Error, StopIteration):   # a NUL byte before Python 3.11
         return line.split(sep)
 
 

@@ -31,6 +31,7 @@ import warnings
 
 import numpy as np
 
+from .clock import format_value
 from .errors import RecordingError, TimeStampWarning
 
 __all__ = ["POLICIES", "HANDFUL", "Repeats"]
@@ -43,11 +44,6 @@ HANDFUL = 0.001
 _SHOWN = 5
 
 _ROWS = ("gyr", "acc", "mag", "reference", "mask", "lines", "t_s", "time")
-
-
-def _fmt(v) -> str:
-    v = float(v)
-    return str(int(v)) if v.is_integer() and abs(v) < 1e16 else f"{v:.15g}"
 
 
 def _take(part, idx) -> dict:
@@ -118,7 +114,7 @@ class Repeats:
             if self.first is None:
                 j = int(js[0])
                 prev = raw[j - 1] if j else self.prev_raw
-                self.first = (self._place(part, j), f"time does not increase ({_fmt(raw[j])} after {_fmt(prev)})")
+                self.first = (self._place(part, j), f"time does not increase ({format_value(raw[j])} after {format_value(prev)})")
             if self.policy == "refuse":
                 raise self._error()
             rep = t[js] == before[js]

@@ -310,12 +310,7 @@ class TextSource:
             raise RecordingError(self.path, f"too few fields ({got}; the header has {want})", line=line_no)
         if long and got > want and (sep == r"\s+" or count_fields(text.rstrip(sep + " "), sep) > want):
             if sep != r"\s+":                      # count again, minding quotes
-                import csv
-
-                try:
-                    fields = next(csv.reader([text], delimiter=sep))
-                except csv.Error:                    # a NUL byte before Python 3.11
-                    fields = text.split(sep)
+                fields = split_fields(text, sep)
                 got = len(fields)
                 if not any(f.strip() for f in fields[want:]):
                     return
@@ -354,15 +349,9 @@ class TextSource:
     # -- data -------------------------------------------------------------------------------
     def _cell(self, line_no: int, col: str) -> str:
         """The text of one cell, read again from the file (for an error message only)."""
-        import csv
-
         with LineCursor(self.path, self.encoding) as cursor:
             text = cursor.line(line_no).rstrip("\r\n")
-        sep = self.sniff.sep
-        try:
-            fields = text.split() if sep == r"\s+" else next(csv.reader([text], delimiter=sep))
-        except csv.Error:
-            fields = text.split(sep)
+        fields = split_fields(text, self.sniff.sep)
         i = self.names.index(col)
         return fields[i].strip() if i < len(fields) else ""
 
