@@ -1,0 +1,31 @@
+"""Body segments: joint-angle conventions, a body model (segments, sensors, joints), a chain simulator.
+
+Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) when needed.
+
+- :mod:`coahrs.body.euler`: angles of a relative orientation (Euler/Cardan sequences, the joint
+  coordinate system of Grood & Suntay, the twist about an axis);
+- :mod:`coahrs.body.conventions`: named joint-angle conventions (ISB recommendations, sequences,
+  hinge and 2-DoF axes) as :class:`Convention` objects.
+
+A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
+scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
+Y superior, Z to the right.
+"""
+
+from .conventions import ISB, SIDES, Convention, convention, convention_names, joint_angles
+from .euler import SEQUENCES, angles_from_quat, grood_suntay, quat_from_angles, quat_from_grood_suntay, twist_angle
+
+__all__ = [
+    "ISB",
+    "SIDES",
+    "SEQUENCES",
+    "Convention",
+    "convention",
+    "convention_names",
+    "joint_angles",
+    "angles_from_quat",
+    "quat_from_angles",
+    "grood_suntay",
+    "quat_from_grood_suntay",
+    "twist_angle",
+]
