@@ -5,7 +5,10 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
 - :mod:`coahrs.body.euler`: angles of a relative orientation (Euler/Cardan sequences, the joint
   coordinate system of Grood & Suntay, the twist about an axis);
 - :mod:`coahrs.body.conventions`: named joint-angle conventions (ISB recommendations, sequences,
-  hinge and 2-DoF axes) as :class:`Convention` objects.
+  hinge and 2-DoF axes) as :class:`Convention` objects;
+- :mod:`coahrs.body.model`: the body model (:class:`BodyModel` of :class:`Segment` and
+  :class:`Joint`), checked on creation (:class:`ModelError`);
+- :mod:`coahrs.body.model_file`: the model as a TOML file (``examples/models/``).
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
@@ -14,6 +17,8 @@ Y superior, Z to the right.
 
 from .conventions import ISB, SIDES, Convention, convention, convention_names, joint_angles
 from .euler import SEQUENCES, angles_from_quat, grood_suntay, quat_from_angles, quat_from_grood_suntay, twist_angle
+from .model import JOINT_TYPES, BodyModel, Joint, ModelError, Segment
+from .model_file import load_model, model_from_toml, model_to_toml, save_model
 
 __all__ = [
     "ISB",
@@ -28,4 +33,13 @@ __all__ = [
     "grood_suntay",
     "quat_from_grood_suntay",
     "twist_angle",
+    "JOINT_TYPES",
+    "BodyModel",
+    "Segment",
+    "Joint",
+    "ModelError",
+    "load_model",
+    "save_model",
+    "model_from_toml",
+    "model_to_toml",
 ]
