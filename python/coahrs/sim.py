@@ -66,6 +66,9 @@ __all__ = [
     "human_segment",
     "simulate",
     "make_recording",
+    "trajectory_from_attitude",
+    "time_axis",
+    "rotation_chain",
     "with_rest",
     "add_linear_acceleration",
     "add_mag_disturbance",
@@ -131,7 +134,9 @@ def _check_int(name: str, value, *, minimum: int) -> int:
     return int(value)
 
 
-def _time_axis(duration_s, rate_hz) -> np.ndarray:
+def time_axis(duration_s, rate_hz) -> np.ndarray:
+    """Sample times ``i / rate_hz`` of a recording of ``duration_s`` (``floor(duration_s · rate_hz)
+    + 1`` samples, at least two); a ValueError naming the argument otherwise."""
     duration_s = _check_positive("duration_s", duration_s)
     rate_hz = _check_positive("rate_hz", rate_hz)
     # The small epsilon keeps e.g. 0.3 s × 100 Hz (= 29.999…) at 31 samples, not 30.
@@ -279,16 +284,38 @@ def _zoh_rates(q: np.ndarray, rate_hz: float) -> np.ndarray:
     return gyr
 
 
+def trajectory_from_attitude(t_s, quat, acc_lin, pos, rate_hz, frame="NED") -> Trajectory:
+    """A :class:`Trajectory` from sampled attitudes, with the gyroscope's zero-order-hold rates.
+
+    The attitudes are normalised and their signs made continuous (``dot(q[i], q[i-1]) >= 0``);
+    ``gyr[i]`` is the constant body rate that carries ``quat[i-1]`` exactly onto ``quat[i]``
+    (``gyr[0] = gyr[1]``), so that integrating it reproduces the attitudes to round-off. This is
+    how every generator of this module, and :mod:`coahrs.body.sim_chain`, turns a motion into a
+    trajectory.
+
+    Parameters
+    ----------
+    t_s : array_like (N,)
+    quat : array_like (N, 4)
+        Sensor → ``frame`` attitudes.
+    acc_lin, pos : array_like (N, 3)
+        Linear acceleration (m/s²) and position (m) of the sensor in ``frame``.
+    rate_hz : float
+    frame : {"NED", "ENU"}
+        The frame the arrays are written in (no conversion is made).
+    """
+    q = _sign_continuous(quat_normalize(np.asarray(quat, dtype=float)))
+    return Trajectory(t_s=t_s, quat=q, gyr=_zoh_rates(q, rate_hz), acc_lin=acc_lin, pos=pos,
+                      rate_hz=rate_hz, frame=frame)
+
+
 def _finish(t, q, acc_lin, pos, rate_hz, frame) -> Trajectory:
     """Common tail of the generators: normalise, fix signs, derive gyro, convert frame.
 
     The motion is always built in NED and converted afterwards, so the random draws, and hence
     the physical motion, do not depend on the frame asked for.
     """
-    q = _sign_continuous(quat_normalize(q))
-    traj = Trajectory(t_s=t, quat=q, gyr=_zoh_rates(q, rate_hz), acc_lin=acc_lin, pos=pos,
-                      rate_hz=rate_hz, frame="NED")
-    return traj.to_frame(frame)
+    return trajectory_from_attitude(t, q, acc_lin, pos, rate_hz, "NED").to_frame(frame)
 
 
 def _random_quat(rng: np.random.Generator) -> np.ndarray:
@@ -318,42 +345,39 @@ def _start_quat(start_quat, rng, frame) -> np.ndarray:
     return q if frame == "NED" else quat_mul(quat_conj(Q_NED_TO_ENU), q)
 
 
-def _xyz_chain(phi, dphi, ddphi):
-    """Attitude, angular velocity and angular acceleration of ``exp(φ1 x) ⊗ exp(φ2 y) ⊗ exp(φ3 z)``.
+def rotation_chain(axes, phi, dphi, ddphi):
+    """Attitude, angular velocity and angular acceleration of ``exp(φ1 a1) ⊗ exp(φ2 a2) ⊗ …``.
 
-    Intrinsic rotations about the chain's own x, then y, then z axes.  With ``a_i`` the i-th axis
-    after the first i−1 rotations (in the chain's base frame), the angular velocity in the base
-    frame is ``Ω = Σ a_i φ̇_i`` and, since ``ȧ_i = Ω_{<i} × a_i``, its derivative is
-    ``Ω̇ = Σ (a_i φ̈_i + φ̇_i Ω_{<i} × a_i)``; all are exact, no numerical differentiation.
+    Intrinsic rotations about fixed unit axes ``a_k``, each written in the frame left by the
+    rotations before it (``np.eye(3)``: about x, then the new y, then the new z). With ``a_k'`` the
+    k-th axis after the first k−1 rotations (in the chain's base frame), the angular velocity in
+    the base frame is ``Ω = Σ a_k' φ̇_k`` and, since ``ȧ_k' = Ω_{<k} × a_k'``, its derivative is
+    ``Ω̇ = Σ (a_k' φ̈_k + φ̇_k Ω_{<k} × a_k')``; all are exact, no numerical differentiation.
 
     Parameters
     ----------
-    phi, dphi, ddphi : ndarray, shape (N, 3)
-        The three angles (rad) and their first and second time derivatives.
+    axes : array_like, shape (K, 3)
+        Unit axes.
+    phi, dphi, ddphi : ndarray, shape (N, K)
+        The K angles (rad) and their first and second time derivatives.
 
     Returns
     -------
     q : (N, 4), omega : (N, 3), domega : (N, 3)
         ``omega`` and ``domega`` are expressed in the base frame of the chain.
     """
+    axes = np.asarray(axes, dtype=float)
     n = phi.shape[0]
     half = 0.5 * phi
-    qs = []
-    for k in range(3):
-        qk = np.zeros((n, 4))
-        qk[:, 0] = np.cos(half[:, k])
-        qk[:, 1 + k] = np.sin(half[:, k])
-        qs.append(qk)
-    q1 = qs[0]
-    q12 = quat_mul(q1, qs[1])
-    q = quat_mul(q12, qs[2])
-    eye = np.eye(3)
-    axes = [np.broadcast_to(eye[0], (n, 3)), quat_rotate(q1, eye[1]), quat_rotate(q12, eye[2])]
     omega = np.zeros((n, 3))
     domega = np.zeros((n, 3))
-    for k, a in enumerate(axes):
+    q = None
+    for k, axis in enumerate(axes):
+        a = np.broadcast_to(axis, (n, 3)) if q is None else quat_rotate(q, axis)
         domega += a * ddphi[:, k : k + 1] + dphi[:, k : k + 1] * np.cross(omega, a)
         omega = omega + a * dphi[:, k : k + 1]
+        qk = np.concatenate([np.cos(half[:, k : k + 1]), np.sin(half[:, k : k + 1]) * axis], axis=1)
+        q = qk if q is None else quat_mul(q, qk)
     return q, omega, domega
 
 
@@ -401,7 +425,7 @@ def stationary(duration_s, rate_hz, *, frame="NED", seed: SeedLike = None, start
         Zero rate, zero linear acceleration, position at the origin.
     """
     frame = _check_frame(frame)
-    t = _time_axis(duration_s, rate_hz)
+    t = time_axis(duration_s, rate_hz)
     q0 = _start_quat(start_quat, np.random.default_rng(seed), frame)
     n = t.shape[0]
     return _finish(t, np.tile(q0, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3)), float(rate_hz), frame)
@@ -454,7 +478,7 @@ def random_rotation(
     Trajectory
     """
     frame = _check_frame(frame)
-    t = _time_axis(duration_s, rate_hz)
+    t = time_axis(duration_s, rate_hz)
     max_rate = np.deg2rad(_check_nonneg("max_rate_dps", max_rate_dps))
     n_sines = _check_int("n_sines", n_sines, minimum=1)
     f_lo, f_hi = _check_range("freq_hz", freq_hz)
@@ -481,7 +505,7 @@ def random_rotation(
     phi = (rate_amp / w * (np.cos(phases)[None] - np.cos(arg))).sum(-1)
     dphi = (rate_amp * np.sin(arg)).sum(-1)
     ddphi = (rate_amp * w * np.cos(arg)).sum(-1)
-    q_chain, _, _ = _xyz_chain(phi, dphi, ddphi)
+    q_chain, _, _ = rotation_chain(np.eye(3), phi, dphi, ddphi)
     q = quat_mul(q0, q_chain)
 
     # Translation: p = Σ A (sin(wt+p) − sin p), starting at the origin.
@@ -555,7 +579,7 @@ def robot_path(
         ``acc_lin`` is the analytic second derivative of ``pos``.
     """
     frame = _check_frame(frame)
-    t = _time_axis(duration_s, rate_hz)
+    t = time_axis(duration_s, rate_hz)
     vmax = _check_positive("max_speed_mps", max_speed_mps)
     wmax = np.deg2rad(_check_nonneg("max_rate_dps", max_rate_dps))
     amax = np.deg2rad(_check_nonneg("max_angle_deg", max_angle_deg))
@@ -671,7 +695,7 @@ def human_segment(
     Trajectory
     """
     frame = _check_frame(frame)
-    t = _time_axis(duration_s, rate_hz)
+    t = time_axis(duration_s, rate_hz)
     a_lo, a_hi = _check_range("amplitude_deg", amplitude_deg)
     f_lo, f_hi = _check_range("freq_hz", freq_hz)
     if f_lo <= 0.0:
@@ -714,7 +738,7 @@ def human_segment(
     freqs = f_lo + u_freq * (f_top - f_lo)[:, None]
 
     phi, dphi, ddphi = _sines(t, amp, freqs, phases)
-    q_chain, omega, domega = _xyz_chain(phi, dphi, ddphi)
+    q_chain, omega, domega = rotation_chain(np.eye(3), phi, dphi, ddphi)
     q = quat_mul(q_base, q_chain)
     # Lever arm in the chain's base frame, then into NED with the (constant) base attitude.
     r = quat_rotate(q_chain, np.array([0.0, 0.0, length]))

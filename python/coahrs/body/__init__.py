@@ -8,7 +8,9 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
   hinge and 2-DoF axes) as :class:`Convention` objects;
 - :mod:`coahrs.body.model`: the body model (:class:`BodyModel` of :class:`Segment` and
   :class:`Joint`), checked on creation (:class:`ModelError`);
-- :mod:`coahrs.body.model_file`: the model as a TOML file (``examples/models/``).
+- :mod:`coahrs.body.model_file`: the model as a TOML file (``examples/models/``);
+- :mod:`coahrs.body.movements` and :mod:`coahrs.body.sim_chain`: simulated sessions of a chain
+  (gait, reaching, pendulum) with exact segment, sensor and joint truth (:func:`simulate_chain`).
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
@@ -19,6 +21,8 @@ from .conventions import ISB, SIDES, Convention, convention, convention_names, j
 from .euler import SEQUENCES, angles_from_quat, grood_suntay, quat_from_angles, quat_from_grood_suntay, twist_angle
 from .model import JOINT_TYPES, BodyModel, Joint, ModelError, Segment
 from .model_file import load_model, model_from_toml, model_to_toml, save_model
+from .movements import MOVEMENTS
+from .sim_chain import ChainRecording, MagDisturbance, simulate_chain
 
 __all__ = [
     "ISB",
@@ -42,4 +46,8 @@ __all__ = [
     "save_model",
     "model_from_toml",
     "model_to_toml",
+    "MOVEMENTS",
+    "ChainRecording",
+    "MagDisturbance",
+    "simulate_chain",
 ]

@@ -56,16 +56,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from ..quaternion import quat_rows
-from .euler import (
-    angles_from_quat,
-    axis_quat,
-    check_sequence,
-    grood_suntay,
-    quat_from_angles,
-    quat_from_grood_suntay,
-    twist_angle,
-)
+from ..quaternion import quat_mul, quat_rows
+from .euler import angles_from_quat, axis_quat, check_sequence, grood_suntay, twist_angle
 
 __all__ = ["ISB", "SIDES", "Convention", "convention", "convention_names", "joint_angles"]
 
@@ -161,6 +153,18 @@ class Convention:
             full = np.stack([_wrap_deg(full[:, 0] + 180.0), -full[:, 1], _wrap_deg(full[:, 2] + 180.0)], axis=1)
         return full * np.asarray(self._signs)
 
+    def factors(self):
+        """``(axes, signs)``: :meth:`rotation` of angles ``θ`` is the product of the rotations by
+        ``signs[i] · θ_i`` about ``axes[i]`` (``(dof, 3)``), each axis written in the frame the
+        rotations before it leave (intrinsic); what a simulator needs to differentiate it."""
+        if self._kind == "euler":
+            axes, signs = np.array([_EYE[c] for c in self._sequence]), np.asarray(self._signs[: self.dof])
+        else:  # twist: the one axis; jcs: the parent's and the child's axis, the floating angle 0
+            axes, signs = np.array(self.axes), np.ones(self.dof)
+        # A mirrored limb: the reflection Z → −Z of a rotation is the rotation conjugated by a half
+        # turn about Z, so each factor's axis turns by that half turn.
+        return (axes * [-1.0, -1.0, 1.0] if self._mirrored else axes), signs
+
     def rotation(self, angles_deg) -> np.ndarray:
         """Relative orientations ``(N, 4)`` of angles ``(N, dof)`` in degrees; the inverse of
         :meth:`angles` (a 2-DoF joint's angle about the floating axis taken as 0)."""
@@ -170,14 +174,12 @@ class Convention:
         if ang.ndim != 2 or ang.shape[1] != self.dof:
             raise ValueError(f"angles_deg must be shaped (N, {self.dof}) for convention {self.name!r}, "
                              f"got shape {ang.shape}")
-        if self._kind == "twist":
-            q = axis_quat(np.asarray(self.axes[0]), np.deg2rad(ang[:, 0]))
-        elif self._kind == "jcs":
-            full = np.stack([ang[:, 0], np.zeros(len(ang)), ang[:, 1]], axis=1)
-            q = quat_from_grood_suntay(full, self.axes[0], self.axes[1])
-        else:
-            q = quat_from_angles(ang * np.asarray(self._signs[: self.dof]), self._sequence)
-        return q * _MIRROR if self._mirrored else q
+        axes, signs = self.factors()
+        rad = np.deg2rad(ang) * signs
+        q = axis_quat(axes[0], rad[:, 0])
+        for k in range(1, self.dof):
+            q = quat_mul(q, axis_quat(axes[k], rad[:, k]))
+        return q
 
 
 def _wrap_deg(a):
