@@ -56,6 +56,7 @@ nav:
       - Linear acceleration, DBA: motion.md
       - Tuning: tuning.md
       - Robustness: robustness.md
+      - Body segments: body.md
       - Architecture: architecture.md
   - API reference:
       - coahrs: reference/coahrs.md
@@ -67,6 +68,7 @@ nav:
       - coahrs.magnetic and calibration: reference/magnetic.md
       - coahrs.motion: reference/motion.md
       - coahrs.sim: reference/sim.md
+      - coahrs.body: reference/body.md
       - coahrs.reference (NumPy twin): reference/twin.md
       - coahrs.plotting and report: reference/plotting.md
       - coahrs.tuning and batch: reference/tuning.md

@@ -242,3 +242,10 @@ def test_any_model_round_trips_through_toml(mounting, axis, name, side):
     m = BodyModel((seg("a", mounting=tuple(mounting)), seg(name, sensor=name + "!")),
                   (Joint("j", "a", name, "hinge", "axis", axes=(tuple(axis),), side=side),), name=name)
     assert model_from_toml(model_to_toml(m)) == m
+
+
+def test_a_model_error_is_an_input_error_for_the_command_line():
+    from coahrs.errors import EXIT_INPUT, classify
+
+    assert classify(ModelError("the joints form a loop", path="m.toml", line=3)) == (
+        EXIT_INPUT, "m.toml:3: the joints form a loop")

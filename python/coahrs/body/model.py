@@ -31,7 +31,6 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from ..errors import InputError
 from .conventions import SIDES, convention
 
 __all__ = ["JOINT_TYPES", "ModelError", "Segment", "Joint", "BodyModel"]
@@ -46,8 +45,11 @@ _HINT = {
 }
 
 
-class ModelError(InputError):
+class ModelError(ValueError):
     """A body model that cannot be used: ``path:line: problem`` where the file and line are known.
+
+    A ``ValueError``, so that the pipeline's :func:`coahrs.errors.classify` takes it for an input
+    error (exit status 1), as it does a :class:`coahrs.io.RecordingError`.
 
     Attributes
     ----------
