@@ -2,6 +2,7 @@
 message for a bad model (naming the file and line), and the round trip model → TOML → model."""
 
 import pickle
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,9 @@ from profiles import examples
 from coahrs.body import model_file
 from coahrs.body.model import BodyModel, Joint, ModelError, Segment
 from coahrs.body.model_file import load_model, model_from_toml, model_to_toml, save_model
+
+HAVE_TOML = any(importlib.util.find_spec(m) is not None for m in ("tomllib", "tomli"))
+requires_toml = pytest.mark.skipif(not HAVE_TOML, reason="reading TOML needs Python 3.11 (tomllib) or tomli")
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "models"
 
@@ -163,6 +167,7 @@ BAD_FILES = [
 ]
 
 
+@requires_toml
 @pytest.mark.parametrize("change, match, line", BAD_FILES)
 def test_bad_model_files_name_the_file_and_line(tmp_path, change, match, line):
     path = tmp_path / "arm.toml"
@@ -173,6 +178,7 @@ def test_bad_model_files_name_the_file_and_line(tmp_path, change, match, line):
     assert info.value.path == str(path) and info.value.line == line
 
 
+@requires_toml
 def test_a_model_file_that_is_not_text_is_named(tmp_path):
     path = tmp_path / "model.toml"
     path.write_bytes(b"name = \"\xff\xfe\"\n")
@@ -186,6 +192,7 @@ def test_without_a_toml_parser_the_message_says_what_to_do(monkeypatch):
         model_from_toml(ARM, source="m.toml")
 
 
+@requires_toml
 def test_arm_file_reads_as_written():
     m = model_from_toml(ARM)
     assert m.name == "right arm" and m.root == "thorax" and m.order() == ("thorax", "upper_arm", "forearm")
@@ -196,6 +203,7 @@ def test_arm_file_reads_as_written():
     assert m.joint("shoulder").angle_convention().angle_names == ("plane_of_elevation", "elevation", "axial_rotation")
 
 
+@requires_toml
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.name)
 def test_example_models_load_and_round_trip(path):
     m = load_model(path)
@@ -203,6 +211,7 @@ def test_example_models_load_and_round_trip(path):
     assert model_from_toml(model_to_toml(m)) == m
 
 
+@requires_toml
 def test_examples_include_a_knee_and_an_arm():
     names = {p.stem for p in EXAMPLES.glob("*.toml")}
     assert {"knee", "arm"} <= names
@@ -210,6 +219,7 @@ def test_examples_include_a_knee_and_an_arm():
     assert load_model(EXAMPLES / "arm.toml").joint("elbow").type == "2dof"
 
 
+@requires_toml
 def test_round_trip_model_to_toml_to_model(tmp_path):
     m = BodyModel(
         (seg("pelvis", mounting=(0.3, -0.1, 0.9, 0.2)), seg("thigh \"L\""), seg("shank", "imu é"), seg("foot")),
@@ -226,6 +236,7 @@ def test_round_trip_model_to_toml_to_model(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["leg.toml"]  # no temporary file left behind
 
 
+@requires_toml
 def test_check_sensors_names_the_missing_ones():
     m = model_from_toml(ARM)
     m.check_sensors(["sternum", "upper_arm_imu", "forearm_imu", "spare"])
@@ -233,6 +244,7 @@ def test_check_sensors_names_the_missing_ones():
         m.check_sensors(["sternum"])
 
 
+@requires_toml
 @given(st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4), st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3),
        st.text(min_size=1, max_size=12).filter(str.strip), st.sampled_from(["right", "left"]))
 @examples(200)

@@ -1,6 +1,7 @@
 """The chain simulator (coahrs.body.sim_chain): its truth is consistent (segments, joints, sensors,
 gyroscope, lever-arm accelerations), its sensors differ as real ones do, and a seed fixes it."""
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,10 @@ from coahrs.body.model_file import load_model
 from coahrs.body.sim_chain import MagDisturbance, simulate_chain
 from coahrs.quaternion import quat_conj, quat_from_rotvec, quat_mul, quat_rotate
 from coahrs.sim import SensorModel, gravity_vector
+
+HAVE_TOML = any(importlib.util.find_spec(m) is not None for m in ("tomllib", "tomli"))
+# The sessions are of the example model files.
+pytestmark = pytest.mark.skipif(not HAVE_TOML, reason="reading TOML needs Python 3.11 (tomllib) or tomli")
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "models"
 TILTED = np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])

@@ -88,7 +88,7 @@ def angles_from_quat(q_rel, sequence) -> np.ndarray:
     q = quat_rows("q_rel", q_rel)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     # An intrinsic sequence (a, b, c) with angles (α, β, γ) is the extrinsic sequence (c, b, a)
-    # with angles (γ, β, α); Bernardes & Viollet (2022) write the extrinsic case (their Algorithm 1).
+    # with angles (γ, β, α); Bernardes & Viollet (2022) write the extrinsic case.
     i, j, k = (_AXES.index(c) + 1 for c in reversed(seq))
     proper = i == k
     if proper:
@@ -159,7 +159,7 @@ def grood_suntay(q_rel, proximal_axis=(0.0, 0.0, 1.0), distal_axis=(0.0, 1.0, 0.
 
     ``e1`` is ``proximal_axis`` fixed in the parent (proximal) segment, ``e3`` is ``distal_axis``
     fixed in the child (distal) segment, written in the parent's axes through ``R(q_rel)``, and the
-    floating axis is ``e2 = e3 × e1 / |e3 × e1|`` (their eq. 1 with ISB axes). The three angles are
+    floating axis is ``e2 = e3 × e1 / |e3 × e1|`` (with ISB axes). The three angles are
     the rotation about ``e1`` (the floating axis measured from its zero-angle direction
     ``e2⁰ = distal × proximal``), the rotation about ``e2`` (the angle between ``e1`` and ``e3``
     taken from its zero-angle value; positive turns ``e3`` towards ``e1``), and the rotation of the
