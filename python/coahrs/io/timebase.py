@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import RecordingError
 
-__all__ = ["SpanWarning", "Alignment", "align", "interpolate"]
+__all__ = ["SpanWarning", "Alignment", "align", "interpolate", "slerp"]
 
 
 class SpanWarning(UserWarning):
@@ -67,6 +67,44 @@ def interpolate(t_at, t, values) -> np.ndarray:
     for k in range(v2.shape[1]):
         out[:, k] = np.interp(t_at, t, v2[:, k])
     return out[:, 0] if flat else out
+
+
+def slerp(t_at, t, quat) -> np.ndarray:
+    """Unit quaternions ``quat`` (``(N, 4)``, ``[w, x, y, z]``, sampled at the increasing ``t``)
+    interpolated at ``t_at`` (inside ``[t[0], t[-1]]``) by spherical linear interpolation: at
+    constant angular rate along the shorter arc between the two samples around each ``t_at``.
+
+    The result is of unit norm and keeps the sign of the earlier sample; a row with a missing
+    value (NaN) makes the interpolated rows on both sides of it missing; a quaternion at a time
+    stamp of ``t`` itself comes back as it is (normalised).
+    """
+    t_at = np.asarray(t_at, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    q = np.asarray(quat, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 4:
+        raise ValueError(f"quat must be shaped (N, 4), got shape {q.shape}")
+    if len(t) != len(q):
+        raise ValueError(f"t and quat must have the same length; got {len(t)} and {len(q)}")
+    if len(t) == 1:
+        return np.repeat(q / np.linalg.norm(q, axis=1, keepdims=True), len(t_at), axis=0)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    i = np.clip(np.searchsorted(t, t_at, side="right") - 1, 0, len(t) - 2)
+    u = ((t_at - t[i]) / (t[i + 1] - t[i]))[:, None]
+    a, b = q[i], q[i + 1]
+    dot = np.sum(a * b, axis=1, keepdims=True)
+    b = np.where(dot < 0.0, -b, b)
+    angle = np.arccos(np.clip(np.abs(dot), 0.0, 1.0))
+    s = np.sin(angle)
+    near = s < 1e-9          # (almost) the same attitude: the chord is the arc
+    s_safe = np.where(near, 1.0, s)
+    wa = np.where(near, 1.0 - u, np.sin((1.0 - u) * angle) / s_safe)
+    wb = np.where(near, u, np.sin(u * angle) / s_safe)
+    out = wa * a + wb * b
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    at_left, at_right = t_at == t[i], t_at == t[i + 1]
+    out[at_left] = q[i[at_left]]
+    out[at_right] = q[i[at_right] + 1]
+    return out
 
 
 def _span(t) -> str:
