@@ -33,7 +33,7 @@ FIVE = chain(("hinge", "axis", (tuple(TILTED),)), ("2dof", "axes", ((0, 0, 1), (
              ("ball", "shoulder", None, "left"))
 
 CASES = [
-    ("knee", "gait"), ("arm", "reach"), ("leg", "gait"), ("leg", "pendulum"), ("arm", "pendulum"),
+    ("knee", "gait"), ("arm", "reach"), ("leg", "gait"), ("leg", "pendulum"), ("arm", "pendulum"), ("leg", "varied"),
 ]
 
 
@@ -43,7 +43,7 @@ def model_of(name):
 
 @pytest.fixture(scope="module")
 def sessions():
-    cases = CASES + [("five", "pendulum"), ("five", "reach"), ("five", "gait")]
+    cases = CASES + [("five", "pendulum"), ("five", "reach"), ("five", "gait"), ("five", "varied")]
     return {(m, mv): simulate_chain(model_of(m), 12.0, 100.0, movement=mv, seed=5, sensor=None) for m, mv in cases}
 
 

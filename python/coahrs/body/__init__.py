@@ -10,7 +10,9 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
   :class:`Joint`), checked on creation (:class:`ModelError`);
 - :mod:`coahrs.body.model_file`: the model as a TOML file (``examples/models/``);
 - :mod:`coahrs.body.movements` and :mod:`coahrs.body.sim_chain`: simulated sessions of a chain
-  (gait, reaching, pendulum) with exact segment, sensor and joint truth (:func:`simulate_chain`).
+  (gait, reaching, pendulum, varied movement) with exact segment, sensor and joint truth
+  (:func:`simulate_chain`);
+- :mod:`coahrs.body.clock_offset`: the offset between two sensors' clocks from their angular rates.
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
@@ -23,6 +25,7 @@ from .model import JOINT_TYPES, BodyModel, Joint, ModelError, Segment
 from .model_file import load_model, model_from_toml, model_to_toml, save_model
 from .movements import MOVEMENTS
 from .sim_chain import ChainRecording, MagDisturbance, simulate_chain
+from .clock_offset import ClockOffset, ClockOffsetError, estimate_clock_offset
 
 __all__ = [
     "ISB",
@@ -50,4 +53,7 @@ __all__ = [
     "ChainRecording",
     "MagDisturbance",
     "simulate_chain",
+    "ClockOffset",
+    "ClockOffsetError",
+    "estimate_clock_offset",
 ]

@@ -21,6 +21,10 @@ Shapes, from textbook gait and reaching (not fitted to any data set):
   of freedom (pronation) turns by 40°; further joints (a wrist) flex by ±15°.
 - ``"pendulum"``: the root swings by 30° about a fixed pivot at 0.5–0.9 Hz (and 8° sideways); each
   joint's first degree of freedom by 25°, the others by 8°, at frequencies of 0.4–1.5 Hz.
+- ``"varied"``: free movement that does not repeat itself (what functional calibration and clock
+  synchronisation from the angular rates need): every angle of the root (by 20°, 12°, 12°) and of
+  every joint (25° the first degree of freedom, 10° the others) is a sum of three sines of
+  unrelated frequencies in 0.15–1.2 Hz, about a fixed pivot.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ import numpy as np
 
 __all__ = ["MOVEMENTS", "Profile", "Movement", "movement"]
 
-MOVEMENTS = ("gait", "reach", "pendulum")
+MOVEMENTS = ("gait", "reach", "pendulum", "varied")
 
 
 @dataclass(frozen=True)
@@ -143,7 +147,18 @@ def _pendulum(model, rng, depth):
     return Movement(root, (0.0, 0.0, 2.0), 0.0, 0.0, 1.0, joints)
 
 
-_KINDS = {"gait": _gait, "reach": _reach, "pendulum": _pendulum}
+def _varied_angle(rng, amp_deg):
+    return Profile(0.0, tuple((amp_deg * rng.uniform(0.5, 1.0), rng.uniform(0.15, 1.2), rng.uniform(0, 2 * np.pi))
+                              for _ in range(3)))
+
+
+def _varied(model, rng, depth):
+    root = (_varied_angle(rng, 40.0), _varied_angle(rng, 25.0), _varied_angle(rng, 25.0))
+    joints = {j.name: tuple(_varied_angle(rng, 15.0 if k == 0 else 6.0) for k in range(j.dof)) for j in model.joints}
+    return Movement(root, (0.0, 0.0, 1.5), 0.0, 0.0, 1.0, joints)
+
+
+_KINDS = {"gait": _gait, "reach": _reach, "pendulum": _pendulum, "varied": _varied}
 
 
 def movement(kind, model, rng) -> Movement:

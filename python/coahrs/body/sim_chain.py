@@ -199,7 +199,7 @@ def simulate_chain(model: BodyModel, duration_s=60.0, rate_hz=100.0, *, movement
         The chain: segments, their sensors, the joints with their types and conventions.
     duration_s, rate_hz : float
         Length (s) and sampling rate (Hz).
-    movement : {"gait", "reach", "pendulum"}
+    movement : {"gait", "reach", "pendulum", "varied"}
         See :mod:`coahrs.body.movements`.
     frame : {"ENU", "NED"}
         Earth frame of every attitude, position and acceleration.
