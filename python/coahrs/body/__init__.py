@@ -12,7 +12,10 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
 - :mod:`coahrs.body.movements` and :mod:`coahrs.body.sim_chain`: simulated sessions of a chain
   (gait, reaching, pendulum, varied movement) with exact segment, sensor and joint truth
   (:func:`simulate_chain`);
-- :mod:`coahrs.body.clock_offset`: the offset between two sensors' clocks from their angular rates.
+- :mod:`coahrs.body.session`: several sensors' recordings on one time base (:class:`Session`,
+  :func:`read_sensors`, :func:`session_from_recordings`), with the clock offsets between sensors
+  from their angular rates (:mod:`coahrs.body.clock_offset`); :mod:`coahrs.body.session_observer`:
+  the session streamed one time step at a time (:class:`SessionObserver`).
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
@@ -26,6 +29,8 @@ from .model_file import load_model, model_from_toml, model_to_toml, save_model
 from .movements import MOVEMENTS
 from .sim_chain import ChainRecording, MagDisturbance, simulate_chain
 from .clock_offset import ClockOffset, ClockOffsetError, estimate_clock_offset
+from .session import Session, SessionError, read_sensors, session_from_recordings, sensor_prefixes
+from .session_observer import SessionObserver
 
 __all__ = [
     "ISB",
@@ -56,4 +61,10 @@ __all__ = [
     "ClockOffset",
     "ClockOffsetError",
     "estimate_clock_offset",
+    "Session",
+    "SessionError",
+    "read_sensors",
+    "session_from_recordings",
+    "sensor_prefixes",
+    "SessionObserver",
 ]

@@ -1,0 +1,252 @@
+"""coahrs.body sessions: several sensors on one time base (files, prefixed columns, clocks, gaps),
+and streamed one time step at a time (SessionObserver) equal to batch bit for bit."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import coahrs
+from coahrs.body import (Session, SessionError, SessionObserver, load_model, read_sensors, sensor_prefixes,
+                         session_from_recordings, simulate_chain)
+from coahrs.io import Recording, RecordingError
+from coahrs.quaternion import quat_angle, quat_conj, quat_mul
+
+MODELS = Path(__file__).resolve().parents[1] / "examples" / "models"
+
+
+@pytest.fixture(scope="module")
+def knee():
+    return simulate_chain(load_model(MODELS / "knee.toml"), 60.0, 100.0, movement="varied", seed=2)
+
+
+def _recording(chain, sensor, sel=slice(None), step=1, clock_s=0.0, stamps=True, mag=True):
+    m = chain.sensors[sensor]
+    idx = np.arange(len(chain))[sel][::step]
+    return Recording(gyr=m.gyr[idx], acc=m.acc[idx], mag=m.mag[idx] if mag else None, rate_hz=chain.rate_hz / step,
+                     reference=m.quat[idx], reference_frame=chain.frame, name=sensor,
+                     t_s=chain.t_s[idx] + clock_s if stamps else None)
+
+
+def test_shared_clock_different_rates_put_on_the_fastest_sensors_stamps(knee):
+    thigh = _recording(knee, "thigh_imu", slice(100, 5000))
+    shank = _recording(knee, "shank_imu", slice(0, 5900), step=2)          # 50 Hz, a longer stretch
+    s = session_from_recordings({"shank": shank, "thigh": thigh})
+    assert s.reference_sensor == "thigh" and s.rate_hz == 100.0
+    assert s.sensors == ("shank", "thigh") and len(s) == 4900
+    np.testing.assert_array_equal(s.t_s, knee.t_s[100:5000])
+    np.testing.assert_array_equal(s.recordings["thigh"].gyr, knee.sensors["thigh_imu"].gyr[100:5000])
+    # the 50 Hz sensor: its own samples where the stamps meet, the mean of its two neighbours between
+    sh = s.recordings["shank"]
+    g = knee.sensors["shank_imu"].gyr
+    np.testing.assert_array_equal(sh.gyr[::2], g[100:5000:2])
+    np.testing.assert_allclose(sh.gyr[1:-1:2], 0.5 * (g[100:4998:2] + g[102:5000:2]), rtol=0, atol=1e-12)
+    # its reference attitude by slerp: within the noise-free truth to a fraction of the step's rotation
+    err = np.rad2deg(quat_angle(quat_mul(quat_conj(knee.sensors["shank_imu"].quat[100:5000]), sh.reference)))
+    assert err[::2].max() < 1e-6 and err.max() < 0.5
+    assert s.clock_offsets_s == {"shank": 0.0, "thigh": 0.0} and s.clock_estimates == {}
+    assert s.inputs("thigh")[0] is s.recordings["thigh"].gyr
+    with pytest.raises(ValueError, match="no sensor 'hip' in the session"):
+        s.inputs("hip")
+
+
+@pytest.mark.parametrize("offset_s", [-2.0, -0.613, 1.25, 2.0])
+def test_separate_clocks_estimated_from_the_rates(knee, offset_s):
+    thigh = _recording(knee, "thigh_imu")
+    shank = _recording(knee, "shank_imu", slice(300, 5500), clock_s=offset_s)
+    s = session_from_recordings({"thigh": thigh, "shank": shank}, clock="estimate")
+    assert abs(s.clock_offsets_s["shank"] - offset_s) < 0.01
+    assert s.clock_offsets_s["thigh"] == 0.0
+    assert s.clock_estimates["shank"].correlation > 0.8
+    assert s.t_s[0] == pytest.approx(3.0, abs=0.011) and s.t_s[-1] == pytest.approx(54.99, abs=0.011)
+    # on one clock again: the shank's reference attitude matches the truth at the session's stamps
+    i = np.round(s.t_s * 100).astype(int)
+    err = np.rad2deg(quat_angle(quat_mul(quat_conj(knee.sensors["shank_imu"].quat[i]), s.recordings["shank"].reference)))
+    assert np.median(err) < 1.0
+    # given offsets instead
+    given = session_from_recordings({"thigh": thigh, "shank": shank}, clock={"shank": offset_s})
+    i = np.round(given.t_s * 100).astype(int)
+    np.testing.assert_allclose(given.recordings["shank"].gyr, knee.sensors["shank_imu"].gyr[i], atol=1e-9)
+
+
+def test_relative_orientation_and_estimate_of_a_session(knee):
+    s = session_from_recordings({"thigh": _recording(knee, "thigh_imu"), "shank": _recording(knee, "shank_imu")})
+    q = s.relative_orientation("thigh", "shank", frame="ENU")
+    np.testing.assert_array_equal(q, coahrs.relative_orientation(s.inputs("thigh"), s.inputs("shank"),
+                                                                 timestamps_s=s.t_s, frame="ENU"))
+    est = s.estimate(frame="ENU")
+    np.testing.assert_array_equal(q, quat_mul(quat_conj(est["thigh"]), est["shank"]))
+
+
+def test_recordings_that_do_not_overlap(knee):
+    a = _recording(knee, "thigh_imu", slice(0, 2000))
+    b = _recording(knee, "shank_imu", slice(3000, 5000))
+    with pytest.raises(SessionError, match=r"do not overlap in time \(a: 0\.000 s to 19\.990 s; b: 30\.000 s to "
+                                           r"49\.990 s.*clock='estimate'"):
+        session_from_recordings({"a": a, "b": b})
+
+
+def test_without_time_stamps(knee):
+    a = _recording(knee, "thigh_imu", slice(0, 3000), stamps=False)
+    b = _recording(knee, "shank_imu", slice(0, 3000), stamps=False)
+    s = session_from_recordings({"a": a, "b": b})
+    np.testing.assert_allclose(s.t_s, np.arange(3000) / 100.0)
+    short = _recording(knee, "shank_imu", slice(0, 2990), stamps=False)
+    with pytest.raises(SessionError, match=r"a has 3000 samples and b 2990, and neither has time stamps"):
+        session_from_recordings({"a": a, "b": short})
+    slow = _recording(knee, "shank_imu", slice(0, 6000), step=2, stamps=False)
+    with pytest.raises(SessionError, match=r"a is sampled at 100 Hz and b at 50 Hz, and neither has time stamps"):
+        session_from_recordings({"a": a, "b": slow})
+    # with clocks matched by the rates, lengths may differ
+    later = _recording(knee, "shank_imu", slice(500, 2900), stamps=False)
+    s = session_from_recordings({"a": a, "b": later}, clock="estimate")
+    assert abs(s.clock_offsets_s["b"] + 5.0) < 0.01
+    with pytest.raises(SessionError, match="a has time stamps and b none"):
+        session_from_recordings({"a": _recording(knee, "thigh_imu"), "b": later})
+
+
+def test_a_sensor_missing_for_a_stretch(knee):
+    a = _recording(knee, "thigh_imu")
+    b = _recording(knee, "shank_imu")
+    b.gyr = b.gyr.copy()
+    b.gyr[1200:1350] = np.nan
+    with pytest.raises(SessionError, match=r"b is missing from 12\.000 s to 13\.490 s \(rows 1200\.\.1349 of the "
+                                           r"session\).*missing='keep'"):
+        session_from_recordings({"a": a, "b": b})
+    s = session_from_recordings({"a": a, "b": b}, missing="keep")
+    assert s.missing() == [("b", 1200, 1350)]
+    # a gap in a sensor's stamps is not bridged by interpolation
+    keep = np.r_[0:2000, 2100:len(knee)]
+    c = Recording(gyr=knee.sensors["shank_imu"].gyr[keep], acc=knee.sensors["shank_imu"].acc[keep], mag=None,
+                  rate_hz=100.0, t_s=knee.t_s[keep])
+    with pytest.raises(SessionError, match=r"c is missing from 20\.000 s to 20\.990 s \(rows 2000\.\.2099"):
+        session_from_recordings({"a": a, "c": c})
+    s = session_from_recordings({"a": a, "c": c}, missing="keep")
+    assert s.missing() == [("c", 2000, 2100)]
+    np.testing.assert_array_equal(s.recordings["c"].gyr[[1999, 2100]], knee.sensors["shank_imu"].gyr[[1999, 2100]])
+
+
+def test_bad_arguments(knee):
+    a = _recording(knee, "thigh_imu")
+    with pytest.raises(ValueError, match="non-empty dict"):
+        session_from_recordings([a])
+    with pytest.raises(ValueError, match=r"recordings\['a'\] must be a coahrs.io.Recording"):
+        session_from_recordings({"a": (a.gyr, a.acc)})
+    with pytest.raises(ValueError, match="reference must name a sensor"):
+        session_from_recordings({"a": a}, reference="b")
+    with pytest.raises(ValueError, match="clock must be 'shared', 'estimate'"):
+        session_from_recordings({"a": a}, clock="ntp")
+    with pytest.raises(ValueError, match="clock names 'z'"):
+        session_from_recordings({"a": a}, clock={"z": 1.0})
+    with pytest.raises(ValueError, match="missing must be"):
+        session_from_recordings({"a": a}, missing="drop")
+    n = len(knee)
+    still = Recording(gyr=np.zeros((n, 3)), acc=np.tile([0, 0, 9.81], (n, 1)), mag=None, rate_hz=100.0,
+                      t_s=knee.t_s)
+    with pytest.raises(SessionError, match="clock='estimate': b hardly turns"):
+        session_from_recordings({"a": a, "b": still}, clock="estimate")
+
+
+def _write_csv(path, header, columns):
+    with open(path, "w") as fh:
+        fh.write(",".join(header) + "\n")
+        for row in np.column_stack(columns):
+            fh.write(",".join(f"{v:.9g}" for v in row) + "\n")
+
+
+def test_read_one_file_per_sensor_and_one_file_of_prefixed_columns(tmp_path, knee):
+    n = 1500
+    t = knee.t_s[:n]
+    g1, a1 = knee.sensors["thigh_imu"].gyr[:n], knee.sensors["thigh_imu"].acc[:n]
+    g2, a2 = knee.sensors["shank_imu"].gyr[:n], knee.sensors["shank_imu"].acc[:n]
+    axes = ["x", "y", "z"]
+    # one file per sensor, the generic CSV layout (time in s, gyr rad/s, acc m/s²)
+    for name, g, a, shift in (("thigh", g1, a1, 0.0), ("shank", g2, a2, 0.005)):
+        _write_csv(tmp_path / f"{name}.csv", ["time"] + [f"gyr_{k}" for k in axes] + [f"acc_{k}" for k in axes],
+                   [t + shift, g, a])
+    s = read_sensors({"thigh": tmp_path / "thigh.csv", "shank": tmp_path / "shank.csv"})
+    assert isinstance(s, Session) and len(s) == n - 1
+    np.testing.assert_allclose(s.recordings["thigh"].gyr, g1[1:], atol=1e-8)
+    np.testing.assert_allclose(s.recordings["shank"].gyr, 0.5 * (g2[:-1] + g2[1:]), atol=1e-8)
+    # one file, a prefix per sensor, the shank's gyroscope in deg/s by the unit in its names
+    header = (["time"] + [f"thigh_gyr_{k}" for k in axes] + [f"thigh_acc_{k}" for k in axes]
+              + [f"shank_gyr_{k}_deg_s" for k in axes] + [f"shank_acc_{k}" for k in axes] + ["temperature"])
+    _write_csv(tmp_path / "both.csv", header, [t, g1, a1, np.rad2deg(g2), a2, np.full(n, 21.5)])
+    assert set(sensor_prefixes(tmp_path / "both.csv")) == {"thigh", "shank"}
+    s = read_sensors(tmp_path / "both.csv")
+    assert s.sensors == ("thigh", "shank") and len(s) == n
+    np.testing.assert_allclose(s.recordings["shank"].gyr, g2, atol=1e-7)
+    np.testing.assert_allclose(s.recordings["thigh"].acc, a1, atol=1e-6)
+    assert read_sensors(tmp_path / "both.csv", sensors=["shank"]).sensors == ("shank",)
+    with pytest.raises(RecordingError, match="no columns of sensor 'hip'"):
+        read_sensors(tmp_path / "both.csv", sensors=["hip"])
+    with pytest.raises(RecordingError, match="no columns with a sensor prefix"):
+        read_sensors(tmp_path / "thigh.csv")
+    with pytest.raises(ValueError, match="gyr_unit is taken from the prefixed column names"):
+        read_sensors(tmp_path / "both.csv", gyr_unit="deg/s")
+
+
+def _samples(session, i):
+    return {n: tuple(None if v is None else v[i] for v in session.inputs(n)) for n in session.sensors}
+
+
+def test_streaming_equals_batch_and_resumes_bit_for_bit(knee):
+    n = 1500
+    s = session_from_recordings({"thigh": _recording(knee, "thigh_imu", slice(0, n)),
+                                 "shank": _recording(knee, "shank_imu", slice(0, n))})
+    batch = s.estimate(frame="ENU")
+    rel = s.relative_orientation("thigh", "shank", frame="ENU")
+    dt = coahrs.observer.time_steps(s.t_s)
+    obs = SessionObserver(s.sensors, frame="ENU")
+    got = {k: np.empty((n, 4)) for k in s.sensors}
+    got_rel = np.empty((n, 4))
+    saved = None
+    for i in range(n):
+        q = obs.update(_samples(s, i), dt_s=dt[i])
+        for k in s.sensors:
+            got[k][i] = q[k]
+        got_rel[i] = obs.relative("thigh", "shank")
+        if i == 700:
+            saved = obs.state
+    for k in s.sensors:
+        np.testing.assert_array_equal(got[k], batch[k])
+    np.testing.assert_array_equal(got_rel, rel)
+    # a fresh observer from the saved state resumes exactly
+    again = SessionObserver(s.sensors, frame="ENU")
+    again.state = saved
+    for i in range(701, n):
+        q = again.update(_samples(s, i), dt_s=dt[i])
+    np.testing.assert_array_equal(q["shank"], batch["shank"][-1])
+    np.testing.assert_array_equal(again.relative("thigh", "shank"), rel[-1])
+    # and in blocks
+    blocks = SessionObserver(s.sensors, frame="ENU")
+    first = blocks.process({k: tuple(None if v is None else v[:600] for v in s.inputs(k)) for k in s.sensors},
+                           dt_s=dt[:600])
+    rest = blocks.process({k: tuple(None if v is None else v[600:] for v in s.inputs(k)) for k in s.sensors},
+                          dt_s=dt[600:])
+    np.testing.assert_array_equal(np.vstack([first["thigh"], rest["thigh"]]), batch["thigh"])
+
+
+def test_streaming_bad_input():
+    with pytest.raises(ValueError, match="sensors must be a list"):
+        SessionObserver("thigh")
+    with pytest.raises(ValueError, match="distinct"):
+        SessionObserver(["a", "a"])
+    obs = SessionObserver(["a", "b"], rate_hz=100.0)
+    one = (np.zeros(3), np.array([0, 0, 9.81]), None)
+    with pytest.raises(ValueError, match="samples lacks 'b'"):
+        obs.update({"a": one})
+    with pytest.raises(ValueError, match="samples names 'c'"):
+        obs.update({"a": one, "b": one, "c": one})
+    with pytest.raises(ValueError, match=r"samples\['b'\] must be"):
+        obs.update({"a": one, "b": np.zeros(3)})
+    with pytest.raises(ValueError, match="one saved state per sensor"):
+        obs.state = {"a": obs.state["a"]}
+    with pytest.raises(ValueError, match="no sensor 'c'"):
+        obs.relative("a", "c")
+    with pytest.raises(ValueError, match="offline"):
+        SessionObserver(["a"], variant="offline")
+    # a sensor without a sample this step (NaN) is skipped by its observer, the others go on
+    obs.update({"a": one, "b": one})
+    q = obs.update({"a": one, "b": (np.full(3, np.nan), np.full(3, np.nan), None)})
+    assert np.all(np.isfinite(q["a"])) and np.all(np.isfinite(q["b"]))
