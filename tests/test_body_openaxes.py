@@ -1,0 +1,48 @@
+"""OpenAXES robot recordings (../shared/data/openaxes, not shipped with a clone) as sessions of two
+sensors: the broken time syncs found, the relative orientation's hinge angle near the encoders'."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("openaxes_data", ROOT / "bench" / "openaxes_data.py")
+oa = importlib.util.module_from_spec(_spec)
+sys.modules["openaxes_data"] = oa
+_spec.loader.exec_module(oa)
+
+FOLDER = oa.data_dir()
+pytestmark = pytest.mark.skipif(FOLDER is None, reason=f"OpenAXES recordings not found in {oa.DEFAULT} "
+                                                        f"(not shipped with a clone; see bench/openaxes_data.py)")
+
+
+def test_each_scenario_is_a_session_of_two_sensors_and_the_broken_syncs_are_found():
+    broken = {}
+    for sc in oa.scenarios(FOLDER):
+        s = oa.read_session(FOLDER, sc)
+        assert s.sensors == (oa.PARENT, oa.CHILD) and s.rate_hz == oa.RATE_HZ
+        np.testing.assert_allclose(np.diff(s.t_s), 1.0 / oa.RATE_HZ)
+        assert s.recordings[oa.PARENT].mag is None
+        checks = oa.check_sync(s, FOLDER, sc)
+        if not all(c.ok for c in checks):
+            broken[sc] = [c.sensor for c in checks if not c.ok]
+    # the README: "in circle-200 and triangle-100 the time synchronisation of IMU and robot data failed"
+    assert broken == {"circle-200": ["radius"], "triangle-100": ["radius", "carpus"]}
+
+
+def test_hinge_angle_of_a_synchronised_scenario():
+    sc = "circle-250"
+    s = oa.read_session(FOLDER, sc)
+    q = s.relative_orientation(oa.PARENT, oa.CHILD, joint=None)
+    truth = oa.truth_rel(FOLDER, sc, len(s))
+    hinge, rotation = oa.hinge_angle_errors(q, truth, s.recordings[oa.PARENT].gyr, s.recordings[oa.CHILD].gyr)
+    assert hinge < 1.5 and rotation < 1.5          # 0.74° and 0.92° at the time of writing
+    # against the clock of a broken scenario the same estimate is far off
+    bad = oa.read_session(FOLDER, "circle-200")
+    q = bad.relative_orientation(oa.PARENT, oa.CHILD, joint=None)
+    _, rotation = oa.hinge_angle_errors(q, oa.truth_rel(FOLDER, "circle-200", len(bad)),
+                                        bad.recordings[oa.PARENT].gyr, bad.recordings[oa.CHILD].gyr)
+    assert rotation > 10.0
