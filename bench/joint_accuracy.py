@@ -53,11 +53,14 @@ def openaxes(folder) -> None:
         "coahrs 6D": lambda s: s.relative_orientation(oa.PARENT, oa.CHILD, joint=None, variant="extended"),
         "coahrs offline 6D": lambda s: s.relative_orientation(oa.PARENT, oa.CHILD, joint=None, variant="offline"),
     }
+    def each_alone(f):
+        def relative(s):
+            p, c = s.recordings[oa.PARENT], s.recordings[oa.CHILD]
+            return quat_mul(quat_conj(f(p.gyr, p.acc, s.rate_hz)), f(c.gyr, c.acc, s.rate_hz))
+        return relative
+
     for name, f in _vqf_methods().items():
-        methods[name] = (lambda f: lambda s: quat_mul(quat_conj(f(s.recordings[oa.PARENT].gyr, s.recordings[oa.PARENT].acc,
-                                                                 s.rate_hz)),
-                                                      f(s.recordings[oa.CHILD].gyr, s.recordings[oa.CHILD].acc,
-                                                        s.rate_hz)))(f)
+        methods[name] = each_alone(f)
     if len(methods) == 2:
         print("(vqf not installed: pip install vqf for its baselines)")
     print(f"OpenAXES ({folder}): mean absolute error after {oa.SKIP_S:g} s, deg: hinge angle (functional axis) / "
@@ -98,7 +101,8 @@ def clock_offsets() -> None:
         inside = (t >= 3.0) & (t < 57.0)
         errs = []
         for d in (-2.0, -0.737, 0.0, 1.25, 2.0):
-            est = estimate_clock_offset(t, rec.sensors["thigh_imu"].gyr, t[inside] + d, rec.sensors["shank_imu"].gyr[inside])
+            est = estimate_clock_offset(t, rec.sensors["thigh_imu"].gyr,
+                                        t[inside] + d, rec.sensors["shank_imu"].gyr[inside])
             errs.append((est.offset_s - d) * rec.rate_hz)
         print(f"  seed {seed}: " + " ".join(f"{e:+.2f}" for e in errs))
 

@@ -61,7 +61,8 @@ def test_separate_clocks_estimated_from_the_rates(knee, offset_s):
     assert s.t_s[0] == pytest.approx(3.0, abs=0.011) and s.t_s[-1] == pytest.approx(54.99, abs=0.011)
     # on one clock again: the shank's reference attitude matches the truth at the session's stamps
     i = np.round(s.t_s * 100).astype(int)
-    err = np.rad2deg(quat_angle(quat_mul(quat_conj(knee.sensors["shank_imu"].quat[i]), s.recordings["shank"].reference)))
+    truth = knee.sensors["shank_imu"].quat[i]
+    err = np.rad2deg(quat_angle(quat_mul(quat_conj(truth), s.recordings["shank"].reference)))
     assert np.median(err) < 1.0
     # given offsets instead
     given = session_from_recordings({"thigh": thigh, "shank": shank}, clock={"shank": offset_s})

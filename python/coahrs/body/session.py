@@ -289,7 +289,8 @@ def session_from_recordings(recordings, *, reference: Optional[str] = None, cloc
     if reference is None:
         reference = max(recs, key=lambda n: recs[n].rate_hz)
     elif reference not in recs:
-        raise ValueError(f"reference must name a sensor of the session ({', '.join(recs)}), got reference={reference!r}")
+        raise ValueError(f"reference must name a sensor of the session ({', '.join(recs)}), "
+                         f"got reference={reference!r}")
     times = _own_times(recs, clock if isinstance(clock, str) else "given")
     offsets, estimates = _offsets(recs, times, reference, clock, max_offset_s)
     times = {n: t - offsets[n] for n, t in times.items()}
