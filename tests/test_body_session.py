@@ -251,3 +251,26 @@ def test_streaming_bad_input():
     obs.update({"a": one, "b": one})
     q = obs.update({"a": one, "b": (np.full(3, np.nan), np.full(3, np.nan), None)})
     assert np.all(np.isfinite(q["a"])) and np.all(np.isfinite(q["b"]))
+
+
+def test_prefixed_columns_with_a_time_column_per_sensor(tmp_path, knee):
+    """Two loggers merged into one file, each with its own clock column (in ms, by its name), and a
+    device name with underscores as prefix: the longest prefix that leaves a known name wins."""
+    n = 1200
+    t = knee.t_s[:n]
+    g1, a1 = knee.sensors["thigh_imu"].gyr[:n], knee.sensors["thigh_imu"].acc[:n]
+    g2, a2 = knee.sensors["shank_imu"].gyr[:n], knee.sensors["shank_imu"].acc[:n]
+    axes = ["x", "y", "z"]
+    header = (["unit_A_time_ms"] + [f"unit_A_gyr_{k}" for k in axes] + [f"unit_A_acc_{k}" for k in axes]
+              + ["unit_B_time_ms"] + [f"unit_B_gyr_{k}" for k in axes] + [f"unit_B_acc_{k}" for k in axes])
+    _write_csv(tmp_path / "merged.csv", header, [1000 * t, g1, a1, 1000 * (t + 0.75), g2, a2])
+    found = sensor_prefixes(tmp_path / "merged.csv")
+    assert set(found) == {"unit_A", "unit_B"} and found["unit_B"]["time"] == "unit_B_time_ms"
+    s = read_sensors(tmp_path / "merged.csv", clock="estimate")
+    assert abs(s.clock_offsets_s["unit_B"] - 0.75) < 0.01
+    assert s.reference_sensor == "unit_A" and s.t_s[0] in (t[0], t[1])    # unit_A's clock, in seconds
+    np.testing.assert_allclose(np.diff(s.t_s), 0.01, atol=1e-9)
+    _write_csv(tmp_path / "twice.csv", ["time", "a_gyr_x", "a_Gyr_X", "a_gyr_y", "a_gyr_z", "a_acc_x", "a_acc_y",
+                                        "a_acc_z"], [t, g1[:, 0], g1, a1])
+    with pytest.raises(RecordingError, match=r"columns 'a_gyr_x' and 'a_Gyr_X' are both gyr_x of sensor 'a'"):
+        read_sensors(tmp_path / "twice.csv")

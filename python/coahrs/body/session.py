@@ -329,20 +329,32 @@ def sensor_prefixes(path) -> Dict[str, Dict[str, str]]:
     """The sensors of a text file whose columns carry a prefix per sensor: prefix → {role: column}.
 
     A column ``<prefix>_<name>`` (or ``<prefix> <name>``) belongs to sensor ``<prefix>`` where
-    ``<name>`` is a gyroscope, accelerometer or magnetometer column name the readers know
-    (``gyr_x``, ``Gyr_X``, ``acc_x_g``, ...); a sensor needs its three gyroscope and three
-    accelerometer axes."""
+    ``<name>`` is a gyroscope, accelerometer, magnetometer or time column name the readers know
+    (``gyr_x``, ``Gyr_X``, ``acc_x_g``, ``time_ms``, ...), the longest such prefix where there are
+    several; a sensor needs its three gyroscope and three accelerometer axes. A sensor's own time
+    column (``thigh_time``) is its time; else the file's time column is every sensor's.
+
+    Raises
+    ------
+    RecordingError
+        Where two columns of one prefix play one role (``thigh_gyr_x`` and ``thigh_Gyr_X``)."""
     sniff = sniff_text(path, text_encoding(path))
     names = [f.strip() for f in split_fields(sniff.header, sniff.sep)] if not sniff.headerless else []
     found: Dict[str, Dict[str, str]] = {}
     for name in names:
-        for k, ch in enumerate(name):
-            if ch not in "_ " or k == 0:
+        for k in range(len(name) - 1, 0, -1):           # the longest prefix first
+            if name[k] not in "_ ":
                 continue
             hit = role_and_unit(name[k + 1:])
-            if hit is not None and hit[0].split("_")[0] in _SENSORS:
-                found.setdefault(name[:k], {})[hit[0]] = name
-                break
+            if hit is None or hit[0].split("_")[0] not in _SENSORS + ("time",):
+                continue
+            roles = found.setdefault(name[:k], {})
+            if hit[0] in roles:
+                raise RecordingError(path, f"columns {roles[hit[0]]!r} and {name!r} are both {hit[0]} of sensor "
+                                           f"{name[:k]!r}; read it with coahrs.io.read_recording(..., columns=...) "
+                                           f"and use session_from_recordings")
+            roles[hit[0]] = name
+            break
     need = [f"{s}_{a}" for s in ("gyr", "acc") for a in "xyz"]
     return {p: roles for p, roles in found.items() if all(r in roles for r in need)}
 
@@ -369,6 +381,10 @@ def _prefixed(path, sensors, read_options) -> Dict[str, Recording]:
             units = {role_and_unit(roles[f"{group}_{a}"][len(s) + 1:])[1] for a in "xyz"}
             if len(units) == 1 and None not in units:
                 opts[f"{group}_unit"] = units.pop()
+        if "time" in roles:
+            unit = role_and_unit(roles["time"][len(s) + 1:])[1]
+            if unit is not None:
+                opts["time_unit"] = unit        # the name says it, as for any time column
         out[s] = read_recording(path, columns=dict(roles), **opts)
     return out
 
