@@ -274,3 +274,14 @@ def test_prefixed_columns_with_a_time_column_per_sensor(tmp_path, knee):
                                         "a_acc_z"], [t, g1[:, 0], g1, a1])
     with pytest.raises(RecordingError, match=r"columns 'a_gyr_x' and 'a_Gyr_X' are both gyr_x of sensor 'a'"):
         read_sensors(tmp_path / "twice.csv")
+
+
+def test_three_sensors_each_on_its_own_clock():
+    leg = simulate_chain(load_model(MODELS / "leg.toml"), 60.0, 100.0, movement="varied", seed=2)
+    clocks = {"thigh_imu": 0.0, "shank_imu": -1.4, "foot_imu": 0.9}
+    recs = {n: _recording(leg, n, slice(100 * k, 5600 - 100 * k), clock_s=c)
+            for k, (n, c) in enumerate(clocks.items())}
+    s = session_from_recordings(recs, clock="estimate", reference="thigh_imu")
+    for n, c in clocks.items():
+        assert abs(s.clock_offsets_s[n] - c) < 0.01, n
+    assert s.t_s[0] == pytest.approx(2.0, abs=0.011) and len(s.missing()) == 0
