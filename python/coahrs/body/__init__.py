@@ -10,7 +10,12 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
   :class:`Joint`), checked on creation (:class:`ModelError`);
 - :mod:`coahrs.body.model_file`: the model as a TOML file (``examples/models/``);
 - :mod:`coahrs.body.movements` and :mod:`coahrs.body.sim_chain`: simulated sessions of a chain
-  (gait, reaching, pendulum) with exact segment, sensor and joint truth (:func:`simulate_chain`).
+  (gait, reaching, pendulum, varied movement) with exact segment, sensor and joint truth
+  (:func:`simulate_chain`);
+- :mod:`coahrs.body.session`: several sensors' recordings on one time base (:class:`Session`,
+  :func:`read_sensors`, :func:`session_from_recordings`), with the clock offsets between sensors
+  from their angular rates (:mod:`coahrs.body.clock_offset`); :mod:`coahrs.body.session_observer`:
+  the session streamed one time step at a time (:class:`SessionObserver`).
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
@@ -23,6 +28,9 @@ from .model import JOINT_TYPES, BodyModel, Joint, ModelError, Segment
 from .model_file import load_model, model_from_toml, model_to_toml, save_model
 from .movements import MOVEMENTS
 from .sim_chain import ChainRecording, MagDisturbance, simulate_chain
+from .clock_offset import ClockOffset, ClockOffsetError, estimate_clock_offset
+from .session import Session, SessionError, read_sensors, session_from_recordings, sensor_prefixes
+from .session_observer import SessionObserver
 
 __all__ = [
     "ISB",
@@ -50,4 +58,13 @@ __all__ = [
     "ChainRecording",
     "MagDisturbance",
     "simulate_chain",
+    "ClockOffset",
+    "ClockOffsetError",
+    "estimate_clock_offset",
+    "Session",
+    "SessionError",
+    "read_sensors",
+    "session_from_recordings",
+    "sensor_prefixes",
+    "SessionObserver",
 ]
