@@ -10,19 +10,28 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
   :class:`Joint`), checked on creation (:class:`ModelError`);
 - :mod:`coahrs.body.model_file`: the model as a TOML file (``examples/models/``);
 - :mod:`coahrs.body.movements` and :mod:`coahrs.body.sim_chain`: simulated sessions of a chain
-  (gait, reaching, pendulum) with exact segment, sensor and joint truth (:func:`simulate_chain`).
+  (gait, reaching, pendulum) with exact segment, sensor and joint truth (:func:`simulate_chain`);
+- :mod:`coahrs.body.alignment`: sensor-to-segment alignment as one type (:class:`SegmentAlignment`),
+  given by the user or by the model (:func:`alignment_given`, :func:`model_alignments`);
+- :mod:`coahrs.body.static_pose`: alignment from a static pose (:func:`static_pose_alignment`,
+  :func:`vertical_alignment`, :func:`find_still`, :func:`pose_orientation`);
+- :mod:`coahrs.body.joint_axes`: functional calibration of a hinge from the gyroscopes
+  (:func:`hinge_axes_seel2012`).
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
 Y superior, Z to the right.
 """
 
+from .alignment import CalibrationError, SegmentAlignment, alignment_given, model_alignments
 from .conventions import ISB, SIDES, Convention, convention, convention_names, joint_angles
 from .euler import SEQUENCES, angles_from_quat, grood_suntay, quat_from_angles, quat_from_grood_suntay, twist_angle
 from .model import JOINT_TYPES, BodyModel, Joint, ModelError, Segment
 from .model_file import load_model, model_from_toml, model_to_toml, save_model
 from .movements import MOVEMENTS
 from .sim_chain import ChainRecording, MagDisturbance, simulate_chain
+from .joint_axes import HingeAxes, hinge_axes_seel2012
+from .static_pose import POSES, find_still, pose_orientation, static_pose_alignment, vertical_alignment
 
 __all__ = [
     "ISB",
@@ -50,4 +59,15 @@ __all__ = [
     "ChainRecording",
     "MagDisturbance",
     "simulate_chain",
+    "CalibrationError",
+    "SegmentAlignment",
+    "alignment_given",
+    "model_alignments",
+    "POSES",
+    "find_still",
+    "pose_orientation",
+    "static_pose_alignment",
+    "vertical_alignment",
+    "HingeAxes",
+    "hinge_axes_seel2012",
 ]
