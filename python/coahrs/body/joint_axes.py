@@ -58,7 +58,7 @@ from typing import Mapping, Tuple
 import numpy as np
 
 from .alignment import CalibrationError, as_rate, as_rows3, as_unit3, axis_alignment
-from .least_squares import levenberg_marquardt, move_unit, tangent_basis
+from .least_squares import axes_uncertainty, levenberg_marquardt, move_unit, tangent_basis, uncertainty_problems
 
 __all__ = ["HingeAxes", "hinge_axes_seel2012"]
 
@@ -217,15 +217,7 @@ def hinge_axes_seel2012(gyr_parent, gyr_child, *, rate_hz, parent_hint=None, chi
                 best = cand
     (j1, j2), _, weights, e, jac = _solve(w1, w2, best[0], robust=robust, iterations=iterations)
 
-    info = jac.T @ (weights[:, None] * jac)
-    sigma2 = float(np.sum(weights * e * e) / max(n - 4, 1))
-    lam_min = float(max(np.linalg.eigvalsh(jac.T @ jac)[0], 0.0))
-    try:
-        cov = sigma2 * np.linalg.inv(info)
-        std1 = float(np.rad2deg(np.sqrt(max(np.trace(cov[:2, :2]), 0.0))))
-        std2 = float(np.rad2deg(np.sqrt(max(np.trace(cov[2:, 2:]), 0.0))))
-    except np.linalg.LinAlgError:
-        std1 = std2 = float("inf")
+    lam_min, std1, std2 = axes_uncertainty(e, jac, weights)
 
     plus = _sign_coherence(w1, w2, j1, j2, rate_hz)
     minus = _sign_coherence(w1, w2, j1, -j2, rate_hz)
@@ -256,10 +248,7 @@ def hinge_axes_seel2012(gyr_parent, gyr_child, *, rate_hz, parent_hint=None, chi
             f"of {gyr_bias_dps:g} °/s could tilt the axes by {quality['bias_axis_error_deg']:.1f}° "
             f"(> {max_axis_error_deg:g}°); move the joint through its range while turning the parent segment "
             f"in other directions too (or give gyr_bias_dps= for bias-corrected rates)")
-    worst = max(std1, std2)
-    if worst > max_axis_error_deg:
-        problems.append(f"the axes are uncertain: standard deviation {worst:.2f}° > {max_axis_error_deg:g}°; "
-                        f"record a longer or more varied movement")
+    problems += uncertainty_problems(std1, std2, max_axis_error_deg)
     if quality["residual_rms_dps"] > max_residual_dps:
         problems.append(f"the rates do not fit a hinge: residual {quality['residual_rms_dps']:.2f} °/s "
                         f"> {max_residual_dps:g} °/s (a joint of more degrees of freedom, a sensor that slips, "

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HUBER_K", "huber_weights", "levenberg_marquardt", "numeric_jacobian", "tangent_basis", "move_unit"]
+__all__ = ["HUBER_K", "huber_weights", "levenberg_marquardt", "numeric_jacobian", "tangent_basis", "move_unit",
+           "axes_uncertainty", "uncertainty_problems"]
 
 #: Huber's constant: 95 % efficiency for Gaussian residuals.
 HUBER_K = 1.345
@@ -19,9 +20,13 @@ HUBER_K = 1.345
 def tangent_basis(j) -> np.ndarray:
     """Two unit vectors perpendicular to the unit vector ``j`` and to each other, ``(3, 2)``; a
     fixed function of ``j``, so that a step and its Jacobian use the same basis."""
-    a = np.cross(j, np.eye(3)[int(np.argmin(np.abs(j)))])
-    a /= np.linalg.norm(a)
-    return np.column_stack([a, np.cross(j, a)])
+    x, y, z = float(j[0]), float(j[1]), float(j[2])
+    # j × e_k for the axis e_k least parallel to j, then j × a (written out: np.cross is slow on 3-vectors).
+    k = int(np.argmin((abs(x), abs(y), abs(z))))
+    a = ((0.0, z, -y), (-z, 0.0, x), (y, -x, 0.0))[k]
+    na = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) ** 0.5
+    a0, a1, a2 = a[0] / na, a[1] / na, a[2] / na
+    return np.array([[a0, y * a2 - z * a1], [a1, z * a0 - x * a2], [a2, x * a1 - y * a0]])
 
 
 def move_unit(j, step2) -> np.ndarray:
@@ -96,3 +101,28 @@ def levenberg_marquardt(residuals, update, x, *, robust=False, iterations=50, to
         if np.linalg.norm(step) < tol:
             break
     return x, cost, weights, e, jac
+
+
+def axes_uncertainty(e, jac, weights):
+    """``(λ_min, std1_deg, std2_deg)`` at a solution whose first four parameters are two unit axes
+    moved on their tangent planes: the smallest eigenvalue of ``JᵀJ``, and each axis' standard
+    deviation (°) from ``σ² (JᵀWJ)⁻¹`` with ``σ²`` the weighted residual variance (independent
+    residuals assumed)."""
+    info = jac.T @ (weights[:, None] * jac)
+    sigma2 = float(np.sum(weights * e * e) / max(e.shape[0] - jac.shape[1], 1))
+    lam_min = float(max(np.linalg.eigvalsh(jac.T @ jac)[0], 0.0))
+    try:
+        cov = sigma2 * np.linalg.inv(info)
+    except np.linalg.LinAlgError:
+        return lam_min, float("inf"), float("inf")
+    return (lam_min, float(np.rad2deg(np.sqrt(max(np.trace(cov[0:2, 0:2]), 0.0)))),
+            float(np.rad2deg(np.sqrt(max(np.trace(cov[2:4, 2:4]), 0.0)))))
+
+
+def uncertainty_problems(std1_deg, std2_deg, limit_deg) -> list:
+    """``[message]`` when either axis' standard deviation exceeds ``limit_deg``, else ``[]``."""
+    worst = max(std1_deg, std2_deg)
+    if worst > limit_deg:
+        return [f"the axes are uncertain: standard deviation {worst:.2f}° > {limit_deg:g}°; "
+                f"record a longer or more varied movement"]
+    return []

@@ -137,7 +137,8 @@ def pose_orientation(pose, forward, *, frame="ENU", side="right") -> np.ndarray:
     f = as_unit3("forward", forward)
     f = f - (f @ up) * up
     if np.linalg.norm(f) < 1e-6:
-        raise ValueError(f"forward must not be vertical (it is the direction the subject faces), got forward={forward!r}")
+        raise ValueError(f"forward must not be vertical (it is the direction the subject faces), "
+                         f"got forward={forward!r}")
     f /= np.linalg.norm(f)
     q = quat_from_matrix(np.column_stack([f, up, np.cross(f, up)]))
     if pose == "abducted":
@@ -165,6 +166,13 @@ def _still_slice(still, n, rate_hz, inputs):
     if sl.stop - sl.start < 1:
         raise ValueError(f"still={still!r} holds no sample of the {n} given")
     return sl
+
+
+def _still_quality(sl, rate_hz):
+    """``still_s`` and ``still_start_s`` of the stretch (NaN without a rate)."""
+    if not rate_hz:
+        return {"still_s": float("nan"), "still_start_s": float("nan")}
+    return {"still_s": (sl.stop - sl.start) / rate_hz, "still_start_s": sl.start / rate_hz}
 
 
 def static_pose_alignment(segment_quat, sensor_quat, *, still=None, gyr=None, acc=None, rate_hz=None,
@@ -213,10 +221,10 @@ def static_pose_alignment(segment_quat, sensor_quat, *, still=None, gyr=None, ac
     mean = m.sum(axis=0)
     mean /= np.linalg.norm(mean)
     spread = np.rad2deg(np.sqrt(np.mean(quat_angle(quat_mul(quat_conj(mean), m)) ** 2)))
-    quality = {"spread_deg": float(spread), "still_s": float((sl.stop - sl.start) / rate_hz) if rate_hz else float("nan"),
-               "still_start_s": float(sl.start / rate_hz) if rate_hz else float("nan")}
+    quality = {"spread_deg": float(spread), **_still_quality(sl, rate_hz)}
     return SegmentAlignment(mean, "static_pose", sensor, segment, quality=quality,
-                            reference="static pose: mounting = conj(q_segment) ⊗ q_sensor, averaged over the still stretch")
+                            reference="static pose: mounting = conj(q_segment) ⊗ q_sensor, averaged over the "
+                                      "still stretch")
 
 
 def vertical_alignment(acc, *, segment_up=(0.0, 1.0, 0.0), still=None, gyr=None, rate_hz=None,
@@ -255,8 +263,6 @@ def vertical_alignment(acc, *, segment_up=(0.0, 1.0, 0.0), still=None, gyr=None,
     up = mean / np.linalg.norm(mean)
     cos = np.clip(part @ up / np.linalg.norm(part, axis=1), -1.0, 1.0)
     quality = {"spread_deg": float(np.rad2deg(np.sqrt(np.mean(np.arccos(cos) ** 2)))),
-               "acc_norm_mps2": float(np.linalg.norm(mean)),
-               "still_s": float((sl.stop - sl.start) / rate_hz) if rate_hz else float("nan"),
-               "still_start_s": float(sl.start / rate_hz) if rate_hz else float("nan")}
+               "acc_norm_mps2": float(np.linalg.norm(mean)), **_still_quality(sl, rate_hz)}
     return axis_alignment(up, segment_up, method="vertical", sensor=sensor, segment=segment, quality=quality,
                           reference="static pose, accelerometer only: the specific force at rest points up")
