@@ -1,6 +1,6 @@
-"""Sensor-to-segment alignment (coahrs.body.alignment, static_pose, joint_axes): given rotations,
-static poses and functional calibration of a hinge, on the chain simulator (exact mounting and axis
-truth) and on the OpenAXES robot recordings where they are present."""
+"""Sensor-to-segment alignment (coahrs.body.alignment, static_pose, joint_axes, two_dof_axes): given
+rotations, static poses, functional calibration of a hinge and of a 2-DoF joint, on the simulators
+(exact mounting and axis truth) and on the OpenAXES robot recordings where they are present."""
 
 from pathlib import Path
 
@@ -25,9 +25,11 @@ from coahrs.body import (
     simulate_chain,
     static_pose_alignment,
     twist_angle,
+    two_dof_axes_laidig2022,
     vertical_alignment,
 )
 from coahrs.body.alignment import quat_between
+from coahrs.body.euler import axis_quat
 from coahrs.quaternion import quat_angle, quat_conj, quat_from_rotvec, quat_mul, quat_rotate, quat_to_matrix
 
 OPENAXES = Path(__file__).resolve().parents[2] / "shared" / "data" / "openaxes"
@@ -343,3 +345,77 @@ def test_openaxes_hinge_axis_gives_the_robot_joint_rate_and_a_broken_sync_is_rep
         g1, g2 = read_openaxes(broken)[:2]
         with pytest.raises(CalibrationError, match="do not fit a hinge"):
             hinge_axes_seel2012(g1, g2, rate_hz=125.0, gyr_bias_dps=0.05, child_hint=[0.0, 0.0, 1.0])
+
+
+# --- (c) the two axes of a 2-DoF joint ----------------------------------------------------------
+
+def elbow_session(seed, duration_s=20.0, j1=(0.0, 0.0, 1.0), j2=(0.0, 1.0, 0.0)):
+    """A 2-DoF joint moved about both axes, independently and widely (flexion 60° ± 55°,
+    pronation ± 45°), its parent turning freely; each sensor at a random mounting, MEMS noise and
+    bias. Returns the two recordings, their true attitudes and the true axes in sensor axes."""
+    rng = np.random.default_rng(seed)
+    parent = sim.random_rotation(duration_s, 100.0, frame="ENU", seed=seed, max_rate_dps=60.0)
+    t = parent.t_s
+    f1, f2 = rng.uniform(0.2, 0.5, 2), rng.uniform(0.2, 0.6, 2)
+    alpha = np.deg2rad(60 + 40 * np.sin(2 * np.pi * f1[0] * t + 1) + 15 * np.sin(2 * np.pi * f1[1] * t))
+    beta = np.deg2rad(30 * np.sin(2 * np.pi * f2[0] * t + 2) + 15 * np.sin(2 * np.pi * f2[1] * t + 0.5))
+    m1, m2 = (q / np.linalg.norm(q) for q in rng.standard_normal((2, 4)))
+    child = quat_mul(quat_mul(parent.quat, axis_quat(np.array(j1), alpha)), axis_quat(np.array(j2), beta))
+    zero = np.zeros((t.shape[0], 3))
+    trajs = [sim.trajectory_from_attitude(t, quat_mul(q, m), zero, zero, 100.0, "ENU")
+             for q, m in ((parent.quat, m1), (child, m2))]
+    recs = [sim.simulate(tr, seed=seed + 1000 * k) for k, tr in enumerate(trajs)]
+    return recs, [tr.quat for tr in trajs], quat_rotate(quat_conj(m1), j1), quat_rotate(quat_conj(m2), j2)
+
+
+@pytest.mark.parametrize("seed,magnetometer", [(1, True), (2, False)])
+def test_two_dof_axes_within_3_degrees_from_estimated_orientations(seed, magnetometer):
+    """Laidig et al. 2022 on 20 s of elbow-like movement, from the gyroscopes and orientations that
+    coahrs estimates for each sensor (offline; 6D: with the heading offset between them found too)."""
+    recs, _, t1, t2 = elbow_session(seed)
+    q = [coahrs.estimate(r.gyr, r.acc, r.mag if magnetometer else None, rate_hz=100.0, frame="ENU",
+                         variant="offline") for r in recs]
+    h = two_dof_axes_laidig2022(recs[0].gyr, recs[1].gyr, q[0], q[1])
+    assert angle_deg(h.parent_axis, t1 * np.sign(h.parent_axis @ t1)) < 3.0
+    assert angle_deg(h.child_axis, t2 * np.sign(h.child_axis @ t2)) < 3.0
+    assert abs(h.quality["axes_angle_deg"] - 90.0) < 3.0 and h.problems == ()
+
+
+def test_two_dof_axes_exact_orientations_hints_and_alignments():
+    recs, quats, t1, t2 = elbow_session(3)
+    h = two_dof_axes_laidig2022(recs[0].gyr, recs[1].gyr, quats[0], quats[1], heading_offset=False,
+                                parent_hint=-t1, child_hint=t2)
+    assert angle_deg(h.parent_axis, -t1) < 0.1 and angle_deg(h.child_axis, t2) < 0.1
+    assert h.heading_offset_deg == 0.0
+    ap, ac = h.alignments(parent=("p_imu", "upper_arm"), child=("c_imu", "forearm"))
+    assert ap.method == ac.method == "2dof_laidig2022" and (ac.sensor, ac.segment) == ("c_imu", "forearm")
+    np.testing.assert_allclose(ap.to_segment(h.parent_axis), [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(ac.to_segment(h.child_axis), [0, 1, 0], atol=1e-12)
+    assert "axis_std_deg" in ap.quality and not any(k.endswith("_parent") for k in ap.quality)
+
+
+def test_two_dof_axes_poor_movement_or_loose_orientations_are_reported():
+    """The chain simulator's reach moves the elbow's two angles in lockstep: not excited, even from
+    exact orientations. A movement whose orientation residual is large for its excitation is
+    reported too (the axes would be off by 4°)."""
+    arm = BodyModel((Segment("upper_arm", "u"), Segment("forearm", "f")),
+                    (Joint("elbow", "upper_arm", "forearm", "2dof", "ZY"),))
+    s = simulate_chain(arm, 20.0, 100.0, movement="reach", seed=1)
+    with pytest.raises(CalibrationError, match="did not excite the joint enough"):
+        two_dof_axes_laidig2022(s.inputs("u")[0], s.inputs("f")[0], s.sensors["u"].quat, s.sensors["f"].quat,
+                                heading_offset=False)
+    recs, _, _, _ = elbow_session(8)
+    q = [coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=100.0, frame="ENU", variant="offline") for r in recs]
+    h = two_dof_axes_laidig2022(recs[0].gyr, recs[1].gyr, q[0], q[1], strict=False)
+    assert h.quality["residual_axis_tilt_deg"] > 15.0 and "too loosely" in h.problems[0]
+
+
+def test_two_dof_axes_bad_input_names_the_argument():
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (50, 1))
+    g = np.zeros((50, 3))
+    with pytest.raises(ValueError, match="quat_child has 40 rows but quat has 50"):
+        two_dof_axes_laidig2022(g, g, q, q[:40])
+    with pytest.raises(ValueError, match=r"gyr_child must be angular rates shaped \(N, 3\)"):
+        two_dof_axes_laidig2022(g, g[:, :2], q, q)
+    with pytest.raises(CalibrationError, match="gyroscopes read zero"):
+        two_dof_axes_laidig2022(g, g, q, q)

@@ -16,7 +16,9 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
 - :mod:`coahrs.body.static_pose`: alignment from a static pose (:func:`static_pose_alignment`,
   :func:`vertical_alignment`, :func:`find_still`, :func:`pose_orientation`);
 - :mod:`coahrs.body.joint_axes`: functional calibration of a hinge from the gyroscopes
-  (:func:`hinge_axes_seel2012`).
+  (:func:`hinge_axes_seel2012`);
+- :mod:`coahrs.body.two_dof_axes`: the two axes of a 2-DoF joint from the gyroscopes and the
+  sensors' orientations (:func:`two_dof_axes_laidig2022`).
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
@@ -31,6 +33,7 @@ from .model_file import load_model, model_from_toml, model_to_toml, save_model
 from .movements import MOVEMENTS
 from .sim_chain import ChainRecording, MagDisturbance, simulate_chain
 from .joint_axes import HingeAxes, hinge_axes_seel2012
+from .two_dof_axes import TwoDofAxes, two_dof_axes_laidig2022
 from .static_pose import POSES, find_still, pose_orientation, static_pose_alignment, vertical_alignment
 
 __all__ = [
@@ -70,4 +73,6 @@ __all__ = [
     "vertical_alignment",
     "HingeAxes",
     "hinge_axes_seel2012",
+    "TwoDofAxes",
+    "two_dof_axes_laidig2022",
 ]
