@@ -9,8 +9,9 @@ ways make one:
 - **given** by the user (:func:`alignment_given`, :func:`model_alignments`: the model's
   ``Segment.mounting``);
 - from a **static pose** whose segment orientations are known (:mod:`coahrs.body.static_pose`);
-- by **functional calibration** of a hinge from the gyroscopes during free movement
-  (:mod:`coahrs.body.joint_axes`), which finds the joint axis in the sensor's axes, so the rotation
+- by **functional calibration** during free movement: of a hinge from the gyroscopes
+  (:mod:`coahrs.body.joint_axes`), of a 2-DoF joint from the gyroscopes and the orientations
+  (:mod:`coahrs.body.two_dof_axes`); they find a joint axis in the sensor's axes, so the rotation
   about that axis stays free (:attr:`SegmentAlignment.free_axis`).
 
 The rotation is what the single-sensor observer takes as a mounting: ``coahrs.estimate(gyr, acc,
@@ -79,8 +80,8 @@ class SegmentAlignment:
         Sensor → segment rotation ``[w, x, y, z]``: a vector ``v`` in sensor axes is
         ``R(mounting) v`` in segment axes, and ``q_segment = q_sensor ⊗ conj(mounting)``.
     method : str
-        ``"given"``, ``"static_pose"``, ``"vertical"`` (static pose, accelerometer only) or
-        ``"hinge_seel2012"``.
+        ``"given"``, ``"static_pose"``, ``"vertical"`` (static pose, accelerometer only),
+        ``"hinge_seel2012"`` or ``"2dof_laidig2022"``.
     sensor, segment : str or None
         Names, where known.
     free_axis : ndarray (3,) or None
