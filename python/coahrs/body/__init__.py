@@ -15,13 +15,22 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
 - :mod:`coahrs.body.session`: several sensors' recordings on one time base (:class:`Session`,
   :func:`read_sensors`, :func:`session_from_recordings`), with the clock offsets between sensors
   from their angular rates (:mod:`coahrs.body.clock_offset`); :mod:`coahrs.body.session_observer`:
-  the session streamed one time step at a time (:class:`SessionObserver`).
+  the session streamed one time step at a time (:class:`SessionObserver`);
+- :mod:`coahrs.body.alignment`: sensor-to-segment alignment as one type (:class:`SegmentAlignment`),
+  given by the user or by the model (:func:`alignment_given`, :func:`model_alignments`);
+- :mod:`coahrs.body.static_pose`: alignment from a static pose (:func:`static_pose_alignment`,
+  :func:`vertical_alignment`, :func:`find_still`, :func:`pose_orientation`);
+- :mod:`coahrs.body.joint_axes`: functional calibration of a hinge from the gyroscopes
+  (:func:`hinge_axes_seel2012`);
+- :mod:`coahrs.body.two_dof_axes`: the two axes of a 2-DoF joint from the gyroscopes and the
+  sensors' orientations (:func:`two_dof_axes_laidig2022`).
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
 Y superior, Z to the right.
 """
 
+from .alignment import CalibrationError, SegmentAlignment, alignment_given, model_alignments
 from .conventions import ISB, SIDES, Convention, convention, convention_names, joint_angles
 from .euler import SEQUENCES, angles_from_quat, grood_suntay, quat_from_angles, quat_from_grood_suntay, twist_angle
 from .model import JOINT_TYPES, BodyModel, Joint, ModelError, Segment
@@ -31,6 +40,9 @@ from .sim_chain import ChainRecording, MagDisturbance, simulate_chain
 from .clock_offset import ClockOffset, ClockOffsetError, estimate_clock_offset
 from .session import Session, SessionError, read_sensors, session_from_recordings, sensor_prefixes
 from .session_observer import SessionObserver
+from .joint_axes import HingeAxes, hinge_axes_seel2012
+from .two_dof_axes import TwoDofAxes, two_dof_axes_laidig2022
+from .static_pose import POSES, find_still, pose_orientation, static_pose_alignment, vertical_alignment
 
 __all__ = [
     "ISB",
@@ -67,4 +79,17 @@ __all__ = [
     "session_from_recordings",
     "sensor_prefixes",
     "SessionObserver",
+    "CalibrationError",
+    "SegmentAlignment",
+    "alignment_given",
+    "model_alignments",
+    "POSES",
+    "find_still",
+    "pose_orientation",
+    "static_pose_alignment",
+    "vertical_alignment",
+    "HingeAxes",
+    "hinge_axes_seel2012",
+    "TwoDofAxes",
+    "two_dof_axes_laidig2022",
 ]
