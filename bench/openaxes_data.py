@@ -48,9 +48,15 @@ def scenarios(folder) -> List[str]:
 
 
 def read_session(folder, scenario) -> Session:
-    """The two IMUs of ``scenario`` as a session (one file per sensor, 125 Hz, one clock)."""
+    """The two IMUs of ``scenario`` as a session (one file per sensor, 125 Hz, one clock).
+
+    The units are the README's (m/s², rad/s): the column names do not say them, and on the wrist
+    IMU (``carpus``) the robot's vibration hides the slow turning of gravity, so the readers
+    cannot tell the gyroscope's unit from the data and would refuse the file.
+    """
     imu = Path(folder) / "synced_imu" / scenario
-    return read_sensors({s: imu / f"{s}_adx.csv" for s in (PARENT, CHILD)}, rate_hz=RATE_HZ)
+    return read_sensors({s: imu / f"{s}_adx.csv" for s in (PARENT, CHILD)}, rate_hz=RATE_HZ,
+                        gyr_unit="rad/s", acc_unit="m/s2")
 
 
 def read_truth(folder, scenario, segment) -> np.ndarray:

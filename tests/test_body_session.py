@@ -161,17 +161,18 @@ def test_read_one_file_per_sensor_and_one_file_of_prefixed_columns(tmp_path, kne
     g1, a1 = knee.sensors["thigh_imu"].gyr[:n], knee.sensors["thigh_imu"].acc[:n]
     g2, a2 = knee.sensors["shank_imu"].gyr[:n], knee.sensors["shank_imu"].acc[:n]
     axes = ["x", "y", "z"]
-    # one file per sensor, the generic CSV layout (time in s, gyr rad/s, acc m/s²)
+    # one file per sensor, the generic CSV layout (time in s, gyr rad/s, acc m/s²); the gyroscope's
+    # unit is named, as the thigh's linear acceleration in gait leaves it undecided by the data
     for name, g, a, shift in (("thigh", g1, a1, 0.0), ("shank", g2, a2, 0.005)):
-        _write_csv(tmp_path / f"{name}.csv", ["time"] + [f"gyr_{k}" for k in axes] + [f"acc_{k}" for k in axes],
+        _write_csv(tmp_path / f"{name}.csv", ["time"] + [f"gyr_{k}_rad_s" for k in axes] + [f"acc_{k}_m_s2" for k in axes],
                    [t + shift, g, a])
     s = read_sensors({"thigh": tmp_path / "thigh.csv", "shank": tmp_path / "shank.csv"})
     assert isinstance(s, Session) and len(s) == n - 1
     np.testing.assert_allclose(s.recordings["thigh"].gyr, g1[1:], atol=1e-8)
     np.testing.assert_allclose(s.recordings["shank"].gyr, 0.5 * (g2[:-1] + g2[1:]), atol=1e-8)
     # one file, a prefix per sensor, the shank's gyroscope in deg/s by the unit in its names
-    header = (["time"] + [f"thigh_gyr_{k}" for k in axes] + [f"thigh_acc_{k}" for k in axes]
-              + [f"shank_gyr_{k}_deg_s" for k in axes] + [f"shank_acc_{k}" for k in axes] + ["temperature"])
+    header = (["time"] + [f"thigh_gyr_{k}_rad_s" for k in axes] + [f"thigh_acc_{k}_m_s2" for k in axes]
+              + [f"shank_gyr_{k}_deg_s" for k in axes] + [f"shank_acc_{k}_m_s2" for k in axes] + ["temperature"])
     _write_csv(tmp_path / "both.csv", header, [t, g1, a1, np.rad2deg(g2), a2, np.full(n, 21.5)])
     assert set(sensor_prefixes(tmp_path / "both.csv")) == {"thigh", "shank"}
     s = read_sensors(tmp_path / "both.csv")
@@ -261,8 +262,8 @@ def test_prefixed_columns_with_a_time_column_per_sensor(tmp_path, knee):
     g1, a1 = knee.sensors["thigh_imu"].gyr[:n], knee.sensors["thigh_imu"].acc[:n]
     g2, a2 = knee.sensors["shank_imu"].gyr[:n], knee.sensors["shank_imu"].acc[:n]
     axes = ["x", "y", "z"]
-    header = (["unit_A_time_ms"] + [f"unit_A_gyr_{k}" for k in axes] + [f"unit_A_acc_{k}" for k in axes]
-              + ["unit_B_time_ms"] + [f"unit_B_gyr_{k}" for k in axes] + [f"unit_B_acc_{k}" for k in axes])
+    header = (["unit_A_time_ms"] + [f"unit_A_gyr_{k}_rad_s" for k in axes] + [f"unit_A_acc_{k}_m_s2" for k in axes]
+              + ["unit_B_time_ms"] + [f"unit_B_gyr_{k}_rad_s" for k in axes] + [f"unit_B_acc_{k}_m_s2" for k in axes])
     _write_csv(tmp_path / "merged.csv", header, [1000 * t, g1, a1, 1000 * (t + 0.75), g2, a2])
     found = sensor_prefixes(tmp_path / "merged.csv")
     assert set(found) == {"unit_A", "unit_B"} and found["unit_B"]["time"] == "unit_B_time_ms"
