@@ -23,6 +23,13 @@ written to ``OUTDIR/STEM.FORMAT``:
   ``--summary-json FILE``) with each file's status (done / skipped / failed and why), samples
   and seconds.
 
+**Sessions.** With a body model (``coahrs batch --model MODEL FOLDER... -o OUTDIR``,
+``run_batch(..., model=...)``) each INPUT is a session folder (one subject or trial: a file per
+sensor, named by it) and goes through exactly the code of ``coahrs joints``
+(:func:`coahrs.body.run_joints`) to ``OUTDIR/FOLDER.csv``, with the same sidecars, table and
+summary; a folder's fingerprint is its files' total size and latest modification time, and the
+model file's content is part of the options' key.
+
 Exit status: 0 when every file is done or skipped, 1 when any file failed, 2 for a usage error
 (bad options; nothing is processed). :func:`run_batch` is the whole command, for Python too: it
 takes the option dataclasses of :mod:`coahrs.pipeline`.
@@ -69,8 +76,29 @@ _INSTALL_HINT = "pip install 'dask[distributed]' (or: pip install 'coahrs[batch]
 
 
 def _stat(path) -> dict:
+    """Size and modification time of a file; of a folder (a session), its files' total size and
+    latest modification time, so that a file changed, added or removed in it counts."""
+    if os.path.isdir(path):
+        files = [e.stat() for e in os.scandir(path) if e.is_file() and not e.name.startswith(".")]
+        return {"size": sum(int(st.st_size) for st in files),
+                "mtime_ns": max([int(st.st_mtime_ns) for st in files] + [int(os.stat(path).st_mtime_ns)])}
     st = os.stat(path)
     return {"size": int(st.st_size), "mtime_ns": int(st.st_mtime_ns)}
+
+
+def _run(spec, src, out):
+    """``(samples, summary text)`` of ``coahrs run`` on the file ``src`` or, with a model in
+    ``spec["joints"]``, of ``coahrs joints`` on the session folder ``src``."""
+    joints = spec.get("joints")
+    if joints is None:
+        # A worker never draws progress bars, even where its stderr is the terminal of `coahrs batch`.
+        run = run_file(src, out, reading=spec["reading"], estimation=spec["estimation"], outputs=spec["outputs"],
+                       progress=False)
+        return int(run.summary.samples), run.text
+    from .body.joints_files import joints_summary, run_joints
+
+    result = run_joints(joints["model"], src, out, read_options=joints["read_options"], **joints["options"])
+    return len(result), joints_summary(result)
 
 
 def _write_json(path, doc) -> None:
@@ -91,7 +119,9 @@ def process_file(spec: dict) -> dict:
     """Run :func:`coahrs.pipeline.run_file` on one file (on a worker) and write its sidecar; never raises.
 
     ``spec``: ``input``, ``output`` (absolute paths), ``reading``, ``estimation``, ``outputs``
-    (the option dataclasses of :mod:`coahrs.pipeline`), ``key`` and ``options`` (the options' key
+    (the option dataclasses of :mod:`coahrs.pipeline`), ``joints`` (None, or for a session folder:
+    ``model``, the model file, ``options`` of :func:`coahrs.body.run_joints` and ``read_options``),
+    ``key`` and ``options`` (the options' key
     and what went into it, for the sidecar) and ``spell`` (how messages name an option, see
     :func:`coahrs.errors.classify`; None: the Python keyword). Returns a dict with ``status``
     "done" or "failed", ``reason`` (the message ``coahrs run`` gives), ``exit`` (its exit status),
@@ -118,21 +148,18 @@ def process_file(spec: dict) -> dict:
         # under another file of the same worker (LocalCluster runs one thread per worker).
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            # A worker never draws progress bars, even where its stderr is the terminal of `coahrs batch`.
-            run = run_file(src, out, reading=spec["reading"], estimation=spec["estimation"],
-                           outputs=spec["outputs"], progress=False)
+            samples, text = _run(spec, src, out)
         seconds = time.perf_counter() - t0
-        samples = int(run.summary.samples)
         doc = {"format": SIDECAR_FORMAT, "version": FORMAT_VERSION, "input": src,
                "input_size": before["size"], "input_mtime_ns": before["mtime_ns"], "key": spec["key"],
                "options": spec.get("options"), "output": out, "samples": samples, "seconds": seconds,
-               "summary": run.text, "warnings": messages(), "worker": result["worker"],
+               "summary": text, "warnings": messages(), "worker": result["worker"],
                "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
         o = _stat(out)
         doc.update(output_size=o["size"], output_mtime_ns=o["mtime_ns"])
         _write_json(sidecar, doc)
         result.update(status="done", exit=EXIT_OK, samples=samples, seconds=seconds, warnings=doc["warnings"],
-                      summary=run.text)
+                      summary=text)
     except Exception as exc:                   # reported, like `coahrs run` does, and the batch goes on
         status, msg = classify(exc, spell)
         if status == EXIT_INPUT and msg.startswith("internal error"):
@@ -163,10 +190,18 @@ class _Task:
         return self.output + SIDECAR_SUFFIX
 
 
-def _options_key(reading: ReadOptions, opts: EstimationOptions, outputs: OutputOptions, output_format: str) -> tuple:
+def _options_key(reading: ReadOptions, opts: EstimationOptions, outputs: OutputOptions, output_format: str,
+                 joints=None) -> tuple:
     """``(key, options)``: what decides the content of an output, and its SHA-256 (hex)."""
     from . import __version__
 
+    if joints is not None:
+        model = Path(joints["model"])
+        options = json_safe({"coahrs_version": __version__, "model": str(model.resolve()),
+                             "model_sha256": hashlib.sha256(model.read_bytes()).hexdigest(),
+                             "joints": joints["options"], "read": joints["read_options"], "output_format": output_format})
+        text = json.dumps(options, sort_keys=True, allow_nan=False)
+        return hashlib.sha256(text.encode()).hexdigest(), options
     cal = opts.mag_calibration
     options = json_safe({
         "coahrs_version": __version__, "variant": opts.variant, "params": opts.params, "frame": opts.frame,
@@ -181,7 +216,7 @@ def _options_key(reading: ReadOptions, opts: EstimationOptions, outputs: OutputO
 def _plan(inputs, outdir: Path, suffix: str, keep_tree: bool) -> List[_Task]:
     seen, tasks = set(), []
     absolute = []
-    for given in inputs:
+    for given in map(str, inputs):             # labels are text (an os.PathLike as given, too)
         a = os.path.abspath(given)
         if a in seen:
             continue                          # the same file twice: once
@@ -320,21 +355,22 @@ def _counts(tasks) -> dict:
 
 
 def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimation: EstimationOptions | None = None,
-              outputs: OutputOptions | None = None, output_format: str = "parquet", workers: int | None = None,
+              outputs: OutputOptions | None = None, output_format: str | None = None, workers: int | None = None,
               scheduler: str | None = None, summary_json=None, force: bool = False, keep_tree: bool = False,
-              command_line=None, debug: bool = False, spell=None) -> int:
+              command_line=None, debug: bool = False, spell=None, model=None, joints=None) -> int:
     """``coahrs batch``: :func:`coahrs.pipeline.run_file` on every input, in parallel on Dask.
 
     Parameters
     ----------
     inputs : sequence of str or os.PathLike
-        The recordings (the same file twice is done once).
+        The recordings (the same file twice is done once); with ``model``, the session folders.
     output_dir : str or os.PathLike
         The folder of the outputs ``STEM.SUFFIX`` (made if missing).
     reading, estimation, outputs : optional
         The options of :func:`coahrs.pipeline.run_file`, the same for every file.
-    output_format : {"parquet", "csv", "h5"}
-        Format of the orientation files (see :data:`OUTPUT_FORMATS`).
+    output_format : {"parquet", "csv", "h5"}, optional
+        Format of the orientation files (see :data:`OUTPUT_FORMATS`; default parquet); joints
+        files are CSV.
     workers : int, optional
         Worker processes of the local cluster (default: the number of CPUs, at most one per file).
     scheduler : str, optional
@@ -352,6 +388,13 @@ def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimat
     spell : callable, optional
         ``spell(keyword, example) -> str``: how the messages name an option (see
         :func:`coahrs.errors.classify`); the command line passes its own.
+    model : str or os.PathLike, optional
+        A body model file (TOML): every input is then a session folder, estimated by
+        :func:`coahrs.body.run_joints` (the files read with ``reading``; the variant, frame and
+        parameters of ``estimation``) to ``output_dir/FOLDER.csv``.
+    joints : dict, optional
+        With ``model``: the calibration options of :func:`coahrs.body.run_joints`
+        (``calibration``, ``pose``, ``forward``, ``static_window_s``, ``mountings``, ``clock``).
 
     Returns
     -------
@@ -368,6 +411,12 @@ def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimat
     reading = reading if reading is not None else ReadOptions()
     estimation = estimation if estimation is not None else EstimationOptions()
     outputs = outputs if outputs is not None else OutputOptions()
+    if model is None and joints is not None:
+        raise UsageError("{option}: the calibration options need a body model", option=("model", None))
+    if output_format is None:
+        output_format = "parquet" if model is None else "csv"
+    if model is not None and output_format != "csv":
+        raise UsageError(f"{{option}}: joints files are CSV", option=("output_format", output_format))
     if output_format not in OUTPUT_FORMATS:
         raise UsageError(f"{{option}}: choose from {', '.join(OUTPUT_FORMATS)}", option=("output_format", output_format))
     suffix = OUTPUT_FORMATS[output_format]
@@ -375,7 +424,15 @@ def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimat
     if outdir.exists() and not outdir.is_dir():
         raise UsageError(f"{{option}}: not a folder", option=("output_dir", str(outdir)))
     tasks = _plan(inputs, outdir, suffix, keep_tree)
-    key, options = _options_key(reading, estimation, outputs, output_format)
+    session_spec = None
+    if model is not None:
+        from .body import load_model
+
+        load_model(model)                    # a broken model fails the batch, not each session
+        session_spec = {"model": os.path.abspath(model), "read_options": reading.reader_kwargs(),
+                        "options": {**(joints or {}), "variant": estimation.variant,
+                                    "frame": estimation.frame or "NED", **dict(estimation.params)}}
+    key, options = _options_key(reading, estimation, outputs, output_format, session_spec)
     summary_path = Path(summary_json) if summary_json else outdir / "summary.json"
     try:
         import distributed  # noqa: F401
@@ -389,7 +446,11 @@ def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimat
             t.result = {"status": "skipped", "reason": "complete: output, input and options unchanged",
                         "samples": doc.get("samples"), "seconds": doc.get("seconds"), "exit": EXIT_OK,
                         "warnings": [], "summary": doc.get("summary")}
-        elif not os.path.isfile(t.input):
+        elif model is not None and not os.path.isdir(t.input):
+            msg = f"{t.label}: no such folder" if not os.path.exists(t.input) else f"{t.label}: a file, not a session folder"
+            t.result = {"status": "failed", "reason": msg, "exit": EXIT_INPUT, "samples": None,
+                        "seconds": None, "warnings": []}
+        elif model is None and not os.path.isfile(t.input):
             msg = f"{t.label}: no such file" if not os.path.exists(t.input) else f"{t.label}: is a folder, not a file"
             t.result = {"status": "failed", "reason": msg, "exit": EXIT_INPUT, "samples": None,
                         "seconds": None, "warnings": []}
@@ -419,9 +480,9 @@ def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimat
             futures = {}
             for t in todo:
                 spec = {"input": t.input, "output": t.output, "reading": reading, "estimation": estimation,
-                        "outputs": outputs, "key": key, "options": options, "spell": spell}
+                        "outputs": outputs, "joints": session_spec, "key": key, "options": options, "spell": spell}
                 fut = client.submit(process_file, spec, pure=False,
-                                    priority=os.path.getsize(t.input),      # the big files first
+                                    priority=_stat(t.input)["size"],        # the big files first
                                     key=f"coahrs-batch-{Path(t.input).name}-{os.urandom(4).hex()}")
                 futures[fut] = t
             for fut in as_completed(list(futures), loop=client.loop):

@@ -15,6 +15,7 @@ commands call the pipeline (and :mod:`coahrs.tuning`, :mod:`coahrs.batch`, :mod:
     coahrs calibrate-mag INPUT -o CAL.json  magnetometer hard-/soft-iron calibration (ellipsoid fit)
     coahrs tune DATA... -o PARAMS.json      fit the parameters to recordings with a reference
     coahrs batch INPUT... -o OUTDIR         coahrs run on many recordings, in parallel on Dask
+    coahrs joints MODEL INPUT... -o FILE    joint angles of a body model's session of sensors
 
 Exit status: 0 success, 1 failed input (unreadable or malformed file, data the library rejects;
 for ``batch``: any file failed), 2 usage error (bad options, parameter names or values); see
@@ -84,6 +85,13 @@ CLI_OPTIONS = {
     "output_dir": ("-o", "OUTDIR"),
     "output_format": ("--output-format", "FORMAT"),
     "scheduler": ("--scheduler", "tcp://HOST:PORT"),
+    "sensor_files": ("--sensor", "NAME=FILE"),
+    "calibration": ("--calibration", "CHOICE"),
+    "static_window_s": ("--static-window", "START:END"),
+    "mountings": ("--mounting", "SEGMENT=W,X,Y,Z"),
+    "pose": ("--pose", "NAME"),
+    "forward": ("--forward", "X,Y,Z"),
+    "model": ("--model", "MODEL"),
 }
 
 
@@ -553,11 +561,88 @@ def cmd_batch(args) -> int:
 
     _scheduler(args)
     estimation, reading, outputs = _estimation(args), _reading(args), _outputs(args)
+    joints = None
+    if args.model:
+        from .body import load_model
+
+        joints = _calibration_options(args, load_model(args.model))
+    elif args.calibration or args.static_window or args.forward or args.mounting:
+        raise UsageError("--calibration, --static-window, --forward and --mounting go with --model MODEL")
     return run_batch(args.inputs, args.output_dir, reading=reading, estimation=estimation, outputs=outputs,
+                     model=args.model, joints=joints,
                      output_format=args.output_format, workers=args.workers, scheduler=args.scheduler,
                      summary_json=args.summary_json, force=args.force, keep_tree=args.keep_tree,
                      command_line=getattr(args, "command_line", None), debug=bool(getattr(args, "debug", False)),
                      spell=spell_option)
+
+
+def _pairs(items, option, what):
+    """``NAME=VALUE`` options as a dict (a usage error naming ``option`` otherwise)."""
+    out = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise UsageError(f"{option} {item!r}: expected {what}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _numbers(text, count, option):
+    try:
+        values = [float(v) for v in text.replace(":", ",").split(",")]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise UsageError(f"{option} {text!r}: expected {count} numbers")
+    return values
+
+
+def _calibration_options(args, model) -> dict:
+    """The calibration options of :func:`coahrs.body.estimate_joints` from the command line."""
+    from .body import CALIBRATIONS, POSE_NAMES
+
+    calibration, per_segment = "auto", {}
+    for item in args.calibration or []:
+        if "=" in item:
+            per_segment.update(_pairs([item], "--calibration", "CHOICE or SEGMENT=CHOICE"))
+        else:
+            calibration = item
+    for c in [calibration, *per_segment.values()]:
+        if c not in CALIBRATIONS:
+            raise UsageError(f"--calibration {c!r}: choose from {', '.join(CALIBRATIONS)}")
+    if per_segment:
+        calibration = {**{s.name: calibration for s in model.segments}, **per_segment}
+    mountings = {k: _numbers(v, 4, f"--mounting {k}=") for k, v in _pairs(args.mounting, "--mounting",
+                                                                           "SEGMENT=W,X,Y,Z").items()}
+    if args.pose not in POSE_NAMES:
+        raise UsageError(f"--pose {args.pose!r}: choose from {', '.join(POSE_NAMES)}")
+    return dict(calibration=calibration, mountings=mountings or None, pose=args.pose, clock=args.clock,
+                forward=None if args.forward is None else _numbers(args.forward, 3, "--forward"),
+                static_window_s=None if args.static_window is None else _numbers(args.static_window, 2,
+                                                                                  "--static-window"))
+
+
+def cmd_joints(args) -> int:
+    from .body import joints_summary, load_model, run_joints
+
+    model = load_model(args.model)
+    sensor_files = _pairs(args.sensor_file, "--sensor", "NAME=FILE (a sensor of the model and its file)")
+    read_options = {k: v for k, v in (("rate_hz", args.rate), ("gyr_unit", args.gyr_unit),
+                                      ("acc_unit", args.acc_unit), ("time_unit", args.time_unit)) if v is not None}
+    for target in (args.output, args.plot):
+        if target and any(same_file(target, p) for p in [*args.inputs, *sensor_files.values(), args.model]):
+            raise UsageError(f"{target}: is one of the inputs; write the output elsewhere")
+    if args.plot and Path(args.plot).suffix.lower() not in (".png", ".svg"):
+        raise UsageError(f"--plot {args.plot}: write a .png or .svg file")
+    file_variant, params = _params_and_variant(args)
+    result = run_joints(model, args.inputs, args.output, sensor_files=sensor_files, segments=args.segments,
+                        plot=args.plot, read_options=read_options, variant=_resolve_variant(args, file_variant),
+                        frame=args.frame or "NED", **_calibration_options(args, model), **params)
+    print(joints_summary(result))
+    for target in (args.output, args.plot):
+        if target:
+            print(f"wrote {target}")
+    return EXIT_OK
 
 
 # ------------------------------------------------------------------------------------------------
@@ -946,7 +1031,8 @@ def build_parser() -> argparse.ArgumentParser:
                "  coahrs batch trials/*.hdf5 -o out/\n"
                "  coahrs batch tags/*.csv -o out/ --variant extended --outputs bias,vedba --workers 8\n"
                "  coahrs batch data/*/*.csv -o out/ --keep-tree --output-format csv\n"
-               "  coahrs batch trials/*.hdf5 -o out/ --scheduler tcp://10.0.0.5:8786 --params tuned.json\n\n"
+               "  coahrs batch trials/*.hdf5 -o out/ --scheduler tcp://10.0.0.5:8786 --params tuned.json\n"
+               "  coahrs batch --model leg.toml subjects/*/ -o angles/ --calibration functional\n\n"
                + params_epilog)
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="recordings (CSV, Xsens export, BROAD HDF5, "
                                                                "Parquet, NPZ)")
@@ -954,8 +1040,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--outputs", metavar="NAME,...", default="",
                    help="extra columns, as for 'coahrs run': " + ", ".join(EXTRA_OUTPUTS))
     g = p.add_argument_group("batch")
-    g.add_argument("--output-format", choices=("parquet", "csv", "h5"), default="parquet",
-                   help="format of the orientation files (default: %(default)s)")
+    g.add_argument("--output-format", choices=("parquet", "csv", "h5"),
+                   help="format of the orientation files (default: parquet; with --model: csv, the only one)")
     g.add_argument("--workers", type=_positive_int, metavar="N",
                    help="worker processes of the local cluster (default: the number of CPUs, at most one "
                         "per file to do)")
@@ -967,8 +1053,72 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--keep-tree", action="store_true",
                    help="write each output in the folders of its input below their common folder (for "
                         "inputs with the same name in several folders)")
+    g = p.add_argument_group("sessions")
+    g.add_argument("--model", metavar="MODEL",
+                   help="a body model (TOML): every INPUT is then a session folder (a file per sensor, named by "
+                        "it), run through 'coahrs joints' to OUTDIR/FOLDER.csv")
+    _add_calibration(g)
     p.set_defaults(func=cmd_batch)
+
+    p = sub.add_parser(
+        "joints", parents=[common], formatter_class=_Formatter,
+        help="joint angles of a body model's session of sensors",
+        description=_fill("Joint angles of a session of several sensors on the segments of a body model (a TOML "
+                    "file, see docs/body.md): each sensor's orientation by the observer, each segment aligned "
+                    "by the calibration chosen (default: the model's mounting where it gives one, else "
+                    "functional calibration of the segment's hinge or 2-DoF joint, else a static pose), "
+                    "each joint's angles in its convention. INPUT: one file per sensor named by it "
+                    "(thigh_imu.csv), a folder of such files, or one file whose columns carry each sensor's "
+                    "name as a prefix (thigh_imu_gyr_x, ...). Writes a CSV file (time_s, then "
+                    "<joint>_<angle>_deg) and prints every angle's range of motion and every segment's "
+                    "calibration with its quality figures. Nothing is written when the run fails."),
+        epilog="examples:\n"
+               "  coahrs joints examples/models/knee.toml thigh_imu.csv shank_imu.csv -o knee.csv\n"
+               "  coahrs joints leg.toml session/ -o leg.csv --calibration static --static-window 0:3\n"
+               "  coahrs joints arm.toml --sensor upper_arm_imu=a.csv --sensor forearm_imu=b.csv -o arm.csv "
+               "--plot arm.png\n\n" + params_epilog)
+    p.add_argument("model", metavar="MODEL", help="body model, a TOML file (examples/models/)")
+    p.add_argument("inputs", nargs="*", metavar="INPUT", help="files named by their sensors, a folder of them, "
+                                                              "or one file of prefixed columns")
+    p.add_argument("-o", "--output", metavar="FILE.csv", help="joints file to write (default: none, the summary only)")
+    p.add_argument("--sensor", dest="sensor_file", action="append", default=[], metavar="NAME=FILE",
+                   help="the file of sensor NAME (repeatable), for files not named by their sensor")
+    p.add_argument("--segments", action="store_true", help="add every segment's quaternion to the file "
+                                                            "(<segment>_qw ... _qz)")
+    p.add_argument("--plot", metavar="FILE.png", help="write a plot of the joint angles (.png or .svg)")
+    _add_calibration(p.add_argument_group("calibration"))
+    g = p.add_argument_group("reading and estimation")
+    g.add_argument("--rate", "--rate-hz", dest="rate", type=_positive_float, metavar="HZ",
+                   help="nominal sampling rate (Hz) of every file")
+    g.add_argument("--gyr-unit", choices=("rad/s", "deg/s", "mrad/s"), help="gyroscope unit in the files")
+    g.add_argument("--acc-unit", choices=("m/s2", "g", "mg"), help="accelerometer unit in the files")
+    g.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), help="unit of the time columns")
+    g.add_argument("--frame", type=_upper, choices=FRAME_CHOICES, help="earth frame (default: NED)")
+    _add_variant(g)
+    g.add_argument("--params", metavar="FILE.json", help="parameters: a JSON object, or a file of 'coahrs tune'")
+    g.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                   help="set one parameter (repeatable; VALUE is JSON); overrides --params")
+    p.set_defaults(func=cmd_joints)
     return parser
+
+
+def _add_calibration(g):
+    """The calibration options of ``coahrs joints`` and ``coahrs batch --model``."""
+    g.add_argument("--calibration", action="append", default=[], metavar="CHOICE|SEGMENT=CHOICE",
+                   help="auto (default), model, given, static or functional, for every segment or for one "
+                        "(repeatable)")
+    g.add_argument("--static-window", metavar="START:END",
+                   help="the still stretch of a static calibration (s, on the session's clock; default: found)")
+    g.add_argument("--pose", default="npose", metavar="NAME",
+                   help="the static pose: npose (every segment upright, the default) or tpose (segments named "
+                        "*arm* or *hand* held out to the sides)")
+    g.add_argument("--forward", metavar="X,Y,Z",
+                   help="the direction the subject faces in the pose, in the earth frame (default: none, only "
+                        "the vertical is used and each segment's rotation about it stays free)")
+    g.add_argument("--mounting", action="append", default=[], metavar="SEGMENT=W,X,Y,Z",
+                   help="the rotation sensor -> segment of a segment calibrated 'given' (repeatable)")
+    g.add_argument("--clock", choices=("shared", "estimate"), default="shared",
+                   help="the sensors share one clock (default), or estimate each one's offset from the rates")
 
 
 # ------------------------------------------------------------------------------------------------

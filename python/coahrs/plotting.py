@@ -10,6 +10,7 @@ with :func:`save_figure` (PNG or SVG) or show it in a notebook, where a ``Figure
 - :func:`plot_euler` — Figs. 10–11: (a) roll, pitch, yaw (ZYX, degrees) of both, (b) their
   differences wrapped to ±180°;
 - :func:`plot_sensors` — the raw gyroscope, accelerometer and magnetometer of a recording;
+- :func:`plot_joint_angles` — a body model's joint angles over time, one axis per joint;
 - :func:`plot_bode` / :func:`bode_data` — the linearised complementary filters of eqs. 18–21,
   ``F1 = K/(s + K)`` on the LMA output and ``F2 = s/(s + K)`` on the integrated gyroscope, per
   axis of the loop (heading, two tilt axes), with the crossover ``f_c = K/2π``.
@@ -39,6 +40,7 @@ __all__ = [
     "plot_quaternions",
     "plot_euler",
     "plot_sensors",
+    "plot_joint_angles",
     "plot_bode",
     "bode_data",
     "save_figure",
@@ -282,6 +284,61 @@ def plot_sensors(rec, *, title=None):
     axes[-1].set_xlabel("time (s)")
     name = getattr(rec, "name", "") or "recording"
     fig.suptitle(title or f"Raw sensors: {name} ({n} samples at {float(rec.rate_hz):.6g} Hz)")
+    return fig
+
+
+def plot_joint_angles(t_s, angles_by_joint, *, title=None):
+    """Joint angles (degrees) over time, one axis per joint, one line per angle.
+
+    Parameters
+    ----------
+    t_s : array_like (N,) or None
+        Time (s); None: the sample index.
+    angles_by_joint : dict of str → dict of str → array_like (N,)
+        Joint name → angle name → its angles (deg), e.g. from
+        :attr:`coahrs.body.JointsResult.angles_deg` and ``angle_names``; an ``(N, dof)`` array
+        instead of the inner dict names its angles by their column.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis per joint (lines with gid ``"<joint>-<angle>"``).
+    """
+    if not hasattr(angles_by_joint, "items") or not angles_by_joint:
+        raise ValueError(f"angles_by_joint must be a non-empty dict of joint → {{angle: (N,) degrees}}, "
+                         f"got {type(angles_by_joint).__name__}")
+    joints = {}
+    n = None
+    for joint, angles in angles_by_joint.items():
+        if not hasattr(angles, "items"):
+            arr = np.asarray(angles, dtype=float)
+            arr = arr[:, None] if arr.ndim == 1 else arr
+            if arr.ndim != 2:
+                raise ValueError(f"angles_by_joint[{joint!r}] must be shaped (N, dof), got shape {arr.shape}")
+            angles = {f"angle {k + 1}": arr[:, k] for k in range(arr.shape[1])}
+        lines = {}
+        for name, a in angles.items():
+            a = np.asarray(a, dtype=float)
+            if a.ndim != 1 or (n is not None and a.shape[0] != n):
+                raise ValueError(f"angles_by_joint[{joint!r}][{name!r}] must be shaped ({n if n is not None else 'N'},), "
+                                 f"got shape {a.shape}")
+            n = a.shape[0]
+            lines[name] = a
+        joints[joint] = lines
+    t, xlabel = _time_axis(t_s, n)
+    fig = _figure((11.0, 2.2 * len(joints) + 0.6))
+    axes = fig.subplots(len(joints), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (joint, lines) in zip(axes, joints.items()):
+        for k, (name, a) in enumerate(lines.items()):
+            tt, yy = _break_wraps(t, a)
+            ax.plot(tt, yy, color=AXIS_COLORS[k % 3], lw=0.8, label=name.replace("_", " "), gid=f"{joint}-{name}")
+        ax.set_ylabel("angle (deg)")
+        ax.set_title(joint, loc="left", fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        _legend_above(ax)
+    axes[-1].set_xlabel(xlabel)
+    fig.suptitle(title or "Joint angles")
     return fig
 
 

@@ -23,7 +23,14 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
 - :mod:`coahrs.body.joint_axes`: functional calibration of a hinge from the gyroscopes
   (:func:`hinge_axes_seel2012`);
 - :mod:`coahrs.body.two_dof_axes`: the two axes of a 2-DoF joint from the gyroscopes and the
-  sensors' orientations (:func:`two_dof_axes_laidig2022`).
+  sensors' orientations (:func:`two_dof_axes_laidig2022`);
+- :mod:`coahrs.body.calibrate`: every segment's alignment by one choice per segment (the model's,
+  given, static pose, functional; :func:`calibrate_segments`);
+- :mod:`coahrs.body.joints`: joint angles of a session in one call (:func:`estimate_joints`,
+  :class:`JointsResult`); :mod:`coahrs.body.joints_observer`: streamed (:class:`JointsObserver`);
+- :mod:`coahrs.body.joints_files`: a session's files matched to a model's sensors, the joints file
+  and its summary (:func:`read_model_session`, :func:`write_joints_csv`, :func:`run_joints`: what
+  ``coahrs joints`` does).
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
@@ -43,6 +50,10 @@ from .session_observer import SessionObserver
 from .joint_axes import HingeAxes, hinge_axes_seel2012
 from .two_dof_axes import TwoDofAxes, two_dof_axes_laidig2022
 from .static_pose import POSES, find_still, pose_orientation, static_pose_alignment, vertical_alignment
+from .calibrate import CALIBRATIONS, POSE_NAMES, CalibrationChoiceError, calibrate_segments
+from .joints import JointsResult, estimate_joints, model_joint_angles
+from .joints_observer import JointsObserver
+from .joints_files import joints_summary, read_model_session, run_joints, write_joints_csv
 
 __all__ = [
     "ISB",
@@ -92,4 +103,16 @@ __all__ = [
     "hinge_axes_seel2012",
     "TwoDofAxes",
     "two_dof_axes_laidig2022",
+    "CALIBRATIONS",
+    "POSE_NAMES",
+    "CalibrationChoiceError",
+    "calibrate_segments",
+    "JointsResult",
+    "estimate_joints",
+    "model_joint_angles",
+    "JointsObserver",
+    "read_model_session",
+    "write_joints_csv",
+    "joints_summary",
+    "run_joints",
 ]

@@ -1,0 +1,181 @@
+"""Joint angles of a session in one call: :func:`estimate_joints` and its :class:`JointsResult`.
+
+Each sensor's orientation is estimated by the single-sensor observer (:meth:`Session.estimate`:
+the same variant, frame and parameters for all), every segment is aligned by the calibration chosen
+for it (:func:`coahrs.body.calibrate.calibrate_segments`), a segment's orientation is its sensor's
+turned by the alignment (``q_segment = q_sensor ⊗ conj(mounting)``,
+:meth:`SegmentAlignment.segment_quat`) and each joint's angles are read from
+``conj(q_parent) ⊗ q_child`` of its segments in its convention (:func:`model_joint_angles`).
+Streamed one step at a time, :class:`coahrs.body.joints_observer.JointsObserver` gives the same
+numbers bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, Mapping, Tuple
+
+import numpy as np
+
+from ..observer import estimate
+from ..quaternion import quat_conj, quat_mul
+from .alignment import SegmentAlignment
+from .calibrate import calibrate_segments
+from .model import BodyModel
+from .session import Session
+
+__all__ = ["JointsResult", "estimate_joints", "model_joint_angles", "angle_columns", "check_alignments"]
+
+
+def model_joint_angles(model: BodyModel, segment_quat: Mapping) -> Dict[str, np.ndarray]:
+    """Each joint's angles (deg, ``(N, dof)``) in its convention, from the segments' orientations
+    ``(N, 4)`` (segment → earth, one earth frame): of ``conj(q_parent) ⊗ q_child``."""
+    return {j.name: j.angle_convention().angles(quat_mul(quat_conj(segment_quat[j.parent]), segment_quat[j.child]))
+            for j in model.joints}
+
+
+def angle_columns(model: BodyModel) -> Tuple[Tuple[str, str, str], ...]:
+    """``(column, joint, angle)`` of every angle of the model: columns ``<joint>_<angle>_deg``."""
+    return tuple((f"{j.name}_{a}_deg", j.name, a) for j in model.joints for a in j.angle_convention().angle_names)
+
+
+@dataclass(frozen=True)
+class JointsResult:
+    """Segment orientations and joint angles of a session (:func:`estimate_joints`).
+
+    Attributes
+    ----------
+    model : BodyModel
+    t_s : ndarray (N,)
+        The session's time stamps (s).
+    frame : str
+        Earth frame of the orientations.
+    sensor_quat : dict of str → ndarray (N, 4)
+        Each sensor's orientation (sensor → earth), by sensor name.
+    segment_quat : dict of str → ndarray (N, 4)
+        Each segment's orientation (segment → earth), by segment name.
+    angles_deg : dict of str → ndarray (N, dof)
+        Each joint's angles (deg) in its convention, by joint name.
+    angle_names : dict of str → tuple of str
+        The names of each joint's angles, in column order.
+    alignments : dict of str → SegmentAlignment
+        The alignment used for each segment, with its method and quality figures.
+    """
+
+    model: BodyModel
+    t_s: np.ndarray
+    frame: str
+    sensor_quat: Dict[str, np.ndarray]
+    segment_quat: Dict[str, np.ndarray]
+    angles_deg: Dict[str, np.ndarray]
+    angle_names: Dict[str, Tuple[str, ...]]
+    alignments: Dict[str, SegmentAlignment]
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def range_of_motion(self) -> Dict[str, Dict[str, Dict[str, float]]]:
+        """``{joint: {angle: {"min_deg", "max_deg", "range_deg"}}}`` over the finite samples (NaN
+        where an angle has none)."""
+        out = {}
+        for joint, names in self.angle_names.items():
+            out[joint] = {}
+            for k, name in enumerate(names):
+                a = self.angles_deg[joint][:, k]
+                a = a[np.isfinite(a)]
+                lo, hi = (float(a.min()), float(a.max())) if a.size else (float("nan"), float("nan"))
+                out[joint][name] = {"min_deg": lo, "max_deg": hi, "range_deg": hi - lo}
+        return out
+
+    def columns(self, *, segments: bool = False) -> Dict[str, np.ndarray]:
+        """The table of a joints file: ``time_s``, ``<joint>_<angle>_deg`` of every angle and, with
+        ``segments``, ``<segment>_qw``, ``_qx``, ``_qy``, ``_qz`` of every segment."""
+        out = {"time_s": self.t_s}
+        for column, joint, angle in angle_columns(self.model):
+            out[column] = self.angles_deg[joint][:, self.angle_names[joint].index(angle)]
+        if segments:
+            for name, q in self.segment_quat.items():
+                for k, c in enumerate("wxyz"):
+                    out[f"{name}_q{c}"] = q[:, k]
+        return out
+
+
+def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", mountings=None, pose="npose",
+                    forward=None, static_window_s=None, alignments=None, rate_hz=None, variant: str = "extended",
+                    frame: str = "NED", **params) -> JointsResult:
+    """Segment orientations and joint angles of a session.
+
+    Parameters
+    ----------
+    model : BodyModel
+        Segments, their sensors and joints; every sensor must be in ``session``.
+    session : Session
+        The sensors' recordings on one time base (:func:`coahrs.body.read_sensors`).
+    calibration, mountings, pose, forward, static_window_s
+        How each segment's alignment is found, see
+        :func:`coahrs.body.calibrate.calibrate_segments`: by default the model's mounting where
+        it gives one, else functional calibration of the segment's hinge or 2-DoF joint, else a
+        static pose (the vertical only, unless ``forward`` is given).
+    alignments : dict of str → SegmentAlignment, optional
+        Alignments found before (a :attr:`JointsResult.alignments`), by segment name: used as they
+        are instead of calibrating.
+    rate_hz : float, optional
+        Estimate at this fixed rate instead of the session's time stamps.
+    variant, frame, **params
+        As for :func:`coahrs.estimate`, the same for every sensor.
+
+    Returns
+    -------
+    JointsResult
+
+    Raises
+    ------
+    CalibrationError
+        A calibration choice that is impossible for a segment, or that the data cannot support
+        (no still stretch, a joint the movement did not excite).
+    ModelError
+        The model names a sensor the session does not have.
+    """
+    if not isinstance(model, BodyModel):
+        raise ValueError(f"model must be a BodyModel, got model={type(model).__name__}")
+    if not isinstance(session, Session):
+        raise ValueError(f"session must be a coahrs.body.Session, got session={type(session).__name__}")
+    model.check_sensors(session.sensors)
+    timing = {"timestamps_s": session.t_s} if rate_hz is None else {"rate_hz": rate_hz}
+    sensor_quat = {s: estimate(*session.inputs(s), frame=frame, variant=variant, **timing, **params)
+                   for s in model.sensors}
+    if alignments is None:
+        # The calibration rests on the sensors' orientations (a static pose, a 2-DoF joint's axes):
+        # it takes the offline variant's, the more accurate, whatever the variant of the angles.
+        offline = sensor_quat if variant == "offline" else {
+            s: estimate(*session.inputs(s), frame=frame, variant="offline", **timing, **params) for s in model.sensors}
+        alignments = calibrate_segments(model, session, offline, calibration=calibration, mountings=mountings,
+                                        pose=pose, forward=forward, static_window_s=static_window_s, frame=frame)
+    else:
+        alignments = check_alignments(model, alignments)
+    segment_quat = {s.name: alignments[s.name].segment_quat(sensor_quat[s.sensor]) for s in model.segments}
+    return JointsResult(model=model, t_s=np.asarray(session.t_s, dtype=float).copy(), frame=frame,
+                        sensor_quat=sensor_quat, segment_quat=segment_quat,
+                        angles_deg=model_joint_angles(model, segment_quat),
+                        angle_names={j.name: j.angle_convention().angle_names for j in model.joints},
+                        alignments=dict(alignments))
+
+
+def check_alignments(model: BodyModel, alignments) -> Dict[str, SegmentAlignment]:
+    """``alignments`` (segment name → SegmentAlignment, one for every segment of ``model``) in
+    model order, or a ValueError naming what is missing."""
+    if not isinstance(alignments, Mapping):
+        raise ValueError(f"alignments must be a dict of segment → SegmentAlignment, got {type(alignments).__name__}")
+    names = [s.name for s in model.segments]
+    unknown = [k for k in alignments if k not in names]
+    if unknown:
+        raise ValueError(f"alignments names {unknown[0]!r}, not a segment of the model (segments: {', '.join(names)})")
+    lacking = [n for n in names if n not in alignments]
+    if lacking:
+        raise ValueError(f"alignments lacks segment{'s' if len(lacking) > 1 else ''} {', '.join(map(repr, lacking))}: "
+                         f"give one for every segment (e.g. a JointsResult's alignments)")
+    bad = [k for k, v in alignments.items() if not isinstance(v, SegmentAlignment)]
+    if bad:
+        raise ValueError(f"alignments[{bad[0]!r}] must be a SegmentAlignment, got {type(alignments[bad[0]]).__name__}")
+    return {n: alignments[n] for n in model.order()}

@@ -1,0 +1,95 @@
+"""Joint angles streamed one time step at a time: :class:`JointsObserver`.
+
+A :class:`coahrs.body.SessionObserver` of the model's sensors, each sensor's attitude turned by its
+segment's alignment, the joints' angles read as :func:`coahrs.body.estimate_joints` reads them (the
+same functions on one row), so a session streamed step by step equals ``estimate_joints`` with the
+same alignments bit for bit, and a saved :attr:`JointsObserver.state` resumes bit for bit.
+The alignments come from a calibration done before (a :attr:`JointsResult.alignments`, or
+:func:`coahrs.body.model_alignments` keyed by segment): a stream has no future to calibrate on.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, Mapping
+
+import numpy as np
+
+from .joints import check_alignments, model_joint_angles
+from .model import BodyModel
+from .session_observer import SessionObserver
+
+__all__ = ["JointsObserver"]
+
+
+class JointsObserver:
+    """Segment orientations and joint angles of a body model, one update per time step.
+
+    Parameters
+    ----------
+    model : BodyModel
+    alignments : dict of str → SegmentAlignment
+        One per segment, by segment name (e.g. :attr:`coahrs.body.JointsResult.alignments`).
+    rate_hz : float, optional
+        Nominal rate; :meth:`update` uses ``1/rate_hz`` unless given ``dt_s``.
+    frame, variant, **params
+        As for :class:`coahrs.Observer`, the same for every sensor (a variant that streams:
+        ``"extended"`` or ``"paper"``).
+
+    Examples
+    --------
+    >>> obs = JointsObserver(model, result.alignments, frame="ENU")
+    >>> for i in range(len(session)):
+    ...     angles = obs.update({s: tuple(None if v is None else v[i] for v in session.inputs(s))
+    ...                          for s in model.sensors}, dt_s=dt[i])
+    ...     knee = angles["knee"]             # (dof,) degrees
+    """
+
+    def __init__(self, model: BodyModel, alignments, rate_hz=None, *, frame: str = "NED",
+                 variant: str = "extended", **params):
+        if not isinstance(model, BodyModel):
+            raise ValueError(f"model must be a BodyModel, got model={type(model).__name__}")
+        self.model = model
+        self.alignments = check_alignments(model, alignments)
+        self._sensors = SessionObserver(model.sensors, rate_hz, frame=frame, variant=variant, **params)
+
+    @property
+    def sensors(self) -> tuple:
+        return self._sensors.sensors
+
+    def _segments_of(self, sensor_quat: Mapping) -> Dict[str, np.ndarray]:
+        return {s.name: self.alignments[s.name].segment_quat(np.atleast_2d(sensor_quat[s.sensor]))
+                for s in self.model.segments}
+
+    def update(self, samples: Mapping, dt_s=None) -> Dict[str, np.ndarray]:
+        """One time step of every sensor (``samples`` as for :meth:`SessionObserver.update`);
+        returns each joint's angles ``(dof,)`` (deg) after it."""
+        self._sensors.update(samples, dt_s)
+        return self.angles
+
+    def process(self, inputs: Mapping, *, dt_s=None) -> Dict[str, np.ndarray]:
+        """A block of steps (``inputs`` as for :meth:`SessionObserver.process`), continuing from the
+        current state; returns each joint's angles ``(N, dof)``."""
+        return model_joint_angles(self.model, self._segments_of(self._sensors.process(inputs, dt_s=dt_s)))
+
+    @property
+    def segment_quat(self) -> Dict[str, np.ndarray]:
+        """Each segment's current orientation ``(4,)`` (segment → earth)."""
+        return {k: q[0] for k, q in self._segments_of(self._sensors.quat).items()}
+
+    @property
+    def angles(self) -> Dict[str, np.ndarray]:
+        """Each joint's current angles ``(dof,)`` (deg)."""
+        return {k: a[0] for k, a in model_joint_angles(self.model, self._segments_of(self._sensors.quat)).items()}
+
+    @property
+    def state(self) -> Dict[str, dict]:
+        """Every sensor's saved observer state; assigning it back resumes bit for bit."""
+        return self._sensors.state
+
+    @state.setter
+    def state(self, value) -> None:
+        self._sensors.state = value
+
+    def reset(self) -> None:
+        """Forget every sensor's state."""
+        self._sensors.reset()
