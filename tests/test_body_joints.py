@@ -2,6 +2,8 @@
 simulator's exact truth, with the model's mountings, functional calibration and static poses; streamed
 equal to batch bit for bit; the command line end to end on files written from the simulator."""
 
+import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -10,7 +12,8 @@ import pytest
 
 from coahrs import sim
 from coahrs.body import (BodyModel, CalibrationError, Joint, JointsObserver, Segment, convention, estimate_joints,
-                         load_model, read_model_session, run_joints, session_from_recordings, simulate_chain)
+                         load_model, read_model_session, run_joints, save_model, session_from_recordings,
+                         simulate_chain)
 from coahrs.body.joints_files import read_joints_csv
 from coahrs.cli import main
 from coahrs.io import Recording
@@ -126,7 +129,7 @@ def test_functional_hinge_gives_the_truth_up_to_the_calibrations_figures(knee_ch
         true_axis = quat_rotate(quat_conj(chain.mounting[a.sensor]), np.array([0.0, 0.0, 1.0]))
         got = a.to_segment(true_axis)
         assert np.rad2deg(np.arccos(min(abs(got[2]), 1.0))) <= tilt
-    sign, spread = _up_to_sign_and_zero(result.angles_deg["knee"][after, 0], chain.joint_angles_deg["knee"][after, 0])
+    _, spread = _up_to_sign_and_zero(result.angles_deg["knee"][after, 0], chain.joint_angles_deg["knee"][after, 0])
     rel = np.sqrt(np.mean(sensor_error_deg(result, chain, "thigh_imu")[after] ** 2)
                   + np.mean(sensor_error_deg(result, chain, "shank_imu")[after] ** 2))
     assert spread <= rel + tilt
@@ -197,7 +200,7 @@ def test_static_pose_gives_the_truth_within_the_sensors_errors(leg_chain, window
 def test_static_with_the_vertical_only_leaves_the_heading_free(leg_chain):
     chain = leg_chain
     result = estimate_joints(chain.model, session_of(chain, still_s=2.0), frame=chain.frame, calibration="static")
-    for s, a in result.alignments.items():
+    for a in result.alignments.values():
         # an N-pose without the direction faced: each sensor's vertical onto its segment's Y, the
         # rotation about Y left free
         assert a.method == "vertical" and np.allclose(a.free_axis, [0.0, 1.0, 0.0])
@@ -284,8 +287,6 @@ def write_sensor_csv(path, session, sensor):
 def test_cli_writes_the_joint_angles_of_per_sensor_files(tmp_path, knee_chain, capsys):
     chain = knee_chain
     model = with_mountings(chain.model, chain)
-    from coahrs.body import save_model
-
     save_model(model, tmp_path / "knee.toml")
     session = session_of(chain)
     for s in model.sensors:
@@ -329,8 +330,6 @@ def test_cli_errors_are_one_line_and_leave_no_file(tmp_path, leg_chain, capsys):
         assert rc == 1, (argv, err)
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("coahrs: error: ")
-        import re
-
         assert re.search(pattern, lines[0]), lines[0]
         assert not out.exists() and not list(tmp_path.glob(".leg.csv.*"))
     loop = tmp_path / "loop.toml"
@@ -366,7 +365,6 @@ def test_plot_joint_angles_draws_every_angle(knee_chain):
 def test_batch_of_session_folders_goes_on_past_a_broken_one_and_resumes(tmp_path, knee_chain, capsys):
     pytest.importorskip("distributed", reason="dask.distributed is not installed")
     from coahrs.batch import run_batch
-    from coahrs.body import save_model
 
     chain = knee_chain
     model = with_mountings(chain.model, chain)
@@ -381,7 +379,7 @@ def test_batch_of_session_folders_goes_on_past_a_broken_one_and_resumes(tmp_path
     rc = run_batch(folders, out, model=tmp_path / "knee.toml", workers=1, joints={"calibration": "model"})
     text = capsys.readouterr().out
     assert rc == 1 and "1 done, 0 skipped, 1 failed" in text
-    doc = __import__("json").loads((out / "summary.json").read_text())
+    doc = json.loads((out / "summary.json").read_text())
     assert [f["status"] for f in doc["files"]] == ["done", "failed"]
     assert "no file of sensor 'shank_imu' in the folder" in doc["files"][1]["reason"]
     assert not (out / "s2.csv").exists()
@@ -396,3 +394,57 @@ def test_batch_of_session_folders_goes_on_past_a_broken_one_and_resumes(tmp_path
     assert rc == 0 and "1 done, 0 skipped" in capsys.readouterr().out
     rc = main(["batch", "--model", str(tmp_path / "knee.toml"), str(folders[0]), "-o", str(out), "--output-format", "h5"])
     assert rc == 2 and "--output-format h5: joints files are CSV" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("pose", ["npose", "tpose"])
+def test_named_poses_with_the_direction_faced_give_the_mountings(pose):
+    from coahrs.body import calibrate_segments, pose_orientation
+
+    model = load_model(MODELS / "arm.toml")
+    model = BodyModel(tuple(replace(s, mounting=None) for s in model.segments), model.joints)
+    rng = np.random.default_rng(5)
+    forward = np.array([np.cos(0.7), np.sin(0.7), 0.0])
+    recs, quats, mounts = {}, {}, {}
+    for s in model.segments:
+        m = rng.standard_normal(4)
+        mounts[s.name] = m / np.linalg.norm(m) * np.sign(m[0])
+        held = pose_orientation("abducted" if pose == "tpose" else "upright", forward, frame="ENU")
+        q = np.tile(quat_mul(held, mounts[s.name]), (300, 1))          # 3 s held still
+        quats[s.sensor] = q
+        recs[s.sensor] = Recording(gyr=np.zeros((300, 3)), acc=quat_rotate(quat_conj(q), np.array([0, 0, 9.81])),
+                                   mag=None, rate_hz=100.0, name=s.sensor, t_s=np.arange(300) / 100.0)
+    session = session_from_recordings(recs)
+    got = calibrate_segments(model, session, quats, calibration="static", pose=pose, forward=forward, frame="ENU")
+    for name, a in got.items():
+        assert a.method == "static_pose" and a.quality["spread_deg"] < 1e-6
+        np.testing.assert_allclose(a.mounting * np.sign(a.mounting[0]), mounts[name], atol=1e-9)
+    # without the direction faced, the vertical only: the same up axis, the heading free
+    vertical = calibrate_segments(model, session, quats, calibration="static", pose=pose, frame="ENU")
+    for name, a in vertical.items():
+        sensor = model.segment(name).sensor
+        true_up = quat_rotate(quat_conj(mounts[name]), a.free_axis)       # the segment's up axis in sensor axes
+        np.testing.assert_allclose(quat_rotate(quat_conj(quats[sensor][0]), np.array([0, 0, 1.0])), true_up, atol=1e-9)
+        assert a.method == "vertical"
+        np.testing.assert_allclose(a.to_segment(true_up), a.free_axis, atol=1e-9)
+    # upright: the long axis Y up; an arm held out to the right side: its Z up
+    np.testing.assert_allclose(vertical["forearm"].free_axis, [0, 1, 0] if pose == "npose" else [0, 0, 1], atol=1e-12)
+
+
+def test_one_file_of_prefixed_columns_and_usage_errors(tmp_path, knee_chain, capsys):
+    chain = knee_chain
+    session = session_of(chain)
+    names, cols = ["time_s"], [session.t_s]
+    for s in chain.model.sensors:
+        gyr, acc, _ = session.inputs(s)
+        names += [f"{s}_gyr_{a}_rad_s" for a in "xyz"] + [f"{s}_acc_{a}_m_s2" for a in "xyz"]
+        cols += [gyr, acc]
+    np.savetxt(tmp_path / "both.csv", np.column_stack(cols), delimiter=",", header=",".join(names), comments="",
+               fmt="%.17g")
+    model = with_mountings(chain.model, chain)
+    both = read_model_session(model, tmp_path / "both.csv")
+    assert both.sensors == model.sensors
+    np.testing.assert_array_equal(both.inputs("shank_imu")[0], session.inputs("shank_imu")[0])
+    assert main(["joints", str(MODELS / "knee.toml"), str(tmp_path / "both.csv"), "--calibration", "magic"]) == 2
+    assert "--calibration 'magic': choose from auto, model" in capsys.readouterr().err
+    assert main(["joints", str(MODELS / "knee.toml"), str(tmp_path / "both.csv"), "--static-window", "1"]) == 2
+    assert "--static-window '1': expected 2 numbers" in capsys.readouterr().err

@@ -416,7 +416,7 @@ def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimat
     if output_format is None:
         output_format = "parquet" if model is None else "csv"
     if model is not None and output_format != "csv":
-        raise UsageError(f"{{option}}: joints files are CSV", option=("output_format", output_format))
+        raise UsageError("{option}: joints files are CSV", option=("output_format", output_format))
     if output_format not in OUTPUT_FORMATS:
         raise UsageError(f"{{option}}: choose from {', '.join(OUTPUT_FORMATS)}", option=("output_format", output_format))
     suffix = OUTPUT_FORMATS[output_format]

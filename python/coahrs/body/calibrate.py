@@ -169,7 +169,7 @@ def _static(model, session, sensor_quat, segments, *, pose, forward, static_wind
     out = {}
     for name in segments:
         seg = model.segment(name)
-        gyr, acc, _ = session.inputs(seg.sensor)
+        acc = session.inputs(seg.sensor)[1]
         q_pose = _pose_quat(model, name, pose, forward, frame)
         if isinstance(pose, Mapping) or forward is not None:
             a = static_pose_alignment(q_pose, sensor_quat[seg.sensor], still=sl, rate_hz=session.rate_hz,
