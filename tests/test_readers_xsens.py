@@ -24,7 +24,9 @@ import re
 import numpy as np
 import pytest
 
+from coahrs import sim
 from coahrs.frames import quat_from_euler
+from coahrs.quaternion import quat_from_rotvec
 from coahrs.io import RecordingError, read_recording
 
 from test_readers_layouts import read_both_ways  # whole and chunked, compared
@@ -151,12 +153,14 @@ def test_dot_sensor_fusion_export_without_gyroscope_is_refused_with_why(tmp_path
     with pytest.raises(RecordingError) as info:
         read_recording(p)
     msg = str(info.value)
-    assert msg == (f"{p}:{len(pre) + 1}: an Xsens DOT export without Gyr_X, Gyr_Y, Gyr_Z (measurement mode "
-                   "'Sensor fusion Mode - Extended(Quaternion)'): coahrs needs the angular velocity; record in a "
-                   "measurement mode that outputs it (rate quantities, or a custom mode with angular velocity)")
+    assert msg == (f"{p}:{len(pre) + 1}: an Xsens DOT export without Gyr_X, Gyr_Y, Gyr_Z or dq_W..dq_Z (measurement "
+                   "mode 'Sensor fusion Mode - Extended(Quaternion)'): coahrs needs the angular velocity; record in a "
+                   "measurement mode that outputs it (rate quantities, delta quantities, or a custom mode with angular "
+                   "velocity)")
     # without the information lines, the DOT names still tell a DOT export: the same reason
     p = write(tmp_path / "cut.csv", [",".join(header)] + rows)
-    with pytest.raises(RecordingError, match=re.escape(f"{p}:1: an Xsens DOT export without Gyr_X, Gyr_Y, Gyr_Z: ")):
+    with pytest.raises(RecordingError,
+                       match=re.escape(f"{p}:1: an Xsens DOT export without Gyr_X, Gyr_Y, Gyr_Z or dq_W..dq_Z: ")):
         read_recording(p)
 
 
@@ -233,6 +237,89 @@ def test_xsens_export_whose_columns_and_step_disagree_is_refused(tmp_path):
         read_recording(p)
     assert read_recording(p, format="xsens_dot").rate_hz == pytest.approx(120.0, rel=1e-4)
 
+
+
+# ---------------------------------------------------------------------------------------------
+# Xsens DOT delta quantities: dq (orientation increment) and dv (velocity increment) per sample
+#
+# The columns as the DOT SDK's Android logger writes them in its default (delta) mode
+# ("PacketCounter,SampleTimeFine,dq_W,dq_X,dq_Y,dq_Z,dv[1],dv[2],dv[3],Mag_X,Mag_Y,Mag_Z,Quat_W,...,
+# FreeAcc_X,...,Status"); some loggers spell the velocity increment dv_1, dv_2, dv_3.
+
+def dot_delta_rows(rate, n_s=2.0, dv="dv[{}]", seed=3):
+    """A noise-free simulated motion written as DOT delta quantities: dq = exp(½ ω Δt), dv = a Δt."""
+    m = sim.make_recording("random", duration_s=n_s, rate_hz=rate, frame="ENU", seed=seed, sensor=None)
+    n = len(m)
+    dq = quat_from_rotvec(m.gyr / rate)
+    dv_ = m.acc / rate
+    stf = ticks(n, rate)
+    header = (["PacketCounter", "SampleTimeFine", "dq_W", "dq_X", "dq_Y", "dq_Z"] + [dv.format(k) for k in (1, 2, 3)]
+              + ["Mag_X", "Mag_Y", "Mag_Z", "Quat_W", "Quat_X", "Quat_Y", "Quat_Z", "Status"])
+    rows = [",".join([str(i % 2 ** 16), str(stf[i])] + [f"{v:.15g}" for v in (*dq[i], *dv_[i], *m.mag[i], *m.quat[i])]
+                     + ["0"]) for i in range(n)]
+    return header, rows, m
+
+
+def test_dot_delta_quantities_are_read_as_rates_with_the_stated_rate(tmp_path):
+    header, rows, m = dot_delta_rows(60.0)
+    p = write(tmp_path / "Pelvis_20230504_101112_013.csv", dot_sdk_preamble(len(header)) + [",".join(header)] + rows)
+    rec = read_both_ways(p)
+    # Δt = 1 / OutputRate: the simulated rates and specific forces come back to the digits written
+    np.testing.assert_allclose(rec.gyr, m.gyr, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(rec.acc, m.acc, rtol=1e-9, atol=1e-12)
+    assert rec.rate_hz == 60.0 and rec.units["gyr"] == "rad/s" and rec.units["acc"] == "m/s2"
+    assert rec.unit_evidence["gyr"]["source"] == "Xsens DOT dq over the sample period"
+    np.testing.assert_allclose(rec.t_s - rec.t_s[0], np.round(np.arange(len(m)) * 1e6 / 60.0) * 1e-6, atol=1e-9)
+    np.testing.assert_allclose(rec.reference, m.quat, atol=1e-12)
+    # the increments are read as the rates, not kept again as extra columns
+    assert not {"dq_W", "dq_X", "dv[1]"} & set(rec.extra) and "Status" in rec.extra
+    # a rate option is the period too
+    np.testing.assert_allclose(read_recording(p, rate_hz=50.0).gyr, m.gyr * 50.0 / 60.0, rtol=1e-9, atol=1e-12)
+
+
+def test_dot_delta_quantities_without_the_header_lines_take_the_period_from_sample_time_fine(tmp_path):
+    header, rows, m = dot_delta_rows(60.0, dv="dv_{}")
+    for lines in ([], DOT_APP_2021):             # removed by hand; the 2021 app's lines have no rate
+        p = write(tmp_path / "dot.csv", lines + [",".join(header)] + rows)
+        rec = read_recording(p)
+        assert rec.format == "xsens_dot"
+        # Δt is the median SampleTimeFine step, 16667 µs, against 1/60 s: 2e-5 apart
+        np.testing.assert_allclose(rec.gyr, m.gyr, rtol=1e-4, atol=1e-9)
+        np.testing.assert_allclose(rec.acc, m.acc, rtol=1e-4, atol=1e-9)
+        assert rec.rate_hz == pytest.approx(60.0, rel=1e-4)
+
+
+def test_dot_delta_quantities_next_to_rates_give_way_to_the_rates(tmp_path):
+    header, rows, m = dot_delta_rows(60.0)
+    gyr_deg = np.degrees(m.gyr) + 1.0               # a rate column that differs from dq: it must be the one read
+    header = header + ["Gyr_X", "Gyr_Y", "Gyr_Z"]
+    rows = [r + "," + ",".join(f"{v:.15g}" for v in g) for r, g in zip(rows, gyr_deg)]
+    p = write(tmp_path / "dot.csv", dot_sdk_preamble(len(header)) + [",".join(header)] + rows)
+    rec = read_recording(p)
+    np.testing.assert_allclose(rec.gyr, np.radians(gyr_deg), rtol=1e-12)
+    np.testing.assert_allclose(rec.acc, m.acc, rtol=1e-9, atol=1e-12)   # dv: no Acc columns
+    assert "dq_X" in rec.extra
+
+
+def test_dot_delta_quantities_errors(tmp_path):
+    header, rows, _ = dot_delta_rows(60.0, n_s=0.5)
+    pre = dot_sdk_preamble(len(header))
+    fields = rows[7].split(",")
+    fields[2:6] = ["2", "0", "0", "0"]                 # |dq| = 2: no rotation
+    bad = rows[:7] + [",".join(fields)] + rows[8:]
+    p = write(tmp_path / "bad.csv", pre + [",".join(header)] + bad)
+    line = len(pre) + 1 + 8
+    with pytest.raises(RecordingError) as err:
+        read_recording(p)
+    assert str(err.value).startswith(f"{p}:{line}:dq_W: dq is no orientation increment: |dq| = 2, not 1")
+    p = write(tmp_path / "ok.csv", pre + [",".join(header)] + rows)
+    with pytest.raises(ValueError, match=re.escape("gyr_unit='deg/s' does not apply: the file has no Gyr columns")):
+        read_recording(p, gyr_unit="deg/s")
+    # one row, no rate line: no period for the increments
+    p = write(tmp_path / "one.csv", [",".join(header)] + rows[:1])
+    with pytest.raises(RecordingError, match="delta quantities \\(dq, dv\\) need the sample period") as err:
+        read_recording(p, format="xsens_dot")
+    assert err.value.option[0] == "rate_hz"
 
 
 # ---------------------------------------------------------------------------------------------

@@ -33,9 +33,10 @@ chunks without loading the file (concatenating the chunks gives exactly what
     Xsens DOT (Movella DOT app and SDK) CSV exports: ``sep=,``, lines of device information
     (``DeviceTag:,bei``, ``OutputRate:,60Hz``, ``DOT Identifier:``...), then
     ``PacketCounter,SampleTimeFine,Quat_W..Z`` or ``Euler_X..Z``, ``Acc_X..``, ``Gyr_X..``,
-    ``Mag_X..``: SampleTimeFine in µs, Gyr in deg/s.  Without the information lines it is told
-    from an MT Manager export by its columns and the step of SampleTimeFine, or refused where
-    nothing tells them apart (:func:`coahrs.io.xsens.flavour`).
+    ``Mag_X..``: SampleTimeFine in µs, Gyr in deg/s; delta quantities (``dq_W..Z``,
+    ``dv[1]..[3]``) are read as rates over the sample period.  Without the information lines it
+    is told from an MT Manager export by its columns and the step of SampleTimeFine, or refused
+    where nothing tells them apart (:func:`coahrs.io.xsens.flavour`).
 ``mind_monitor``
     Mind Monitor (Muse headband) exports: ``TimeStamp``, EEG columns, ``Accelerometer_X`` (g),
     ``Gyro_X`` (deg/s), ``Elements`` markers.

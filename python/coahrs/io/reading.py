@@ -219,8 +219,14 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     line, then ``PacketCounter,SampleTimeFine,`` and the columns of the measurement mode.
     ``SampleTimeFine`` is µs (32-bit, unwrapped at 2³² µs), ``Acc_*`` m/s², ``Gyr_*`` deg/s,
     ``Mag_*`` arbitrary units; ``Quat_W..Z`` (or ``Euler_X..Z`` in degrees, ZYX) becomes
-    ``reference`` in ENU; ``FreeAcc_*``, ``dq_*``, ``dv[*]`` go to ``extra``.  The rate comes
-    from ``OutputRate:``, else from the time stamps.  A file with Xsens counters and neither
+    ``reference`` in ENU; ``FreeAcc_*`` goes to ``extra``.  The rate comes from ``OutputRate:``,
+    else from the time stamps.  An export of delta quantities (no ``Gyr_*``/``Acc_*``, but
+    ``dq_W..dq_Z``, the orientation increment per sample, and ``dv[1]..dv[3]``, the velocity
+    increment in m/s) is read as ``gyr`` = 2·log(dq) / Δt (the rotation vector of dq over the
+    sample period Δt, rad/s) and ``acc`` = dv / Δt (m/s²), Δt = 1 / the rate (option, else
+    ``OutputRate:``, else the SampleTimeFine step): exact where the angular velocity (for dv: the
+    specific force) is constant over the interval that ends at the sample's stamp
+    (:mod:`coahrs.io.xsens_dot`).  A file with Xsens counters and neither
     MT Manager's ``//`` lines nor DOT's information lines (removed by hand) is told by its
     columns (DOT's ``Euler_X``; MT Manager's ``Quat_q0``, ``Roll``, ``Mat[1][1]``, ``UTC_*``,
     ``StatusWord``, ``FreeAcc_E``) and by the step of ``SampleTimeFine`` per sample (5000 or

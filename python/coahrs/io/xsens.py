@@ -18,7 +18,8 @@ from .errors import RecordingError
 from .preamble import split_fields
 from .text import SUFFIXES, TextSource, sniff_text, text_encoding
 
-__all__ = ["NAME", "SUFFIXES", "DOT_INFO_KEYS", "DOT_MIN_STEP", "flavour", "claims", "open_source", "XsensSource"]
+__all__ = ["NAME", "SUFFIXES", "DOT_INFO_KEYS", "DOT_MIN_STEP", "flavour", "ticks_per_sample", "claims", "open_source",
+           "XsensSource"]
 
 NAME = "xsens"
 #: The columns are the file's own: ``columns=`` may name them.
@@ -64,7 +65,7 @@ def flavour(path):
     if info & DOT_INFO_KEYS:
         return "dot"
     by_name = "dot" if keys & _DOT_NAMES else "mt" if keys & _MT_NAMES else None
-    step = _ticks_per_sample(names, sn)
+    step = ticks_per_sample(names, sn)
     by_step = None if step is None else "dot" if step >= DOT_MIN_STEP else "mt"
     if by_name and by_step and by_name != by_step:
         told = (f"the columns say {_EXPORTER[by_name]}, the SampleTimeFine step of {step:g} per sample says "
@@ -81,7 +82,7 @@ def flavour(path):
 _EXPORTER = {"dot": "Xsens DOT", "mt": "MT Manager"}
 
 
-def _ticks_per_sample(names, sn):
+def ticks_per_sample(names, sn):
     """Median SampleTimeFine step per PacketCounter step over the first data rows, None where
     they do not give one (no SampleTimeFine, empty cells, not counters)."""
     keys = [name_key(n) for n in names]
