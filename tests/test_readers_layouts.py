@@ -260,6 +260,38 @@ def test_cats_tag_date_and_time_columns_latin1(tmp_path):
     np.testing.assert_array_equal(rec.extra["Temperature (imu) [°C]"], 12.5)
 
 
+def _cats_across_midnight(n, dated):
+    """A CATS tag's rows at 25 Hz from 23:59:59.9, the date column dropped where not ``dated``."""
+    lines = [CATS_HEADER if dated else CATS_HEADER.split(",", 1)[1]]
+    day0 = np.datetime64("2016-07-27T23:59:59.900000", "us")
+    for i in range(n):
+        stamp = str(day0 + np.timedelta64(40000 * i, "us"))        # 2016-07-28T00:00:00.020000 ...
+        day, clock = stamp.split("T")
+        y, m, d = day.split("-")
+        lines.append((f"{d}.{m}.{y}," if dated else "") + f"{clock},0.1,0.2,9.8,20,-5,40,{i},-20,5,12.5")
+    return lines, day0.astype(np.int64) / 1e6
+
+
+@pytest.mark.parametrize("dated", [False, True])
+def test_time_of_day_crossing_midnight_goes_on_into_the_next_day(tmp_path, dated):
+    lines, start = _cats_across_midnight(N, dated)
+    assert any(",00:00:00.020000," in ln or ln.startswith("00:00:00.020000,") for ln in lines)
+    p = write(tmp_path / "cats.csv", lines, encoding="latin-1")
+    rec = read_both_ways(p)                     # in chunks of 7 too: the day carries over
+    # without a date the first day is 1970-01-01; either way the steps stay 40 ms past midnight
+    assert rec.t_s[0] == pytest.approx(start if dated else start % 86400.0, abs=1e-6)
+    np.testing.assert_allclose(np.diff(rec.t_s), 0.04, atol=1e-6)
+    assert rec.rate_hz == pytest.approx(25.0, rel=1e-5) and len(rec) == N
+
+
+def test_time_of_day_going_back_across_midnight_is_a_step_back(tmp_path):
+    lines, _ = _cats_across_midnight(N, dated=False)
+    lines[3], lines[4] = lines[4], lines[3]          # 00:00:00.020000 before 23:59:59.980000
+    p = write(tmp_path / "cats.csv", lines, encoding="latin-1")
+    with pytest.raises(RecordingError, match=re.escape(f"{p}:5:Time (UTC): time does not increase")):
+        read_recording(p, repeated_times="refuse")
+
+
 def test_bad_time_of_day_names_line_column_and_value(tmp_path):
     lines = _cats_lines()
     lines[5] = lines[5].replace(",16:29:", ",16h29:")

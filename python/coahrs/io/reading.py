@@ -259,7 +259,9 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     the unit of its name (``time_ms``, ``timestamp [ns]``, Unix time included), or text: ISO 8601
     (``2024-03-01T10:00:00.010Z``; UTC where no zone is given) or a ``Date`` column day first
     (``27.07.2016``) with a time-of-day column (``16:29:38.002500``), all as seconds since
-    1970-01-01 UTC (float64: about 0.2 µs resolution today).  A ``Date`` column in another format
+    1970-01-01 UTC (float64: about 0.2 µs resolution today); a time of day without a date
+    counts from midnight of 1970-01-01 and goes on past midnight into the next day
+    (``23:59:59.990`` then ``00:00:00.010`` is a 20 ms step).  A ``Date`` column in another format
     (``07/27/2016``) is refused rather than dropped.  A file that is not UTF-8 is read as Latin-1
     (``m/s²``, ``µT`` in the header).  Names are matched case-insensitively, ignoring ``_``,
     spaces and dots, with an optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go

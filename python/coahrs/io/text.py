@@ -24,7 +24,7 @@ from .columns import detect
 from .errors import RecordingError
 from .preamble import find_header, split_fields
 from .recording import DEFAULT_CHUNK
-from .timestamps import looks_like_datetime, to_seconds
+from .timestamps import TimeOfDay, looks_like_datetime, to_seconds
 
 __all__ = ["NAME", "SUFFIXES", "open_source", "Sniff", "open_text", "text_encoding", "sniff_text",
            "count_fields", "LineCursor", "TextSource"]
@@ -411,6 +411,7 @@ class TextSource:
 
         L = self.layout
         cursor = LineCursor(self.path, self.encoding)
+        days = TimeOfDay()
         with open_text(self.path, self.encoding) as fh, cursor:
             for _ in range(self.sniff.skip):
                 fh.readline()
@@ -457,7 +458,7 @@ class TextSource:
                         raw["mask"] = None
                     if L.time and L.time[1] == "datetime":
                         raw["time"] = to_seconds(self.path, df[L.time[0]], df[L.date] if L.date else None,
-                                                 lines=lines, column=L.time[0], date_column=L.date)
+                                                 lines=lines, column=L.time[0], date_column=L.date, days=days)
                     elif L.time and df[L.time[0]].dtype.kind == "i":
                         raw["time"] = df[L.time[0]].to_numpy(dtype=np.int64)   # exact, for the rate
                     else:

@@ -2,9 +2,10 @@
 
 ``2016-07-27T16:29:38.0025Z``, ``2016-07-27 16:29:38.0025+02:00`` (ISO 8601; UTC where the text
 has no zone), or a date column ``27.07.2016`` (day first, as CATS tags and European loggers write
-it) with a time column ``16:29:38.002500``; a time of day alone counts from midnight.  They become
-seconds since 1970-01-01 UTC, which the :class:`coahrs.io.clock.Clock` then checks as any time
-column in seconds.
+it) with a time column ``16:29:38.002500``; a time of day alone counts from midnight of its first
+day and goes on past the next midnight (:class:`TimeOfDay`).  They become seconds since
+1970-01-01 UTC, which the :class:`coahrs.io.clock.Clock` then checks as any time column in
+seconds.
 """
 
 from __future__ import annotations
@@ -15,7 +16,10 @@ import numpy as np
 
 from .errors import RecordingError
 
-__all__ = ["looks_like_datetime", "to_seconds"]
+__all__ = ["looks_like_datetime", "to_seconds", "TimeOfDay", "DAY_S"]
+
+#: Seconds of a day.
+DAY_S = 86400.0
 
 _ISO = re.compile(r"^\d{4}-\d{2}-\d{2}([T ]\d{1,2}:\d{2}(:\d{2}([.,]\d+)?)?)?\s*(Z|[+-]\d{2}(:?\d{2})?)?$")
 _DOTTED = re.compile(r"^(\d{1,2})\.(\d{1,2})\.(\d{4})$")
@@ -36,10 +40,46 @@ def _iso_text(series):
     return s.str.replace(r"(:\d{2}),(\d)", r"\1.\2", regex=True)
 
 
-def to_seconds(path, time, date=None, *, lines, column, date_column=None) -> np.ndarray:
+class TimeOfDay:
+    """Times of day without a date, in seconds from a midnight, continued across midnights.
+
+    A step between two times of day is taken as the shorter way round the clock: ``23:59:59.990``
+    then ``00:00:00.010`` is 20 ms forward into the next day, and a step back of more than 12 h
+    is one forward across midnight (an IMU samples far faster than twice a day); the other way
+    round, a step forward of more than 12 h is one back across midnight, which the time checks
+    then report as any step back.  The state carries over from one chunk to the next.
+    """
+
+    def __init__(self):
+        self.prev = None     # the last time of day seen (s from its midnight)
+        self.days = 0        # midnights crossed until then
+
+    def __call__(self, t, of_day) -> np.ndarray:
+        """``t`` (s) with the days crossed added to its entries ``of_day`` (a bool mask: the cells
+        that are a time of day); the other entries, and NaN, as they are."""
+        out = np.array(t, dtype=np.float64)
+        idx = np.flatnonzero(np.asarray(of_day, dtype=bool) & np.isfinite(out))
+        if idx.size == 0:
+            return out
+        v = out[idx]
+        full = v if self.prev is None else np.concatenate(([self.prev], v))
+        d = np.diff(full)
+        days = self.days + np.cumsum((d < -DAY_S / 2).astype(np.int64) - (d > DAY_S / 2).astype(np.int64))
+        if self.prev is None:
+            days = np.concatenate(([self.days], days))
+        out[idx] = v + DAY_S * days
+        self.prev, self.days = float(v[-1]), int(days[-1])
+        return out
+
+
+def to_seconds(path, time, date=None, *, lines, column, date_column=None, days=None) -> np.ndarray:
     """Seconds since 1970-01-01 UTC of the text cells ``time`` (pandas Series), joined with the
     dates ``date`` where given; RecordingError naming line, column and value at the first cell that
-    is not a date or time.  A missing cell is NaN (which the clock reports as missing)."""
+    is not a date or time.  A missing cell is NaN (which the clock reports as missing).
+
+    ``days``: a :class:`TimeOfDay` that continues the times of day without a date across
+    midnight (one per reading of a file, called with its chunks in order); None: each time of
+    day counts from 1970-01-01."""
     import pandas as pd
 
     t = _iso_text(time)
@@ -65,4 +105,6 @@ def to_seconds(path, time, date=None, *, lines, column, date_column=None) -> np.
     ns = parsed.to_numpy(dtype="datetime64[ns]", na_value=np.datetime64("NaT")).astype(np.int64)
     out = ns.astype(np.float64) / 1e9
     out[parsed.isna().to_numpy()] = np.nan
+    if date is None and days is not None:
+        out = days(out, clock_only)
     return out
