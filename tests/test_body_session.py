@@ -1,6 +1,7 @@
 """coahrs.body sessions: several sensors on one time base (files, prefixed columns, clocks, gaps),
 and streamed one time step at a time (SessionObserver) equal to batch bit for bit."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,8 @@ from coahrs.body import (Session, SessionError, SessionObserver, load_model, rea
                          session_from_recordings, simulate_chain)
 from coahrs.io import Recording, RecordingError
 from coahrs.quaternion import quat_angle, quat_conj, quat_mul
+
+from test_readers_xsens import MTW_COLUMNS, MTW_HEADER  # the MTw export's layout
 
 MODELS = Path(__file__).resolve().parents[1] / "examples" / "models"
 
@@ -186,6 +189,132 @@ def test_read_one_file_per_sensor_and_one_file_of_prefixed_columns(tmp_path, kne
         read_sensors(tmp_path / "thigh.csv")
     with pytest.raises(ValueError, match="gyr_unit is taken from the prefixed column names"):
         read_sensors(tmp_path / "both.csv", gyr_unit="deg/s")
+
+
+# ---------------------------------------------------------------------------------------------
+# Vendors' exports of several devices: a folder of Xsens MT Manager files, a Shimmer Consensys CSV
+
+# The MTw (Awinda) export of MT Manager 2019: "// " header lines with the device ID, tab-separated
+# columns with empty date/UTC cells and the orientation as Mat[i][j], a file per device named
+# MT_<station>_<trial>-<part>_<DeviceID>.txt (the layout of OpenSim's OpenSense example data, as in
+# test_readers_xsens: MTW_HEADER, MTW_COLUMNS); here with a simulated knee's signals (rad/s, m/s², a.u.).
+
+
+def _mtw_file(path, chain, sensor, n, device=None, rate="100.0Hz"):
+    m = chain.sensors[sensor]
+    header = [h.replace("100.0Hz", rate) for h in MTW_HEADER]
+    lines = header[:1] + ([f"// Device ID: {device}"] if device else []) + header[1:] + ["\t".join(MTW_COLUMNS)]
+    for i in range(n):
+        row = [f"{472 + i:05d}"] + [""] * 13
+        row += [f"{v:.7f}" for v in (*m.acc[i], *m.gyr[i], *m.mag[i], 0.0, 0.0, 0.0)]
+        row += [f"{v:.6f}" for v in np.eye(3).ravel()]
+        lines.append("\t".join(row))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_folder_of_mt_manager_exports_is_a_session_of_its_devices(tmp_path, knee):
+    n = 600
+    folder = tmp_path / "trial"
+    folder.mkdir()
+    _mtw_file(folder / "MT_012005D6_009-001_00B421E6.txt", knee, "thigh_imu", n, "00B421E6")
+    _mtw_file(folder / "MT_012005D6_009-001_00B421ED.txt", knee, "shank_imu", n)    # the ID from the name
+    (folder / "notes.txt").write_text("knee trial, subject 3\n")                      # not an export: skipped
+    s = read_sensors(folder)
+    assert s.sensors == ("00B421E6", "00B421ED") and len(s) == n and s.rate_hz == 100.0
+    np.testing.assert_allclose(s.t_s, (472 + np.arange(n)) / 100.0)                # PacketCounter at the rate
+    np.testing.assert_allclose(s.recordings["00B421E6"].gyr, knee.sensors["thigh_imu"].gyr[:n], atol=1e-6)
+    np.testing.assert_allclose(s.recordings["00B421ED"].acc, knee.sensors["shank_imu"].acc[:n], atol=1e-6)
+    assert s.recordings["00B421ED"].units == {"gyr": "rad/s", "acc": "m/s2", "mag": "a.u."}
+    # the user's names for the devices, or some of them
+    s = read_sensors(folder, sensors={"00B421E6": "thigh", "00B421ED": "shank"})
+    assert s.sensors == ("thigh", "shank")
+    np.testing.assert_allclose(s.recordings["shank"].gyr, knee.sensors["shank_imu"].gyr[:n], atol=1e-6)
+    assert read_sensors(folder, sensors=["00B421ED"]).sensors == ("00B421ED",)
+    with pytest.raises(RecordingError, match=re.escape(f"{folder}: no export of device '00B421EE' (devices: "
+                                                       "00B421E6, 00B421ED)")):
+        read_sensors(folder, sensors=["00B421EE"])
+    with pytest.raises(ValueError, match="sensors gives the name 'leg' to several device IDs: 00B421E6, 00B421ED"):
+        read_sensors(folder, sensors={"00B421E6": "leg", "00B421ED": "leg"})
+
+
+def test_a_folder_mixing_recordings_or_devices_is_refused_saying_which(tmp_path, knee):
+    def folder_of(name, *files):
+        f = tmp_path / name
+        f.mkdir()
+        for fname, sensor, kw in files:
+            _mtw_file(f / fname, knee, sensor, 200, **kw)
+        return f
+
+    f = folder_of("two", ("MT_012005D6_009-001_00B421E6.txt", "thigh_imu", {}),
+                  ("MT_012005D6_010-001_00B421ED.txt", "shank_imu", {}))
+    with pytest.raises(RecordingError, match=re.escape(
+            f"{f}: holds the exports of several recordings (MT_012005D6_009-001: 00B421E6; MT_012005D6_010-001: "
+            "00B421ED); give one recording's files as a dict {sensor: path}, or one folder per recording")):
+        read_sensors(f)
+    f = folder_of("rates", ("MT_012005D6_009-001_00B421E6.txt", "thigh_imu", {}),
+                  ("MT_012005D6_009-001_00B421ED.txt", "shank_imu", {"rate": "60.0Hz"}))
+    with pytest.raises(RecordingError, match=re.escape(
+            f"{f}: its exports have different update rates (00B421E6: 100 Hz, 00B421ED: 60 Hz)")):
+        read_sensors(f)
+    f = folder_of("twice", ("MT_012005D6_009-001_00B421E6.txt", "thigh_imu", {}),
+                  ("thigh.txt", "thigh_imu", {"device": "00B421E6"}))
+    with pytest.raises(RecordingError, match=re.escape(f"{f}: holds two exports of device 00B421E6 (")):
+        read_sensors(f)
+    f = folder_of("anonymous", ("thigh.txt", "thigh_imu", {}))
+    with pytest.raises(RecordingError, match=re.escape(f"{f / 'thigh.txt'}: an MT Manager export without a device ID")):
+        read_sensors(f)
+    f = tmp_path / "empty"
+    f.mkdir()
+    (f / "notes.txt").write_text("nothing\n")
+    with pytest.raises(RecordingError, match=re.escape(f"{f}: no Xsens MT Manager export in it (looked at notes.txt")):
+        read_sensors(f)
+
+
+def _consensys_lines(chain, n, devices):
+    """A Consensys export of several Shimmer3 devices (its layout: the "sep=<tab>" line, a row of
+    device names, the signal names <Device>_<Signal>_CAL, a row of formats and one of units; every
+    line ends with the delimiter; as in test_readers_layouts' one-device fixture)."""
+    sig = (["Timestamp_Unix_CAL", "TimestampSync_Unix_CAL"] + [f"Accel_LN_{a}_CAL" for a in "XYZ"]
+           + [f"Accel_WR_{a}_CAL" for a in "XYZ"] + [f"Gyro_{a}_CAL" for a in "XYZ"] + [f"Mag_{a}_CAL" for a in "XYZ"])
+    units = ["ms", "ms"] + ["m/(s^2)"] * 6 + ["deg/s"] * 3 + ["local_flux*"] * 3
+    lines = ['"sep=\t"', "\t".join(d for d in devices for _ in sig) + "\t",
+             "\t".join(f"{d}_{x}" for d in devices for x in sig) + "\t",
+             "\t".join("CAL" for _ in devices for _ in sig) + "\t", "\t".join(units * len(devices)) + "\t"]
+    for i in range(n):
+        row = []
+        for k, (d, sensor) in enumerate(devices.items()):
+            m = chain.sensors[sensor]
+            t_ms = 1469636978000.0 + 10.0 * i + 3.0 * k          # each device's own clock reading
+            row += [f"{t_ms:.3f}", f"{t_ms + 1000.0:.3f}"] + [f"{v:.6f}" for v in m.acc[i]]
+            row += [f"{v + 0.05:.6f}" for v in m.acc[i]] + [f"{v:.6f}" for v in np.degrees(m.gyr[i])]
+            row += [f"{v:.6f}" for v in m.mag[i]]
+        lines.append("\t".join(row) + "\t")
+    return lines
+
+
+def test_a_shimmer_consensys_export_of_several_devices_is_a_session(tmp_path, knee):
+    n = 400
+    p = tmp_path / "Session1_Shimmer_8665_Shimmer_8A2B_Calibrated_SD.csv"
+    p.write_text("\n".join(_consensys_lines(knee, n, {"Shimmer_8665": "thigh_imu", "Shimmer_8A2B": "shank_imu"}))
+                 + "\n")
+    assert set(sensor_prefixes(p)) == {"Shimmer_8665", "Shimmer_8A2B"}
+    assert sensor_prefixes(p)["Shimmer_8665"]["acc_x"] == "Shimmer_8665_Accel_LN_X_CAL"     # low noise first
+    assert sensor_prefixes(p)["Shimmer_8A2B"]["time"] == "Shimmer_8A2B_Timestamp_Unix_CAL"
+    s = read_sensors(p, sensors={"Shimmer_8665": "thigh", "Shimmer_8A2B": "shank"})
+    assert s.sensors == ("thigh", "shank") and s.rate_hz == pytest.approx(100.0)
+    # the thigh's own stamps (Unix ms → s), the shank's 3 ms later on them: interpolated 3 ms back
+    np.testing.assert_allclose(s.t_s - s.t_s[0], 0.01 * np.arange(len(s)), atol=1e-6)
+    assert s.t_s[0] == pytest.approx(1469636978.01)
+    np.testing.assert_allclose(s.recordings["thigh"].gyr, knee.sensors["thigh_imu"].gyr[1:len(s) + 1], atol=1e-6)
+    np.testing.assert_allclose(s.recordings["thigh"].acc, knee.sensors["thigh_imu"].acc[1:len(s) + 1], atol=1e-6)
+    g = knee.sensors["shank_imu"].gyr
+    # (to the float64 resolution of Unix seconds, 0.2 µs, in the interpolation weights)
+    np.testing.assert_allclose(s.recordings["shank"].gyr, 0.7 * g[1:len(s) + 1] + 0.3 * g[:len(s)], atol=5e-5)
+    assert s.recordings["shank"].units["mag"] == "local_flux*"
+    # read alone, the file is refused: two devices, no telling which one is meant
+    with pytest.raises(RecordingError, match="both look like"):
+        coahrs.io.read_recording(p)
 
 
 def _samples(session, i):

@@ -14,7 +14,9 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
   (:func:`simulate_chain`);
 - :mod:`coahrs.body.session`: several sensors' recordings on one time base (:class:`Session`,
   :func:`read_sensors`, :func:`session_from_recordings`), with the clock offsets between sensors
-  from their angular rates (:mod:`coahrs.body.clock_offset`); :mod:`coahrs.body.session_observer`:
+  from their angular rates (:mod:`coahrs.body.clock_offset`), vendors' exports of several devices
+  (:mod:`coahrs.body.device_exports`: a folder of Xsens MT Manager files, a Shimmer Consensys
+  CSV); :mod:`coahrs.body.session_observer`:
   the session streamed one time step at a time (:class:`SessionObserver`);
 - :mod:`coahrs.body.alignment`: sensor-to-segment alignment as one type (:class:`SegmentAlignment`),
   given by the user or by the model (:func:`alignment_given`, :func:`model_alignments`);

@@ -2,8 +2,10 @@
 
 A session holds one :class:`coahrs.io.Recording` per sensor, all sampled at the time stamps of one
 of them (the *reference* sensor: by default the fastest). :func:`session_from_recordings` builds it
-from recordings read elsewhere, :func:`read_sensors` from files: one file per sensor, or one text
-file whose columns carry a prefix per sensor (``thigh_gyr_x, ..., shank_gyr_x, ...``).
+from recordings read elsewhere, :func:`read_sensors` from files: one file per sensor, one text file
+whose columns carry a prefix per sensor (``thigh_gyr_x, ..., shank_gyr_x, ...``; a Shimmer
+Consensys export of several devices), or a folder of Xsens MT Manager exports, one per device
+(:mod:`coahrs.body.device_exports`).
 
 Putting the sensors on one time base, stated once:
 
@@ -28,12 +30,13 @@ heading it holds meanwhile is the gyroscope's memory only.
 from __future__ import annotations
 
 import numbers
+import os
 from dataclasses import dataclass, replace
 from typing import Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
-from ..io.columns import role_and_unit
+from ..io.columns import name_rank, role_and_unit
 from ..io.errors import RecordingError
 from ..io.preamble import split_fields
 from ..io.reading import read_recording
@@ -43,6 +46,7 @@ from ..io.timebase import interpolate, slerp
 from ..observer import estimate
 from ..relative import relative_orientation
 from .clock_offset import ClockOffset, ClockOffsetError, estimate_clock_offset
+from .device_exports import pick_sensors, read_xsens_folder
 
 __all__ = ["SessionError", "Session", "session_from_recordings", "read_sensors", "sensor_prefixes", "CLOCKS",
            "MISSING"]
@@ -332,12 +336,16 @@ def sensor_prefixes(path) -> Dict[str, Dict[str, str]]:
     ``<name>`` is a gyroscope, accelerometer, magnetometer or time column name the readers know
     (``gyr_x``, ``Gyr_X``, ``acc_x_g``, ``time_ms``, ...), the longest such prefix where there are
     several; a sensor needs its three gyroscope and three accelerometer axes. A sensor's own time
-    column (``thigh_time``) is its time; else the file's time column is every sensor's.
+    column (``thigh_time``) is its time; else the file's time column is every sensor's.  Of two
+    columns of one role and prefix, a vendor's ranking decides (Shimmer: the low-noise
+    accelerometer before the wide-range one, the Unix time stamp before the synchronised one
+    and the one from the start), as in a file of one sensor.
 
     Raises
     ------
     RecordingError
-        Where two columns of one prefix play one role (``thigh_gyr_x`` and ``thigh_Gyr_X``)."""
+        Where two columns of one prefix play one role and nothing ranks them (``thigh_gyr_x``
+        and ``thigh_Gyr_X``)."""
     sniff = sniff_text(path, text_encoding(path))
     names = [f.strip() for f in split_fields(sniff.header, sniff.sep)] if not sniff.headerless else []
     found: Dict[str, Dict[str, str]] = {}
@@ -349,6 +357,10 @@ def sensor_prefixes(path) -> Dict[str, Dict[str, str]]:
             if hit is None or hit[0].split("_")[0] not in _SENSORS + ("time",):
                 continue
             roles = found.setdefault(name[:k], {})
+            if hit[0] in roles and name_rank(name) != name_rank(roles[hit[0]]):
+                if name_rank(name) < name_rank(roles[hit[0]]):
+                    roles[hit[0]] = name
+                break
             if hit[0] in roles:
                 raise RecordingError(path, f"columns {roles[hit[0]]!r} and {name!r} are both {hit[0]} of sensor "
                                            f"{name[:k]!r}; read it with coahrs.io.read_recording(..., columns=...) "
@@ -361,9 +373,8 @@ def sensor_prefixes(path) -> Dict[str, Dict[str, str]]:
 
 def _prefixed(path, sensors, read_options) -> Dict[str, Recording]:
     found = sensor_prefixes(path)
-    if sensors is None:
-        sensors = list(found)
-    missing = [s for s in sensors if s not in found]
+    chosen = pick_sensors(sensors, list(found), "prefix")
+    missing = [s for s in chosen if s not in found]
     if not found or missing:
         raise RecordingError(path, f"no columns of sensor {missing[0]!r} (looked for {missing[0]}_gyr_x, ...)"
                              if missing else "no columns with a sensor prefix (thigh_gyr_x, ..., shank_gyr_x, ...): "
@@ -374,7 +385,7 @@ def _prefixed(path, sensors, read_options) -> Dict[str, Recording]:
                              f"read each sensor with coahrs.io.read_recording(..., {key}=...) and use "
                              f"session_from_recordings instead")
     out = {}
-    for s in sensors:
+    for s, sensor in chosen.items():
         roles = found[s]
         opts = dict(read_options)
         for group in ("gyr", "acc"):
@@ -385,7 +396,7 @@ def _prefixed(path, sensors, read_options) -> Dict[str, Recording]:
             unit = role_and_unit(roles["time"][len(s) + 1:])[1]
             if unit is not None:
                 opts["time_unit"] = unit        # the name says it, as for any time column
-        out[s] = read_recording(path, columns=dict(roles), **opts)
+        out[sensor] = read_recording(path, columns=dict(roles), **opts)
     return out
 
 
@@ -396,12 +407,19 @@ def read_sensors(files, *, sensors=None, reference=None, clock="shared", max_off
     Parameters
     ----------
     files : dict of str → path, or path
-        One file per sensor (sensor name → file, each read by :func:`coahrs.io.read_recording`),
-        or one text file whose columns carry a prefix per sensor (``time, thigh_gyr_x, ...,
-        shank_acc_z``; a unit in the name as for any column: ``thigh_gyr_x_deg_s``).
-    sensors : list of str, optional
-        With one file: the prefixes to read (default: every prefix with gyroscope and
-        accelerometer columns).
+        One file per sensor (sensor name → file, each read by :func:`coahrs.io.read_recording`);
+        one text file whose columns carry a prefix per sensor (``time, thigh_gyr_x, ...,
+        shank_acc_z``; a unit in the name as for any column: ``thigh_gyr_x_deg_s``), a Shimmer
+        Consensys export of several devices included (``Shimmer_8665_Gyro_X_CAL``, ...,
+        ``Shimmer_8A2B_Gyro_X_CAL``, with its ``sep=`` line and units row: sensors
+        ``Shimmer_8665``, ``Shimmer_8A2B``, each on its own ``Timestamp_Unix_CAL``); or a folder
+        of Xsens MT Manager exports of one recording, one file per device
+        (``MT_012005D6_009-001_00B421E6.txt``, ...): one sensor per device, named by its device
+        ID (:mod:`coahrs.body.device_exports`).
+    sensors : list of str or dict of str → str, optional
+        With one file: the prefixes to read; with a folder: the device IDs (default: every
+        prefix with gyroscope and accelerometer columns, every device).  A dict reads its keys
+        and names the sensors by its values (``{"00B421E6": "pelvis", "00B421ED": "thigh"}``).
     reference, clock, max_offset_s, missing
         As for :func:`session_from_recordings`.
     **read_options
@@ -410,7 +428,9 @@ def read_sensors(files, *, sensors=None, reference=None, clock="shared", max_off
     Raises
     ------
     RecordingError
-        A problem with a file (naming it).
+        A problem with a file (naming it); a folder without MT Manager exports, with exports of
+        several recordings (file names that differ before the device ID, or different update
+        rates), two exports of one device, an export without a device ID.
     SessionError
         Recordings that do not make one session (see :func:`session_from_recordings`).
     """
@@ -419,6 +439,8 @@ def read_sensors(files, *, sensors=None, reference=None, clock="shared", max_off
             raise ValueError("sensors names the prefixes of a file of several sensors; with a dict of files the "
                              "keys name the sensors")
         recs = {name: read_recording(path, **read_options) for name, path in files.items()}
+    elif isinstance(files, (str, os.PathLike)) and os.path.isdir(files):
+        recs = read_xsens_folder(files, sensors, read_options)
     else:
         recs = _prefixed(files, sensors, read_options)
     return session_from_recordings(recs, reference=reference, clock=clock, max_offset_s=max_offset_s,

@@ -18,7 +18,7 @@ from ..frames import STANDARD_GRAVITY
 from .errors import RecordingError
 
 __all__ = ["ROLES", "TIME_SCALE", "GYR_SCALE", "ACC_SCALE", "GROUP_TITLE", "LOOKED_FOR", "canon_unit",
-           "name_key", "is_unit", "recognised", "role_and_unit", "found", "Layout", "detect"]
+           "name_key", "is_unit", "recognised", "role_and_unit", "name_rank", "found", "Layout", "detect"]
 
 #: Roles a file column can play (keys of the ``columns`` option of :func:`read_recording`).
 ROLES = ("time",
@@ -173,7 +173,7 @@ def _role_of(base: str) -> Optional[str]:
     return role
 
 
-def _rank(name: str) -> int:
+def name_rank(name: str) -> int:
     """0, or 1 for a column that gives way to another of the same role (Shimmer's wide-range
     accelerometer, its time stamp from the start)."""
     m = _UNIT_TAIL.match(str(name).strip())                 # without "(ms)"
@@ -310,9 +310,9 @@ def detect(path, names: Sequence[str], opts: dict, *, xsens: bool = False,
         if role in explicit:
             continue
         if role in roles:
-            if _rank(col) > _rank(roles[role]):
+            if name_rank(col) > name_rank(roles[role]):
                 continue
-            if _rank(col) == _rank(roles[role]):
+            if name_rank(col) == name_rank(roles[role]):
                 raise RecordingError(path, f"columns {roles[role]!r} and {col!r} both look like {role}",
                                      option=("columns", f"{role}=NAME"))
         roles[role] = col

@@ -18,8 +18,8 @@ from .errors import RecordingError
 from .preamble import split_fields
 from .text import SUFFIXES, TextSource, sniff_text, text_encoding
 
-__all__ = ["NAME", "SUFFIXES", "DOT_INFO_KEYS", "DOT_MIN_STEP", "flavour", "ticks_per_sample", "claims", "open_source",
-           "XsensSource"]
+__all__ = ["NAME", "SUFFIXES", "DOT_INFO_KEYS", "DOT_MIN_STEP", "flavour", "ticks_per_sample", "device_id",
+           "claims", "open_source", "XsensSource"]
 
 NAME = "xsens"
 #: The columns are the file's own: ``columns=`` may name them.
@@ -108,6 +108,17 @@ def _counter(fields, i):
     """The integer in field ``i``, None where it holds none."""
     text = fields[i].strip() if i < len(fields) else ""
     return int(text) if text.isascii() and text.isdigit() and len(text) < 16 else None
+
+
+def device_id(path):
+    """The device ID of an MT Manager export from its header (``// Device ID: 00B421E6``, the
+    longer header's ``//  DeviceId: 00B4D6D1``), else None."""
+    sn = sniff_text(path, text_encoding(path))
+    for c in sn.comments:
+        key, colon, value = c.lstrip("/").partition(":")
+        if colon and name_key(key) == "deviceid" and value.strip():
+            return value.strip()
+    return None
 
 
 def claims(path) -> bool:
