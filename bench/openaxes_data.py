@@ -22,7 +22,8 @@ from typing import List, Optional
 
 import numpy as np
 
-from coahrs.body import ClockOffsetError, Session, estimate_clock_offset, read_sensors, twist_angle
+from coahrs.body import (ClockOffsetError, Session, estimate_clock_offset, hinge_axes_seel2012, read_sensors,
+                         twist_angle)
 from coahrs.quaternion import quat_angle, quat_conj, quat_mul, quat_rotate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,25 +104,35 @@ def check_sync(session: Session, folder, scenario) -> List[SyncCheck]:
 def hinge_axis(q_rel, gyr_parent, gyr_child) -> np.ndarray:
     """The hinge axis in the child sensor's axes, functionally: the relative angular rate
     ``ω_child − R(q_rel)ᵀ ω_parent`` of a hinge is always along its axis, so the axis is the
-    principal direction of these rates. Minimal (no weighting, no quality figure); the proper
-    functional calibration of coahrs.body replaces it."""
+    principal direction of these rates. Minimal (no weighting, no quality figure), and it needs the
+    relative orientation: the bench's earlier stand-in for :func:`functional_axis`."""
     w = gyr_child - quat_rotate(quat_conj(q_rel), gyr_parent)
     ok = np.all(np.isfinite(w), axis=1)
     vals, vecs = np.linalg.eigh(w[ok].T @ w[ok])
     return vecs[:, -1]
 
 
-def hinge_angle_errors(q_rel, q_truth_rel, gyr_parent, gyr_child, skip=int(SKIP_S * RATE_HZ)):
+def functional_axis(gyr_parent, gyr_child) -> np.ndarray:
+    """The hinge axis in the child sensor's axes by the library's functional calibration
+    (:func:`coahrs.body.hinge_axes_seel2012`, from the gyroscopes alone). Its problems are not
+    raised: the robot turns the forearm about one direction only, which leaves the relative sign
+    of the two axes open, and the angle's sign is taken from the encoders anyway."""
+    return hinge_axes_seel2012(gyr_parent, gyr_child, rate_hz=RATE_HZ, strict=False).child_axis
+
+
+def hinge_angle_errors(q_rel, q_truth_rel, gyr_parent, gyr_child, skip=int(SKIP_S * RATE_HZ), axis=None):
     """``(hinge, rotation)``: mean absolute errors (deg) after ``skip`` samples of
 
-    - the hinge angle: the twist of ``q_rel`` about the functional axis (:func:`hinge_axis`), against
+    - the hinge angle: the twist of ``q_rel`` about ``axis`` (in the child sensor's axes; default
+      the stand-in :func:`hinge_axis`), against
       the encoders' twist about the robot's axis; the sign and zero of the angle are conventions of the
       robot no IMU can know, taken from the encoders (the sign by correlation, the zero at the first
       sample, the robot's start pose);
     - the rotation angle of ``q_rel`` against the encoders' (the README's baseline; mounting-free
       only because both IMUs sit alike on their segments, as their rates show).
     """
-    axis = hinge_axis(q_rel, gyr_parent, gyr_child)
+    if axis is None:
+        axis = hinge_axis(q_rel, gyr_parent, gyr_child)
     v = q_truth_rel[:, 1:] * np.where(q_truth_rel[:, :1] < 0, -1.0, 1.0)
     _, vecs = np.linalg.eigh(v.T @ v)
     truth = twist_angle(q_truth_rel, vecs[:, -1])
