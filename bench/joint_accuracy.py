@@ -264,8 +264,8 @@ def clock_offset_table(seeds=range(4), duration_s=60.0, offsets_s=(-2.0, -1.5, -
     estimator alone and by a session built with ``clock="estimate"``, error in samples."""
     knee = load_model(MODELS / "knee.toml")
     print(f"Simulator: clock offset of the shank's clock against the thigh's (varied movement, {duration_s:g} s "
-          f"at {RATE_HZ:g} Hz), largest error over {len(seeds)} seeds, in samples")
-    print(f"{'offset (s)':28s} " + " ".join(f"{d:+7.3f}" for d in offsets_s))
+          f"at {RATE_HZ:g} Hz), error in samples per seed")
+    print(f"{'offset (s)':36s} " + " ".join(f"{d:+7.3f}" for d in offsets_s))
     by_estimator = np.zeros((len(seeds), len(offsets_s)))
     by_session = np.zeros_like(by_estimator)
     for i, seed in enumerate(seeds):
@@ -284,10 +284,11 @@ def clock_offset_table(seeds=range(4), duration_s=60.0, offsets_s=(-2.0, -1.5, -
             }
             session = session_from_recordings(recordings, clock="estimate")
             by_session[i, k] = (session.clock_offsets_s["shank"] - d) * RATE_HZ
-    for name, errs in (("estimate_clock_offset", by_estimator), ('session, clock="estimate"', by_session)):
-        worst = errs[np.argmax(np.abs(errs), axis=0), np.arange(len(offsets_s))]
-        print(f"{name:28s} " + " ".join(f"{e:+7.2f}" for e in worst))
-    print(f"  within one sample: {'yes' if np.all(np.abs(by_estimator) < 1) and np.all(np.abs(by_session) < 1) else 'NO'}")
+        for name, errs in (("estimate_clock_offset", by_estimator), ('session, clock="estimate"', by_session)):
+            print(f"{f'seed {seed} {name}':36s} " + " ".join(f"{e:+7.2f}" for e in errs[i]))
+    worst = max(np.max(np.abs(by_estimator)), np.max(np.abs(by_session)))
+    print(f"  largest error {worst:.2f} samples; within one sample: {'yes' if worst < 1 else 'NO'} (the error "
+          f"follows the movement, not the offset, and is the same with noise-free sensors)")
 
 
 def openaxes(folder) -> None:

@@ -58,7 +58,7 @@ def test_calibration_rows_and_targets(printed):
 
 def test_clock_offsets_within_one_sample(printed):
     for name in ("estimate_clock_offset", 'session, clock="estimate"'):
-        row = re.search(rf"^{re.escape(name)}\s+(.*)$", printed, re.M)
+        row = re.search(rf"^seed \d+ {re.escape(name)}\s+(.*)$", printed, re.M)
         errors = [float(x) for x in row.group(1).split()]
         assert len(errors) == 3 and max(abs(e) for e in errors) < 1.0
-    assert "within one sample: yes" in printed
+    assert re.search(r"largest error 0\.\d\d samples; within one sample: yes", printed)

@@ -38,8 +38,12 @@ def test_hinge_angle_of_a_synchronised_scenario():
     s = oa.read_session(FOLDER, sc)
     q = s.relative_orientation(oa.PARENT, oa.CHILD, joint=None)
     truth = oa.truth_rel(FOLDER, sc, len(s))
-    hinge, rotation = oa.hinge_angle_errors(q, truth, s.recordings[oa.PARENT].gyr, s.recordings[oa.CHILD].gyr)
+    gp, gc = s.recordings[oa.PARENT].gyr, s.recordings[oa.CHILD].gyr
+    hinge, rotation = oa.hinge_angle_errors(q, truth, gp, gc)
     assert hinge < 1.5 and rotation < 1.5          # 0.74° and 0.92° at the time of writing
+    # about the axis of the library's functional calibration (gyroscopes only): as good
+    seel, same_rotation = oa.hinge_angle_errors(q, truth, gp, gc, axis=oa.functional_axis(gp, gc))
+    assert seel < hinge + 0.1 and same_rotation == rotation    # 0.72°
     # against the clock of a broken scenario the same estimate is far off
     bad = oa.read_session(FOLDER, "circle-200")
     q = bad.relative_orientation(oa.PARENT, oa.CHILD, joint=None)
