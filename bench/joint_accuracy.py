@@ -70,15 +70,13 @@ SKIP_S = oa.SKIP_S
 JOINT_CASES = (("knee.toml", "varied", "knee"), ("arm.toml", "varied", "elbow"), ("leg.toml", "gait", "ankle"))
 
 
-def estimators(offline=True):
+def estimators():
     """Name → ``f(gyr, acc, mag, rate_hz)``: one sensor's orientation (sensor → ENU), alone; 9D
     with ``mag``, 6D without. coahrs (extended, offline) and, where installed, VQF (online, offline)."""
     def coahrs_variant(variant):
         return lambda gyr, acc, mag, rate: coahrs.estimate(gyr, acc, mag, rate_hz=rate, frame="ENU", variant=variant)
 
-    out = {"coahrs": coahrs_variant("extended")}
-    if offline:
-        out["coahrs offline"] = coahrs_variant("offline")
+    out = {"coahrs": coahrs_variant("extended"), "coahrs offline": coahrs_variant("offline")}
     try:
         from vqf import VQF, offlineVQF
     except ImportError:
@@ -96,8 +94,7 @@ def estimators(offline=True):
         return coahrs.from_convention(res["quat6D" if mag is None else "quat9D"], "vqf", frame="ENU")
 
     out["vqf"] = online
-    if offline:
-        out["offline vqf"] = offline_vqf
+    out["offline vqf"] = offline_vqf
     return out
 
 
