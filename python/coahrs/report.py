@@ -25,7 +25,6 @@ from __future__ import annotations
 import base64
 import html
 import io
-import json
 import math
 from pathlib import Path
 
@@ -35,6 +34,8 @@ from .files import atomic_write, json_safe
 from .metrics import euler_deg
 from .frames import check_frame
 from .quaternion import normalized_rows, quat_rows, valid_rows
+from .report_view import (FRAME_AXES, PAGE_CSS, VIEW_JS, frame_indices, page_start, rounded_rows, script_json, view_data,
+                          view_stage)
 
 __all__ = ["write_report", "render_report", "format_value", "evaluation_rows"]
 
@@ -148,26 +149,9 @@ def _evaluation_html(evaluation):
     return "\n".join(parts)
 
 
-def _script_json(obj) -> str:
-    """JSON that is safe inside ``<script>``: no ``</script>`` or ``<!--`` can appear (a value JSON
-    has no type for, as its text)."""
-    text = json.dumps(obj, separators=(",", ":"), allow_nan=False, ensure_ascii=True, default=str)
-    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
-
-
 # --------------------------------------------------------------------------------------------
 # data preparation
 # --------------------------------------------------------------------------------------------
-
-
-def _rounded_rows(arr, decimals):
-    """Rows as lists of floats, a row with any non-finite value as None."""
-    out = []
-    ok = np.all(np.isfinite(arr), axis=1)
-    vals = np.round(arr, decimals)
-    for i in range(arr.shape[0]):
-        out.append([float(v) for v in vals[i]] if ok[i] else None)
-    return out
 
 
 def _reference_in_frame(rec, frame, n):
@@ -188,71 +172,23 @@ def _figure_png(fig, dpi=100) -> str:
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-_FRAME_AXES = {
-    "NED": "x north, y east, z down",
-    "ENU": "x east, y north, z up",
-    "NWU": "x north, y west, z up",
-}
-
-
 # --------------------------------------------------------------------------------------------
 # the page
 # --------------------------------------------------------------------------------------------
 
-_CSS = """
-:root { --est: #1f77b4; --ref: #ff7f0e; --err: #d62728; --fg: #1b1f24; --muted: #5b6570;
-        --line: #d6dbe0; --bg: #ffffff; --panel: #f5f7f9; }
-* { box-sizing: border-box; }
-body { margin: 0; padding: 24px 32px 48px; color: var(--fg); background: var(--bg);
-       font: 15px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, "DejaVu Sans", "Liberation Sans",
-             Arial, sans-serif; }
-main { max-width: 1180px; margin: 0 auto; }
-h1 { font-size: 1.6em; margin: 0 0 0.3em; }
-h2 { font-size: 1.2em; margin: 1.6em 0 0.5em; padding-bottom: 0.2em; border-bottom: 1px solid var(--line); }
-p.sub { color: var(--muted); margin: 0 0 1em; }
-table { border-collapse: collapse; margin: 0.3em 1.5em 0.8em 0; font-variant-numeric: tabular-nums; }
-th, td { padding: 3px 12px; border-bottom: 1px solid var(--line); text-align: left; }
-thead th { background: var(--panel); font-weight: 600; }
-td.num { text-align: right; font-family: ui-monospace, "DejaVu Sans Mono", "Liberation Mono", monospace; }
-caption { caption-side: top; text-align: left; color: var(--muted); padding-bottom: 3px; }
-.tables { display: flex; flex-wrap: wrap; align-items: flex-start; }
-.view { display: flex; flex-wrap: wrap; gap: 20px; align-items: flex-start; }
-.stage { background: var(--panel); border: 1px solid var(--line); border-radius: 6px; padding: 8px; }
-#coahrs-canvas { display: block; width: 600px; height: 450px; background: #fff; border-radius: 4px;
-                 cursor: grab; touch-action: none; }
-.controls { display: flex; align-items: center; gap: 10px; margin-top: 8px; }
-.controls input[type=range] { flex: 1; }
-.controls button { min-width: 84px; padding: 4px 10px; font: inherit; }
-.readout { flex: 1 1 300px; min-width: 300px; max-width: 540px; }
-.readout .time { font-size: 1.15em; font-weight: 600; margin-bottom: 6px;
-                 font-family: ui-monospace, "DejaVu Sans Mono", monospace; }
-.key { display: inline-block; width: 14px; height: 10px; margin-right: 6px; vertical-align: middle; }
-.key.est { background: var(--est); } .key.ref { border: 2px solid var(--ref); } .key.err { background: var(--err); }
-.hint { color: var(--muted); font-size: 0.9em; }
-figure { margin: 0.5em 0 1.5em; }
-figure img { max-width: 100%; height: auto; border: 1px solid var(--line); }
-figcaption { color: var(--muted); font-size: 0.92em; margin-top: 4px; }
-"""
-
 # The 3-D view.  Plain ES5, no library: a box (the sensor) with body axes x, y, z (red, green,
 # blue), rotated by R(q) into the earth frame, mapped to a display frame with z up, and projected
 # with a pinhole camera that orbits the origin (drag) and always looks at it.
-_JS = r"""
+_JS_HEAD = r"""
 (function () {
   "use strict";
   var D = JSON.parse(document.getElementById("coahrs-data").textContent);
-  var canvas = document.getElementById("coahrs-canvas");
-  var ctx = canvas.getContext("2d");
-  var slider = document.getElementById("coahrs-slider");
-  var playBtn = document.getElementById("coahrs-play");
-  var speedSel = document.getElementById("coahrs-speed");
-  var timeEl = document.getElementById("coahrs-time");
   var n = D.q.length;
   var hasRef = !!D.ref;
   var CSS_W = 600, CSS_H = 450;
-  var dpr = Math.max(1, Math.min(3, window.devicePixelRatio || 1));
-  canvas.width = Math.round(CSS_W * dpr);
-  canvas.height = Math.round(CSS_H * dpr);
+"""
+
+_JS_BODY = r"""
   // default camera: 24° above the ground, 50° clockwise (seen from above) from the sensor's +x
   // axis at the first frame with an estimate, so that the view starts on its front (red) face
   var CAM0 = { az: -125 * Math.PI / 180, el: 24 * Math.PI / 180, dist: 8.5 };
@@ -264,81 +200,15 @@ _JS = r"""
     }
   }
   var cam = { az: CAM0.az, el: CAM0.el, dist: CAM0.dist };
-  var cur = 0, playing = false, playT = 0, lastTs = null;
-  // playback clock: the times made non-decreasing, so a timestamp glitch cannot stall the player
-  var PT = [];
-  (function () {
-    var m = -Infinity;
-    for (var k = 0; k < n; k++) { var v = Number(D.t[k]); if (isFinite(v) && v > m) m = v; PT.push(m); }
-  })();
   var HX = 1.3, HY = 0.75, HZ = 0.28, AX = 2.1, GROUND = -1.7;
   var AXIS_COLORS = ["#d62728", "#2ca02c", "#1f77b4"];
   var EST_RGB = [31, 119, 180];
 
-  function rot(q) {
-    var w = q[0], x = q[1], y = q[2], z = q[3];
-    var s = Math.sqrt(w * w + x * x + y * y + z * z) || 1;
-    w /= s; x /= s; y /= s; z /= s;
-    return [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]];
-  }
-  function mv(M, v) {
-    return [M[0][0] * v[0] + M[0][1] * v[1] + M[0][2] * v[2],
-            M[1][0] * v[0] + M[1][1] * v[1] + M[1][2] * v[2],
-            M[2][0] * v[0] + M[2][1] * v[1] + M[2][2] * v[2]];
-  }
-  function sub(a, b) { return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]; }
-  function dot(a, b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-  function cross(a, b) { return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]; }
-  function unit(a) { var l = Math.sqrt(dot(a, a)) || 1; return [a[0] / l, a[1] / l, a[2] / l]; }
-
-  function camera() {
-    var ce = Math.cos(cam.el);
-    var eye = [cam.dist * ce * Math.cos(cam.az), cam.dist * ce * Math.sin(cam.az), cam.dist * Math.sin(cam.el)];
-    var f = unit([-eye[0], -eye[1], -eye[2]]);
-    var r = unit(cross(f, [0, 0, 1]));
-    var u = cross(r, f);
-    var focal = 0.5 * Math.min(CSS_W, CSS_H) / Math.tan(19 * Math.PI / 180);
-    return { eye: eye, f: f, r: r, u: u, focal: focal };
-  }
-  function proj(C, p) {
-    var d = sub(p, C.eye);
-    var z = Math.max(dot(d, C.f), 0.05);
-    return { x: CSS_W / 2 + C.focal * dot(d, C.r) / z, y: CSS_H / 2 - C.focal * dot(d, C.u) / z, z: z };
-  }
-  // body (sensor) coordinates -> display coordinates (east, north, up)
   function bodyToDisplay(q) {
     var R = rot(q), M = D.earth_to_display;
     return function (v) { return mv(M, mv(R, v)); };
   }
 
-  function line(C, a, b, color, width, dash) {
-    var pa = proj(C, a), pb = proj(C, b);
-    ctx.beginPath();
-    ctx.setLineDash(dash || []);
-    ctx.strokeStyle = color; ctx.lineWidth = width;
-    ctx.moveTo(pa.x, pa.y); ctx.lineTo(pb.x, pb.y); ctx.stroke();
-    ctx.setLineDash([]);
-  }
-  function arrow(C, a, b, color, width, label, dash) {
-    line(C, a, b, color, width, dash);
-    var pa = proj(C, a), pb = proj(C, b);
-    var dx = pb.x - pa.x, dy = pb.y - pa.y, l = Math.sqrt(dx * dx + dy * dy);
-    if (l > 1e-6) {
-      var ux = dx / l, uy = dy / l, h = Math.min(12, 0.35 * l) * (width > 2 ? 1 : 0.8);
-      ctx.beginPath(); ctx.fillStyle = color;
-      ctx.moveTo(pb.x, pb.y);
-      ctx.lineTo(pb.x - h * ux - 0.5 * h * uy, pb.y - h * uy + 0.5 * h * ux);
-      ctx.lineTo(pb.x - h * ux + 0.5 * h * uy, pb.y - h * uy - 0.5 * h * ux);
-      ctx.closePath(); ctx.fill();
-      if (label) {
-        ctx.font = "bold 14px system-ui, 'DejaVu Sans', sans-serif";
-        ctx.textAlign = "center"; ctx.textBaseline = "middle";
-        ctx.fillText(label, pb.x + 13 * ux, pb.y + 13 * uy);
-      }
-    }
-  }
 
   var CORNERS = [];
   (function () {
@@ -357,33 +227,6 @@ _JS = r"""
     { c: [0, 2, 3, 1], n: [0, 0, -1] }
   ];
 
-  function drawGround(C) {
-    var g = 3;
-    for (var k = -g; k <= g; k++) {
-      line(C, [k, -g, GROUND], [k, g, GROUND], "#e1e5ea", 1);
-      line(C, [-g, k, GROUND], [g, k, GROUND], "#e1e5ea", 1);
-    }
-  }
-
-  // earth-frame triad in the lower-right corner: the camera's rotation, no perspective
-  function drawTriad(C) {
-    var cx = CSS_W - 62, cy = CSS_H - 62, L = 38, M = D.earth_to_display;
-    ctx.beginPath(); ctx.fillStyle = "rgba(245,247,249,0.9)"; ctx.strokeStyle = "#d6dbe0"; ctx.lineWidth = 1;
-    ctx.arc(cx, cy, 52, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
-    ctx.font = "bold 13px system-ui, 'DejaVu Sans', sans-serif";
-    ctx.textAlign = "center"; ctx.textBaseline = "middle";
-    for (var i = 0; i < 3; i++) {
-      var e = [M[0][i], M[1][i], M[2][i]];
-      var ex = cx + L * dot(e, C.r), ey = cy - L * dot(e, C.u);
-      ctx.beginPath(); ctx.strokeStyle = "#59626d"; ctx.lineWidth = 2;
-      ctx.moveTo(cx, cy); ctx.lineTo(ex, ey); ctx.stroke();
-      var dx = ex - cx, dy = ey - cy, l = Math.sqrt(dx * dx + dy * dy) || 1;
-      ctx.fillStyle = "#2d333a";
-      ctx.fillText(D.frame.charAt(i), ex + 9 * dx / l, ey + 9 * dy / l);
-    }
-    ctx.font = "11px system-ui, 'DejaVu Sans', sans-serif"; ctx.fillStyle = "#5b6570";
-    ctx.fillText("earth " + D.frame, cx, cy - 63);
-  }
 
   function drawSolid(C, q) {
     var T = bodyToDisplay(q);
@@ -445,10 +288,6 @@ _JS = r"""
 
   function fmtAngle(v) { return (v === null || v === undefined) ? "—" : v.toFixed(1) + "°"; }
   function wrap(d) { d = ((d + 180) % 360 + 360) % 360 - 180; return d; }
-  function fmtTime(i) {
-    var t = D.t[i];
-    return D.time_unit === "s" ? "t = " + t.toFixed(3) + " s" : "sample " + t;
-  }
 
   function draw() {
     var q = D.q[cur];
@@ -457,7 +296,7 @@ _JS = r"""
     ctx.clearRect(0, 0, CSS_W, CSS_H);
     ctx.fillStyle = "#ffffff"; ctx.fillRect(0, 0, CSS_W, CSS_H);
     var C = camera();
-    drawGround(C);
+    drawGround(C, GROUND);
     drawTriad(C);
     if (q) drawSolid(C, q);
     if (r) drawWire(C, r);
@@ -482,96 +321,24 @@ _JS = r"""
     }
   }
 
-  function setFrame(i, fromPlayer) {
-    i = Math.round(Number(i));
-    if (!isFinite(i)) i = 0;
-    cur = Math.max(0, Math.min(n - 1, i));
-    if (String(slider.value) !== String(cur)) slider.value = String(cur);
-    if (!fromPlayer) playT = PT[cur];
-    readout();
-    draw();
-    return cur;
-  }
 
-  function tick(ts) {
-    if (!playing) return;
-    if (lastTs === null) lastTs = ts;
-    var dt = Math.min(0.25, Math.max(0, (ts - lastTs) / 1000));
-    lastTs = ts;
-    playT += dt * Number(speedSel.value || 1) * D.units_per_s;
-    var i = cur;
-    while (i + 1 < n && PT[i + 1] <= playT) i++;
-    if (i !== cur) setFrame(i, true);
-    if (cur >= n - 1) { pause(); return; }
-    window.requestAnimationFrame(tick);
-  }
-  function play() {
-    if (playing || n < 2) return;
-    if (cur >= n - 1) setFrame(0);
-    playing = true; lastTs = null; playT = PT[cur];
-    playBtn.textContent = "\u275A\u275A Pause";
-    playBtn.setAttribute("aria-pressed", "true");
-    window.requestAnimationFrame(tick);
-  }
-  function pause() {
-    playing = false;
-    playBtn.textContent = "\u25B6 Play";
-    playBtn.setAttribute("aria-pressed", "false");
-  }
-
-  slider.addEventListener("input", function () { setFrame(slider.value); });
-  slider.addEventListener("change", function () { setFrame(slider.value); });
-  playBtn.addEventListener("click", function () { if (playing) pause(); else play(); });
-
-  var drag = null;
-  canvas.addEventListener("pointerdown", function (ev) {
-    drag = { x: ev.clientX, y: ev.clientY, az: cam.az, el: cam.el };
-    if (canvas.setPointerCapture) { try { canvas.setPointerCapture(ev.pointerId); } catch (e) { /* ignore */ } }
-  });
-  canvas.addEventListener("pointermove", function (ev) {
-    if (!drag) return;
-    cam.az = drag.az - (ev.clientX - drag.x) * 0.01;
-    cam.el = Math.max(-1.45, Math.min(1.45, drag.el + (ev.clientY - drag.y) * 0.01));
-    draw();
-  });
-  function endDrag() { drag = null; }
-  canvas.addEventListener("pointerup", endDrag);
-  canvas.addEventListener("pointercancel", endDrag);
-  canvas.addEventListener("dblclick", function () { cam.az = CAM0.az; cam.el = CAM0.el; draw(); });
-  canvas.addEventListener("keydown", function (ev) {
-    if (ev.key === " ") { ev.preventDefault(); if (playing) pause(); else play(); }
-  });
-
-  window.coahrsView = {
-    setFrame: function (i) { return setFrame(i); },
-    frame: function () { return cur; },
-    nFrames: n,
-    play: play,
-    pause: pause,
-    isPlaying: function () { return playing; },
-    redraw: draw,
-    data: D
-  };
+  exposeView({});
   setFrame(0);
 })();
 """
+
+_JS = _JS_HEAD + VIEW_JS + _JS_BODY
 
 
 def render_report(*, quat, frame, t_s=None, rate_hz=None, reference=None, rec=None, evaluation=None,
                   title=None, max_frames=2000, figures=True) -> str:
     """The HTML text of :func:`write_report` (same arguments, nothing written)."""
-    from . import __version__
     from .plotting import plot_euler, plot_quaternions, plot_sensors
 
     frame = check_frame(frame, "frame")
     q = quat_rows("quat", quat)
     n = q.shape[0]
-    try:
-        max_frames = int(max_frames)
-    except (TypeError, ValueError):
-        raise ValueError(f"max_frames must be an integer >= 1, got {max_frames!r}") from None
-    if max_frames < 1:
-        raise ValueError(f"max_frames must be an integer >= 1, got {max_frames!r}")
+    idx = frame_indices(n, max_frames)
     if rec is not None and len(rec) != n:
         raise ValueError(f"rec has {len(rec)} samples but quat has {n}")
 
@@ -634,27 +401,18 @@ def render_report(*, quat, frame, t_s=None, rate_hz=None, reference=None, rec=No
         fig_html.append('<p class="sub">Figures were left out of this report.</p>')
 
     # 3-D view data
-    m = min(n, max_frames)
-    idx = np.unique(np.round(np.linspace(0, n - 1, m)).astype(np.int64))
     qs = q[idx]
-    t_view = t[idx] if t is not None else idx.astype(float)
     data = {
-        "frame": frame,
-        "earth_to_display": _earth_to_display(frame),
-        "time_unit": "s" if t is not None else "sample",
-        "units_per_s": 1.0 if t is not None else max(1.0, n / 20.0),
-        "n_samples": n,
-        "index": [int(i) for i in idx],
-        "t": [round(float(v), 6) for v in t_view],
-        "q": _rounded_rows(normalized_rows(qs), 6),
-        "euler": _rounded_rows(euler_deg(qs), 3),
+        **view_data(frame, t, idx, n),
+        "q": rounded_rows(normalized_rows(qs), 6),
+        "euler": rounded_rows(euler_deg(qs), 3),
         "ref": None,
         "ref_euler": None,
     }
     if ref is not None:
         rs = ref[idx]
-        data["ref"] = _rounded_rows(normalized_rows(rs), 6)
-        data["ref_euler"] = _rounded_rows(euler_deg(rs), 3)
+        data["ref"] = rounded_rows(normalized_rows(rs), 6)
+        data["ref_euler"] = rounded_rows(euler_deg(rs), 3)
 
     # summary
     name = getattr(rec, "name", "") if rec is not None else ""
@@ -662,7 +420,7 @@ def render_report(*, quat, frame, t_s=None, rate_hz=None, reference=None, rec=No
     summary = [("samples", str(n)),
                ("duration", "—" if duration is None else f"{duration:.3f} s"),
                ("rate", "—" if rate_hz is None else f"{rate_hz:.6g} Hz ({rate_src})"),
-               ("earth frame", f"{frame} ({_FRAME_AXES[frame]})"),
+               ("earth frame", f"{frame} ({FRAME_AXES[frame]})"),
                ("quaternions", "[w, x, y, z], Hamilton, sensor → earth; Euler angles ZYX in degrees")]
     if rec is not None:
         summary.insert(0, ("recording", name or "—"))
@@ -689,41 +447,15 @@ def render_report(*, quat, frame, t_s=None, rate_hz=None, reference=None, rec=No
                           + "".join(f'<td class="num" id="coahrs-err-{k}">—</td>' for k in range(3)) + "</tr>")
 
     ref_hint = (" The reference is the dashed orange wireframe with dashed axes." if ref is not None else "")
-    page = f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<meta name="generator" content="coahrs {html.escape(__version__)}">
-<title>{html.escape(title)}</title>
-<link rel="icon" href="data:,">
-<style>{_CSS}</style>
-</head>
-<body>
-<main>
-<h1>{html.escape(title)}</h1>
-<p class="sub">Attitude and heading from the complementary observer of Fourati et al. (2014), written by
-coahrs {html.escape(__version__)}.</p>
-<table class="summary" id="coahrs-summary">{summary_html}</table>
+    page = page_start(title, PAGE_CSS, "Attitude and heading from the complementary observer of Fourati et al. "
+                                       "(2014)") + f"""<table class="summary" id="coahrs-summary">{summary_html}</table>
 
 <h2>Errors</h2>
 {eval_html}
 
 <h2>3-D view</h2>
 <div class="view">
-  <div class="stage">
-    <canvas id="coahrs-canvas" tabindex="0" width="600" height="450" data-frame="0" data-time="" data-quat=""
-            data-ref-quat="" aria-label="3-D view of the orientation"></canvas>
-    <div class="controls">
-      <button id="coahrs-play" type="button" aria-pressed="false">&#9654; Play</button>
-      <input id="coahrs-slider" type="range" min="0" max="{len(idx) - 1}" step="1" value="0"
-             aria-label="time">
-      <label>speed <select id="coahrs-speed">
-        <option value="0.1">0.1×</option><option value="0.25">0.25×</option><option value="0.5">0.5×</option>
-        <option value="1" selected>1×</option><option value="2">2×</option><option value="4">4×</option>
-      </select></label>
-    </div>
-  </div>
+  {view_stage(len(idx), {"frame": 0, "time": "", "quat": "", "ref-quat": ""}, "3-D view of the orientation")}
   <div class="readout">
     <div class="time" id="coahrs-time">—</div>
     <table class="angles" id="coahrs-angles">
@@ -731,7 +463,7 @@ coahrs {html.escape(__version__)}.</p>
       <tbody>{"".join(angle_rows)}</tbody>
     </table>
     <p class="hint">The box is the sensor, its red face is +x; body axes x, y, z are red, green, blue, and the
-    grey triad in the corner shows the earth axes ({html.escape(_FRAME_AXES[frame])}), drawn with up pointing
+    grey triad in the corner shows the earth axes ({html.escape(FRAME_AXES[frame])}), drawn with up pointing
     up.{ref_hint} Drag to turn the camera, double-click to reset it; the slider (or its arrow keys)
     picks the time.</p>
   </div>
@@ -740,20 +472,13 @@ coahrs {html.escape(__version__)}.</p>
 <h2>Figures</h2>
 {"".join(fig_html)}
 </main>
-<script type="application/json" id="coahrs-data">{_script_json(data)}</script>
-<script type="application/json" id="coahrs-evaluation">{_script_json(json_safe(ev))}</script>
+<script type="application/json" id="coahrs-data">{script_json(data)}</script>
+<script type="application/json" id="coahrs-evaluation">{script_json(json_safe(ev))}</script>
 <script>{_JS}</script>
 </body>
 </html>
 """
     return page
-
-
-def _earth_to_display(frame):
-    """Coordinate map from ``frame`` to the view's (east, north, up) frame, as nested lists."""
-    from .frames import frame_matrix
-
-    return [[float(v) + 0.0 for v in row] for row in frame_matrix(frame, "ENU")]
 
 
 def write_report(path, *, quat, frame, t_s=None, rate_hz=None, reference=None, rec=None, evaluation=None,
