@@ -115,6 +115,9 @@ BAD_PYTHON = [
     (lambda: BodyModel((seg("a"), seg("b")), (Joint("j", "a", "b", "ball", "hip", axes=((1, 0, 0),)),)), "ball joint has no joint axes"),
     (lambda: BodyModel((seg("a"), seg("b")), (hinge("j", "a", "b", side="up"),)), "side must be 'right' or 'left'"),
     (lambda: seg("a", mounting=(0, 0, 0, 0)), "mounting must be a finite non-zero quaternion"),
+    (lambda: Segment("a", "imu", length_m=0.0), "segment 'a': length_m must be a finite length > 0 \\(m\\), got 0.0"),
+    (lambda: Segment("a", "imu", length_m=float("nan")), "length_m must be a finite length > 0"),
+    (lambda: Segment("a", "imu", length_m="long"), "length_m must be a finite length > 0 \\(m\\), got 'long'"),
     (lambda: BodyModel((seg("a"), seg("b")), (hinge("j", "a", "b"), hinge("j", "b", "a"))), "two joints are called 'j'"),
 ]
 
@@ -154,6 +157,8 @@ BAD_FILES = [
     (lambda t: edit(t, 'side = "left"', 'sied = "left"'), "unknown key 'sied' in \\[\\[joint\\]\\] 2; the keys are", 30),
     (lambda t: edit(t, '[[joint]]\nname = "shoulder"', '[[joints]]\nname = "shoulder"'), "unknown key 'joints' at the top", 16),
     (lambda t: edit(t, 'mounting = [0.5, 0.5, 0.5, 0.5]', 'mounting = [0.5, 0.5]'), "segment 'forearm': mounting must be", 14),
+    (lambda t: edit(t, 'mounting = [0.5, 0.5, 0.5, 0.5]', 'mounting = [0.5, 0.5, 0.5, 0.5]\nlength_m = -0.3'),
+     "segment 'forearm': length_m must be a finite length > 0", 15),
     (lambda t: edit(t, 'sensor = "upper_arm_imu"\n', ''), "segment 'upper_arm' has no sensor: give sensor = ", 8),
     (lambda t: edit(t, 'type = "ball"\n', ''), "joint 'shoulder' has no type", 17),
     (lambda t: edit(t, 'axes = [[0.0, 0.0, 1.0], [0.1, 1.0, 0.0]]', 'axes = [[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]'),
@@ -222,13 +227,15 @@ def test_examples_include_a_knee_and_an_arm():
 @requires_toml
 def test_round_trip_model_to_toml_to_model(tmp_path):
     m = BodyModel(
-        (seg("pelvis", mounting=(0.3, -0.1, 0.9, 0.2)), seg("thigh \"L\""), seg("shank", "imu é"), seg("foot")),
+        (seg("pelvis", mounting=(0.3, -0.1, 0.9, 0.2)), seg("thigh \"L\""), Segment("shank", "imu é", length_m=0.42),
+         seg("foot")),
         (Joint("hip", "pelvis", "thigh \"L\"", "ball", "hip", side="left"),
          Joint("knee", "thigh \"L\"", "shank", "hinge", "axis", axes=((0.1, 0.2, 1.0),), side="left"),
          Joint("ankle", "shank", "foot", "2dof", "axes", axes=((0.0, 0.0, 1.0), (1.0, 0.3, 0.0)))),
         name="left leg, \"test\"\tmodel")
     text = model_to_toml(m)
     assert model_from_toml(text) == m
+    assert model_from_toml(text).segment("shank").length_m == 0.42 and m.segment("foot").length_m is None
     path = tmp_path / "leg.toml"
     save_model(m, path)
     assert load_model(path) == m

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from coahrs.body.model import BodyModel, Segment
 from coahrs.body.model_file import load_model
 from coahrs.body.sim_chain import simulate_chain
 from coahrs.report import format_value
@@ -121,6 +122,10 @@ def test_defaults_and_named_angles():
     quats = {s: tr.quat for s, tr in rec.segments.items()}
     assert segment_lengths(rec.model) == {"thigh": DEFAULT_LENGTH_M, "shank": DEFAULT_LENGTH_M}
     assert segment_lengths(rec.model, {"shank": 0.5}) == {"thigh": DEFAULT_LENGTH_M, "shank": 0.5}
+    own = BodyModel((Segment("thigh", "thigh_imu", length_m=0.45),) + rec.model.segments[1:], rec.model.joints)
+    assert segment_lengths(own) == {"thigh": 0.45, "shank": DEFAULT_LENGTH_M}       # the model's, where it has one
+    assert segment_lengths(own, {"shank": 0.5}) == {"thigh": 0.45, "shank": 0.5}
+    assert segment_lengths(own, 0.3) == {"thigh": 0.3, "shank": 0.3}
     text = render_chain_report(rec.model, None, quats, {"knee": (["flexion"], rec.joint_angles_deg["knee"][:, 0])})
     d = page_data(text)
     assert d["time_unit"] == "sample" and d["angles"][0]["names"] == ["flexion"]

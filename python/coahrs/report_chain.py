@@ -66,8 +66,9 @@ def _check_model(model):
 
 
 def segment_lengths(model, lengths_m=None):
-    """Each segment's length (m): ``lengths_m`` a number for all, a dict per segment name (missing
-    ones :data:`DEFAULT_LENGTH_M`), or None (all :data:`DEFAULT_LENGTH_M`)."""
+    """Each segment's length (m): ``lengths_m[name]`` where ``lengths_m`` is a dict that names the
+    segment, ``lengths_m`` where it is a number, else the model's ``Segment.length_m``, else
+    :data:`DEFAULT_LENGTH_M`."""
     _check_model(model)
     names = [s.name for s in model.segments]
     given = lengths_m if isinstance(lengths_m, dict) else {}
@@ -76,18 +77,20 @@ def segment_lengths(model, lengths_m=None):
         raise ValueError(f"lengths_m names {', '.join(map(repr, unknown))}, not segments of the model "
                          f"({', '.join(names)})")
     out = {}
-    for name in names:
-        if isinstance(lengths_m, dict) or lengths_m is None:
-            value = given.get(name, DEFAULT_LENGTH_M)
-        else:
+    for seg in model.segments:
+        if seg.name in given:
+            value = given[seg.name]
+        elif lengths_m is not None and not isinstance(lengths_m, dict):
             value = lengths_m
+        else:
+            value = seg.length_m if seg.length_m is not None else DEFAULT_LENGTH_M
         try:
             v = float(value)
         except (TypeError, ValueError):
             v = float("nan")
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"lengths_m for {name!r} must be a finite length > 0 (m), got {value!r}")
-        out[name] = v
+            raise ValueError(f"lengths_m for {seg.name!r} must be a finite length > 0 (m), got {value!r}")
+        out[seg.name] = v
     return out
 
 
@@ -595,7 +598,8 @@ def write_chain_report(path, model, t_s, segment_quats, joint_angles=None, *, fr
     frame : {"ENU", "NED", "NWU"}
         Earth frame of the quaternions.
     lengths_m : float or dict, optional
-        Segment lengths (m), one for all or per segment; default :data:`DEFAULT_LENGTH_M`.
+        Segment lengths (m), one for all or per segment; default the model's
+        (``Segment.length_m``), else :data:`DEFAULT_LENGTH_M`.
     reference : dict of str → array_like (N, 4), optional
         The true orientation of every segment, drawn ghosted (dashed).
     title : str, optional

@@ -115,13 +115,26 @@ class Segment:
         The sensor's name (unique in the model; a session's recordings are matched by it).
     mounting : (4,) tuple or None
         Sensor → segment rotation ``[w, x, y, z]`` where known (normalised on creation).
+    length_m : float or None
+        The segment's length (m) from its joint to its child's (along its −Y) where known: the
+        chain report draws it so long.
     """
 
     name: str
     sensor: str
     mounting: Optional[Tuple[float, float, float, float]] = None
+    length_m: Optional[float] = None
 
     def __post_init__(self):
+        if self.length_m is not None:
+            try:
+                length = float(self.length_m)
+            except (TypeError, ValueError):
+                length = float("nan")
+            if isinstance(self.length_m, bool) or not (np.isfinite(length) and length > 0):
+                raise ModelError(f"segment {self.name!r}: length_m must be a finite length > 0 (m), "
+                                 f"got {self.length_m!r}", where=("segment", None, "length_m"))
+            object.__setattr__(self, "length_m", length)
         if self.mounting is not None:
             try:
                 q = np.asarray(self.mounting, dtype=float)

@@ -13,6 +13,7 @@ The file (see ``examples/models/`` for complete ones)::
     name = "shank"
     sensor = "shank_imu"
     mounting = [1.0, 0.0, 0.0, 0.0]      # optional: sensor → segment rotation, [w, x, y, z]
+    length_m = 0.42                      # optional: joint to joint, m
 
     [[joint]]
     name = "knee"
@@ -43,7 +44,7 @@ __all__ = ["load_model", "model_from_toml", "model_to_toml", "save_model"]
 
 _KEYS = {
     None: ("name", "segment", "joint"),
-    "segment": ("name", "sensor", "mounting"),
+    "segment": ("name", "sensor", "mounting", "length_m"),
     "joint": ("name", "parent", "child", "type", "convention", "axis", "axes", "side"),
 }
 
@@ -122,7 +123,8 @@ def _model_from_data(data) -> BodyModel:
     for k, t in enumerate(_tables(data, "segment")):
         try:
             segments.append(Segment(_required(t, "segment", k, "name", '"thigh"'),
-                                    _required(t, "segment", k, "sensor", '"..." (the name of its sensor)'), t.get("mounting")))
+                                    _required(t, "segment", k, "sensor", '"..." (the name of its sensor)'), t.get("mounting"),
+                                    t.get("length_m")))
         except ModelError as exc:
             if exc.where is None or exc.where[1] is not None:
                 raise
@@ -193,6 +195,8 @@ def model_to_toml(model: BodyModel) -> str:
         out += ["", "[[segment]]", f"name = {_value(s.name)}", f"sensor = {_value(s.sensor)}"]
         if s.mounting is not None:
             out.append(f"mounting = {_value(s.mounting)}")
+        if s.length_m is not None:
+            out.append(f"length_m = {_value(s.length_m)}")
     for j in model.joints:
         out += ["", "[[joint]]"] + [f"{k} = {_value(getattr(j, k))}" for k in ("name", "parent", "child", "type", "convention")]
         if j.axes is not None:
