@@ -219,8 +219,14 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     line, then ``PacketCounter,SampleTimeFine,`` and the columns of the measurement mode.
     ``SampleTimeFine`` is µs (32-bit, unwrapped at 2³² µs), ``Acc_*`` m/s², ``Gyr_*`` deg/s,
     ``Mag_*`` arbitrary units; ``Quat_W..Z`` (or ``Euler_X..Z`` in degrees, ZYX) becomes
-    ``reference`` in ENU; ``FreeAcc_*``, ``dq_*``, ``dv[*]`` go to ``extra``.  The rate comes
-    from ``OutputRate:``, else from the time stamps.  A file with Xsens counters and neither
+    ``reference`` in ENU; ``FreeAcc_*`` goes to ``extra``.  The rate comes from ``OutputRate:``,
+    else from the time stamps.  An export of delta quantities (no ``Gyr_*``/``Acc_*``, but
+    ``dq_W..dq_Z``, the orientation increment per sample, and ``dv[1]..dv[3]``, the velocity
+    increment in m/s) is read as ``gyr`` = 2·log(dq) / Δt (the rotation vector of dq over the
+    sample period Δt, rad/s) and ``acc`` = dv / Δt (m/s²), Δt = 1 / the rate (option, else
+    ``OutputRate:``, else the SampleTimeFine step): exact where the angular velocity (for dv: the
+    specific force) is constant over the interval that ends at the sample's stamp
+    (:mod:`coahrs.io.xsens_dot`).  A file with Xsens counters and neither
     MT Manager's ``//`` lines nor DOT's information lines (removed by hand) is told by its
     columns (DOT's ``Euler_X``; MT Manager's ``Quat_q0``, ``Roll``, ``Mat[1][1]``, ``UTC_*``,
     ``StatusWord``, ``FreeAcc_E``) and by the step of ``SampleTimeFine`` per sample (5000 or
@@ -253,7 +259,9 @@ def read_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_unit
     the unit of its name (``time_ms``, ``timestamp [ns]``, Unix time included), or text: ISO 8601
     (``2024-03-01T10:00:00.010Z``; UTC where no zone is given) or a ``Date`` column day first
     (``27.07.2016``) with a time-of-day column (``16:29:38.002500``), all as seconds since
-    1970-01-01 UTC (float64: about 0.2 µs resolution today).  A ``Date`` column in another format
+    1970-01-01 UTC (float64: about 0.2 µs resolution today); a time of day without a date
+    counts from midnight of 1970-01-01 and goes on past midnight into the next day
+    (``23:59:59.990`` then ``00:00:00.010`` is a 20 ms step).  A ``Date`` column in another format
     (``07/27/2016``) is refused rather than dropped.  A file that is not UTF-8 is read as Latin-1
     (``m/s²``, ``µT`` in the header).  Names are matched case-insensitively, ignoring ``_``,
     spaces and dots, with an optional ``imu`` prefix; a quaternion ``q0..q3`` is scalar first.  Other numeric columns go
