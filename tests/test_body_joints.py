@@ -12,11 +12,12 @@ import pytest
 
 from coahrs import sim
 from coahrs.body import (BodyModel, CalibrationError, Joint, JointsObserver, Segment, convention, estimate_joints,
-                         load_model, read_model_session, run_joints, save_model, session_from_recordings,
+                         load_model, read_model_session, save_model, session_from_recordings,
                          simulate_chain)
 from coahrs.body.joints_files import read_joints_csv
 from coahrs.cli import main
 from coahrs.io import Recording
+from coahrs.joints_pipeline import run_joints
 from coahrs.quaternion import quat_angle, quat_conj, quat_mul, quat_rotate
 
 MODELS = Path(__file__).resolve().parents[1] / "examples" / "models"
@@ -293,9 +294,10 @@ def test_cli_writes_the_joint_angles_of_per_sensor_files(tmp_path, knee_chain, c
         write_sensor_csv(tmp_path / f"{s}.csv", session, s)
     out = tmp_path / "knee_angles.csv"
     rc = main(["joints", str(tmp_path / "knee.toml"), str(tmp_path / "thigh_imu.csv"), str(tmp_path / "shank_imu.csv"),
-               "-o", str(out), "--frame", "ENU", "--segments", "--plot", str(tmp_path / "knee.png")])
+               "-o", str(out), "--frame", "ENU", "--segments", "--plot", str(tmp_path / "knee.png"),
+               "--report", str(tmp_path / "knee.html")])
     text = capsys.readouterr().out
-    assert rc == 0
+    assert rc == 0 and f"wrote {tmp_path / 'knee.html'}" in text
     assert "range of motion (deg):" in text and "knee angle:" in text and "thigh (thigh_imu): given" in text
     table = read_joints_csv(out)
     assert list(table)[:2] == ["time_s", "knee_angle_deg"] and "shank_qw" in table
@@ -305,6 +307,13 @@ def test_cli_writes_the_joint_angles_of_per_sensor_files(tmp_path, knee_chain, c
     python = estimate_joints(model, read_model_session(model, tmp_path), frame="ENU")   # a folder: the same
     np.testing.assert_allclose(table["knee_angle_deg"], python.angles_deg["knee"][:, 0], atol=1e-7)
     assert (tmp_path / "knee.png").stat().st_size > 0
+    # the report is the chain report of these segment orientations and angles (its data are the page's)
+    from coahrs.report_chain import render_chain_report
+
+    page = render_chain_report(model, python.t_s, python.segment_quat,
+                               {j: (python.angle_names[j], a) for j, a in python.angles_deg.items()},
+                               frame="ENU", title=f"Joint angles: {model.name or 'body model'}")
+    assert (tmp_path / "knee.html").read_text(encoding="utf-8") == page
 
 
 def test_cli_errors_are_one_line_and_leave_no_file(tmp_path, leg_chain, capsys):

@@ -15,7 +15,7 @@ from coahrs.body.model import BodyModel, Segment
 from coahrs.body.model_file import load_model
 from coahrs.body.sim_chain import simulate_chain
 from coahrs.report import format_value
-from coahrs.report_chain import (DEFAULT_LENGTH_M, ranges_of_motion, render_chain_report, segment_lengths,
+from coahrs.report_chain import (DEFAULT_LENGTH_M, range_of_motion_rows, render_chain_report, segment_lengths,
                                  segment_positions, write_chain_report)
 
 HAVE_TOML = any(importlib.util.find_spec(m) is not None for m in ("tomllib", "tomli"))
@@ -81,10 +81,10 @@ def test_geometry_is_the_simulators(chain):
         np.testing.assert_allclose(np.linalg.norm(end - origin, axis=1), length[s], rtol=1e-12)
 
 
-def test_ranges_of_motion_are_numpys(chain):
+def test_range_of_motion_rows_are_numpys(chain):
     _, rec, _, text = chain
     angles = [(j, rec.model.joint(j).angle_convention().angle_names, a) for j, a in rec.joint_angles_deg.items()]
-    rows = ranges_of_motion(angles)
+    rows = range_of_motion_rows(angles)
     expect = [(j, name, a[:, k].min(), a[:, k].max()) for j, names, a in angles for k, name in enumerate(names)]
     assert [(r["joint"], r["angle"]) for r in rows] == [e[:2] for e in expect]
     for r, (_, _, lo, hi) in zip(rows, expect):
@@ -113,7 +113,7 @@ def test_reference_ghost_and_missing_rows():
     pos = segment_positions(rec.model, quats)
     assert np.all(np.isnan(pos["foot"][0][15])) and np.all(np.isnan(pos["foot"][1][15]))
     assert np.all(np.isfinite(pos["thigh"][1][15]))
-    rom = ranges_of_motion([("ankle", ("a", "b", "c"), angles["ankle"])])
+    rom = range_of_motion_rows([("ankle", ("a", "b", "c"), angles["ankle"])])
     assert rom[1]["max_deg"] == np.nanmax(angles["ankle"][:, 1])
 
 

@@ -26,7 +26,7 @@ written to ``OUTDIR/STEM.FORMAT``:
 **Sessions.** With a body model (``coahrs batch --model MODEL FOLDER... -o OUTDIR``,
 ``run_batch(..., model=...)``) each INPUT is a session folder (one subject or trial: a file per
 sensor, named by it) and goes through exactly the code of ``coahrs joints``
-(:func:`coahrs.body.run_joints`) to ``OUTDIR/FOLDER.csv``, with the same sidecars, table and
+(:func:`coahrs.joints_pipeline.run_joints`) to ``OUTDIR/FOLDER.csv``, with the same sidecars, table and
 summary; a folder's fingerprint is its files' total size and latest modification time, and the
 model file's content is part of the options' key.
 
@@ -95,7 +95,8 @@ def _run(spec, src, out):
         run = run_file(src, out, reading=spec["reading"], estimation=spec["estimation"], outputs=spec["outputs"],
                        progress=False)
         return int(run.summary.samples), run.text
-    from .body.joints_files import joints_summary, run_joints
+    from .body.joints_files import joints_summary
+    from .joints_pipeline import run_joints
 
     result = run_joints(joints["model"], src, out, read_options=joints["read_options"], **joints["options"])
     return len(result), joints_summary(result)
@@ -120,7 +121,7 @@ def process_file(spec: dict) -> dict:
 
     ``spec``: ``input``, ``output`` (absolute paths), ``reading``, ``estimation``, ``outputs``
     (the option dataclasses of :mod:`coahrs.pipeline`), ``joints`` (None, or for a session folder:
-    ``model``, the model file, ``options`` of :func:`coahrs.body.run_joints` and ``read_options``),
+    ``model``, the model file, ``options`` of :func:`coahrs.joints_pipeline.run_joints` and ``read_options``),
     ``key`` and ``options`` (the options' key
     and what went into it, for the sidecar) and ``spell`` (how messages name an option, see
     :func:`coahrs.errors.classify`; None: the Python keyword). Returns a dict with ``status``
@@ -390,10 +391,10 @@ def run_batch(inputs, output_dir, *, reading: ReadOptions | None = None, estimat
         :func:`coahrs.errors.classify`); the command line passes its own.
     model : str or os.PathLike, optional
         A body model file (TOML): every input is then a session folder, estimated by
-        :func:`coahrs.body.run_joints` (the files read with ``reading``; the variant, frame and
+        :func:`coahrs.joints_pipeline.run_joints` (the files read with ``reading``; the variant, frame and
         parameters of ``estimation``) to ``output_dir/FOLDER.csv``.
     joints : dict, optional
-        With ``model``: the calibration options of :func:`coahrs.body.run_joints`
+        With ``model``: the calibration options of :func:`coahrs.joints_pipeline.run_joints`
         (``calibration``, ``pose``, ``forward``, ``static_window_s``, ``mountings``, ``clock``).
 
     Returns

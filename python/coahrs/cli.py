@@ -623,23 +623,24 @@ def _calibration_options(args, model) -> dict:
 
 
 def cmd_joints(args) -> int:
-    from .body import joints_summary, load_model, run_joints
+    from .body import joints_summary, load_model
+    from .joints_pipeline import run_joints
 
     model = load_model(args.model)
     sensor_files = _pairs(args.sensor_file, "--sensor", "NAME=FILE (a sensor of the model and its file)")
     read_options = {k: v for k, v in (("rate_hz", args.rate), ("gyr_unit", args.gyr_unit),
                                       ("acc_unit", args.acc_unit), ("time_unit", args.time_unit)) if v is not None}
-    for target in (args.output, args.plot):
+    for target in (args.output, args.plot, args.report):
         if target and any(same_file(target, p) for p in [*args.inputs, *sensor_files.values(), args.model]):
             raise UsageError(f"{target}: is one of the inputs; write the output elsewhere")
     if args.plot and Path(args.plot).suffix.lower() not in (".png", ".svg"):
         raise UsageError(f"--plot {args.plot}: write a .png or .svg file")
     file_variant, params = _params_and_variant(args)
     result = run_joints(model, args.inputs, args.output, sensor_files=sensor_files, segments=args.segments,
-                        plot=args.plot, read_options=read_options, variant=_resolve_variant(args, file_variant),
+                        plot=args.plot, report=args.report, read_options=read_options, variant=_resolve_variant(args, file_variant),
                         frame=args.frame or "NED", **_calibration_options(args, model), **params)
     print(joints_summary(result))
-    for target in (args.output, args.plot):
+    for target in (args.output, args.plot, args.report):
         if target:
             print(f"wrote {target}")
     return EXIT_OK
@@ -1086,6 +1087,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--segments", action="store_true", help="add every segment's quaternion to the file "
                                                             "(<segment>_qw ... _qz)")
     p.add_argument("--plot", metavar="FILE.png", help="write a plot of the joint angles (.png or .svg)")
+    p.add_argument("--report", metavar="FILE.html", help="write an HTML page: the chain in 3-D with a time slider, "
+                                                        "the joint-angle charts and ranges of motion")
     _add_calibration(p.add_argument_group("calibration"))
     g = p.add_argument_group("reading and estimation")
     g.add_argument("--rate", "--rate-hz", dest="rate", type=_positive_float, metavar="HZ",

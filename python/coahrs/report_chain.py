@@ -14,7 +14,7 @@ no external scripts, styles or fonts), the same kind of page as :mod:`coahrs.rep
 - one chart per joint of its angles over time, with a cursor at the slider's time (a click on a
   chart moves the slider there) and the angles at that time;
 - the ranges of motion: each angle's minimum, maximum and range over all samples
-  (:func:`ranges_of_motion`).
+  (:func:`range_of_motion_rows`).
 
 Large recordings are downsampled for the page as :mod:`coahrs.report` does: at most ``max_frames``
 samples, evenly spaced, first and last kept, drive the view and the charts (a peak between two of
@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .body.joints import ranges_of_motion
 from .body.model import BodyModel
 from .files import atomic_write
 from .frames import check_frame
@@ -45,7 +46,7 @@ from .report import format_value
 from .report_view import (FRAME_AXES, PAGE_CSS, VIEW_JS, earth_to_display, frame_indices, page_start, rounded_rows,
                           script_json, view_data, view_stage)
 
-__all__ = ["render_chain_report", "write_chain_report", "ranges_of_motion", "segment_positions",
+__all__ = ["render_chain_report", "write_chain_report", "range_of_motion_rows", "segment_positions",
            "segment_lengths", "DEFAULT_LENGTH_M"]
 
 #: Length of a segment the caller gives none for (m): :func:`coahrs.body.simulate_chain`'s default.
@@ -182,7 +183,7 @@ def _joint_angles(model, joint_angles, n):
     return out
 
 
-def ranges_of_motion(joint_angles):
+def range_of_motion_rows(joint_angles):
     """Each angle's range of motion over the samples where it is finite.
 
     Parameters
@@ -198,14 +199,8 @@ def ranges_of_motion(joint_angles):
     """
     items = ([(j, *v) for j, v in joint_angles.items()] if isinstance(joint_angles, dict)
              else list(joint_angles))
-    rows = []
-    for joint, names, values in items:
-        arr = np.asarray(values, dtype=float).reshape(len(values), -1)
-        for k, name in enumerate(names):
-            col = arr[:, k][np.isfinite(arr[:, k])]
-            lo, hi = (float(col.min()), float(col.max())) if col.size else (math.nan, math.nan)
-            rows.append({"joint": joint, "angle": name, "min_deg": lo, "max_deg": hi, "range_deg": hi - lo})
-    return rows
+    rom = ranges_of_motion({j: v for j, _, v in items}, {j: tuple(n) for j, n, _ in items})
+    return [{"joint": j, "angle": a, **figures} for j, angles in rom.items() for a, figures in angles.items()]
 
 
 # --------------------------------------------------------------------------------------------
@@ -522,7 +517,7 @@ def render_chain_report(model, t_s, segment_quats, joint_angles=None, *, frame="
         "angles": [{"joint": j, "names": list(names), "values": _rounded_cells(values[idx], 3)}
                    for j, names, values in angles],
     }
-    rom = ranges_of_motion(angles)
+    rom = range_of_motion_rows(angles)
     data["rom"] = [{k: (v if isinstance(v, str) or math.isfinite(v) else None) for k, v in r.items()} for r in rom]
 
     duration = None if t is None or n < 2 else float(t[-1] - t[0])

@@ -31,8 +31,8 @@ Not imported by ``import coahrs``; use ``import coahrs.body`` (or its modules) w
 - :mod:`coahrs.body.joints`: joint angles of a session in one call (:func:`estimate_joints`,
   :class:`JointsResult`); :mod:`coahrs.body.joints_observer`: streamed (:class:`JointsObserver`);
 - :mod:`coahrs.body.joints_files`: a session's files matched to a model's sensors, the joints file
-  and its summary (:func:`read_model_session`, :func:`write_joints_csv`, :func:`run_joints`: what
-  ``coahrs joints`` does).
+  and its summary (:func:`read_model_session`, :func:`write_joints_csv`, :func:`joints_summary`);
+  what ``coahrs joints`` does in one call is :func:`coahrs.joints_pipeline.run_joints`.
 
 A joint's relative orientation is ``conj(q_parent) ⊗ q_child`` of its two *segments* (Hamilton,
 scalar first), i.e. the child's axes in the parent's axes; segment axes follow the ISB: X anterior,
@@ -55,7 +55,7 @@ from .static_pose import POSES, find_still, pose_orientation, static_pose_alignm
 from .calibrate import CALIBRATIONS, POSE_NAMES, CalibrationChoiceError, calibrate_segments
 from .joints import JointsResult, estimate_joints, model_joint_angles
 from .joints_observer import JointsObserver
-from .joints_files import joints_summary, read_model_session, run_joints, write_joints_csv
+from .joints_files import joints_summary, read_model_session, write_joints_csv
 
 __all__ = [
     "ISB",
@@ -116,5 +116,4 @@ __all__ = [
     "read_model_session",
     "write_joints_csv",
     "joints_summary",
-    "run_joints",
 ]

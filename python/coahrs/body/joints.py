@@ -24,7 +24,7 @@ from .calibrate import calibrate_segments
 from .model import BodyModel
 from .session import Session
 
-__all__ = ["JointsResult", "estimate_joints", "model_joint_angles", "angle_columns", "check_alignments"]
+__all__ = ["JointsResult", "estimate_joints", "model_joint_angles", "angle_columns", "check_alignments", "ranges_of_motion"]
 
 
 def model_joint_angles(model: BodyModel, segment_quat: Mapping) -> Dict[str, np.ndarray]:
@@ -37,6 +37,32 @@ def model_joint_angles(model: BodyModel, segment_quat: Mapping) -> Dict[str, np.
 def angle_columns(model: BodyModel) -> Tuple[Tuple[str, str, str], ...]:
     """``(column, joint, angle)`` of every angle of the model: columns ``<joint>_<angle>_deg``."""
     return tuple((f"{j.name}_{a}_deg", j.name, a) for j in model.joints for a in j.angle_convention().angle_names)
+
+
+def ranges_of_motion(angles_deg: Mapping, angle_names: Mapping) -> Dict[str, Dict[str, Dict[str, float]]]:
+    """Each angle's range of motion over its finite samples.
+
+    Parameters
+    ----------
+    angles_deg : dict of str → array (N, dof)
+        Each joint's angles (deg).
+    angle_names : dict of str → tuple of str
+        The names of each joint's angles, in column order.
+
+    Returns
+    -------
+    dict
+        ``{joint: {angle: {"min_deg", "max_deg", "range_deg"}}}``, NaN where an angle is never finite.
+    """
+    out = {}
+    for joint, names in angle_names.items():
+        arr = np.asarray(angles_deg[joint], dtype=float).reshape(len(angles_deg[joint]), -1)
+        out[joint] = {}
+        for k, name in enumerate(names):
+            a = arr[:, k][np.isfinite(arr[:, k])]
+            lo, hi = (float(a.min()), float(a.max())) if a.size else (float("nan"), float("nan"))
+            out[joint][name] = {"min_deg": lo, "max_deg": hi, "range_deg": hi - lo}
+    return out
 
 
 @dataclass(frozen=True)
@@ -76,17 +102,8 @@ class JointsResult:
 
     @property
     def range_of_motion(self) -> Dict[str, Dict[str, Dict[str, float]]]:
-        """``{joint: {angle: {"min_deg", "max_deg", "range_deg"}}}`` over the finite samples (NaN
-        where an angle has none)."""
-        out = {}
-        for joint, names in self.angle_names.items():
-            out[joint] = {}
-            for k, name in enumerate(names):
-                a = self.angles_deg[joint][:, k]
-                a = a[np.isfinite(a)]
-                lo, hi = (float(a.min()), float(a.max())) if a.size else (float("nan"), float("nan"))
-                out[joint][name] = {"min_deg": lo, "max_deg": hi, "range_deg": hi - lo}
-        return out
+        """:func:`ranges_of_motion` of the angles."""
+        return ranges_of_motion(self.angles_deg, self.angle_names)
 
     def columns(self, *, segments: bool = False) -> Dict[str, np.ndarray]:
         """The table of a joints file: ``time_s``, ``<joint>_<angle>_deg`` of every angle and, with

@@ -1,6 +1,7 @@
 """Joint angles from files to a file: a session's files matched to a model's sensors
 (:func:`read_model_session`), the joints file (:func:`write_joints_csv`), its summary
-(:func:`joints_summary`) and the whole of ``coahrs joints`` in one call (:func:`run_joints`).
+and its summary (:func:`joints_summary`); the whole of ``coahrs joints`` in one call is
+:func:`coahrs.joints_pipeline.run_joints`.
 
 The files of a session, for a model whose sensors are ``thigh_imu`` and ``shank_imu``:
 
@@ -25,12 +26,11 @@ import numpy as np
 
 from ..files import AtomicPath
 from ..io.errors import RecordingError
-from .joints import JointsResult, estimate_joints
+from .joints import JointsResult
 from .model import BodyModel
-from .model_file import load_model
 from .session import Session, read_sensors, sensor_prefixes
 
-__all__ = ["read_model_session", "write_joints_csv", "read_joints_csv", "joints_summary", "run_joints"]
+__all__ = ["read_model_session", "write_joints_csv", "read_joints_csv", "joints_summary"]
 
 
 def _by_stem(files, sensors) -> Dict[str, Path]:
@@ -154,56 +154,6 @@ def joints_summary(result: JointsResult) -> str:
         figures = _figures(a.quality)
         lines.append(f"  {segment} ({a.sensor}): {a.method}{free}{'; ' + figures if figures else ''}")
     return "\n".join(lines)
-
-
-def run_joints(model, inputs, output=None, *, sensor_files=None, segments: bool = False, plot=None,
-               clock="shared", read_options=None, **options) -> JointsResult:
-    """``coahrs joints``: read a session, estimate its joint angles, write them (and a plot).
-
-    Parameters
-    ----------
-    model : BodyModel or path
-        The body model, or its TOML file.
-    inputs, sensor_files, clock
-        As for :func:`read_model_session`.
-    output : path, optional
-        The joints CSV file to write (:func:`write_joints_csv`); None: write nothing.
-    segments : bool
-        Add the segments' quaternions to the file.
-    plot : path, optional
-        A PNG or SVG of the joint angles (:func:`coahrs.plotting.plot_joint_angles`).
-    read_options : dict, optional
-        Passed to :func:`coahrs.io.read_recording` for every file (``rate_hz``, ``gyr_unit``, ...).
-    **options
-        Of :func:`coahrs.body.estimate_joints` (``calibration``, ``pose``, ``static_window_s``,
-        ``variant``, ``frame``, parameters).
-
-    Returns
-    -------
-    JointsResult
-        Nothing is written when anything fails.
-    """
-    if not isinstance(model, BodyModel):
-        model = load_model(model)
-    for target in (output, plot):
-        if target is not None and not Path(target).parent.is_dir():
-            raise FileNotFoundError(2, f"folder {Path(target).parent} does not exist", str(target))
-    session = read_model_session(model, inputs, sensor_files=sensor_files, clock=clock, **(read_options or {}))
-    result = estimate_joints(model, session, **options)
-    fig = None
-    if plot is not None:
-        from ..plotting import plot_joint_angles
-
-        by_joint = {j: dict(zip(result.angle_names[j], a.T)) for j, a in result.angles_deg.items()}
-        fig = plot_joint_angles(result.t_s, by_joint,
-                                title=f"Joint angles: {model.name or 'body model'}")
-    if output is not None:
-        write_joints_csv(result, output, segments=segments)
-    if fig is not None:
-        from ..plotting import save_figure
-
-        save_figure(fig, plot)
-    return result
 
 
 def read_joints_csv(path) -> Dict[str, np.ndarray]:
