@@ -21,7 +21,7 @@ from .columns import ACC_SCALE, GROUP_TITLE, GYR_SCALE, LOOKED_FOR, found
 from .errors import RATE_OPTION, RecordingError, UnitWarning
 from .recording import Recording, find_gaps
 from .repeats import Repeats
-from .units import assess
+from .unit_policy import settle_units
 
 __all__ = ["RATE_STEPS", "Assembler", "concat"]
 
@@ -161,18 +161,10 @@ class Assembler:
 
     def _settle_units(self, out, stacklevel):
         """Checks the units in effect against the evidence of the first :data:`RATE_STEPS` samples
-        (:mod:`coahrs.io.units`), infers the undeclared ones, rescales ``out`` where that changes
-        a unit and sets every Recording's ``unit_evidence``.
-
-        Policy: a declared unit (column name, units row, the file's metadata) that the evidence
-        contradicts is a RecordingError with the evidence and the option that fixes it, and so
-        is one the data rule out (a gyroscope over 50 rad/s); an explicit option is trusted, a
-        contradiction only warns (UnitWarning); an undeclared unit is the evidence's where it is
-        clear, else a RecordingError with the evidence and the option (``gyr_unit``,
-        ``acc_unit``): a default unit is never taken silently.  Recordings too short or too
-        still for any evidence (:mod:`coahrs.io.units`) are refused alike; their units must be
-        declared.  A non-strict Assembler (:func:`coahrs.io.inspect_recording`) collects these
-        errors in :attr:`problems` and reads on in the defaults, whose ``source`` stays
+        (:func:`coahrs.io.unit_policy.settle_units`, whose policy it applies), infers the
+        undeclared ones, rescales ``out`` where that changes a unit and sets every Recording's
+        ``unit_evidence``.  A non-strict Assembler (:func:`coahrs.io.inspect_recording`) collects
+        the errors in :attr:`problems` and reads on in the defaults, whose ``source`` stays
         "assumed".
         """
         cut = RATE_STEPS
@@ -180,74 +172,21 @@ class Assembler:
         acc = np.concatenate([r.acc for r in out])[:cut] / ACC_SCALE[self.acc_unit]
         mag = np.concatenate([r.mag for r in out])[:cut] if out[0].mag is not None else None
         t = np.concatenate([r.t_s for r in out])[:cut] if out[0].t_s is not None else None
-        findings = assess(gyr, acc, float(self.rate), t, mag)
         old = {"gyr": self.gyr_unit, "acc": self.acc_unit}
-        self.gyr_unit, self.gyr_from = self._settle("gyr", findings["gyr"], self.gyr_unit, self.gyr_from,
-                                                    stacklevel)
-        self.acc_unit, self.acc_from = self._settle("acc", findings["acc"], self.acc_unit, self.acc_from,
-                                                    stacklevel)
+        declared = {"gyr": (self.gyr_unit, self.gyr_from), "acc": (self.acc_unit, self.acc_from),
+                    "mag": (self.units["mag"], self.mag_from)}
+        path = str(self.src.path)
+        settled, evidence = settle_units(gyr, acc, self.rate, t, mag, declared, dict.fromkeys(declared, path),
+                                         problems=None if self.strict else self.problems, stacklevel=stacklevel)
+        (self.gyr_unit, self.gyr_from), (self.acc_unit, self.acc_from) = settled["gyr"], settled["acc"]
         for rec in out:
             if self.gyr_unit != old["gyr"]:
                 rec.gyr = rec.gyr * (GYR_SCALE[self.gyr_unit] / GYR_SCALE[old["gyr"]])
             if self.acc_unit != old["acc"]:
                 rec.acc = rec.acc * (ACC_SCALE[self.acc_unit] / ACC_SCALE[old["acc"]])
-        evidence = {"gyr": {"file_unit": self.gyr_unit, "source": self.gyr_from, "evidence": findings["gyr"].evidence,
-                            "shown": findings["gyr"].unit},
-                    "acc": {"file_unit": self.acc_unit, "source": self.acc_from, "evidence": findings["acc"].evidence,
-                            "shown": findings["acc"].unit}}
-        if "mag" in findings:
-            m = findings["mag"]
-            declared = self.units["mag"]
-            physical = ("uT", "nT", "mT", "G", "mG")        # "a.u." and vendors' labels fit any norm
-            if m.unit in physical and declared in physical and declared != m.unit:
-                self._complain(f"the magnetometer is in {declared} but {m.evidence}", None, stacklevel, error=False)
-            evidence["mag"] = {"file_unit": declared, "source": self.mag_from if declared != "unknown" else "unknown",
-                               "evidence": m.evidence, "shown": m.unit}
         self.unit_evidence = evidence
         for rec in out:
             rec.unit_evidence = evidence
-
-    def _complain(self, problem, option, stacklevel, error):
-        if not error:
-            warnings.warn(UnitWarning(self.src.path, problem, option=option), stacklevel=stacklevel + 2)
-            return
-        exc = RecordingError(self.src.path, problem, option=option)
-        if self.strict:
-            raise exc
-        self.problems.append(exc)
-
-    def _settle(self, group, finding, unit, source, stacklevel):
-        """``(unit, source)`` after the evidence (see :meth:`_settle_units`)."""
-        title = GROUP_TITLE[group]
-        shown = finding.unit
-        if shown is not None:
-            if shown == unit:
-                return unit, ("inferred" if source == "assumed" else source)
-            if source == "assumed":
-                return shown, "inferred"
-            problem = f"the {title} is in {unit} ({source}), but the data say {shown}: {finding.evidence}"
-            self._complain(problem, (f"{group}_unit", shown), stacklevel, error=source != "option")
-            return unit, source
-        rest = [u for u in (GYR_SCALE if group == "gyr" else ACC_SCALE) if u not in finding.ruled_out]
-        if not rest:
-            # raw counts without a scale, or a damaged column (explore run, issue 12): no unit to suggest
-            problem = (f"the {title} ({unit}, {source}) is too fast for an IMU in any unit coahrs reads "
-                       f"({', '.join(GYR_SCALE)}): {finding.evidence}; raw counts? convert them to one of "
-                       f"these units first")
-            self._complain(problem, None, stacklevel, error=source != "option")
-            return unit, source
-        example = {"gyr": "deg/s", "acc": "g"}[group]
-        example = example if example in rest else rest[-1]
-        if source == "assumed":
-            # Nothing declares the unit and the data do not tell it: a default would run silently wrong.
-            told = _alternatives(rest) + (f"; not {', '.join(finding.ruled_out)}" if finding.ruled_out else "")
-            problem = (f"cannot tell the {title}'s unit ({told}), which neither the file nor an option declares: "
-                       f"{finding.evidence}")
-            self._complain(problem, (f"{group}_unit", example), stacklevel, error=True)
-        elif unit in finding.ruled_out:
-            problem = f"the {title} is in {unit} ({source}), but {finding.evidence}"
-            self._complain(problem, (f"{group}_unit", example), stacklevel, error=source != "option")
-        return unit, source
 
     def check_time_unit(self, t_s, stacklevel=3):
         """UnitWarning where the time steps contradict the time unit in effect; its ``option`` is the fix.
@@ -264,11 +203,6 @@ class Assembler:
                 warnings.warn(UnitWarning(path, f"the median time step is {step:.3g} s, too long for an IMU, if the "
                                                 f"time column {self.clock.column!r} is in seconds",
                                           option=("time_unit", unit)), stacklevel=stacklevel)
-
-
-def _alternatives(units) -> str:
-    """``"a, b or c"``."""
-    return ", ".join(units[:-1]) + " or " + units[-1] if len(units) > 1 else units[0]
 
 
 def concat(parts: List[Recording]) -> Recording:
