@@ -14,17 +14,22 @@ The fixtures are a few rows written here in each vendor's layout (no vendor file
   Accelerometer X (g),...`` and ``Magnetometer.csv`` ``Timestamp (us),X (a.u.),...``.
 """
 
+import json
 import math
+import re
 import subprocess
 import sys
 import warnings
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from coahrs.io import RecordingError, SpanWarning, read_orientation, read_recording, read_session
+from coahrs.io import (RecordingError, SpanWarning, UnitWarning, inspect_session, read_orientation, read_recording,
+                       read_session)
+from coahrs.io.inspection import line_of
 from coahrs.io.timebase import align, interpolate
 from profiles import examples
 
@@ -236,7 +241,8 @@ def test_generic_per_sensor_files_with_different_clock_units(tmp_path):
     g = write(tmp_path / "gyro.csv", ["time,gx,gy,gz"] + [f"{ti:.2f},{v[0]:.6f},{v[1]:.6f},{v[2]:.6f}"
                                                          for ti, v in zip(t, ramp(t))])
     a = write(tmp_path / "acc.csv", ["time_ms,acc_x,acc_y,acc_z"] + [f"{ti * 1000:.1f},0,0,9.8" for ti in t])
-    rec = read_session([g, a])
+    # a ramp, no motion to tell the undeclared gyroscope's unit by: the option gives it
+    rec = read_session([g, a], gyr_unit="rad/s")
     np.testing.assert_allclose(rec.t_s, t)
     np.testing.assert_allclose(rec.acc[:, 2], 9.8)
 
@@ -321,7 +327,7 @@ def test_files_at_random_rates_and_offsets_read_a_ramp_exactly(tmp_path_factory,
                                                       for t, v in zip(ta.tolist(), (ramp(ta) + [0, 0, G]).tolist())])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SpanWarning)
-        rec = read_session(folder)
+        rec = read_session(folder, gyr_unit="rad/s")        # a ramp: no motion to tell the unit by
     # a contiguous run of the gyroscope's stamps: all those inside the accelerometer's span (a stamp
     # on its edge may fall either side, by the rounding of the ms clock)
     i0 = int(np.searchsorted(tg, rec.t_s[0] - 1e-9))
@@ -361,9 +367,10 @@ def test_cli_run_of_files_and_of_a_folder(tmp_path):
 
 def test_cli_run_errors_in_terms_of_options(tmp_path):
     folder, _ = phyphox_export(tmp_path / "phyphox")
-    r = cli("run", folder, "--gyr-unit", "deg/s", "-o", tmp_path / "out.csv")
+    # --gyr-unit and --acc-unit apply to the sensor's file; the other per-file options do not
+    r = cli("run", folder, "--time-unit", "ms", "-o", tmp_path / "out.csv")
     assert r.returncode == 2 and r.stderr.count("\n") == 1
-    assert r.stderr.startswith("coahrs: error: --gyr-unit: applies to one recording file")
+    assert r.stderr.startswith("coahrs: error: --time-unit: applies to one recording file")
     r = cli("run", folder / "Gyroscope.csv", folder / "Gyroscope.csv", "-o", tmp_path / "out.csv")
     assert r.returncode == 1 and "the same file is given twice" in r.stderr and r.stderr.startswith("coahrs: error:")
     t = 0.01 * np.arange(N)
@@ -377,3 +384,253 @@ def test_cli_run_errors_in_terms_of_options(tmp_path):
     # one file: as before
     r = cli("run", folder / "Gyroscope.csv", "-o", tmp_path / "out.csv")
     assert r.returncode == 1 and "holds one sensor only" in r.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# Units: checked by the data once the files are on one time base, as for a single file
+# ---------------------------------------------------------------------------------------------
+
+GYR = {"rad/s": 1.0, "deg/s": math.pi / 180.0, "mrad/s": 1e-3}
+ACC = {"m/s2": 1.0, "g": G, "mg": G * 1e-3}
+#: The units each vendor's layout declares (in its column names, or fixed by Sensor Logger's docs).
+DECLARED = {"phyphox": ("rad/s", "m/s2"), "Sensor Logger": ("rad/s", "m/s2"), "MetaWear": ("deg/s", "g")}
+
+
+def marg(seed=1, duration_s=10.0, rate_hz=100.0, kind="random", max_rate_dps=5.0):
+    from coahrs import sim
+
+    kw = {"max_rate_dps": max_rate_dps} if kind == "random" else {}
+    return sim.make_recording(kind, duration_s=duration_s, rate_hz=rate_hz, seed=seed, **kw)
+
+
+def sim_export(folder, m, layout, gyr_unit=None, acc_unit=None, names=("gx", "ax")):
+    """The simulated recording ``m`` as per-sensor files in ``layout``'s headers (the gyroscope at
+    the full rate, the accelerometer at half of it, the field, 50 µT, at a quarter), the data in
+    ``gyr_unit``/``acc_unit`` (default: the layout's own).  ``layout="CSV"``: headers
+    ``time,<names>`` with x, y, z (``gx``: no unit; ``gyr_x_deg_s``: one)."""
+    folder.mkdir(exist_ok=True)
+    own = DECLARED.get(layout, ("rad/s", "m/s2"))
+    gyr_unit, acc_unit = gyr_unit or own[0], acc_unit or own[1]
+    streams = {"gyr": (m.t_s, m.gyr / GYR[gyr_unit]), "acc": (m.t_s[::2], m.acc[::2] / ACC[acc_unit]),
+               "mag": (m.t_s[::4], m.mag[::4] * 100.0)}
+    title = {"gyr": "Gyroscope", "acc": "Accelerometer", "mag": "Magnetometer"}
+    paths = {}
+    for s, (t, v) in streams.items():
+        if layout == "phyphox":
+            words, unit = {"gyr": ("Gyroscope", "rad/s"), "acc": ("Acceleration", "m/s^2"),
+                           "mag": ("Magnetic Field", "µT")}[s]
+            head, cols, name = ["Time (s)"] + [f"{words} {a} ({unit})" for a in "xyz"], [t, v], f"{title[s]}.csv"
+        elif layout == "Sensor Logger":
+            stamps = 1_700_000_000_000_000_000 + np.round(t * 1e9).astype(np.int64)
+            head = ["time", "seconds_elapsed", "z", "y", "x"]
+            cols, name = [stamps, t, v[:, ::-1]], {"acc": "TotalAcceleration.csv"}.get(s, f"{title[s]}.csv")
+        elif layout == "MetaWear":
+            unit = {"gyr": "deg/s", "acc": "g", "mag": "T"}[s]
+            v = v * 1e-6 if s == "mag" else v
+            head = ["epoch (ms)", "elapsed (s)"] + [f"{a}-axis ({unit})" for a in "xyz"]
+            cols, name = [1_547_473_786_995 + np.round(t * 1e3), t, v], f"MetaWear_C42732BE255C_{title[s]}_1.4.4.csv"
+        else:
+            stem = {"gyr": names[0], "acc": names[1], "mag": "mx"}[s]
+            axes = [stem.replace("x", a, 1) if "_x" in stem else stem[0] + a for a in "xyz"] if s != "mag" \
+                else ["mx", "my", "mz"]
+            head, cols, name = ["time"] + axes, [t, v], f"{title[s].lower()}.csv"
+        table = np.column_stack(cols)
+        fmt = ["%d"] + ["%.9g"] * (table.shape[1] - 1) if layout in ("Sensor Logger", "MetaWear") else "%.9g"
+        np.savetxt(folder / name, table, delimiter=",", header=",".join(head), comments="", fmt=fmt)
+        paths[s] = folder / name
+    return paths
+
+
+@pytest.mark.parametrize("layout", list(DECLARED))
+def test_a_vendor_layout_declares_the_units_and_the_data_confirm_them(tmp_path, layout):
+    m = marg()
+    paths = sim_export(tmp_path / "ok", m, layout)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SpanWarning)
+        warnings.simplefilter("error", UnitWarning)
+        rec = read_session(tmp_path / "ok")
+    source = "Sensor Logger" if layout == "Sensor Logger" else "column name"
+    for s, unit in zip(("gyr", "acc"), DECLARED[layout]):
+        e = rec.unit_evidence[s]
+        assert (e["file_unit"], e["source"], e["shown"]) == (unit, source, unit), e
+    assert rec.unit_evidence["mag"]["shown"] == "uT" and "gravity turned" in rec.unit_evidence["gyr"]["evidence"]
+    assert rec.format == f"{layout} session" and rec.rate_from == "time stamps"
+    # all the files start together: the common span keeps the gyroscope's first samples
+    np.testing.assert_allclose(rec.gyr, m.gyr[:len(rec)], rtol=1e-6, atol=1e-6)
+    assert sorted(paths) == ["acc", "gyr", "mag"]
+
+
+@pytest.mark.parametrize("layout, sensor, data_unit", [("phyphox", "gyr", "deg/s"), ("MetaWear", "gyr", "rad/s"),
+                                                       ("Sensor Logger", "acc", "g"), ("MetaWear", "acc", "m/s2")])
+def test_a_declared_unit_the_data_contradict_is_refused_with_the_evidence(tmp_path, layout, sensor, data_unit):
+    m = marg()
+    paths = sim_export(tmp_path / "wrong", m, layout, **{f"{sensor}_unit": data_unit})
+    said = DECLARED[layout][sensor == "acc"]
+    source = "Sensor Logger" if layout == "Sensor Logger" else "column name"
+    title = {"gyr": "gyroscope", "acc": "accelerometer"}[sensor]
+    evidence = "gravity turned" if sensor == "gyr" else "the accelerometer norm at rest"
+    refusal = (f"^{re.escape(str(paths[sensor]))}: the {title} is in {re.escape(said)} \\({source}\\), but the data "
+               f"say {re.escape(data_unit)}: {evidence}.*; pass {sensor}_unit='{re.escape(data_unit)}'$")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SpanWarning)
+        with pytest.raises(RecordingError, match=refusal) as info:
+            read_session(tmp_path / "wrong")
+        assert info.value.option == (f"{sensor}_unit", data_unit)
+        # the option it names is trusted: the file's samples read in that unit
+        rec = read_session(sorted(paths.values()), **{f"{sensor}_unit": data_unit})
+    assert rec.unit_evidence[sensor]["source"] == "option" and rec.unit_evidence[sensor]["file_unit"] == data_unit
+    np.testing.assert_allclose(rec.gyr, m.gyr[:len(rec)], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(np.median(np.linalg.norm(rec.acc, axis=1)), G, rtol=0.02)
+
+
+def test_a_declared_unit_in_a_zip_archive_is_refused_naming_the_member(tmp_path):
+    m = marg()
+    paths = sim_export(tmp_path / "export", m, "Sensor Logger", gyr_unit="deg/s")
+    archive = tmp_path / "export.zip"
+    with zipfile.ZipFile(archive, "w") as zf:
+        for p in paths.values():
+            zf.write(p, f"export/{p.name}")
+    with pytest.raises(RecordingError, match=f"^{re.escape(str(archive))}/Gyroscope.csv: the gyroscope is in rad/s "
+                                             r"\(Sensor Logger\), but the data say deg/s"):
+        read_session(archive)
+    ins = inspect_session(archive)
+    assert [p.option for p in ins.problems] == [("gyr_unit", "deg/s")]
+    assert [f["path"] for f in ins.files] == [f"{archive}/{n}" for n in
+                                              ("Gyroscope.csv", "TotalAcceleration.csv", "Magnetometer.csv")]
+
+
+@pytest.mark.parametrize("gyr_unit, acc_unit", [("deg/s", "g"), ("rad/s", "m/s2"), ("mrad/s", "g"),
+                                                ("deg/s", "m/s2")])
+def test_undeclared_units_are_inferred_and_stated(tmp_path, gyr_unit, acc_unit):
+    m = marg()
+    sim_export(tmp_path / "plain", m, "CSV", gyr_unit=gyr_unit, acc_unit=acc_unit)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnitWarning)
+        rec = read_session(tmp_path / "plain")
+    assert {s: (e["file_unit"], e["source"]) for s, e in rec.unit_evidence.items() if s != "mag"} == \
+        {"gyr": (gyr_unit, "inferred"), "acc": (acc_unit, "inferred")}
+    assert rec.unit_evidence["mag"]["shown"] == "uT"
+    np.testing.assert_allclose(rec.gyr, m.gyr[:len(rec)], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(rec.acc[::2], m.acc[:len(rec):2], rtol=1e-6, atol=1e-6)
+    assert rec.units == {"gyr": "rad/s", "acc": "m/s2", "mag": "unknown"}
+
+
+def test_an_undeclared_unit_the_data_do_not_tell_is_refused_naming_the_option(tmp_path):
+    from coahrs import sim
+
+    still = sim.make_recording("static", duration_s=5.0, rate_hz=100.0, seed=3)    # no turning to go by
+    paths = sim_export(tmp_path / "still", still, "CSV")
+    refusal = (f"^{re.escape(str(paths['gyr']))}: cannot tell the gyroscope's unit \\(rad/s, deg/s or mrad/s\\), "
+               f"which neither the file nor an option declares: gravity turned .*; pass gyr_unit='deg/s'$")
+    with pytest.raises(RecordingError, match=refusal) as info:
+        read_session(tmp_path / "still")
+    assert info.value.option == ("gyr_unit", "deg/s")
+    rec = read_session(tmp_path / "still", gyr_unit="rad/s")
+    assert rec.unit_evidence["gyr"]["source"] == "option" and rec.unit_evidence["acc"]["source"] == "inferred"
+    np.testing.assert_allclose(rec.gyr, still.gyr[:len(rec)], rtol=1e-6, atol=1e-9)
+    # a unit in the column name is declared: not refused for want of evidence
+    declared = sim_export(tmp_path / "named", still, "CSV", names=("gyr_x_rad_s", "ax"))
+    assert read_session(list(declared.values())).unit_evidence["gyr"]["source"] == "column name"
+
+
+def test_an_option_the_data_contradict_warns_and_is_used(tmp_path):
+    m = marg()
+    sim_export(tmp_path / "plain", m, "CSV", gyr_unit="rad/s")
+    with pytest.warns(UnitWarning, match=r"gyroscope.csv: the gyroscope is in deg/s \(option\), but the data say "
+                                         r"rad/s.*; pass gyr_unit='rad/s'$"):
+        rec = read_session(tmp_path / "plain", gyr_unit="deg/s")
+    np.testing.assert_allclose(rec.gyr, m.gyr[:len(rec)] * math.pi / 180.0, rtol=1e-6, atol=1e-12)
+    with pytest.raises(ValueError, match="gyr_unit"):
+        read_session(tmp_path / "plain", gyr_unit="furlong/s")
+
+
+def test_inspect_session_shows_the_files_the_time_base_and_the_units(tmp_path):
+    folder, tg = phyphox_export(tmp_path / "phyphox")
+    ins = inspect_session(folder)
+    assert ins.format == "phyphox session" and ins.samples == N - 1 and ins.rate_hz == pytest.approx(100.0)
+    assert [(Path(f["path"]).name, f["sensors"], f["layout"]) for f in ins.files] == [
+        ("Gyroscope.csv", ["gyr"], "phyphox"), ("Accelerometer.csv", ["acc"], "phyphox"),
+        ("Magnetometer.csv", ["mag"], "phyphox")]
+    assert [round(f["rate_hz"]) for f in ins.files] == [100, 50, 20]
+    assert ins.files[1]["columns"]["acc_x"] == "Acceleration x (m/s^2)"
+    tb = ins.timebase
+    assert (tb["dropped_before"], tb["dropped_after"], tb["samples"]) == (1, 0, N - 1)
+    assert tb["start_s"] == pytest.approx(tg[1]) and tb["reference"] == str(folder / "Gyroscope.csv")
+    assert ins.units["gyr"]["source"] == "column name" and not ins.problems
+    assert [type(w) for w in ins.warnings] == [SpanWarning]
+    text = ins.text()
+    assert f"{folder}: format phyphox session, {N - 1} samples" in text
+    assert f"  file: {folder / 'Gyroscope.csv'} (phyphox): gyroscope, {N} samples, 100 Hz, 0.000 s to 0.590 s" in text
+    assert "  time base: the gyroscope's stamps" in text and "dropped 1 before and 0 after" in text
+    assert "  gyroscope: rad/s (column name); gravity turned" in text
+    d = json.loads(json.dumps(ins.to_dict()))
+    assert d["timebase"]["dropped_before"] == 1 and d["files"][2]["sensors"] == ["mag"]
+    with pytest.warns(SpanWarning):
+        assert ins.line() == line_of(read_session(folder))      # the line coahrs run prints
+    # a problem stops nothing: it is shown
+    t = 0.01 * np.arange(N)
+    g = write(tmp_path / "gyro.csv", ["time,gx,gy,gz"] + [f"{ti:.2f},0,0,0" for ti in t])
+    a = write(tmp_path / "acc.csv", ["time,ax,ay,az"] + [f"{ti + 100:.2f},0,0,9.8" for ti in t])
+    bad = inspect_session([g, a])
+    assert bad.samples == 0 and "do not overlap in time" in str(bad.problems[0]) and len(bad.files) == 2
+
+
+def test_cli_run_and_inspect_of_sessions_with_units(tmp_path):
+    m = marg()
+    paths = sim_export(tmp_path / "plain", m, "CSV", gyr_unit="deg/s", acc_unit="g")
+    line = "CSV session, 100 Hz (time stamps), gyr deg/s (inferred), acc g (inferred), mag unknown (unknown)"
+    r = cli("run", tmp_path / "plain", "-o", tmp_path / "folder.csv")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[0] == f"{tmp_path / 'plain'}: {line}"
+    r = cli("inspect", tmp_path / "plain")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[0].startswith(f"{tmp_path / 'plain'}: format CSV session, {len(m)} samples")
+    assert "  gyroscope: deg/s (inferred); gravity turned" in r.stdout and "  file: " in r.stdout
+    files = [paths["gyr"], paths["acc"], paths["mag"]]
+    r = cli("inspect", *files, "--json")
+    assert r.returncode == 0, r.stderr
+    (d,) = json.loads(r.stdout)
+    assert d["format"] == "CSV session" and [f["sensors"] for f in d["files"]] == [["gyr"], ["acc"], ["mag"]]
+    assert d["units"]["acc"]["file_unit"] == "g" and d["timebase"]["samples"] == len(m)
+    # the option, trusted
+    r = cli("run", *files, "--gyr-unit", "deg/s", "--acc-unit", "g", "-o", tmp_path / "told.csv")
+    assert r.returncode == 0, r.stderr
+    assert "gyr deg/s (option), acc g (option)" in r.stdout.splitlines()[0]
+    assert (tmp_path / "folder.csv").read_bytes() == (tmp_path / "told.csv").read_bytes()
+    # a declared unit the data contradict: one error line in terms of the CLI's options, nothing written
+    sim_export(tmp_path / "wrong", m, "MetaWear", gyr_unit="rad/s")
+    r = cli("run", tmp_path / "wrong", "-o", tmp_path / "out.csv")
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "warning:" not in ln]
+    assert r.returncode == 1 and len(lines) == 1, r.stderr
+    assert lines[0].startswith("coahrs: error: ") and "Gyroscope_1.4.4.csv: the gyroscope is in deg/s (column name)" \
+        in lines[0] and lines[0].endswith("; pass --gyr-unit rad/s")
+    assert not (tmp_path / "out.csv").exists()
+    r = cli("inspect", tmp_path / "wrong")
+    assert r.returncode == 1 and "  problem: " in r.stdout and "pass --gyr-unit rad/s" in r.stdout
+    r = cli("inspect", tmp_path / "wrong", "--json")
+    assert r.returncode == 1 and json.loads(r.stdout)[0]["problems"][0]["option"] == ["gyr_unit", "rad/s"]
+    # the per-file options that a session does not take
+    r = cli("inspect", tmp_path / "wrong", "--time-unit", "ms")
+    assert r.returncode == 2 and r.stderr.startswith("coahrs: error: --time-unit: applies to one recording file")
+
+
+@given(seed=st.integers(0, 10_000), true=st.sampled_from(list(GYR)), said=st.sampled_from(list(GYR) + [None]),
+       acc_true=st.sampled_from(["m/s2", "g"]), acc_said=st.sampled_from(["m/s2", "g", None]),
+       kind=st.sampled_from(["random", "human", "robot"]), max_rate=st.sampled_from([3.0, 30.0, 300.0]))
+@examples(10)
+def test_no_wrong_unit_runs_silently_in_a_session(tmp_path_factory, seed, true, said, acc_true, acc_said, kind,
+                                                  max_rate):
+    m = marg(seed, duration_s=8.0, kind=kind, max_rate_dps=max_rate)
+    suffix = {"rad/s": "_rad_s", "deg/s": "_deg_s", "mrad/s": "_mrad_s", "m/s2": "_m_s2", "g": "_g", None: ""}
+    names = ("gyr_x" + suffix[said], "acc_x" + suffix[acc_said])
+    folder = tmp_path_factory.mktemp("units")
+    sim_export(folder, m, "CSV", gyr_unit=true, acc_unit=acc_true, names=names)
+    wrong = (said not in (None, true)) or (acc_said not in (None, acc_true))
+    try:
+        rec = read_session(folder)
+    except RecordingError as exc:
+        assert wrong or "cannot tell" in str(exc), exc
+        return
+    assert not wrong, rec.unit_evidence
+    np.testing.assert_allclose(rec.gyr, m.gyr[:len(rec)], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(rec.acc[::2], m.acc[:len(rec):2], rtol=1e-6, atol=1e-6)

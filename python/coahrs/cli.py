@@ -276,10 +276,19 @@ def cmd_run(args) -> int:
 
 
 def cmd_inspect(args) -> int:
-    from .io import inspect_recording
+    from .io import inspect_recording, inspect_session
+    from .io.session import is_session
 
-    kwargs = _reading(args).reader_kwargs()
-    found = [inspect_recording(path, **kwargs) for path in args.inputs]
+    reading = _reading(args)
+    if is_session(args.inputs):
+        _refuse_per_file_options(reading)
+        inputs = args.inputs
+        found = [inspect_session(inputs[0] if len(inputs) == 1 else inputs, rate_hz=reading.rate_hz,
+                                 gyr_unit=reading.gyr_unit, acc_unit=reading.acc_unit,
+                                 repeated_times=reading.repeated_times)]
+    else:
+        kwargs = reading.reader_kwargs()
+        found = [inspect_recording(path, **kwargs) for path in args.inputs]
     if args.json:
         print(json.dumps(json_safe([f.to_dict() for f in found]), allow_nan=False))
     else:
@@ -291,17 +300,23 @@ def _session(inputs, args, reading):
     """The recording of per-sensor files (several INPUTs, or a folder): :func:`coahrs.io.read_session`."""
     from .io import read_session
 
-    per_file = [("--format", reading.format != "auto"), ("--gyr-unit", reading.gyr_unit),
-                ("--acc-unit", reading.acc_unit), ("--time-unit", reading.time_unit), ("--column", reading.columns)]
-    given = [flag for flag, value in per_file if value]
-    if given:
-        raise UsageError(f"{', '.join(given)}: applies to one recording file; per-sensor files (several INPUTs or "
-                         f"a folder) are told apart by their columns and names, in their own units")
+    _refuse_per_file_options(reading)
     for path in inputs:
         if same_file(path, args.output):
             raise UsageError("{option}: the output would replace an input", option=("output", str(args.output)))
     return read_session(inputs[0] if len(inputs) == 1 else inputs, rate_hz=reading.rate_hz,
-                        repeated_times=reading.repeated_times)
+                        gyr_unit=reading.gyr_unit, acc_unit=reading.acc_unit, repeated_times=reading.repeated_times)
+
+
+def _refuse_per_file_options(reading):
+    """UsageError for the reading options that a session's files do not take (``--gyr-unit`` and
+    ``--acc-unit`` apply to the gyroscope's and the accelerometer's file)."""
+    per_file = [("--format", reading.format != "auto"), ("--time-unit", reading.time_unit),
+                ("--column", reading.columns), ("--sensor", reading.sensor)]
+    given = [flag for flag, value in per_file if value]
+    if given:
+        raise UsageError(f"{', '.join(given)}: applies to one recording file; per-sensor files (several INPUTs or "
+                         f"a folder) are told apart by their columns and names, each clock in its own unit")
 
 
 def _estimate_of_input(path, args, *, need_reference: bool):
@@ -659,11 +674,12 @@ def _parents():
                    help="nominal sampling rate (Hz); needed for files with neither timestamps nor a rate, "
                         "overrides the file's (timestamps, where present, still give the time steps)")
     g.add_argument("--gyr-unit", choices=("rad/s", "deg/s", "mrad/s"),
-                   help="gyroscope unit in the file (default: from the column names or units row, else what the "
-                        "data show: gravity turning as the gyroscope says; see 'coahrs inspect')")
+                   help="gyroscope unit in the file, or in the gyroscope's file of per-sensor files (default: from "
+                        "the column names or units row, else what the data show: gravity turning as the gyroscope "
+                        "says; see 'coahrs inspect')")
     g.add_argument("--acc-unit", choices=("m/s2", "g", "mg"),
-                   help="accelerometer unit in the file (default: from the column names, else what the data show: "
-                        "the norm at rest)")
+                   help="accelerometer unit in the file, or in the accelerometer's file (default: from the column "
+                        "names, else what the data show: the norm at rest)")
     g.add_argument("--time-unit", choices=("s", "ms", "us", "ns"),
                    help="unit of the time column (default: from its name, else s)")
     g.add_argument("--repeated-times", choices=("first", "mean", "refuse"),
@@ -766,13 +782,18 @@ def build_parser() -> argparse.ArgumentParser:
                     "units of the sensors with where they come from and the evidence of the data (gravity "
                     "turning as the gyroscope says, the accelerometer norm at rest, the field's norm), the "
                     "rate and the time base, gaps and repeated time stamps, and the problems that would stop "
-                    "'coahrs run'. Exit status 1 where a file has such a problem."),
+                    "'coahrs run'. For the files of one recording (a folder, a zip archive, or several INPUTs "
+                    "of which one holds one sensor only): each file, the sensor it holds, its rate and time "
+                    "span, and the common time base. Exit status 1 where a file has such a problem."),
         epilog="examples:\n"
                "  coahrs inspect imu.csv\n"
                "  coahrs inspect trials/*.hdf5 --json\n"
-               "  coahrs inspect imu.csv --gyr-unit deg/s")
+               "  coahrs inspect imu.csv --gyr-unit deg/s\n"
+               "  coahrs inspect Gyroscope.csv Accelerometer.csv Magnetometer.csv\n"
+               "  coahrs inspect phyphox-export/ --json")
     p.add_argument("inputs", nargs="+", metavar="INPUT",
-                   help="recordings (CSV, Xsens export, BROAD HDF5, Parquet, NPZ)")
+                   help="recordings (CSV, Xsens export, BROAD HDF5, Parquet, NPZ), each inspected on its own; "
+                        "or the files of one recording with one file per sensor, or their folder or zip archive")
     p.add_argument("--json", action="store_true", help="print a JSON list of one object per file")
     p.set_defaults(func=cmd_inspect)
 

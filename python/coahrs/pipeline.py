@@ -729,7 +729,8 @@ class RunResult:
         The paragraph ``coahrs run`` prints.
     reading : str
         The line ``coahrs run`` prints first: the format, rate and units read and where each came
-        from (:func:`coahrs.io.inspection.reading_line`); "" for a recording not read from a file.
+        from (:func:`coahrs.io.inspection.reading_line`), for a recording in memory too where it
+        was read from files (:func:`coahrs.io.read_session`); "" for one not read from a file.
     """
 
     output: str
@@ -820,6 +821,10 @@ def run_file(source, output_path, *, reading: ReadOptions | None = None,
             bar.update(len(blk))
     summary = est.summary(name)
     written = f"{output_path} (time, quaternion, roll/pitch/yaw" + "".join(", " + c for c in columns) + ")"
+    if not seen and getattr(source, "format", ""):
+        from .io.inspection import line_of
+
+        seen.append(line_of(source))
     return RunResult(output=str(output_path), columns=columns, summary=summary, text=summary.text(written=written),
                      reading=seen[0] if seen else "")
 

@@ -60,7 +60,11 @@ A recording of **one file per sensor** (phyphox, Sensor Logger, MbientLab MetaWe
 folder, a zip archive of the export or a list of files) is read by :func:`read_session`: the
 files are told apart by their columns and names, and the accelerometer and magnetometer are
 interpolated linearly at the gyroscope's time stamps (:mod:`coahrs.io.timebase`; samples outside
-the span all files cover are dropped with a :class:`SpanWarning`).
+the span all files cover are dropped with a :class:`SpanWarning`); then the units of the files
+are checked as those of one file are (below), each problem naming the file of that sensor, and
+``gyr_unit``/``acc_unit`` apply to the gyroscope's and the accelerometer's file.
+:func:`inspect_session` shows the files, the sensor each holds, their rates, the common time
+base and the units with their evidence.
 
 Every problem with a file raises :class:`RecordingError`, whose message starts with the place:
 ``"{path}:{line}:{column}: {problem}"`` (line 1-based as in a text editor, header lines counted;
@@ -124,9 +128,10 @@ One module per concept; the names above are re-exported here.
 ``registry``            the formats, and how ``format="auto"`` picks one
 ``repeats``             the ``repeated_times`` policy for time stamps that repeat or go back
 ``units``               the sensors' units told by physics (gravity turning against the gyroscope)
+``unit_policy``         declared, optional and inferred units weighed against that evidence
 ``assembly``            raw chunks → Recording chunks (units settled, rate, gaps)
 ``reading``             :func:`read_recording`, :func:`iter_recording` and the shortcuts
-``inspection``          :func:`inspect_recording`: what would be read, before anything runs
+``inspection``          :func:`inspect_recording`, :func:`inspect_session`: what would be read
 ``recording_writer``    :func:`write_recording`, :func:`write_npz`
 ``sensor_file``         one file of one sensor (phyphox, Sensor Logger, MetaWear, x-IMU3 layouts)
 ``timebase``            several streams on one time base (:func:`coahrs.io.timebase.align`)
@@ -154,7 +159,7 @@ Then add the module to :data:`coahrs.io.registry.FORMATS`: one line.
 from .assembly import RATE_STEPS
 from .columns import ROLES
 from .errors import RecordingError, TimeStampWarning, UnitWarning
-from .inspection import Inspection, inspect_recording
+from .inspection import Inspection, inspect_recording, inspect_session
 from .orientation import ORIENTATION_COLUMNS
 from .orientation_reader import read_orientation
 from .orientation_writer import OrientationWriter, write_orientation
@@ -175,6 +180,7 @@ __all__ = [
     "inspect_recording",
     "Inspection",
     "read_session",
+    "inspect_session",
     "write_recording",
     "write_orientation",
     "OrientationWriter",

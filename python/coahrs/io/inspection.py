@@ -1,6 +1,8 @@
-"""What a reader would make of a file, before anything runs: :func:`inspect_recording`.
+"""What a reader would make of a file, before anything runs: :func:`inspect_recording`, and of
+the per-sensor files of one recording: :func:`inspect_session`.
 
-The format, each column's role, the units with where they come from and the evidence of the data
+The format, each column's role (for a session: each file, the sensor it holds, its rate and span,
+and the common time base), the units with where they come from and the evidence of the data
 (:mod:`coahrs.io.units`), the rate and the time base, gaps and repeated stamps, and the problems
 that would stop :func:`coahrs.io.read_recording`, as text (:meth:`Inspection.text`), as a dict
 for JSON (:meth:`Inspection.to_dict`) and as the one line ``coahrs run`` prints
@@ -9,6 +11,7 @@ for JSON (:meth:`Inspection.to_dict`) and as the one line ``coahrs run`` prints
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import dataclass, field
 from typing import List, Optional
@@ -18,8 +21,9 @@ from .errors import RecordingError, one_line, python_spelling
 from .reading import reading_options
 from .recording import DEFAULT_CHUNK
 from .registry import open_source
+from .session import SessionReading, read_session_into
 
-__all__ = ["Inspection", "inspect_recording", "units_line", "reading_line", "line_of"]
+__all__ = ["Inspection", "inspect_recording", "inspect_session", "units_line", "reading_line", "line_of"]
 
 _SENSORS = (("gyr", "gyroscope"), ("acc", "accelerometer"), ("mag", "magnetometer"))
 
@@ -78,7 +82,16 @@ class Inspection:
         What would stop :func:`coahrs.io.read_recording` (a unit contradicted by the data
         included).
     warnings : list of Warning
-        What reading would warn about (UnitWarning, TimeStampWarning).
+        What reading would warn about (UnitWarning, TimeStampWarning, SpanWarning).
+    files : list of dict
+        For a session (:func:`inspect_session`): each file of a sensor in use, with its
+        ``layout``, ``sensors``, ``columns``, ``time``, ``samples``, ``rate_hz``, ``start_s``,
+        ``stop_s`` (:class:`coahrs.io.session.SessionReading`); empty for one file.
+    timebase : dict or None
+        For a session: the common time base (the gyroscope file's stamps, ``start_s`` to
+        ``stop_s``, and the gyroscope samples dropped before and after it).
+    skipped : list of (str, str)
+        For a session's folder: files that hold no sensor coahrs uses, and why.
     """
 
     path: str
@@ -97,6 +110,9 @@ class Inspection:
     backward: int = 0
     problems: List[RecordingError] = field(default_factory=list)
     warnings: List[Warning] = field(default_factory=list)
+    files: List[dict] = field(default_factory=list)
+    timebase: Optional[dict] = None
+    skipped: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """The inspection as a JSON-ready dict (the attributes by name; problems and warnings as
@@ -122,8 +138,15 @@ class Inspection:
             tm = self.time
             out.append(f"  time: column {tm['column']!r} ({tm['kind']}, {tm['seconds_per_unit']:g} s per unit, "
                        f"{tm['unit_from']})")
-        elif self.rate_hz:
+        elif self.rate_hz and not self.files:
             out.append("  time: none in the file; samples are 1/rate apart")
+        out += [_file_line(f) for f in self.files]
+        if self.timebase:
+            tb = self.timebase
+            out.append(f"  time base: the gyroscope's stamps ({tb['reference']}), {tb['start_s']:.3f} s to "
+                       f"{tb['stop_s']:.3f} s, {tb['samples']} samples; dropped {tb['dropped_before']} before and "
+                       f"{tb['dropped_after']} after, outside the span of the other files")
+        out += [f"  skipped: {p} ({why})" for p, why in self.skipped]
         if self.columns:
             out.append("  columns: " + ", ".join(f"{c!r} → {r}" for r, c in self.columns.items()))
         if self.extra:
@@ -139,6 +162,15 @@ class Inspection:
         out += [f"  warning: {_spelled(w, spell)}" for w in self.warnings]
         out += [f"  problem: {_spelled(p, spell)}" for p in self.problems]
         return "\n".join(out)
+
+
+def _file_line(f) -> str:
+    """One file of a session, for :meth:`Inspection.text`."""
+    sensors = ", ".join(dict(_SENSORS)[s] for s in f["sensors"])
+    rate = f", {f['rate_hz']:.6g} Hz" if f.get("rate_hz") else ""
+    span = f", {f['start_s']:.3f} s to {f['stop_s']:.3f} s" if f.get("start_s") is not None else ""
+    return (f"  file: {f['path']} ({f['layout']}): {sensors}, {f['samples']} samples{rate}{span}; time column "
+            f"{f['time']['column']!r}, columns " + ", ".join(f"{c!r} → {r}" for r, c in f["columns"].items()))
 
 
 def _spelled(exc, spell) -> str:
@@ -212,4 +244,49 @@ def inspect_recording(path, *, format="auto", rate_hz=None, gyr_unit=None, acc_u
             else ins.samples / ins.rate_hz
     if asm.repeats is not None:
         ins.repeated, ins.backward = int(asm.repeats.repeated), int(asm.repeats.backward)
+    return ins
+
+
+def inspect_session(files, *, rate_hz=None, gyr_unit=None, acc_unit=None, repeated_times=None) -> Inspection:
+    """What :func:`coahrs.io.read_session` would read from the per-sensor ``files`` with these
+    options.
+
+    Parameters
+    ----------
+    files
+        A folder, a zip archive or the files of the sensors, as for :func:`coahrs.io.read_session`.
+    rate_hz, gyr_unit, acc_unit, repeated_times
+        As for :func:`coahrs.io.read_session`.
+
+    Returns
+    -------
+    Inspection
+        ``format`` ("phyphox session", ...), ``files`` (each file: its layout, the sensors it
+        gives, columns, samples, rate, time span), ``timebase`` (the common span, what was cut),
+        ``units`` with their evidence, ``rate_hz``, ``samples`` and ``duration_s`` on the common
+        time base; the RecordingErrors that reading would raise (a unit the data contradict, or
+        one nothing declares and the data do not tell, included) in ``problems``.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For a bad option value or ``files`` of the wrong type.
+    """
+    opts = reading_options(rate_hz, gyr_unit, acc_unit, None, None, repeated_times)
+    where = os.fspath(files) if isinstance(files, (str, os.PathLike)) else ", ".join(map(str, files))
+    reading, problems = SessionReading(where=where), []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            read_session_into(reading, files, opts, problems)
+        except RecordingError as exc:
+            problems.append(exc)
+    rec = reading.recording
+    ins = Inspection(path=reading.where or where, format=rec.format if rec is not None else "session",
+                     files=reading.files, timebase=reading.timebase, skipped=list(reading.skipped),
+                     problems=problems, warnings=[w.message for w in caught])
+    if rec is not None:
+        ins.samples, ins.rate_hz, ins.rate_from = len(rec), rec.rate_hz, rec.rate_from
+        ins.units, ins.duration_s, ins.gaps = rec.unit_evidence, rec.duration_s, len(rec.gaps)
+        ins.largest_gap_s = max((dt for _, dt in rec.gaps), default=None)
     return ins

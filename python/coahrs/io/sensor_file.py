@@ -53,13 +53,13 @@ from .repeats import Repeats
 from .preamble import split_fields
 from .text import open_text, sniff_text, text_encoding
 
-__all__ = ["SENSORS", "SensorFile", "SensorSeries", "NotASensorFile", "identify", "read_sensor_file"]
+__all__ = ["SENSORS", "MAG_TO_UT", "SensorFile", "SensorSeries", "NotASensorFile", "identify", "read_sensor_file"]
 
 #: The sensors a per-sensor file can hold: gyroscope, accelerometer, magnetometer.
 SENSORS = ("gyr", "acc", "mag")
 
 #: µT per unit of a magnetometer column, for the units that are multiples of the tesla or gauss.
-_MAG_TO_UT = {"uT": 1.0, "T": 1e6, "mT": 1e3, "nT": 1e-3, "G": 100.0, "mG": 0.1}
+MAG_TO_UT = {"uT": 1.0, "T": 1e6, "mT": 1e3, "nT": 1e-3, "G": 100.0, "mG": 0.1}
 
 # Sensor Logger: file stem (lower case) -> (sensor, rank, unit); rank 1 gives way to rank 0.
 _SENSOR_LOGGER = {"gyroscope": ("gyr", 0, "rad/s"), "gyroscopeuncalibrated": ("gyr", 1, "rad/s"),
@@ -71,7 +71,8 @@ _NAME_WORDS = (("gyr", ("gyro",)), ("acc", ("accel", "acc")), ("mag", ("magnet",
 # An axis column with the unit in brackets: phyphox "X (rad/s)", MetaWear "x-axis (g)".
 _AXIS = re.compile(r"^\s*(?P<axis>[xyz])(?:[-_ ]?axis)?\s*[\[\(](?P<unit>[^\]\)]*)[\]\)]\s*$", re.IGNORECASE)
 _LINEAR = re.compile(r"linear|user", re.IGNORECASE)
-# The unit of axes whose names carry none (``gx``, ``acc_x``), as for read_recording.
+# The unit axes whose names carry none (``gx``, ``acc_x``) are read in until the data tell theirs
+# (:func:`coahrs.io.unit_policy.settle_units`; source "assumed"), as for read_recording.
 _DEFAULT_UNIT = {"gyr": "rad/s", "acc": "m/s2", "mag": "unknown"}
 
 
@@ -90,7 +91,12 @@ class SensorFile:
     rank : int
         0, or 1 for a file that gives way to another of the same sensor (uncalibrated).
     layout : str
-        Whose layout the file has ("phyphox", "Sensor Logger", "MetaWear", "columns").
+        Whose layout the file has ("phyphox", "Sensor Logger", "MetaWear", "x-IMU3", "columns":
+        none of these).
+    unit_from : dict of str to str
+        Sensor → where its unit comes from: "column name", "Sensor Logger" (the unit the
+        vendor's documented layout fixes), "option", or "assumed" (nothing declares it: the
+        unit of ``sensors`` is a default for the data to confirm or correct).
     """
 
     path: str
@@ -98,6 +104,7 @@ class SensorFile:
     time: Tuple[str, float]
     rank: int = 0
     layout: str = "columns"
+    unit_from: Dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -180,8 +187,11 @@ def _time_column(path, names, prefer=()):
     return times[0]
 
 
-def identify(path) -> SensorFile:
+def identify(path, unit_options=None) -> SensorFile:
     """Which sensor(s) the per-sensor file ``path`` holds, from its header and name.
+
+    ``unit_options`` (sensor → unit, from ``gyr_unit``/``acc_unit``) replaces the unit the file
+    declares or the default, with the source "option".
 
     Raises
     ------
@@ -204,12 +214,13 @@ def identify(path) -> SensorFile:
             raise NotASensorFile(f"a Sensor Logger file of {stem}, no gyroscope, accelerometer or magnetometer")
         sensor, rank, unit = _SENSOR_LOGGER[key]
         cols = tuple(next(n for n in names if n.lower() == a) for a in "xyz")
-        return SensorFile(path, {sensor: (cols, unit)}, _time_column(path, names, (("time", 1e-9),)), rank,
-                          "Sensor Logger")
+        return _optioned(SensorFile(path, {sensor: (cols, unit)}, _time_column(path, names, (("time", 1e-9),)),
+                                    rank, "Sensor Logger", {sensor: "Sensor Logger"}), unit_options)
     if _LINEAR.search(stem) or any(_LINEAR.search(n) and _names_an_axis(n) for n in names):
         raise NotASensorFile("linear acceleration (gravity removed) is no accelerometer: coahrs needs the "
                              "specific force, gravity included (phyphox: Accelerometer.csv, 'Acceleration with g')")
     sensors: Dict[str, Tuple[Tuple[str, str, str], str]] = {}
+    unit_from: Dict[str, str] = {}
     # by the column names: x-IMU3 "Gyroscope X (deg/s)", phyphox "Gyroscope x (rad/s)", "gx"...
     by_role: Dict[str, Dict[str, Tuple[str, Optional[str]]]] = {}
     for n in names:
@@ -224,8 +235,12 @@ def identify(path) -> SensorFile:
         if len(units) > 1:
             raise RecordingError(path, f"the {GROUP_TITLE[group]} columns disagree on the unit ("
                                        + ", ".join(f"{c}: {u}" for c, u in axes.values()) + ")")
-        sensors[group] = (tuple(axes[a][0] for a in "xyz"), units.pop() or _DEFAULT_UNIT[group])
-    layout = "columns"
+        unit = units.pop()
+        sensors[group] = (tuple(axes[a][0] for a in "xyz"), unit or _DEFAULT_UNIT[group])
+        unit_from[group] = "column name" if unit else "assumed"
+    # the vendor by the time column: phyphox "Time (s)", x-IMU3 "Timestamp (us)" (shown, not relied on)
+    lower_names = [n.strip().lower() for n in names]
+    layout = "phyphox" if "time (s)" in lower_names else "x-IMU3" if "timestamp (us)" in lower_names else "columns"
     if not sensors:
         # three axes with a unit: phyphox "X (rad/s)", MetaWear "x-axis (deg/s)"
         axes = {}
@@ -245,7 +260,8 @@ def identify(path) -> SensorFile:
                                            f"the file name; name the file after its sensor (gyroscope.csv, "
                                            f"accelerometer.csv, magnetometer.csv)")
             sensors[group] = (tuple(axes[a][0] for a in "xyz"), unit)
-            layout = "MetaWear" if any(n.strip().lower() == "epoch (ms)" for n in names) else "phyphox"
+            unit_from[group] = "column name"
+            layout = "MetaWear" if "epoch (ms)" in lower_names else "phyphox"
     if not sensors:
         raise RecordingError(path, f"holds no gyroscope, accelerometer or magnetometer axes (looked for "
                                    f"gyr_x/Gyroscope X (deg/s)/X (rad/s)/x-axis (g)/... and Sensor Logger's "
@@ -256,11 +272,22 @@ def identify(path) -> SensorFile:
         raise RecordingError(path, f"the file name says {GROUP_TITLE[hinted]} but the columns hold the "
                                    f"{GROUP_TITLE[held]} ({', '.join(sensors[held][0])} in {sensors[held][1]})")
     for group, (cols, unit) in sensors.items():
+        if (unit_options or {}).get(group):
+            continue
         if group == "gyr" and unit not in GYR_SCALE or group == "acc" and unit not in ACC_SCALE:
             raise RecordingError(path, f"unknown {GROUP_TITLE[group]} unit {unit!r} (known: "
                                        f"{', '.join(GYR_SCALE if group == 'gyr' else ACC_SCALE)})", column=cols[0])
     time = _time_column(path, names, (("epoch (ms)", 1e-3),))
-    return SensorFile(path, sensors, time, 0, layout)
+    return _optioned(SensorFile(path, sensors, time, 0, layout, unit_from), unit_options)
+
+
+def _optioned(ident: SensorFile, unit_options) -> SensorFile:
+    """``ident`` with the units of ``unit_options`` (sensor → unit) for the sensors it holds."""
+    for group, unit in (unit_options or {}).items():
+        if unit and group in ident.sensors:
+            ident.sensors[group] = (ident.sensors[group][0], unit)
+            ident.unit_from[group] = "option"
+    return ident
 
 
 def _names_an_axis(name) -> bool:
@@ -272,7 +299,7 @@ def _sensor_of_unit(unit) -> Optional[str]:
         return "gyr"
     if unit in ACC_SCALE:
         return "acc"
-    if unit in _MAG_TO_UT:
+    if unit in MAG_TO_UT:
         return "mag"
     return None
 
@@ -338,8 +365,8 @@ def read_sensor_file(ident: SensorFile, repeated_times=None) -> SensorSeries:
             v, unit = v * GYR_SCALE[unit], "rad/s"
         elif group == "acc":
             v, unit = v * ACC_SCALE[unit], "m/s2"
-        elif unit in _MAG_TO_UT:
-            v, unit = v * _MAG_TO_UT[unit], "uT"
+        elif unit in MAG_TO_UT:
+            v, unit = v * MAG_TO_UT[unit], "uT"
         part[group] = np.ascontiguousarray(v)
         units[group] = unit
     clock = Clock(path, col, "plain", scale, ordered=False)

@@ -4,7 +4,9 @@ Apps and loggers that write one file per sensor (phyphox, Sensor Logger, MetaWea
 layouts in :mod:`coahrs.io.sensor_file`) give a recording as a folder, a zip archive of the
 export or a list of files.  Which file holds which sensor comes from its columns and name; the
 accelerometer and magnetometer are put on the gyroscope's time stamps by
-:func:`coahrs.io.timebase.align`.
+:func:`coahrs.io.timebase.align`, and then the units of the files are checked against the data
+as those of a single file are (:func:`coahrs.io.unit_policy.settle_units`): the gyroscope's
+against the turning of gravity (the accelerometer's file) and of the field (the magnetometer's).
 """
 
 from __future__ import annotations
@@ -14,20 +16,21 @@ import tempfile
 import warnings
 import zipfile
 from pathlib import Path
-from typing import Dict, List
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional
 
 import numpy as np
 
 from .assembly import RATE_STEPS
-from .columns import GROUP_TITLE
+from .columns import ACC_SCALE, GROUP_TITLE, GYR_SCALE
 from .errors import RATE_OPTION, RecordingError, TimeStampWarning, UnitWarning
-from .reading import rate_option
+from .reading import reading_options
 from .recording import Recording
-from .repeats import POLICIES
-from .sensor_file import SENSORS, NotASensorFile, SensorFile, identify, read_sensor_file
+from .sensor_file import MAG_TO_UT, SENSORS, NotASensorFile, SensorFile, identify, read_sensor_file
 from .timebase import SpanWarning, align
+from .unit_policy import settle_units
 
-__all__ = ["read_session"]
+__all__ = ["read_session", "SessionReading", "is_session", "read_session_into"]
 
 _SUFFIXES = (".csv", ".tsv", ".txt")
 _FIX = "give the files one by one: read_session([GYRO, ACC, MAG]) (coahrs run GYRO ACC MAG -o OUT)"
@@ -109,7 +112,7 @@ def _unzipped(path, into) -> List[str]:
     return sorted(out)
 
 
-def read_session(files, *, rate_hz=None, repeated_times=None) -> Recording:
+def read_session(files, *, rate_hz=None, gyr_unit=None, acc_unit=None, repeated_times=None) -> Recording:
     """Read a recording made of one file per sensor, on the gyroscope's time base.
 
     Parameters
@@ -124,6 +127,11 @@ def read_session(files, *, rate_hz=None, repeated_times=None) -> Recording:
     rate_hz : float, optional
         Nominal sampling rate; default 1 / median of the gyroscope's first time steps.  The time
         stamps are kept as they are.
+    gyr_unit : {"rad/s", "deg/s", "mrad/s"}, optional
+        The unit of the gyroscope's file, trusted over what the file says (a contradiction of
+        the data only warns), as for :func:`read_recording`.
+    acc_unit : {"m/s2", "g", "mg"}, optional
+        The unit of the accelerometer's file, likewise.
     repeated_times : {"first", "mean", "refuse"}, optional
         Time stamps that repeat or go back, in each file, as for :func:`read_recording`.
 
@@ -131,13 +139,15 @@ def read_session(files, *, rate_hz=None, repeated_times=None) -> Recording:
     -------
     Recording
         ``t_s``: the gyroscope's time stamps in seconds (each file's clock converted to seconds
-        first: Unix ns, ms, µs or s).  ``gyr`` (rad/s) as the file has it; ``acc`` (m/s²) and
-        ``mag`` (µT where the file's unit is one of the tesla or gauss, else kept) **linearly
-        interpolated at the gyroscope's time stamps** (:func:`coahrs.io.timebase.align`); a
-        missing value makes its interpolated neighbours missing.  Only the gyroscope samples
-        inside the span that all the files cover are kept (no extrapolation).  ``source``: the
-        folder, archive or gyroscope file; ``name``: the folder's or archive's name, else the
-        gyroscope file's.
+        first: Unix ns, ms, µs or s).  ``gyr`` (rad/s); ``acc`` (m/s²) and ``mag`` (µT where the
+        file's unit is one of the tesla or gauss, else kept) **linearly interpolated at the
+        gyroscope's time stamps** (:func:`coahrs.io.timebase.align`); a missing value makes its
+        interpolated neighbours missing.  Only the gyroscope samples inside the span that all
+        the files cover are kept (no extrapolation).  ``source``: the folder, archive or
+        gyroscope file; ``name``: the folder's or archive's name, else the gyroscope file's;
+        ``format``: "phyphox session", "Sensor Logger session", ... ("CSV" for files of no
+        vendor's layout); ``unit_evidence``: per sensor its file's unit, where it came from and
+        the evidence of the data, as for :func:`read_recording`.
 
     Raises
     ------
@@ -146,7 +156,12 @@ def read_session(files, *, rate_hz=None, repeated_times=None) -> Recording:
         files of one sensor (a folder with two gyroscope files: the message lists them and says to
         give the files one by one); files that do not overlap in time (the message names each
         file and its time span); an accelerometer file of acceleration without gravity (Sensor
-        Logger ``Accelerometer.csv``, phyphox linear acceleration) given as a file.
+        Logger ``Accelerometer.csv``, phyphox linear acceleration) given as a file.  A unit,
+        after the files are on one time base, as for a single file: one the file declares (its
+        column names; Sensor Logger's documented units) and the data contradict, with the
+        evidence and the option (``gyr_unit``, ``acc_unit``) that fixes it; one nothing declares
+        and the data do not tell (too short, lying still), naming the option.  Each names the
+        file of that sensor.
     ValueError, TypeError
         For a bad option value or ``files`` of the wrong type.
 
@@ -157,30 +172,110 @@ def read_session(files, *, rate_hz=None, repeated_times=None) -> Recording:
         and after.
     TimeStampWarning
         Where repeated or backward time stamps of a file were dropped (``repeated_times``).
+    UnitWarning
+        Where the data contradict a unit option (which is used).
     """
-    rate_hz = rate_option(rate_hz)
-    if repeated_times is not None and repeated_times not in POLICIES:
-        raise ValueError(f"repeated_times must be one of {', '.join(POLICIES)}; got {repeated_times!r}")
-    if isinstance(files, (str, os.PathLike)) and zipfile.is_zipfile(files) and not os.path.isdir(files):
-        archive = os.fspath(files)
-        with tempfile.TemporaryDirectory(prefix="coahrs-session-") as tmp:
-            def rename(text):
-                return None if text is None else text.replace(tmp + os.sep, archive + "/").replace(tmp, archive)
+    opts = reading_options(rate_hz, gyr_unit, acc_unit, None, None, repeated_times)
+    reading = SessionReading(where="")
+    read_session_into(reading, files, opts, stacklevel=2)
+    return reading.recording
 
+
+@dataclass
+class SessionReading:
+    """What reading per-sensor files found, as far as it got (for :func:`coahrs.io.inspect_session`).
+
+    Attributes
+    ----------
+    where : str
+        The folder, archive or list of files, for messages.
+    files : list of dict
+        Each file of a sensor in use: ``path``, ``layout``, ``sensors`` (those it gives),
+        ``columns`` (role → column), ``time`` (column, seconds per unit), ``samples``,
+        ``rate_hz`` (1 / median step), ``start_s``, ``stop_s``.
+    skipped : list of (str, str)
+        Files of a folder that hold no sensor coahrs uses, and why.
+    timebase : dict or None
+        ``reference`` (the gyroscope's file), ``start_s``, ``stop_s``, ``samples`` kept,
+        ``dropped_before``, ``dropped_after`` (gyroscope samples outside the common span).
+    recording : Recording or None
+    """
+
+    where: str
+    files: List[dict] = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    timebase: Optional[dict] = None
+    recording: Optional[Recording] = None
+
+    def renamed(self, rename) -> "SessionReading":
+        """Itself with the paths passed through ``rename`` (an archive's members)."""
+        for f in self.files:
+            f["path"] = rename(f["path"])
+        self.skipped = [(rename(p), rename(w)) for p, w in self.skipped]
+        if self.timebase:
+            self.timebase["reference"] = rename(self.timebase["reference"])
+        return self
+
+
+def is_session(inputs) -> bool:
+    """Whether the inputs of ``coahrs run``/``coahrs inspect`` are the files of one recording:
+    a folder, a zip archive, or several files of which one holds one sensor only (a gyroscope,
+    accelerometer or magnetometer file, which is no recording by itself).  Otherwise several
+    inputs are recordings each."""
+    inputs = [os.fspath(p) for p in inputs]
+    if len(inputs) == 1:
+        return os.path.isdir(inputs[0]) or _is_archive(inputs[0])
+    for p in inputs:
+        if os.path.isdir(p):
+            return True
+        if not os.path.isfile(p) or Path(p).suffix.lower() not in _SUFFIXES:
+            continue
+        try:
+            if len(identify(p).sensors) == 1:
+                return True
+        except (NotASensorFile, RecordingError):
+            continue
+    return False
+
+
+def _is_archive(files) -> bool:
+    return isinstance(files, (str, os.PathLike)) and not os.path.isdir(files) and zipfile.is_zipfile(files)
+
+
+def read_session_into(reading: SessionReading, files, opts, problems=None, stacklevel=1) -> None:
+    """Read the per-sensor ``files`` (a folder, a zip archive or a list of files) into
+    ``reading``, as :func:`read_session` does with the checked options ``opts``
+    (:func:`coahrs.io.reading.reading_options`).
+
+    ``problems``, a list, collects the unit errors instead of raising the first
+    (:func:`coahrs.io.inspect_session`); the files of an archive are named ``archive/member`` in
+    what it records, raises and warns; ``stacklevel`` of those warnings is as for a
+    ``warnings.warn`` in the caller.
+    """
+    if not _is_archive(files):
+        where, paths, folder = _paths(files)
+        reading.where = where
+        _read(reading, where, paths, folder, opts, Path(where).name if folder else None, problems)
+        return
+    archive = reading.where = os.fspath(files)
+    with tempfile.TemporaryDirectory(prefix="coahrs-session-") as tmp:
+        def rename(text):
+            return None if text is None else text.replace(tmp + os.sep, archive + "/").replace(tmp, archive)
+
+        try:
             members = _unzipped(archive, tmp)
-            try:
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always")
-                    rec = _read(archive, members, True, rate_hz, repeated_times, Path(archive).stem)
-            except RecordingError as exc:
-                raise _renamed(exc, rename) from None
-            for w in caught:
-                warnings.warn(_renamed(w.message, rename), stacklevel=2)
-        rec.source = archive
-        return rec
-    where, paths, folder = _paths(files)
-    name = Path(where).name if folder else None
-    return _read(where, paths, folder, rate_hz, repeated_times, name)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                _read(reading, archive, members, True, opts, Path(archive).stem, problems)
+        except RecordingError as exc:
+            raise _renamed(exc, rename) from None
+        finally:
+            reading.renamed(rename)
+            if problems:
+                problems[:] = [_renamed(e, rename) for e in problems]
+    reading.recording.source = archive
+    for w in caught:
+        warnings.warn(_renamed(w.message, rename), stacklevel=stacklevel + 1)
 
 
 def _renamed(obj, rename):
@@ -194,11 +289,12 @@ def _renamed(obj, rename):
     return obj
 
 
-def _read(where, paths, folder, rate_hz, repeated_times, name) -> Recording:
+def _identified(paths, folder, where, unit_options):
+    """``(idents, skipped)``: the per-sensor files among ``paths`` (a folder skips the others)."""
     idents, skipped = [], []
     for p in paths:
         try:
-            idents.append(identify(p))
+            idents.append(identify(p, unit_options))
         except NotASensorFile as why:
             if not folder:
                 raise RecordingError(p, f"{why.why}; give the files of the gyroscope, the accelerometer and "
@@ -217,20 +313,69 @@ def _read(where, paths, folder, rate_hz, repeated_times, name) -> Recording:
             why = next((w for p, w in skipped if "without gravity" in w or "linear" in w), None)
             if why is not None:
                 raise RecordingError(where, f"no accelerometer file with gravity: {why}")
+    return idents, skipped
+
+
+def _file_entry(ident: SensorFile, series, used) -> dict:
+    t = series.t_s
+    steps = np.diff(t[:RATE_STEPS + 1])
+    return {"path": ident.path, "layout": _layout_name(ident.layout), "sensors": [s for s in SENSORS if s in used],
+            "columns": {f"{s}_{a}": c for s in SENSORS if s in used for a, c in zip("xyz", ident.sensors[s][0])},
+            "time": {"column": ident.time[0], "seconds_per_unit": float(ident.time[1])},
+            "samples": int(len(t)), "rate_hz": float(1.0 / np.median(steps)) if len(steps) else None,
+            "start_s": float(t[0]) if len(t) else None, "stop_s": float(t[-1]) if len(t) else None}
+
+
+def _read(reading, where, paths, folder, opts, name, problems) -> None:
+    unit_options = {"gyr": opts["gyr_unit"], "acc": opts["acc_unit"]}
+    idents, skipped = _identified(paths, folder, where, unit_options)
+    reading.skipped = skipped
     chosen = _choose(idents, where, skipped)
     series = {}
     for ident in {id(i): i for i in chosen.values()}.values():
-        series[ident.path] = read_sensor_file(ident, repeated_times)
+        series[ident.path] = read_sensor_file(ident, opts["repeated_times"])
+        reading.files.append(_file_entry(ident, series[ident.path],
+                                         [s for s in SENSORS if chosen.get(s) is ident]))
+    gyro = series[chosen["gyr"].path]
+    al, values, units = _on_time_base(series, chosen)
+    t = gyro.t_s[al.start:al.stop]
+    reading.timebase = {"reference": gyro.path, "start_s": float(t[0]), "stop_s": float(t[-1]), "samples": len(t),
+                        "dropped_before": al.dropped_before, "dropped_after": al.dropped_after}
+    if al.dropped:
+        warnings.warn(SpanWarning(f"{gyro.path}: dropped {al.dropped} of {len(gyro.t_s)} gyroscope samples outside "
+                                  f"the time span of the other files ({al.dropped_before} before "
+                                  f"{gyro.t_s[al.start]:.3f} s, {al.dropped_after} after "
+                                  f"{gyro.t_s[al.stop - 1]:.3f} s)"), stacklevel=4)
+    rate_hz, rate_from = opts["rate_hz"], "option"
+    if rate_hz is None:
+        steps = np.diff(t[:RATE_STEPS + 1])
+        if len(steps) == 0:
+            raise RecordingError(gyro.path, "one gyroscope sample in the common time span: no sampling rate",
+                                 option=RATE_OPTION)
+        rate_hz, rate_from = float(1.0 / np.median(steps)), "time stamps"
+    evidence, rescale = _settle_units(values, t, rate_hz, chosen, problems)
+    if rescale:
+        # the files' samples in the unit the data tell, then on the time base again: the same
+        # numbers as with that unit given as an option
+        for s, factor in rescale.items():
+            series[chosen[s].path].values[s] = series[chosen[s].path].values[s] * factor
+        al, values, units = _on_time_base(series, chosen)
+    layouts = sorted({chosen[s].layout for s in chosen})
+    reading.recording = Recording(
+        gyr=values["gyr"], acc=values["acc"], mag=values.get("mag"), rate_hz=rate_hz, t_s=t,
+        units={k: units[k] for k in ("gyr", "acc", "mag") if k in values},
+        name=name or Path(gyro.path).stem, source=where if folder else gyro.path, unit_evidence=evidence,
+        format=" + ".join(map(_layout_name, layouts)) + " session", rate_from=rate_from)
+
+
+def _on_time_base(series, chosen):
+    """``(alignment, values, units)``: the sensors of the chosen files on the gyroscope's time
+    stamps (:func:`coahrs.io.timebase.align`), sensor → samples and their unit."""
     gyro = series[chosen["gyr"].path]
     others = [p for p in series if p != gyro.path]
     al = align(gyro.t_s, [(series[p].t_s, np.column_stack([series[p].values[s] for s in SENSORS
                                                            if s in series[p].values])) for p in others],
                names=[gyro.path] + others)
-    if al.dropped:
-        warnings.warn(SpanWarning(f"{gyro.path}: dropped {al.dropped} of {len(gyro.t_s)} gyroscope samples outside "
-                                  f"the time span of the other files ({al.dropped_before} before "
-                                  f"{gyro.t_s[al.start]:.3f} s, {al.dropped_after} after "
-                                  f"{gyro.t_s[al.stop - 1]:.3f} s)"), stacklevel=3)
     values = {s: v[al.start:al.stop] for s, v in gyro.values.items()}
     units = dict(gyro.units)
     for p, v in zip(others, al.values):
@@ -241,13 +386,32 @@ def _read(where, paths, folder, rate_hz, repeated_times, name) -> Recording:
                     values[s] = np.ascontiguousarray(v[:, k:k + 3])
                     units[s] = series[p].units[s]
                 k += 3
-    t = gyro.t_s[al.start:al.stop]
-    if rate_hz is None:
-        steps = np.diff(t[:RATE_STEPS + 1])
-        if len(steps) == 0:
-            raise RecordingError(gyro.path, "one gyroscope sample in the common time span: no sampling rate",
-                                 option=RATE_OPTION)
-        rate_hz = float(1.0 / np.median(steps))
-    return Recording(gyr=values["gyr"], acc=values["acc"], mag=values.get("mag"), rate_hz=rate_hz, t_s=t,
-                     units={k: units[k] for k in ("gyr", "acc", "mag") if k in values},
-                     name=name or Path(gyro.path).stem, source=where if folder else gyro.path)
+    return al, values, units
+
+
+def _layout_name(layout) -> str:
+    """The name of a file's layout in what is shown: the vendor's, else "CSV"."""
+    return "CSV" if layout == "columns" else layout
+
+
+def _settle_units(values, t, rate_hz, chosen, problems):
+    """The units of the sensors' files settled by the data on one time base (the policy of
+    :func:`coahrs.io.unit_policy.settle_units`): ``(unit_evidence, rescale)``, ``rescale`` the
+    factor (sensor → float) of each sensor whose unit that changes."""
+    cut = RATE_STEPS
+    declared = {s: (chosen[s].sensors[s][1], chosen[s].unit_from.get(s, "assumed")) for s in values}
+    file_units = {"gyr": values["gyr"][:cut] / GYR_SCALE[declared["gyr"][0]],
+                  "acc": values["acc"][:cut] / ACC_SCALE[declared["acc"][0]]}
+    mag = values["mag"][:cut] if "mag" in values else None
+    file_mag = declared.get("mag", (None,))[0]
+    if file_mag in MAG_TO_UT:
+        # checked as read, in µT: the field's norm tells µT, nT and gauss apart, not tesla
+        declared["mag"] = ("uT", declared["mag"][1])
+    # a warning for the caller of read_session: from _settle_units, _read, read_session_into, read_session
+    settled, evidence = settle_units(file_units["gyr"], file_units["acc"], rate_hz, t[:cut], mag, declared,
+                                     {s: chosen[s].path for s in values}, problems=problems, stacklevel=5)
+    if file_mag in MAG_TO_UT:
+        evidence["mag"]["file_unit"] = file_mag
+    rescale = {s: scale[settled[s][0]] / scale[declared[s][0]] for s, scale in (("gyr", GYR_SCALE), ("acc", ACC_SCALE))
+               if settled[s][0] != declared[s][0]}
+    return evidence, rescale
