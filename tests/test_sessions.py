@@ -165,6 +165,10 @@ def test_sensor_logger_folder_takes_total_acceleration(tmp_path):
     assert rec.units["mag"] == "uT" and rec.rate_hz == pytest.approx(100.0)
     # time steps keep their ns precision
     np.testing.assert_allclose(np.diff(rec.t_s), 0.01, rtol=0, atol=1e-6)
+    # what inspect shows of the files not used, and why
+    skipped = dict(inspect_session(folder).skipped)
+    assert skipped[str(folder / "GyroscopeUncalibrated.csv")] == f"gives way to {folder / 'Gyroscope.csv'}"
+    assert "acceleration without gravity" in skipped[str(folder / "Accelerometer.csv")]
 
 
 def test_sensor_logger_without_gravity_is_never_the_accelerometer(tmp_path):

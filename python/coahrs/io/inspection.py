@@ -91,7 +91,8 @@ class Inspection:
         For a session: the common time base (the gyroscope file's stamps, ``start_s`` to
         ``stop_s``, and the gyroscope samples dropped before and after it).
     skipped : list of (str, str)
-        For a session's folder: files that hold no sensor coahrs uses, and why.
+        For a session's folder: files not used (no sensor coahrs uses, or giving way to another
+        file of their sensor), and why.
     """
 
     path: str

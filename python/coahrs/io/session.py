@@ -194,7 +194,8 @@ class SessionReading:
         ``columns`` (role → column), ``time`` (column, seconds per unit), ``samples``,
         ``rate_hz`` (1 / median step), ``start_s``, ``stop_s``.
     skipped : list of (str, str)
-        Files of a folder that hold no sensor coahrs uses, and why.
+        Files of a folder that hold no sensor coahrs uses, and why, and files that give way to
+        another of their sensor (Sensor Logger's uncalibrated ones).
     timebase : dict or None
         ``reference`` (the gyroscope's file), ``start_s``, ``stop_s``, ``samples`` kept,
         ``dropped_before``, ``dropped_after`` (gyroscope samples outside the common span).
@@ -329,8 +330,10 @@ def _file_entry(ident: SensorFile, series, used) -> dict:
 def _read(reading, where, paths, folder, opts, name, problems) -> None:
     unit_options = {"gyr": opts["gyr_unit"], "acc": opts["acc_unit"]}
     idents, skipped = _identified(paths, folder, where, unit_options)
-    reading.skipped = skipped
     chosen = _choose(idents, where, skipped)
+    used = {id(i) for i in chosen.values()}
+    reading.skipped = skipped + [(i.path, "gives way to " + ", ".join(sorted({chosen[s].path for s in i.sensors})))
+                                 for i in idents if id(i) not in used]
     series = {}
     for ident in {id(i): i for i in chosen.values()}.values():
         series[ident.path] = read_sensor_file(ident, opts["repeated_times"])
