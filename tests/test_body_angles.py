@@ -5,7 +5,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from profiles import examples
 from scipy.spatial.transform import Rotation
@@ -53,6 +53,7 @@ def test_angles_round_trip_away_from_gimbal_lock(seq, a, u, c):
 
 
 @given(st.sampled_from(SEQUENCES), unit_quat)
+@example("XYX", np.array([1.0, 0.0, 0.0, 2e-12]))     # explore: 4e-12 rad from lock, taken for locked
 @examples(300)
 def test_any_rotation_rebuilds_from_its_angles(seq, q):
     angles = angles_from_quat(q[None], seq)

@@ -42,7 +42,11 @@ _AXES = "XYZ"
 SEQUENCES = tuple(a + b + c for a in _AXES for b in _AXES for c in _AXES if a != b and b != c)
 
 # Rows whose middle angle lies this close (rad) to the singular value are treated as gimbal lock.
-_LOCK_RAD = 1e-10
+# Treating a row as locked drops the part of the rotation that the middle angle's distance from
+# the lock carries (of that size), so the threshold sits just above round-off: 1e-10 rebuilt a
+# rotation of 4e-12 rad about Z by XYX as one about Y (explore run; the @example of
+# test_any_rotation_rebuilds_from_its_angles); away from it atan2 splits the angles exactly.
+_LOCK_RAD = 1e-13
 
 
 def check_sequence(sequence, *, lengths=(3,)) -> str:
