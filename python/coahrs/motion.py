@@ -27,6 +27,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from .arguments import positive
 from .frames import FRAMES, STANDARD_GRAVITY, frame_matrix
 from .quaternion import quat_conj, quat_normalize, quat_rotate, valid_rows
 
@@ -58,18 +59,6 @@ def _check_in_frame(in_frame) -> str:
     if not isinstance(in_frame, str) or in_frame.lower() not in _IN_FRAMES:
         raise ValueError(f"in_frame must be 'earth' or 'sensor', got in_frame={in_frame!r}")
     return in_frame.lower()
-
-
-def _check_positive(argname: str, value) -> float:
-    if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{argname} must be a positive finite number, got {argname}={value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{argname} must be a positive finite number, got {argname}={value!r}") from None
-    if not np.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{argname} must be a positive finite number, got {argname}={value!r}")
-    return v
 
 
 def _as_rows(value, width: int, argname: str) -> Tuple[np.ndarray, bool]:
@@ -183,7 +172,7 @@ def linear_acceleration(quat, acc, *, frame: str = "NED", in_frame: str = "earth
     """
     frame = _check_frame(frame)
     in_frame = _check_in_frame(in_frame)
-    g = _check_positive("gravity_m_s2", gravity_m_s2)
+    g = positive("gravity_m_s2", gravity_m_s2)
     q, q_single = _as_rows(quat, 4, "quat")
     a, a_single = _as_rows(acc, 3, "acc")
     q, a = _broadcast_rows(q, a, q_single, a_single)
@@ -252,8 +241,8 @@ def static_acceleration(acc, *, rate_hz: float, window_s: float = 2.0) -> np.nda
         Wrong shape, non-numeric ``acc``; ``rate_hz`` or ``window_s`` not positive and finite;
         a window shorter than two sample periods.
     """
-    rate_hz = _check_positive("rate_hz", rate_hz)
-    window_s = _check_positive("window_s", window_s)
+    rate_hz = positive("rate_hz", rate_hz)
+    window_s = positive("window_s", window_s)
     a, single = _as_rows(acc, 3, "acc")
     if single:
         raise ValueError(f"acc must have shape (N, 3) for a running mean, got acc.shape={np.shape(acc)}")

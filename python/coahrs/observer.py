@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from .arguments import positive
 
 __all__ = ["estimate", "estimate_many", "Observer", "Estimate", "default_params", "time_steps", "VARIANTS", "FRAMES",
            "DTYPES", "PARAM_DOC"]
@@ -346,16 +347,6 @@ def _check_variant(variant: str) -> None:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
 
 
-def _check_rate(rate_hz) -> float:
-    try:
-        r = float(rate_hz)
-    except (TypeError, ValueError):
-        raise ValueError(f"rate_hz must be a positive number, got {rate_hz!r}") from None
-    if not (math.isfinite(r) and r > 0):
-        raise ValueError(f"rate_hz must be a positive, finite number, got {rate_hz!r}")
-    return r
-
-
 class Observer:
     """Streaming complementary observer: one sample in, the current attitude out.
 
@@ -398,7 +389,7 @@ class Observer:
             raise ValueError("variant='offline' uses future samples and needs the whole recording: "
                              "use coahrs.estimate(..., variant='offline'); the streaming Observer runs "
                              "'paper' or 'extended'")
-        self._rate_hz = None if rate_hz is None else _check_rate(rate_hz)
+        self._rate_hz = None if rate_hz is None else positive("rate_hz", rate_hz)
         self._dt = None if rate_hz is None else 1.0 / self._rate_hz
         self._frame = frame
         self._variant = variant
@@ -772,7 +763,7 @@ def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str 
     if rate_hz is None:
         dt = _dt_from_timestamps(timestamps_s, g.shape[0])
     else:
-        rate_hz = _check_rate(rate_hz)
+        rate_hz = positive("rate_hz", rate_hz)
     if variant == "offline":
         _core_params(frame, params, variant)  # validate before any work
         est = _offline(rate_hz, dt, g, a, m, frame, _quat0(initial_quat), params, dtype)

@@ -41,6 +41,7 @@ from typing import Optional, Union
 
 import numpy as np
 
+from .arguments import non_negative, positive
 from .frames import frame_matrix, frame_quaternion
 from .magnetic import mag_reference
 from .quaternion import (
@@ -97,26 +98,6 @@ def _check_frame(frame) -> str:
     return frame.upper()
 
 
-def _check_positive(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive finite number, got {name}={value!r}") from None
-    if not np.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{name} must be a positive finite number, got {name}={value!r}")
-    return v
-
-
-def _check_nonneg(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number >= 0, got {name}={value!r}") from None
-    if not np.isfinite(v) or v < 0.0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {name}={value!r}")
-    return v
-
-
 def _check_range(name: str, value, *, lo: float = 0.0) -> tuple[float, float]:
     """A ``(low, high)`` pair with ``lo <= low <= high``, both finite."""
     try:
@@ -137,8 +118,8 @@ def _check_int(name: str, value, *, minimum: int) -> int:
 def time_axis(duration_s, rate_hz) -> np.ndarray:
     """Sample times ``i / rate_hz`` of a recording of ``duration_s`` (``floor(duration_s · rate_hz)
     + 1`` samples, at least two); a ValueError naming the argument otherwise."""
-    duration_s = _check_positive("duration_s", duration_s)
-    rate_hz = _check_positive("rate_hz", rate_hz)
+    duration_s = positive("duration_s", duration_s)
+    rate_hz = positive("rate_hz", rate_hz)
     # The small epsilon keeps e.g. 0.3 s × 100 Hz (= 29.999…) at 31 samples, not 30.
     n = int(np.floor(duration_s * rate_hz + 1e-9)) + 1
     if n < 2:
@@ -162,7 +143,7 @@ def gravity_vector(frame: str = "NED", gravity_mps2: float = 9.81) -> np.ndarray
     reads ``R(q)ᵀ (−g_N)``, i.e. ``+g`` on an axis that points up.
     """
     frame = _check_frame(frame)
-    g = _check_positive("gravity_mps2", gravity_mps2)
+    g = positive("gravity_mps2", gravity_mps2)
     return np.array([0.0, 0.0, g if frame == "NED" else -g])
 
 
@@ -184,7 +165,7 @@ def magnetic_field_vector(frame: str = "NED", field_norm: float = 0.5, inclinati
         NED ``B [cos θ, 0, sin θ]`` or ENU ``B [0, cos θ, −sin θ]``.
     """
     frame = _check_frame(frame)
-    b = _check_positive("field_norm", field_norm)
+    b = positive("field_norm", field_norm)
     return b * mag_reference(inclination_deg, frame=frame)
 
 
@@ -228,7 +209,7 @@ class Trajectory:
 
     def __post_init__(self):
         self.frame = _check_frame(self.frame)
-        self.rate_hz = _check_positive("rate_hz", self.rate_hz)
+        self.rate_hz = positive("rate_hz", self.rate_hz)
         self.t_s = np.asarray(self.t_s, dtype=float)
         n = self.t_s.shape[0] if self.t_s.ndim == 1 else -1
         if n < 2:
@@ -479,12 +460,12 @@ def random_rotation(
     """
     frame = _check_frame(frame)
     t = time_axis(duration_s, rate_hz)
-    max_rate = np.deg2rad(_check_nonneg("max_rate_dps", max_rate_dps))
+    max_rate = np.deg2rad(non_negative("max_rate_dps", max_rate_dps))
     n_sines = _check_int("n_sines", n_sines, minimum=1)
     f_lo, f_hi = _check_range("freq_hz", freq_hz)
     if f_hi <= 0.0:
         raise ValueError(f"freq_hz must have a positive upper bound, got freq_hz={freq_hz!r}")
-    trans = _check_nonneg("translation_m", translation_m)
+    trans = non_negative("translation_m", translation_m)
     tf_lo, tf_hi = _check_range("translation_freq_hz", translation_freq_hz)
 
     rng = np.random.default_rng(seed)
@@ -580,12 +561,12 @@ def robot_path(
     """
     frame = _check_frame(frame)
     t = time_axis(duration_s, rate_hz)
-    vmax = _check_positive("max_speed_mps", max_speed_mps)
-    wmax = np.deg2rad(_check_nonneg("max_rate_dps", max_rate_dps))
-    amax = np.deg2rad(_check_nonneg("max_angle_deg", max_angle_deg))
-    acc_max = _check_positive("max_acc_mps2", max_acc_mps2)
-    box = _check_positive("workspace_m", workspace_m)
-    lmin = _check_positive("min_length_m", min_length_m)
+    vmax = positive("max_speed_mps", max_speed_mps)
+    wmax = np.deg2rad(non_negative("max_rate_dps", max_rate_dps))
+    amax = np.deg2rad(non_negative("max_angle_deg", max_angle_deg))
+    acc_max = positive("max_acc_mps2", max_acc_mps2)
+    box = positive("workspace_m", workspace_m)
+    lmin = positive("min_length_m", min_length_m)
     if lmin >= box:
         raise ValueError(f"min_length_m must be smaller than workspace_m={box!r}, got min_length_m={min_length_m!r}")
     p_lo, p_hi = _check_range("pause_s", pause_s)
@@ -703,10 +684,10 @@ def human_segment(
     n_osc = _check_int("n_osc", n_osc, minimum=1)
     if main_axis is not None and main_axis not in (0, 1, 2):
         raise ValueError(f"main_axis must be 0, 1, 2 or None, got main_axis={main_axis!r}")
-    minor = _check_nonneg("minor_axis_scale", minor_axis_scale)
-    cap = None if max_rate_dps is None else np.deg2rad(_check_positive("max_rate_dps", max_rate_dps))
+    minor = non_negative("minor_axis_scale", minor_axis_scale)
+    cap = None if max_rate_dps is None else np.deg2rad(positive("max_rate_dps", max_rate_dps))
     if segment_length_m is not None:
-        segment_length_m = _check_positive("segment_length_m", segment_length_m)
+        segment_length_m = positive("segment_length_m", segment_length_m)
 
     rng = np.random.default_rng(seed)
     q_base = _start_quat(start_quat, rng, frame)
@@ -824,13 +805,13 @@ class SensorModel:
 
     def __post_init__(self):
         for name in ("gyr_noise_rps_per_sqrthz", "gyr_bias_rw_rps_per_sqrts", "acc_noise_mps2_per_sqrthz", "mag_noise_rel"):
-            object.__setattr__(self, name, _check_nonneg(name, getattr(self, name)))
+            object.__setattr__(self, name, non_negative(name, getattr(self, name)))
         for name in ("gyr_bias_rps", "acc_bias_mps2"):
             object.__setattr__(self, name, _bias_field(getattr(self, name), name))
         for name in ("gyr_range_rps", "acc_range_mps2"):
             v = getattr(self, name)
             if v is not None:
-                object.__setattr__(self, name, _check_positive(name, v))
+                object.__setattr__(self, name, positive(name, v))
 
     @classmethod
     def ideal(cls) -> "SensorModel":
@@ -840,11 +821,11 @@ class SensorModel:
 
     def gyr_noise_std_rps(self, rate_hz: float) -> float:
         """Per-sample gyroscope white-noise standard deviation at ``rate_hz``, rad/s."""
-        return self.gyr_noise_rps_per_sqrthz * np.sqrt(_check_positive("rate_hz", rate_hz))
+        return self.gyr_noise_rps_per_sqrthz * np.sqrt(positive("rate_hz", rate_hz))
 
     def acc_noise_std_mps2(self, rate_hz: float) -> float:
         """Per-sample accelerometer white-noise standard deviation at ``rate_hz``, m/s²."""
-        return self.acc_noise_mps2_per_sqrthz * np.sqrt(_check_positive("rate_hz", rate_hz))
+        return self.acc_noise_mps2_per_sqrthz * np.sqrt(positive("rate_hz", rate_hz))
 
 
 @dataclass
@@ -1026,8 +1007,8 @@ def make_recording(kind="robot", duration_s=60.0, rate_hz=100.0, frame="NED", se
 
 def _window(t_s, start_s, duration_s) -> np.ndarray:
     """Samples with ``start_s <= t < start_s + duration_s`` (bool mask)."""
-    start_s = _check_nonneg("start_s", start_s)
-    duration_s = _check_positive("duration_s", duration_s)
+    start_s = non_negative("start_s", start_s)
+    duration_s = positive("duration_s", duration_s)
     return (t_s >= start_s - 1e-9) & (t_s < start_s + duration_s - 1e-9)
 
 
@@ -1054,8 +1035,8 @@ def with_rest(traj: Trajectory, before_s=0.0, after_s=0.0) -> Trajectory:
     """
     if not isinstance(traj, Trajectory):
         raise ValueError(f"traj must be a Trajectory, got traj={type(traj).__name__}")
-    n0 = int(round(_check_nonneg("before_s", before_s) * traj.rate_hz))
-    n1 = int(round(_check_nonneg("after_s", after_s) * traj.rate_hz))
+    n0 = int(round(non_negative("before_s", before_s) * traj.rate_hz))
+    n1 = int(round(non_negative("after_s", after_s) * traj.rate_hz))
     q = np.concatenate([np.tile(traj.quat[0], (n0, 1)), traj.quat, np.tile(traj.quat[-1], (n1, 1))])
     pos = np.concatenate([np.tile(traj.pos[0], (n0, 1)), traj.pos, np.tile(traj.pos[-1], (n1, 1))])
     acc = np.concatenate([np.zeros((n0, 3)), traj.acc_lin, np.zeros((n1, 3))])
@@ -1139,7 +1120,7 @@ def add_mag_disturbance(rec: Marg, field, start_s, duration_s, *, axes="sensor",
     if axes not in ("sensor", "earth"):
         raise ValueError(f"axes must be 'sensor' or 'earth', got axes={axes!r}")
     inside = _window(rec.t_s, start_s, duration_s)
-    ramp = _check_nonneg("ramp_s", ramp_s)
+    ramp = non_negative("ramp_s", ramp_s)
     if ramp > 0.5 * float(duration_s):
         raise ValueError(f"ramp_s must be at most duration_s / 2, got ramp_s={ramp_s!r}")
     w = inside.astype(float)

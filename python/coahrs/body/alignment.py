@@ -30,7 +30,7 @@ from ..quaternion import quat_conj, quat_from_matrix, quat_mul, quat_rotate, qua
 from .model import BodyModel
 
 __all__ = ["CalibrationError", "SegmentAlignment", "alignment_given", "model_alignments", "quat_between",
-           "as_unit3", "as_rows3", "as_rate", "axis_alignment"]
+           "as_unit3", "as_rows3", "axis_alignment"]
 
 
 class CalibrationError(ValueError):
@@ -168,13 +168,6 @@ def as_rows3(name, value, n=None, *, what="shaped (N, 3)") -> np.ndarray:
     if n is not None and arr.shape[0] != n:
         raise ValueError(f"{name} has {arr.shape[0]} rows, the other signals {n} (give them on one time base)")
     return arr
-
-
-def as_rate(rate_hz) -> float:
-    """``rate_hz`` as a positive float, or a ValueError naming it."""
-    if not (np.isscalar(rate_hz) and np.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(f"rate_hz must be a positive number, got rate_hz={rate_hz!r}")
-    return float(rate_hz)
 
 
 def axis_alignment(axis_sensor, axis_segment, *, method, sensor=None, segment=None,

@@ -57,7 +57,8 @@ from typing import Mapping, Tuple
 
 import numpy as np
 
-from .alignment import CalibrationError, as_rate, as_rows3, as_unit3, axis_alignment
+from ..arguments import positive
+from .alignment import CalibrationError, as_rows3, as_unit3, axis_alignment
 from .least_squares import axes_uncertainty, levenberg_marquardt, move_unit, tangent_basis, uncertainty_problems
 
 __all__ = ["HingeAxes", "hinge_axes_seel2012"]
@@ -195,7 +196,7 @@ def hinge_axes_seel2012(gyr_parent, gyr_child, *, rate_hz, parent_hint=None, chi
     """
     w1 = as_rows3("gyr_parent", gyr_parent, what="angular rates shaped (N, 3) in rad/s")
     w2 = as_rows3("gyr_child", gyr_child, w1.shape[0], what="angular rates shaped (N, 3) in rad/s")
-    rate_hz = as_rate(rate_hz)
+    rate_hz = positive("rate_hz", rate_hz)
     for name, value in (("gyr_bias_dps", gyr_bias_dps), ("max_axis_error_deg", max_axis_error_deg),
                         ("max_residual_dps", max_residual_dps)):
         if not (np.isscalar(value) and np.isfinite(value) and value >= 0):

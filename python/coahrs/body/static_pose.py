@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..arguments import positive
 from ..quaternion import quat_angle, quat_conj, quat_from_matrix, quat_mul, quat_rows
-from .alignment import CalibrationError, SegmentAlignment, as_rate, as_rows3, as_unit3, axis_alignment
+from .alignment import CalibrationError, SegmentAlignment, as_rows3, as_unit3, axis_alignment
 from .euler import axis_quat
 
 __all__ = ["POSES", "find_still", "pose_orientation", "static_pose_alignment", "vertical_alignment"]
@@ -70,7 +71,7 @@ def find_still(*inputs, rate_hz, min_duration_s=1.0, gyr_std_dps=1.5, max_rate_d
         No stretch of ``min_duration_s`` is still: says the longest calm stretch found and what to
         do.
     """
-    rate = as_rate(rate_hz)
+    rate = positive("rate_hz", rate_hz)
     if not inputs:
         raise ValueError("find_still needs at least one sensor's (gyr, acc)")
     n = None
@@ -208,7 +209,7 @@ def static_pose_alignment(segment_quat, sensor_quat, *, still=None, gyr=None, ac
     q_s = quat_rows("sensor_quat", sensor_quat)
     n = q_s.shape[0]
     if rate_hz is not None:
-        rate_hz = as_rate(rate_hz)
+        rate_hz = positive("rate_hz", rate_hz)
     inputs = None
     if gyr is not None and acc is not None:
         inputs = (as_rows3("gyr", gyr, n), as_rows3("acc", acc, n))
@@ -251,7 +252,7 @@ def vertical_alignment(acc, *, segment_up=(0.0, 1.0, 0.0), still=None, gyr=None,
     a = as_rows3("acc", acc)
     n = a.shape[0]
     if rate_hz is not None:
-        rate_hz = as_rate(rate_hz)
+        rate_hz = positive("rate_hz", rate_hz)
     inputs = None if gyr is None else (as_rows3("gyr", gyr, n), a)
     sl = _still_slice(still, n, rate_hz, inputs)
     part = a[sl]

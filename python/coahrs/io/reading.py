@@ -8,6 +8,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from ..arguments import positive
 from .assembly import Assembler, concat
 from .columns import ROLES, TIME_SCALE, canon_unit
 from .recording import DEFAULT_CHUNK, Recording
@@ -29,15 +30,7 @@ def _norm_option(value, name, allowed):
 
 def rate_option(rate_hz):
     """The ``rate_hz`` option as a float (None stays None); ValueError for anything but a positive number."""
-    if rate_hz is None:
-        return None
-    try:
-        rate = float(rate_hz)
-    except (TypeError, ValueError):
-        raise ValueError(f"rate_hz must be a positive number; got {rate_hz!r}") from None
-    if not (np.isfinite(rate) and rate > 0):
-        raise ValueError(f"rate_hz must be a positive number; got {rate_hz!r}")
-    return rate
+    return None if rate_hz is None else positive("rate_hz", rate_hz)
 
 
 def reading_options(rate_hz, gyr_unit, acc_unit, columns, time_unit, repeated_times=None, sensor=None) -> dict:
