@@ -139,7 +139,8 @@ def test_an_undecided_gyroscope_over_50_rad_s_is_refused_saying_what_to_pass(tmp
     m.gyr[:] = np.array([80.0, 0.0, 0.0])                     # no turning of gravity to go by
     p = write_csv(tmp_path / "fast.csv", m)
     with pytest.raises(RecordingError, match=r"cannot tell the gyroscope's unit \(deg/s or mrad/s; not rad/s\).*"
-                                             r"over 50 rad/s as rad/s; pass gyr_unit='deg/s'$"):
+                                             r"over 50 rad/s as rad/s; give the unit the sensor's documentation states; "
+                                             r"pass gyr_unit='deg/s'$"):
         read_recording(p)
     assert read_recording(p, gyr_unit="deg/s").unit_evidence["gyr"]["source"] == "option"
 
@@ -154,7 +155,7 @@ def test_an_undeclared_unit_the_data_do_not_tell_is_refused_with_the_evidence_an
     np.savetxt(p, made_up, delimiter=",", header="time,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z", comments="")
     refusal = (re.escape(f"{p}: cannot tell the gyroscope's unit (rad/s, deg/s or mrad/s), which neither the file "
                          "nor an option declares: gravity turned ") + r".*no unit fits clearly"
-               + re.escape("; pass gyr_unit='deg/s'") + "$")
+               + re.escape("; give the unit the sensor's documentation states; pass gyr_unit='deg/s'") + "$")
     with pytest.raises(RecordingError, match=refusal) as info:
         read_recording(p)
     assert info.value.option == ("gyr_unit", "deg/s")
@@ -176,7 +177,8 @@ def test_an_undeclared_unit_the_data_do_not_tell_is_refused_with_the_evidence_an
     names = ["time", "gyr_x_rad_s", "gyr_y_rad_s", "gyr_z_rad_s", "acc_x", "acc_y", "acc_z"]
     short = write_csv(tmp_path / "short.csv", m, names=names, n=10)
     with pytest.raises(RecordingError, match=re.escape(f"{short}: cannot tell the accelerometer's unit (m/s2, g or mg)")
-                       + r".*samples are too few to tell; pass acc_unit='g'$"):
+                       + r".*samples are too few to tell; give the unit the sensor's documentation states; "
+                       r"pass acc_unit='g'$"):
         read_recording(short)
     np.testing.assert_allclose(read_recording(short, acc_unit="m/s2").acc, m.acc[:10], rtol=1e-8)
 
@@ -318,6 +320,21 @@ def test_new_user_path_no_options_on_the_example_and_a_refusal_naming_the_option
 
 
 BROAD = sorted(glob.glob("/work/shared/data/broad/*.hdf5"))
+OPENAXES = "/work/shared/data/openaxes/synced_imu/circle-100"
+
+
+@pytest.mark.skipif(not glob.glob(OPENAXES + "/*.csv"), reason="no OpenAXES recordings under /work/shared/data "
+                                                               "(real data, not shipped with a clone)")
+def test_real_robot_imus_forearm_inferred_wrist_refused_with_the_nearest_unit_as_hint():
+    # OpenAXES (README: rad/s, m/s², no unit in the names). The forearm IMU turns gravity clearly;
+    # on the wrist IMU the robot's vibration hides it: refused, the hint the unit the best fit is
+    # nearest to (the true one), not a fixed example.
+    forearm = read_recording(OPENAXES + "/radius_adx.csv", rate_hz=125.0)
+    assert forearm.unit_evidence["gyr"]["source"] == "inferred" and forearm.unit_evidence["gyr"]["shown"] == "rad/s"
+    with pytest.raises(RecordingError, match=r"no unit fits clearly; the best fit is nearest rad/s; .*"
+                                             r"pass gyr_unit='rad/s'$") as info:
+        read_recording(OPENAXES + "/carpus_adx.csv", rate_hz=125.0)
+    assert info.value.option == ("gyr_unit", "rad/s")
 
 
 @pytest.mark.skipif(not BROAD, reason="no BROAD trials under /work/shared/data/broad (real data)")

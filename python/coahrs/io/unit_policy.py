@@ -123,13 +123,13 @@ def _settle(group, finding, unit, source, verdicts) -> Tuple[str, str]:
                    f"these units first")
         verdicts.complain(group, problem, None, error=source != "option")
         return unit, source
-    example = {"gyr": "deg/s", "acc": "g"}[group]
+    example = finding.numbers.get("leaning") or {"gyr": "deg/s", "acc": "g"}[group]
     example = example if example in rest else rest[-1]
     if source == ASSUMED:
         # Nothing declares the unit and the data do not tell it: a default would run silently wrong.
         told = _alternatives(rest) + (f"; not {', '.join(finding.ruled_out)}" if finding.ruled_out else "")
         problem = (f"cannot tell the {title}'s unit ({told}), which neither the file nor an option declares: "
-                   f"{finding.evidence}")
+                   f"{finding.evidence}; give the unit the sensor's documentation states")
         verdicts.complain(group, problem, (f"{group}_unit", example), error=True)
     elif unit in finding.ruled_out:
         problem = f"the {title} is in {unit} ({source}), but {finding.evidence}"

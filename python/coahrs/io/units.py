@@ -20,7 +20,11 @@ unit explains the data at least 4 times better (residual) than any other.  Rotat
 gravity alone leaves ``u`` still: then the magnetic field direction, where there is one, is used
 the same way.  Slow movement (a few °/s) decides as well as fast movement: the method compares
 angles, not magnitudes.  Where neither is clear, the gyroscope is undecided, except that rates
-over 50 (``MAX_RAD_S``) on several samples (3, and 1 % of them) cannot be rad/s.
+over 50 (``MAX_RAD_S``) on several samples (3, and 1 % of them) cannot be rad/s; where the best
+fit still explains 30 % of the turning, the unit nearest its scale is named as a hint for the
+message (``numbers["leaning"]``), never applied.  Segments that swing (a shank in gait) feel
+lever-arm accelerations that turn the specific force away from gravity: without a magnetometer
+their unit is often undecided, and the file must declare it.
 
 **Magnetometer.**  The geomagnetic field is 20-70 µT: a median norm of 15-100 says µT,
 15 000-100 000 nT, 0.15-0.8 gauss, 0.8-1.25 arbitrary units normalised to the local field.
@@ -70,6 +74,9 @@ _SCALES_S = ((0.5, 0.1), (0.2, 0.05), (0.05, 0.02))
 _MIN_TURN_DEG = 3.0
 _MIN_NO_REST_S = 0.25                                # samples enough for the median norm without rest
 _MIN_R2 = 0.6
+#: Where no unit is clear, a fit explaining this much of the turning names the nearest unit as a
+#: hint in the message (the OpenAXES wrist IMU, in rad/s, fits 0.60 at scale 1.5).
+_LEAN_R2 = 0.3
 _MIN_RATIO = 4.0
 
 
@@ -249,7 +256,21 @@ def _across_scales(name, gyr, vec, dt, t, rate_hz):
     if decided:
         return None, "; ".join(r[1] for r in decided) + ": the windows disagree", {"windows": [r[2] for r in decided]}
     fitted = [r for r in tried if "r2" in r[2]]
-    return max(fitted, key=lambda r: r[2]["turn_deg"]) if fitted else tried[-1]
+    # The fit that explains the most, not the window that saw the most turning: short windows of a
+    # noisy or vibrating accelerometer add up turning that is noise (OpenAXES' wrist IMU: 2200°).
+    return max(fitted, key=lambda r: r[2]["r2"]) if fitted else tried[-1]
+
+
+def _leaning(numbers, ruled_out) -> Optional[str]:
+    """The unit nearest the best-fit scale where the fit explains at least :data:`_LEAN_R2` of the
+    turning without deciding: the hint of a message, never a unit applied."""
+    fits = [numbers[k] for k in ("gravity", "field") if k in numbers] or [numbers]
+    fits = [f for f in fits if f.get("r2", 0.0) >= _LEAN_R2 and f.get("scale", 0.0) > 0]
+    if not fits:
+        return None
+    k = max(fits, key=lambda f: f["r2"])["scale"]
+    rest = [u for u in GYR_UNITS if u not in ruled_out]
+    return min(rest, key=lambda u: abs(math.log(k / GYR_UNITS[u]))) if rest else None
 
 
 def gyr_finding(gyr, acc, rate_hz, t_s=None, mag=None) -> UnitFinding:
@@ -277,6 +298,11 @@ def gyr_finding(gyr, acc, rate_hz, t_s=None, mag=None) -> UnitFinding:
     if ruled and unit is None:
         text += f"; it reads up to {peak:.3g}, over {MAX_RAD_S:g} rad/s as {', '.join(ruled)}"
     numbers = dict(numbers, peak=peak)
+    if unit is None:
+        lean = _leaning(numbers, ruled)
+        if lean is not None:
+            numbers["leaning"] = lean
+            text += f"; the best fit is nearest {lean}"
     return UnitFinding("gyr", unit, text, ruled_out=ruled, numbers=numbers)
 
 
