@@ -416,9 +416,10 @@ def test_skdh_npz_of_skdh_cwa_reader_in_deg_s_is_warned_and_read_with_the_option
     gyr = sensor_data(40, seed=3)[0]
     p = write_skdh(tmp_path / "ax6.npz", gyro=np.rad2deg(gyr) * 3)
     # made-up rates that do not turn gravity as it turns: nothing tells deg/s from mrad/s, and they are
-    # too fast for rad/s (coahrs.io.units)
+    # too fast for rad/s (coahrs.io.units); three times too fast, their best fit is nearest mrad/s,
+    # which the message names as its hint only
     with pytest.raises(RecordingError, match=r"cannot tell the gyroscope's unit \(deg/s or mrad/s; not rad/s\).*"
-                                             r"; pass gyr_unit='deg/s'$"):
+                                             r"the best fit is nearest mrad/s; .*; pass gyr_unit='mrad/s'$"):
         read_recording(p)
     np.testing.assert_allclose(read_recording(p, gyr_unit="deg/s").gyr, gyr * 3, rtol=1e-12)
 
