@@ -918,7 +918,10 @@ def recordings(draw):
     mask = rng.random(n) < 0.5 if draw(st.booleans()) else None
     t = None
     if draw(st.booleans()):
-        t = draw(st.floats(-1e3, 1e3)) + np.cumsum(rng.uniform(0.2, 3.0, size=n) / rate)
+        # jittered steps around 1 / rate with a few gaps: the rate the file states matches its stamps
+        gap = (np.arange(n) % 10 == 5) & (rng.random(n) < 0.5)
+        steps = rng.uniform(0.95, 1.05, size=n) * np.where(gap, rng.uniform(1.5, 3.0, size=n), 1.0)
+        t = draw(st.floats(-1e3, 1e3)) + np.cumsum(steps / rate)
     extra = {}
     for key in draw(st.lists(names, max_size=3, unique=True)):
         kind = draw(st.sampled_from(["f", "i", "b"]))

@@ -312,7 +312,12 @@ def test_bad_time_of_day_names_line_column_and_value(tmp_path):
 ])
 def test_iso8601_time_stamps(tmp_path, stamp, step):
     p = write(tmp_path / "iso.csv", ["timestamp,gx,gy,gz,ax,ay,az"] + [f"{stamp(i)},0,0,0,0,0,9.8" for i in range(N)])
-    rec = read_recording(p, rate_hz=100, **DECLARED) if step == 1.0 else read_both_ways(p, **DECLARED)
+    if step == 1.0:
+        with pytest.warns(UnitWarning, match=r"the time stamps step 1 s \(1 Hz\), but the rate_hz option gives "
+                                             r"100 Hz; .*pass rate_hz=1$"):
+            rec = read_recording(p, rate_hz=100, **DECLARED)
+    else:
+        rec = read_both_ways(p, **DECLARED)
     assert rec.t_s[0] == pytest.approx(np.datetime64("2024-03-01T10:00:00").astype(np.int64))
     np.testing.assert_allclose(np.diff(rec.t_s), step, atol=1e-6)
 

@@ -27,7 +27,7 @@ import pytest
 from coahrs import sim
 from coahrs.frames import quat_from_euler
 from coahrs.quaternion import quat_from_rotvec
-from coahrs.io import RecordingError, read_recording
+from coahrs.io import RecordingError, UnitWarning, read_recording
 
 from test_readers_layouts import read_both_ways  # whole and chunked, compared
 
@@ -273,8 +273,10 @@ def test_dot_delta_quantities_are_read_as_rates_with_the_stated_rate(tmp_path):
     np.testing.assert_allclose(rec.reference, m.quat, atol=1e-12)
     # the increments are read as the rates, not kept again as extra columns
     assert not {"dq_W", "dq_X", "dv[1]"} & set(rec.extra) and "Status" in rec.extra
-    # a rate option is the period too
-    np.testing.assert_allclose(read_recording(p, rate_hz=50.0).gyr, m.gyr * 50.0 / 60.0, rtol=1e-9, atol=1e-12)
+    # a rate option is the period too, and the stamps that contradict it are said
+    with pytest.warns(UnitWarning, match=r"the time stamps step 0.01667 s \(60 Hz\), but the rate_hz option gives 50 Hz"):
+        rec50 = read_recording(p, rate_hz=50.0)
+    np.testing.assert_allclose(rec50.gyr, m.gyr * 50.0 / 60.0, rtol=1e-9, atol=1e-12)
 
 
 def test_dot_delta_quantities_without_the_header_lines_take_the_period_from_sample_time_fine(tmp_path):

@@ -345,3 +345,35 @@ def test_real_broad_trials_are_rad_s_and_m_s2():
         for scale, unit in ((180.0 / math.pi, "deg/s"), (1e3, "mrad/s")):
             f = assess(rec.gyr * scale, rec.acc / STANDARD_GRAVITY, rec.rate_hz, rec.t_s, rec.mag)
             assert (f["gyr"].unit, f["acc"].unit) == (unit, "g"), (path, f["gyr"].evidence)
+
+
+def test_time_steps_too_slow_for_an_imu_or_against_the_stated_rate_are_said(tmp_path):
+    # 120 Hz written in ms into a column that declares no unit: read as s it is 0.12 Hz
+    m = marg(30.0, duration_s=10.0, rate_hz=120.0)
+    ms = write_csv(tmp_path / "ms.csv", m, names=["time", "gyr_x_rad_s", "gyr_y_rad_s", "gyr_z_rad_s",
+                                                 "acc_x", "acc_y", "acc_z"])
+    data = np.loadtxt(ms, delimiter=",", skiprows=1)
+    data[:, 0] *= 1e3
+    np.savetxt(ms, data, delimiter=",", header="time,gyr_x_rad_s,gyr_y_rad_s,gyr_z_rad_s,acc_x,acc_y,acc_z",
+               comments="", fmt="%.9g")
+    with pytest.warns(UnitWarning, match=r"the median time step is 8.33 s \(0.12 Hz\), too slow for an IMU "
+                                         r"\(under 5 Hz\), if the time column 'time' is in seconds; "
+                                         r"pass time_unit='ms'$"):
+        read_recording(ms)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnitWarning)
+        assert read_recording(ms, time_unit="ms").rate_hz == pytest.approx(120.0)
+    # 1.2 Hz is no IMU's rate either (the Xsens DOT stamps read as 100 µs ticks, issue 14)
+    slow = write_csv(tmp_path / "slow.csv", sim.make_recording("random", duration_s=100.0, rate_hz=1.2, seed=2),
+                     names=["time", "gyr_x_rad_s", "gyr_y_rad_s", "gyr_z_rad_s", "acc_x", "acc_y", "acc_z"])
+    with pytest.warns(UnitWarning, match=r"\(1.2 Hz\), too slow for an IMU"):
+        read_recording(slow)
+    # stamps at 120 Hz against a rate option of 100 Hz: said, with the rate of the stamps as the fix
+    ok = write_csv(tmp_path / "ok.csv", m, names=["time", "gyr_x_rad_s", "gyr_y_rad_s", "gyr_z_rad_s",
+                                                 "acc_x", "acc_y", "acc_z"])
+    with pytest.warns(UnitWarning, match=r"the time stamps step 0.008333 s \(120 Hz\), but the rate_hz option gives "
+                                         r"100 Hz; .*pass rate_hz=120$"):
+        read_recording(ok, rate_hz=100.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnitWarning)
+        read_recording(ok, rate_hz=121.0)          # within the tolerance: clocks drift, a rate is rounded

@@ -23,12 +23,19 @@ from .recording import Recording, find_gaps
 from .repeats import Repeats
 from .unit_policy import settle_units
 
-__all__ = ["RATE_STEPS", "Assembler", "concat"]
+__all__ = ["RATE_STEPS", "MAX_IMU_STEP_S", "RATE_TOLERANCE", "Assembler", "concat"]
 
 #: Without a rate from an option or from the file, the nominal rate is 1 / median of the first
 #: this many time steps, so that :func:`coahrs.io.iter_recording` finds the same rate as
 #: :func:`coahrs.io.read_recording` without reading the whole file first.
 RATE_STEPS = 100_000
+#: Time steps longer than this (s) are too slow for an IMU recording made for orientation (5 Hz:
+#: the slowest loggers that carry a gyroscope sample at 10 Hz or more); where the time unit is only
+#: assumed, the reader warns that the time column may be in ms or µs.
+MAX_IMU_STEP_S = 0.2
+#: A rate that the file states or an option gives contradicts the time stamps beyond this relative
+#: difference of step × rate from 1 (clock drift and jitter stay far below 10 %).
+RATE_TOLERANCE = 0.1
 
 
 class Assembler:
@@ -189,20 +196,33 @@ class Assembler:
             rec.unit_evidence = evidence
 
     def check_time_unit(self, t_s, stacklevel=3):
-        """UnitWarning where the time steps contradict the time unit in effect; its ``option`` is the fix.
+        """UnitWarning where the time steps are implausible: too slow for an IMU under the time
+        unit in effect (assumed, not declared), or contradicting a rate that the file states or the
+        ``rate_hz`` option gives; its ``option`` is the likely fix.
 
         (The sensors' units are settled by the evidence of :mod:`coahrs.io.units` as the first
         samples are read.)
         """
         path = self.src.path
-        if t_s is not None and t_s.size > 1 and self.src.layout.time_from == "assumed":
-            step = float(np.median(np.diff(t_s[: RATE_STEPS + 1])))
-            if step >= 1.0:
-                # The example unit is the one that makes the step one an IMU could have (under 1 s).
-                unit = next((u for u, k in (("ms", 1e3), ("us", 1e6)) if step / k < 1.0), "ns")
-                warnings.warn(UnitWarning(path, f"the median time step is {step:.3g} s, too long for an IMU, if the "
-                                                f"time column {self.clock.column!r} is in seconds",
-                                          option=("time_unit", unit)), stacklevel=stacklevel)
+        if t_s is None or t_s.size < 2:
+            return
+        step = float(np.median(np.diff(t_s[: RATE_STEPS + 1])))
+        if not (math.isfinite(step) and step > 0):
+            return
+        if self.src.layout.time_from == "assumed" and step > MAX_IMU_STEP_S:
+            # The example unit is the one that makes the step one an IMU could have.
+            unit = next((u for u, k in (("ms", 1e3), ("us", 1e6)) if step / k <= MAX_IMU_STEP_S), "ns")
+            warnings.warn(UnitWarning(path, f"the median time step is {step:.3g} s ({1.0 / step:.3g} Hz), too slow "
+                                            f"for an IMU (under {1.0 / MAX_IMU_STEP_S:g} Hz), if the time column "
+                                            f"{self.clock.column!r} is in seconds",
+                                      option=("time_unit", unit)), stacklevel=stacklevel)
+        elif self.rate_from in ("option", "file") and self.rate and abs(step * self.rate - 1.0) > RATE_TOLERANCE:
+            said = "the rate_hz option gives" if self.rate_from == "option" else "the file states"
+            warnings.warn(UnitWarning(path, f"the time stamps step {step:.4g} s ({1.0 / step:.4g} Hz), but "
+                                            f"{said} {self.rate:.4g} Hz; the time steps are taken from the time "
+                                            f"stamps: check the time unit of column {self.clock.column!r} or the "
+                                            f"rate", option=("rate_hz", f"{1.0 / step:.4g}")),
+                          stacklevel=stacklevel)
 
 
 def concat(parts: List[Recording]) -> Recording:
