@@ -136,6 +136,30 @@ def test_functional_hinge_gives_the_truth_up_to_the_calibrations_figures(knee_ch
     assert spread <= rel + tilt
 
 
+def test_functional_hinge_zero_is_the_still_pose_else_the_mean_angle(knee_chain):
+    chain = knee_chain
+    truth = chain.joint_angles_deg["knee"][:, 0]
+    # no still stretch: the zero at the angle's circular mean, so a range under 180° never wraps
+    # (the mean of the calibration's offline orientations: within a degree of the estimate's)
+    moving = estimate_joints(chain.model, session_of(chain), frame=chain.frame)
+    angle = np.deg2rad(moving.angles_deg["knee"][:, 0])
+    assert abs(np.rad2deg(np.arctan2(np.mean(np.sin(angle)), np.mean(np.cos(angle))))) < 1.0
+    assert np.ptp(moving.angles_deg["knee"][:, 0]) < np.ptp(truth) + 15.0 < 180.0
+    assert moving.alignments["shank"].quality["zero_still_s"] == 0.0
+    # 3 s held still in the first pose before the movement: that pose is the zero, and the angle
+    # is the truth's change from it, up to the axis' sign
+    still = estimate_joints(chain.model, session_of(chain, still_s=3.0), frame=chain.frame)
+    q = still.alignments["shank"].quality
+    assert 2.5 <= q["zero_still_s"] <= 3.0
+    k = 300
+    got = still.angles_deg["knee"][:, 0]
+    assert abs(np.mean(got[50:k - 50])) < 0.5
+    sign, _ = _up_to_sign_and_zero(got[k:], truth)
+    after = slice(k + int(SETTLE_S * chain.rate_hz), None)
+    err = got[after] - sign * (truth[int(SETTLE_S * chain.rate_hz):] - truth[0])
+    assert np.sqrt(np.mean(err ** 2)) < 6.0, np.sqrt(np.mean(err ** 2))
+
+
 def elbow_session(seed, duration_s=30.0):
     """An elbow (2 DoF, ``ZY``) moved about both axes independently and widely, the upper arm turning
     freely (the chain simulator's reaching moves the two angles in lockstep, which no functional

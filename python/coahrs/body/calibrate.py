@@ -28,13 +28,15 @@ to choose instead; a movement that does not excite a joint is the functional cal
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Dict, Mapping, Optional
 
 import numpy as np
 
-from ..quaternion import quat_conj, quat_rotate
+from ..quaternion import quat_conj, quat_mul, quat_rotate
 from ..errors import InputError
 from .alignment import CalibrationError, SegmentAlignment, alignment_given, model_alignments
+from .euler import axis_quat
 from .joint_axes import hinge_axes_seel2012
 from .model import BodyModel, Joint
 from .session import Session
@@ -111,6 +113,7 @@ def _functional(model, session, sensor_quat, joint: Joint):
         if joint.type == "hinge":
             found = hinge_axes_seel2012(gyr_p, gyr_c, rate_hz=session.rate_hz)
             pair = found.alignments(joint_axis=axes[0], **names)
+            pair = (pair[0], _hinge_zero(pair[0], pair[1], joint, axes[0], session, sensor_quat))
         else:
             with_mag = session.inputs(p.sensor)[2] is not None and session.inputs(c.sensor)[2] is not None
             found = two_dof_axes_laidig2022(gyr_p, gyr_c, sensor_quat[p.sensor], sensor_quat[c.sensor],
@@ -121,6 +124,37 @@ def _functional(model, session, sensor_quat, joint: Joint):
                                      f"excites it, or choose another calibration for {p.name!r} and {c.name!r} "
                                      f"({{option}}, given or model)", option=("calibration", "static")) from None
     return {p.name: pair[0], c.name: pair[1]}
+
+
+def _hinge_zero(parent: SegmentAlignment, child: SegmentAlignment, joint: Joint, axis, session: Session,
+                sensor_quat) -> SegmentAlignment:
+    """The child's alignment turned about the hinge axis so that the hinge angle is zero in the
+    pose held still (the longest stretch of at least 1 s in which both sensors are still: the
+    upright stance or the arm hanging that recordings start with), else at the angle's circular
+    mean over the recording.
+
+    A functional calibration finds the axis, not the zero (``free_axis``): left at the shortest
+    rotation, the zero lands anywhere, and a knee's angle wrapped through ±180° on the simulator.
+    The quality figures gain ``zero_offset_deg`` (the turn applied) and ``zero_still_s`` (the
+    still stretch's length; 0 where the circular mean was used).
+    """
+    q_rel = quat_mul(quat_conj(parent.segment_quat(sensor_quat[parent.sensor])),
+                     child.segment_quat(sensor_quat[child.sensor]))
+    angle = np.deg2rad(joint.angle_convention().angles(q_rel)[:, 0])
+    try:
+        still = find_still(session.inputs(parent.sensor), session.inputs(child.sensor), rate_hz=session.rate_hz)
+        ref, still_s = angle[still], (still.stop - still.start) / session.rate_hz
+    except CalibrationError:
+        ref, still_s = angle, 0.0
+    ref = ref[np.isfinite(ref)]
+    if ref.size == 0:
+        return child
+    zero = float(np.arctan2(np.mean(np.sin(ref)), np.mean(np.cos(ref))))
+    # q_segment = q_sensor ⊗ conj(m): m' = R(axis, zero) ⊗ m takes ``zero`` off the angle.
+    mounting = quat_mul(axis_quat(np.asarray(axis, dtype=float) / np.linalg.norm(axis), np.array([zero])),
+                        np.asarray(child.mounting, dtype=float)[None])[0]
+    return replace(child, mounting=mounting,
+                   quality={**child.quality, "zero_offset_deg": float(np.rad2deg(zero)), "zero_still_s": still_s})
 
 
 def _window(session: Session, static_window_s):
