@@ -123,7 +123,9 @@ SIX_D_HEADING_KEEP_DEG = 2.0    # a wrong initial heading stays wrong within thi
 
 # 5. Offline, random rotation with a constant bias up to 1 °/s per axis.
 OFFLINE_SEEDS = range(8)
-OFFLINE_MEDIAN_RATIO = 0.5      # total RMS offline / extended: median measured 0.46, max 0.55
+OFFLINE_MEDIAN_RATIO = 0.7      # total RMS offline / extended: median measured 0.65, max 0.88 (0.46 and 0.55 before
+#                                 the warm-up: it improved the extended start in motion, while the offline
+#                                 passes 2 and 3 start from a converged state)
 
 # 6. Extra outputs.
 LINACC_RMS_MPS2 = 0.25          # |â − a| RMS after 20 s, random rotation + 0.3 m translation: measured median
@@ -800,3 +802,34 @@ def _measure():  # pragma: no cover - run by hand
 
 if __name__ == "__main__":  # pragma: no cover
     _measure()
+
+
+# ---------------------------------------------------------------------------------------------
+# A start in motion: the warm-up (the first acc_filter_tau) averages the accelerometer and the
+# field instead of taking one sample's linear acceleration for gravity. Before it, 4-30 s after a
+# start in motion: the chain's shank 8.09 deg mean (21.8 max), the random rotations 5.06 deg
+# (seeds 0-2); with it 4.20 (8.6) and 3.18.
+
+
+def test_start_in_motion_chain_shank():
+    from pathlib import Path
+
+    from coahrs.body import load_model, simulate_chain
+
+    model = Path(__file__).resolve().parents[1] / "examples" / "models" / "knee.toml"
+    rec = simulate_chain(load_model(str(model)), 30.0, 100.0, movement="varied", seed=0)
+    gyr, acc, mag = rec.inputs("shank_imu")
+    est = coahrs.estimate(gyr, acc, mag, rate_hz=100.0, frame="ENU")
+    err = np.degrees(attitude_errors(est, rec.sensors["shank_imu"].quat).total)[400:]
+    assert err.mean() < 6.0
+    assert err.max() < 12.0
+
+
+def test_start_in_motion_random_rotations_never_resting():
+    means = []
+    for seed in range(3):
+        rec = sim.make_recording("random", 30.0, 100.0, frame="ENU", seed=seed)
+        est = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame="ENU", full_output=True)
+        assert not est.rest.any()  # never at rest: the warm-up ends by time alone
+        means.append(np.degrees(attitude_errors(est.quat, rec.quat).total)[400:].mean())
+    assert np.mean(means) < 4.0

@@ -335,3 +335,51 @@ def test_c_core_matches_twin_extended_on_a_broad_trial():
     np.testing.assert_array_equal(core[1], twin[1])
     chatter = 2.0 * max(params["k_sat"]) * dt[0] * 10
     assert np.abs(core[0] - twin[0]).max() < chatter
+
+
+# ---------------------------------------------------------------------------------------------
+# warm-up after a start in motion
+
+
+@pytest.fixture(scope="module")
+def shank_in_motion():
+    """The first 8 s of the knee chain's shank sensor, started in motion (varied movement, seed 0,
+    100 Hz, ENU), so that the warm-up (the first acc_filter_tau) is in it."""
+    from coahrs.body import load_model, simulate_chain
+
+    model = Path(__file__).resolve().parents[1] / "examples" / "models" / "knee.toml"
+    rec = simulate_chain(load_model(str(model)), 8.0, 100.0, movement="varied", seed=0)
+    gyr, acc, mag = (np.ascontiguousarray(x, dtype=float) for x in rec.inputs("shank_imu"))
+    return gyr, acc, mag, np.full(len(gyr), 0.01), c_params("ENU")
+
+
+def test_c_core_matches_twin_during_the_warm_up(shank_in_motion):
+    gyr, acc, mag, dt, params = shank_in_motion
+    core = run_core(params, gyr, acc, mag, dt)
+    twin = run_twin(params, gyr, acc, mag, dt)
+    assert_agree(core, twin)
+    s_c, s_t = core[3].get_state(), twin[3].get_state()
+    for key in ("acc_warm_time", "acc_warm_n", "acc_warm_mean", "mag_warm_field", "mag_dip_ref"):
+        np.testing.assert_allclose(s_t[key], s_c[key], rtol=1e-9, atol=TOL, err_msg=key)
+    # The mean holds every sample whose clock (the start's step included) is below tau: t = 0.01 ... 3.15 s.
+    assert s_c["acc_warm_n"][0] == np.floor(params["acc_filter_tau"] / 0.01)
+
+
+@pytest.mark.parametrize("k", (1, 50, 200, 400))
+def test_state_saved_during_the_warm_up_resumes_bit_for_bit(shank_in_motion, k):
+    gyr, acc, mag, dt, params = shank_in_motion
+    q_full, f_full, b_full, _ = run_core(params, gyr, acc, mag, dt)
+    first = _core.Observer(params)
+    first.update_batch(gyr[:k], acc[:k], mag[:k], dt[:k])
+    saved = first.get_state()
+    assert (saved["acc_warm_time"][0] < params["acc_filter_tau"]) == (k * 0.01 < params["acc_filter_tau"])
+    fresh = _core.Observer(params)
+    fresh.set_state(saved)
+    q, f, b = fresh.update_batch(gyr[k:], acc[k:], mag[k:], dt[k:])
+    np.testing.assert_array_equal(q, q_full[k:])
+    np.testing.assert_array_equal(b, b_full[k:])
+    twin = reference.ExtendedReferenceObserver(params)
+    twin.set_state(saved)
+    q_t, f_t, b_t = reference.estimate_extended(gyr[k:], acc[k:], mag[k:], dt=dt[k:], observer=twin)
+    np.testing.assert_array_equal(f_t, f_full[k:])
+    assert np.abs(q_t - q_full[k:]).max() < TOL

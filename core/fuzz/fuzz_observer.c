@@ -628,6 +628,9 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(acc_filter.z, k);
     FZ_NO_NAN(acc_filter.dt, k);
     FZ_NO_NAN(acc_filter.coef, k);
+    FZ_NO_NAN(acc_filter.warm_time, k);
+    FZ_NO_NAN(acc_filter.warm_n, k);
+    FZ_NO_NAN(acc_filter.warm_mean, k);
     FZ_NO_NAN(rest.gyr_lp, k);
     FZ_NO_NAN(rest.acc_lp, k);
     FZ_NO_NAN(rest.dev, k);
@@ -639,6 +642,7 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(mag_monitor.cand_dip, k);
     FZ_NO_NAN(mag_monitor.cand_time, k);
     FZ_NO_NAN(mag_monitor.ok_time, k);
+    FZ_NO_NAN(mag_monitor.warm_field, k);
     FZ_NO_NAN(hard_iron.offset, k);
     FZ_NO_NAN(hard_iron.scale, k);
     FZ_NO_NAN(hard_iron.radius, k);

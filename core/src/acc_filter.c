@@ -38,6 +38,11 @@ void coahrs_acc_filter_reset(CoahrsAccFilter *f, const coahrs_real q[4]) {
     for (i = 0; i < 5; ++i) {
         f->coef[i] = COAHRS_R(0.0);
     }
+    f->warm_time = COAHRS_R(1e30); /* an explicit attitude needs no warm-up */
+    f->warm_n = COAHRS_R(0.0);
+    for (i = 0; i < 3; ++i) {
+        f->warm_mean[i] = COAHRS_R(0.0);
+    }
 }
 
 void coahrs_acc_filter_start(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real q[4], const coahrs_real acc[3],
@@ -48,6 +53,12 @@ void coahrs_acc_filter_start(CoahrsAccFilter *f, coahrs_real tau, const coahrs_r
         f->quat_gyr[i] = q[i];
     }
     coahrs_quat_rotate(f->quat_gyr, acc, a_i);
+    /* The warm-up's clock starts at one step: the first sample is the first of the means. */
+    f->warm_time = dt > COAHRS_R(0.0) ? dt : COAHRS_R(0.01);
+    f->warm_n = COAHRS_R(1.0);
+    for (i = 0; i < 3; ++i) {
+        f->warm_mean[i] = a_i[i];
+    }
     if (tau > COAHRS_R(0.0)) {
         f->dt = dt > COAHRS_R(0.0) ? dt : COAHRS_R(0.01);
         coahrs_acc_filter_coeffs(tau, f->dt, f->coef);

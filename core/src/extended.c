@@ -73,6 +73,7 @@ static uint32_t read_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3], c
 static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt) {
     const CoahrsCoeffs *c = &obs->coeffs;
     CoahrsState *s = &obs->state;
+    const int relearn = s->mag_monitor.norm_ref <= COAHRS_R(0.0);
     if (x->have_mag) {
         coahrs_real up[3];
         coahrs_real mag_dir[3];
@@ -84,6 +85,12 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
     }
     s->heading_pending = !x->have_mag; /* gravity alone: the heading is arbitrary */
     coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, s->quat, x->acc, dt);
+    /* A field learned here (not one kept over a gap) warms up with the accelerometer filter: its
+     * dip from the means, not from this one sample (coahrs_mag_monitor_warm). */
+    s->mag_monitor.warm_field[0] = s->mag_monitor.warm_field[1] = s->mag_monitor.warm_field[2] = COAHRS_R(0.0);
+    if (x->have_mag && relearn && obs->params.acc_filter_tau > COAHRS_R(0.0)) {
+        coahrs_quat_rotate(s->quat, x->h_b, s->mag_monitor.warm_field);
+    }
     coahrs_rest_start(&s->rest, all_finite3(x->gyr) ? x->gyr : NULL, x->acc, x->acc_norm);
     s->initialised = 1;
 }
@@ -200,14 +207,21 @@ COAHRS_NOINLINE static ExtHeading heading_step(CoahrsObserver *obs, const ExtSam
     ExtHeading h = {0, 0, COAHRS_R(1.0)};
     coahrs_real m_e[3];
     coahrs_real k;
+    int warm = 0;
     if (!x->have_mag) {
         return h;
+    }
+    if (coahrs_acc_filter_warming(&obs->state.acc_filter, obs->params.acc_filter_tau)) {
+        coahrs_real h_i[3];
+        coahrs_quat_rotate(obs->state.acc_filter.quat_gyr, x->h_b, h_i);
+        warm = coahrs_mag_monitor_warm(&obs->state.mag_monitor, obs->params.mag_inclination_from_data,
+                                       obs->state.acc_filter.warm_mean, h_i);
     }
     coahrs_quat_rotate(q, x->mag, m_e);
     k = lowpass_gain_memo(&obs->coeffs, COAHRS_LOWPASS_MAG_REF, x->dt_mag);
     h.use = coahrs_mag_monitor_update(&obs->state.mag_monitor, &obs->params, x->mag_norm,
                                       coahrs_mag_dip(obs->coeffs.acc_ref, m_e, x->mag_norm), x->dt_mag, k, flags,
-                                      &h.trusted, &h.scale);
+                                      &h.trusted, &h.scale, warm);
     if (h.use) {
         e[2] = heading_error(obs, m_e);
     }
@@ -227,6 +241,7 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
     coahrs_real rho[3];
     coahrs_real inv_rho[3];
     coahrs_real e_incl; /* norm of the inclination error */
+    coahrs_real k_head_extra = COAHRS_R(0.0); /* per-sample heading gain above k_lin's (warm-up) */
     int i;
     d1[0] = COAHRS_R(1.0);
     d2[0] = COAHRS_R(1.0);
@@ -235,6 +250,16 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
          * the tuning chose, a low sampling rate would otherwise overshoot. */
         coahrs_real k_lin;
         correction_gains(cm, p, i, i < 2 ? x->dt_acc : x->dt_mag, &k1[i], &k_lin);
+        if (i == 2) {
+            /* After an initialisation from data the heading gain is at least 1/t (t since then, the
+             * first sample's step included): the heading is the running mean of the field's
+             * headings since the start, not one sample's, until the gain the tuning chose takes
+             * over (after 1/k_lin, 39 s with the default). */
+            const coahrs_real k_mean = x->dt_mag / obs->state.acc_filter.warm_time;
+            if (k_mean > k_lin) {
+                k_head_extra = (k_mean < COAHRS_R(1.0) ? k_mean : COAHRS_R(1.0)) - k_lin;
+            }
+        }
         d2[i + 1] = k_lin * e[i];
         /* The boundary layer is at least one sample's switching step: inside it the correction
          * k1·e/ρ must not exceed e, or the sliding mode chatters at the sampling rate. */
@@ -260,6 +285,16 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
     coahrs_quat_mul(d2, d1, d1);
     coahrs_quat_mul(d1, q, q);
     (void)coahrs_quat_normalize(q);
+    if (k_head_extra > COAHRS_R(0.0)) {
+        /* The heading gain above k_lin's as a rotation of its own about the vertical: inside δ_K2
+         * its product with the inclination's part would tilt the estimate (second order, but the
+         * warm-up's gain is up to a thousand times k_lin's), and the field must never tilt it. */
+        d2[1] = COAHRS_R(0.0);
+        d2[2] = COAHRS_R(0.0);
+        d2[3] = k_head_extra * e[2] * head_scale;
+        coahrs_quat_mul(d2, q, q);
+        (void)coahrs_quat_normalize(q);
+    }
     return flags;
 }
 
@@ -332,6 +367,7 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         s->last_flags = flags;
         return flags;
     }
+    coahrs_acc_filter_tick(&s->acc_filter, dt); /* the warm-up's clock */
     if (x.have_acc) {
         coahrs_rest_gravity_if_unknown(&s->rest, x.acc_norm); /* initialised from an explicit quaternion */
     }

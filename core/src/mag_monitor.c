@@ -13,6 +13,23 @@ void coahrs_mag_monitor_reset(CoahrsMagMonitor *m, coahrs_real dip0) {
     m->cand_dip = COAHRS_R(0.0);
     m->cand_time = COAHRS_R(0.0);
     m->ok_time = COAHRS_R(1e30); /* no disturbance seen yet */
+    m->warm_field[0] = m->warm_field[1] = m->warm_field[2] = COAHRS_R(0.0);
+}
+
+int coahrs_mag_monitor_warm(CoahrsMagMonitor *m, int dip_from_data, const coahrs_real f_i[3], const coahrs_real h_i[3]) {
+    coahrs_real f[3];
+    coahrs_real h[3];
+    int i;
+    if (m->warm_field[0] == COAHRS_R(0.0) && m->warm_field[1] == COAHRS_R(0.0) && m->warm_field[2] == COAHRS_R(0.0)) {
+        return 0;
+    }
+    for (i = 0; i < 3; ++i) {
+        m->warm_field[i] += h_i[i];
+    }
+    if (dip_from_data && coahrs_vec_normalize(f_i, f) && coahrs_vec_normalize(m->warm_field, h)) {
+        m->dip_ref = COAHRS_ASIN(clamp(-coahrs_vec_dot(f, h), COAHRS_R(-1.0), COAHRS_R(1.0)));
+    }
+    return 1;
 }
 
 void coahrs_mag_monitor_start(CoahrsMagMonitor *m, int dip_from_data, const coahrs_real f_b[3], const coahrs_real h_b[3],

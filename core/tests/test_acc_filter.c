@@ -67,6 +67,7 @@ static void test_steady_and_step(void) {
     coahrs_acc_filter_reset(&f, id);
     coahrs_acc_filter_start(&f, tau, id, x0, dt);
     CHECK(f.dt == dt);
+    f.warm_time = COAHRS_R(1e30); /* the Butterworth itself, after the warm-up (test_warm_up) */
     /* steady: the output is the input, exactly (the form carries deviations only) */
     run_fixed(&f, tau, x0, dt, 500, y);
     CHECK(memcmp(y, x0, sizeof y) == 0);
@@ -86,6 +87,42 @@ static void test_steady_and_step(void) {
     CHECK_LE(worst, 0.005);                  /* bilinear transform at dt = τ/100 */
     CHECK(peak > 0.03 && peak < 0.05);       /* Butterworth: 4.3 % */
     CHECK_NEAR(y[1], -0.2, CHECK_TOL(1e-12, 1e-6)); /* the other axes did not move */
+}
+
+/* The warm-up: for the first τ after the start the output is the running mean of the samples
+ * (the start's included) and the filter is held steady at it; then the Butterworth goes on from
+ * that mean. A start from an explicit attitude (reset only) has no warm-up. */
+static void test_warm_up(void) {
+    const coahrs_real id[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+    const coahrs_real tau = COAHRS_R(0.505); /* 50 samples of 0.01 s, the start's included */
+    const coahrs_real dt = COAHRS_R(0.01);
+    const coahrs_real x0[3] = {COAHRS_R(3.0), COAHRS_R(0.0), COAHRS_R(-9.8)};
+    const coahrs_real x1[3] = {COAHRS_R(-1.0), COAHRS_R(0.0), COAHRS_R(-9.8)};
+    CoahrsAccFilter f;
+    coahrs_real f_n[3];
+    double worst = 0.0;
+    long k;
+    coahrs_acc_filter_reset(&f, id);
+    CHECK(!coahrs_acc_filter_warming(&f, tau));
+    coahrs_acc_filter_start(&f, tau, id, x0, dt);
+    CHECK(f.warm_time == dt && f.warm_n == COAHRS_R(1.0));
+    for (k = 1; k < 50; ++k) {
+        /* the mean of x0 and k samples of x1: x = (3 − k)/(k + 1) */
+        const double mean_x = (3.0 - (double)k) / ((double)k + 1.0);
+        const double norm = sqrt(mean_x * mean_x + 9.8 * 9.8);
+        coahrs_acc_filter_tick(&f, dt);
+        CHECK(coahrs_acc_filter_warming(&f, tau));
+        CHECK(coahrs_acc_filter_update(&f, tau, id, x1, dt, f_n));
+        worst = fabs((double)f_n[0] - mean_x / norm) > worst ? fabs((double)f_n[0] - mean_x / norm) : worst;
+    }
+    check_detail("warm-up: worst |f − running mean| %.3g", worst);
+    CHECK_LE(worst, CHECK_TOL(1e-14, 1e-6));
+    /* after τ: the filter runs on from the mean, steady there, towards x1 */
+    coahrs_acc_filter_tick(&f, dt);
+    CHECK(!coahrs_acc_filter_warming(&f, tau));
+    CHECK(coahrs_acc_filter_update(&f, tau, id, x1, dt, f_n));
+    /* between the mean's direction (x = −0.92: −0.0935) and x1's (−0.1015) */
+    CHECK(f_n[0] < COAHRS_R(-0.0934) && f_n[0] > COAHRS_R(-0.1016));
 }
 
 static void test_rotating_body_no_lag(void) {
@@ -108,6 +145,7 @@ static void test_rotating_body_no_lag(void) {
         coahrs_acc_filter_reset(&f, q);
         coahrs_acc_filter_start(&f, tau, q, acc, dt);
     }
+    f.warm_time = COAHRS_R(1e30); /* the filter after its warm-up (test_warm_up) */
     for (k = 0; k < 2000; ++k) {
         coahrs_real rv[3];
         coahrs_real dq[4];
@@ -143,6 +181,7 @@ static void test_long_step_and_retune(void) {
     coahrs_real c[5];
     coahrs_acc_filter_reset(&f, id);
     coahrs_acc_filter_start(&f, COAHRS_R(0.1), id, x0, COAHRS_R(0.01));
+    f.warm_time = COAHRS_R(1e30); /* after the warm-up (test_warm_up) */
     /* a step of 2τ or more: not filtered, the output is this sample */
     CHECK(coahrs_acc_filter_update(&f, COAHRS_R(0.1), id, x1, COAHRS_R(0.25), f_n));
     CHECK_NEAR(f_n[1], 1.0, CHECK_TOL(1e-15, 1e-7));
@@ -160,6 +199,7 @@ static void test_long_step_and_retune(void) {
 int main(void) {
     test_coefficients();
     test_steady_and_step();
+    test_warm_up();
     test_rotating_body_no_lag();
     test_long_step_and_retune();
     return check_report("test_acc_filter");

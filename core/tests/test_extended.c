@@ -789,10 +789,15 @@ static void test_mag_never_tilts(void) {
         int i;
         double d_w = 0.0;
         if (no_sat) {
-            /* The direct path only: no switching term on the inclination, and no heading part of
-             * the bias integral (which lets the heading error tilt the estimate once the body turns). */
+            /* The direct path only: no switching term on the inclination, and no bias integral:
+             * its heading part lets the heading error tilt the estimate once the body turns, and
+             * its inclination part takes the earth-frame error into body axes through the
+             * estimate's heading, so two runs whose headings differ (the warm-up's heading gain,
+             * 1/t, follows each field's noise for the first seconds) learn slightly different
+             * biases (3e-6 rad of tilt apart after 5 s). */
             p.k_sat[0] = p.k_sat[1] = COAHRS_R(0.0);
             p.bias_gain_head = COAHRS_R(0.0);
+            p.bias_in_motion = 0;
         }
         tol = no_sat ? TILT_TOL_NO_SAT : (moving ? TILT_TOL_MOVING : TILT_TOL_STATIC);
         check_context("never tilts, case %d (%s, kind %d, %s%s)", n, frame_name(frame), kind,

@@ -25,7 +25,7 @@ static Verdict step(CoahrsMagMonitor *m, const CoahrsParams *p, double norm, dou
     Verdict v;
     v.flags = 0;
     v.use = coahrs_mag_monitor_update(m, p, (coahrs_real)norm, (coahrs_real)dip, (coahrs_real)DT, k, &v.flags,
-                                      &v.trusted, &v.scale);
+                                      &v.trusted, &v.scale, 0);
     return v;
 }
 

@@ -401,9 +401,10 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
-    "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
+    "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
+    "acc_warm_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
-    "mag_cand_time": 1, "mag_ok_time": 1, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
+    "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
     "acc_elapsed": 1, "mag_elapsed": 1, "acc_interval": 1, "mag_interval": 1,
 }
 
@@ -721,6 +722,10 @@ class ExtendedReferenceObserver:
         self.acc_lp = np.zeros(9)
         self.acc_filter_dt = 0.0
         self.acc_filter_coef = np.zeros(5)
+        self.acc_warm_time = 1e30  # an explicit attitude needs no warm-up
+        self.acc_warm_n = 0.0
+        self.acc_warm_mean = np.zeros(3)
+        self.mag_warm_field = np.zeros(3)
         self.rest_time = 0.0
         self.rest_dev = np.zeros(2)
         self.acc_norm_ref = 0.0
@@ -779,6 +784,13 @@ class ExtendedReferenceObserver:
         The gyro-integrated frame starts at the attitude, the accelerometer filter (when on) in its
         steady state for this specific force in that frame (:func:`acc_filter_init`), the rest
         filters at this sample; ``‖g‖`` at ``‖acc‖``.
+
+        The warm-up starts here (its clock ``acc_warm_time`` at this sample's step, the mean
+        ``acc_warm_mean`` of the specific force in the gyro frame at this sample): for the first
+        ``acc_filter_tau`` the filter holds that running mean (:meth:`filter_acc`), a field learned
+        here (not one kept over a gap) its dip from the means (:meth:`check_field`,
+        ``mag_warm_field``), and the heading gain is at least ``1/acc_warm_time`` (the running
+        mean of the headings since the start).
         """
         p = self.p
         relearn = self.mag_norm_ref <= 0.0  # after a gap the learned field and |g| are kept
@@ -798,6 +810,12 @@ class ExtendedReferenceObserver:
             self.acc_filter_dt = dt if dt > 0.0 else 0.01
             self.acc_filter_coef = butterworth_coeffs(p["acc_filter_tau"], self.acc_filter_dt)
             self.acc_lp = acc_filter_init(a_i)
+        self.acc_warm_time = dt if dt > 0.0 else 0.01  # the first sample is the first of the means
+        self.acc_warm_n = 1.0
+        self.acc_warm_mean = a_i.copy()
+        self.mag_warm_field = np.zeros(3)
+        if mag is not None and relearn and p["acc_filter_tau"] > 0.0:
+            self.mag_warm_field = _rotate(self.quat, h_b)
         self.rest_acc_lp = acc.copy()
         self.rest_gyr_lp = gyr.copy() if np.all(np.isfinite(gyr)) else np.zeros(3)
         if self.acc_norm_ref <= 0.0:
@@ -883,6 +901,16 @@ class ExtendedReferenceObserver:
         unit direction, or None."""
         a_i = _rotate(self.quat_gyr, acc)
         tau = self.p["acc_filter_tau"]
+        if self.acc_warm_time < tau:
+            # Warm-up: the running mean of the samples so far, the filter held steady at it.
+            n = self.acc_warm_n + 1.0
+            with np.errstate(over="ignore", invalid="ignore"):
+                mean = self.acc_warm_mean + (a_i - self.acc_warm_mean) / n
+            if np.all(np.isfinite(mean)):  # else a sample so large that the mean overflows: left out
+                self.acc_warm_n = n
+                self.acc_warm_mean = mean
+            self.acc_lp = acc_filter_init(self.acc_warm_mean)
+            return _vec_normalize(rotate_inverse(self.quat_gyr, self.acc_warm_mean))
         # Coefficients for this step, computed again when the step changes. Jitter and a missing
         # sample or two (within a factor 2.5) keep the states; a larger change re-seeds them, steady, at the level the filter
         # holds, z0/(1 − b0).
@@ -914,7 +942,7 @@ class ExtendedReferenceObserver:
         q_e = earth_error_quaternion(q, q_m)
         return q_e[1], q_e[2]
 
-    def check_field(self, m_e, mag_norm, dt):
+    def check_field(self, m_e, mag_norm, dt, h_b=None):
         """Magnetic-disturbance handling: compare the norm and dip (:func:`dip_angle`) of the field
         ``m_e`` (earth axes, through the predicted attitude) with the learned ones (``mag_norm_tol``,
         ``mag_dip_tol``); learn them (τ = ``mag_ref_tau``) while the field agrees, and after a disturbance wait ``mag_recover_time``; a disturbance that agrees with
@@ -923,9 +951,22 @@ class ExtendedReferenceObserver:
         Returns ``(head_ok, head_scale, flags, head_trusted)``: whether the heading is corrected on
         this sample, with which fraction of its gains (``mag_disturbed_gain`` when it would not be),
         and whether at full gain because the field agrees with the reference.
+
+        During the warm-up after a start that learned the field (``mag_warm_field`` not zero) the
+        unit field ``h_b`` joins the sum ``mag_warm_field`` in the gyro frame, the dip (when learned
+        from data) is that of the mean field against the mean specific force, and the field is not
+        tested as disturbed (the reference is still being learned).
         """
         p = self.p
         flags = 0
+        warm = False
+        if self.acc_warm_time < p["acc_filter_tau"] and h_b is not None and np.any(self.mag_warm_field != 0.0):
+            warm = True
+            self.mag_warm_field = self.mag_warm_field + _rotate(self.quat_gyr, h_b)
+            f = _vec_normalize(self.acc_warm_mean)
+            h = _vec_normalize(self.mag_warm_field)
+            if p["mag_inclination_from_data"] and f is not None and h is not None:
+                self.mag_dip_ref = math.asin(clamp(-float(f @ h), -1.0, 1.0))
         head_ok = False
         head_scale = 1.0
         dip = dip_angle(self.acc_ref, m_e, mag_norm)
@@ -935,7 +976,7 @@ class ExtendedReferenceObserver:
             self.mag_norm_ref = mag_norm
             if p["mag_inclination_from_data"]:
                 self.mag_dip_ref = dip
-        if p["mag_rejection"]:
+        if p["mag_rejection"] and not warm:
             disturbed = (abs(mag_norm / self.mag_norm_ref - 1.0) > p["mag_norm_tol"]
                          or abs(dip - self.mag_dip_ref) > p["mag_dip_tol"])
         if not disturbed:
@@ -1069,6 +1110,7 @@ class ExtendedReferenceObserver:
         if self.mag_hi_radius <= 0.0:
             # A new sphere, not a drift of the old one: learn the field's norm and dip again.
             self.mag_norm_ref = 0.0
+            self.mag_warm_field = np.zeros(3)
         self.mag_hard_iron = b * self.mag_hi_scale
         self.mag_hi_radius = math.sqrt(r2) * self.mag_hi_scale
 
@@ -1131,6 +1173,8 @@ class ExtendedReferenceObserver:
             flags |= FLAG_BAD_DT
             self.last_flags = flags
             return flags
+        if self.acc_warm_time < 1e30:
+            self.acc_warm_time += dt  # the warm-up's clock
         if self.acc_norm_ref <= 0.0 and have_acc:
             self.acc_norm_ref = acc_norm  # initialised from an explicit quaternion
         # Slower sensors (NaN rows between their samples) and missing samples: each sensor's
@@ -1170,7 +1214,7 @@ class ExtendedReferenceObserver:
         # Heading: the magnetometer, checked against the learned field.
         if have_mag:
             m_e = _rotate(q, mag)  # for the disturbance test and the heading alike
-            head_ok, head_scale, mag_flags, head_trusted = self.check_field(m_e, mag_norm, dt_mag)
+            head_ok, head_scale, mag_flags, head_trusted = self.check_field(m_e, mag_norm, dt_mag, h_b)
             flags |= mag_flags
             if head_ok:
                 e[2] = heading_error(p["frame"], m_e)
@@ -1183,6 +1227,15 @@ class ExtendedReferenceObserver:
                                                   np.array([dt_acc, dt_acc, dt_mag]), head_scale)
             q = _qmul(d1, q)
             q = _qmul(d2, q)                                 # q ← δ_K2 ⊗ δ_K1 ⊗ q⁻
+            # After an initialisation from data the heading gain is at least 1/t (t since then, the
+            # first sample's step included): the running mean of the headings since the start, until
+            # the tuned gain takes over.  The part above k_lin's is a rotation of its own about the
+            # vertical, so that it cannot tilt the estimate.
+            k_mean = dt_mag / self.acc_warm_time
+            k_lin_dt = min(p["k_lin"][2] * dt_mag, 1.0)
+            if k_mean > k_lin_dt:
+                k_extra = min(k_mean, 1.0) - k_lin_dt
+                q = _qmul(quat_normalize(np.array([1.0, 0.0, 0.0, k_extra * e[2] * head_scale])), _quat_normalize_or_keep(q)[0])
             self.last_error = rotate_inverse(q, e)
             # Not while the heading waits for a known field after a saturation either: the error
             # then holds what the clipped rate missed, not a bias.

@@ -13,6 +13,8 @@
 #ifndef COAHRS_ACC_FILTER_H
 #define COAHRS_ACC_FILTER_H
 
+#include <math.h>
+
 #include "coahrs/common.h"
 #include "coahrs/quaternion.h"
 
@@ -28,6 +30,14 @@ typedef struct {
     coahrs_real dt;          /**< time step (s) the coefficients below are computed for (0: never seeded). */
     coahrs_real coef[5];     /**< those coefficients, [b0, b1, b2, a1, a2] (a cache of τ and dt:
                                   coahrs_acc_filter_retune computes them again for a new τ). */
+    /* Warm-up after an initialisation from data: for its first τ the filter holds the running
+     * mean of the specific force in its frame instead of a raw sample, so that a start in
+     * motion does not take one sample's linear acceleration (26-66 % of g in the chain
+     * simulations) for gravity. */
+    coahrs_real warm_time;    /**< time since the initialisation from data (s), that sample's step
+                                   counted as its own (1e30: started from an explicit attitude). */
+    coahrs_real warm_n;       /**< number of samples in warm_mean. */
+    coahrs_real warm_mean[3]; /**< their mean in the filter's frame (same unit as acc). */
 } CoahrsAccFilter;
 
 /** Frame at attitude q [w,x,y,z], no coefficients, states zero. */
@@ -40,6 +50,18 @@ void coahrs_acc_filter_reset(CoahrsAccFilter *f, const coahrs_real q[4]);
  */
 void coahrs_acc_filter_start(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real q[4], const coahrs_real acc[3],
                              coahrs_real dt);
+
+/** Count the time since the initialisation (dt in s, positive): the warm-up's clock. */
+static inline void coahrs_acc_filter_tick(CoahrsAccFilter *f, coahrs_real dt) {
+    if (f->warm_time < COAHRS_R(1e30)) {
+        f->warm_time += dt;
+    }
+}
+
+/** 1 while the filter warms up: less than τ (s) since the initialisation from data. */
+static inline int coahrs_acc_filter_warming(const CoahrsAccFilter *f, coahrs_real tau) {
+    return f->warm_time < tau;
+}
 
 /** After a change of τ (s): the coefficients for the step they were computed for, if any. */
 void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau);
@@ -105,18 +127,39 @@ static inline int coahrs_acc_filter_update(CoahrsAccFilter *f, coahrs_real tau, 
     coahrs_real a_f[3];
     int i;
     coahrs_quat_rotate(f->quat_gyr, acc, a_i);
-    if (dt_acc != f->dt) {
-        coahrs_acc_filter_new_step_(f, tau, a_i, dt_acc);
-    }
-    if (dt_acc >= COAHRS_R(2.0) * tau) {
-        /* Beyond the bilinear transform's useful range (its coefficients turn unstable near
-         * 3 τ): nothing to filter, and the filter waits at this sample. */
-        coahrs_acc_filter_init_(a_i, f->z);
+    if (coahrs_acc_filter_warming(f, tau)) {
+        /* Warm-up: the running mean of the samples so far, the filter held steady at it (the
+         * coefficients stay those of the start's step until the filter runs). */
+        const coahrs_real n = f->warm_n + COAHRS_R(1.0);
         for (i = 0; i < 3; ++i) {
-            a_f[i] = a_i[i];
+            a_f[i] = f->warm_mean[i] + (a_i[i] - f->warm_mean[i]) / n;
         }
+        if (isfinite(a_f[0]) && isfinite(a_f[1]) && isfinite(a_f[2])) {
+            f->warm_n = n;
+            for (i = 0; i < 3; ++i) {
+                f->warm_mean[i] = a_f[i];
+            }
+        } else {
+            /* A sample so large that the mean overflows: left out, the mean kept. */
+            for (i = 0; i < 3; ++i) {
+                a_f[i] = f->warm_mean[i];
+            }
+        }
+        coahrs_acc_filter_init_(a_f, f->z);
     } else {
-        coahrs_acc_filter_step_(f->coef, a_i, f->z, a_f);
+        if (dt_acc != f->dt) {
+            coahrs_acc_filter_new_step_(f, tau, a_i, dt_acc);
+        }
+        if (dt_acc >= COAHRS_R(2.0) * tau) {
+            /* Beyond the bilinear transform's useful range (its coefficients turn unstable near
+             * 3 τ): nothing to filter, and the filter waits at this sample. */
+            coahrs_acc_filter_init_(a_i, f->z);
+            for (i = 0; i < 3; ++i) {
+                a_f[i] = a_i[i];
+            }
+        } else {
+            coahrs_acc_filter_step_(f->coef, a_i, f->z, a_f);
+        }
     }
     /* Back to body axes through the gyro frame, then to earth axes through q, as one rotation
      * by q ⊗ q̄_gyr; its direction is the LMA's specific force. */

@@ -33,6 +33,9 @@ typedef struct {
     coahrs_real cand_dip;  /**< running mean dip of that candidate (rad). */
     coahrs_real cand_time; /**< how long the candidate has stayed self-consistent (s). */
     coahrs_real ok_time;   /**< how long the field has agreed with the reference (s). */
+    coahrs_real warm_field[3]; /**< during the accelerometer filter's warm-up after a start that learned the
+                                    field: the sum of the unit field in the filter's gyro frame (zero: no
+                                    warm-up of the field), whose angle to the mean specific force is the dip. */
 } CoahrsMagMonitor;
 
 /** Nothing learned; the dip starts at dip0 (rad: the parameter mag_inclination). */
@@ -50,7 +53,18 @@ void coahrs_mag_monitor_start(CoahrsMagMonitor *m, int dip_from_data, const coah
 /** A new hard-iron offset: the field's norm and dip are learned again from the corrected samples. */
 static inline void coahrs_mag_monitor_forget(CoahrsMagMonitor *m) {
     m->norm_ref = COAHRS_R(0.0);
+    m->warm_field[0] = m->warm_field[1] = m->warm_field[2] = COAHRS_R(0.0);
 }
+
+/**
+ * @brief Warm-up (the accelerometer filter's first τ after a start that learned the field): one
+ *        more field sample h_i (unit, in the filter's gyro frame) into the sum; with dip_from_data the
+ *        dip is that of the mean field against the mean specific force f_i (same frame, any norm),
+ *        not one sample's, which in motion is off by the angle of its linear acceleration.
+ * @return 1 while the warm-up lasts (the field is then not tested as disturbed: the reference is
+ *         still being learned), 0 when there is none.
+ */
+int coahrs_mag_monitor_warm(CoahrsMagMonitor *m, int dip_from_data, const coahrs_real f_i[3], const coahrs_real h_i[3]);
 
 /** Dip angle (rad, positive below the horizon) of the field m_e (earth axes, norm `norm`), `up`
  * the unit vertical: −up·m̂ is the sine of the dip. */
@@ -78,11 +92,12 @@ int coahrs_mag_monitor_candidate_(CoahrsMagMonitor *m, const CoahrsParams *p, co
  * @param trusted 1 when the field agrees with the reference (full heading gains; the bias may
  *               learn from the heading error).
  * @param gain_scale fraction of the heading gains to apply: 1, or mag_disturbed_gain while disturbed.
+ * @param warm   1 during the warm-up (coahrs_mag_monitor_warm): no disturbance test.
  * @return 1 when the heading is corrected from this sample.
  */
 static inline int coahrs_mag_monitor_update(CoahrsMagMonitor *m, const CoahrsParams *p, coahrs_real mag_norm,
                                             coahrs_real dip, coahrs_real dt_mag, coahrs_real k, uint32_t *flags,
-                                            int *trusted, coahrs_real *gain_scale) {
+                                            int *trusted, coahrs_real *gain_scale, int warm) {
     int disturbed = 0;
     int use = 0;
     *trusted = 0;
@@ -94,7 +109,7 @@ static inline int coahrs_mag_monitor_update(CoahrsMagMonitor *m, const CoahrsPar
             m->dip_ref = dip;
         }
     }
-    if (p->mag_rejection) {
+    if (p->mag_rejection && !warm) {
         disturbed = COAHRS_FABS(mag_norm / m->norm_ref - COAHRS_R(1.0)) > p->mag_norm_tol ||
                     COAHRS_FABS(dip - m->dip_ref) > p->mag_dip_tol;
     }
