@@ -49,7 +49,7 @@ REST_LONG_DPS = 0.12            # worst axis after 20 s: measured 0.086 (max ove
 MOTION_T_S = 120.0
 MOTION_SEEDS = range(10)
 MOTION_REQ_DPS = 0.2            # requirement: every axis within this after MOTION_T_S (xfail)
-MOTION_MEDIAN_RATIO = 0.6       # median |b̂ − b| / |b| at 120 s: measured 0.30 (max 0.50)
+MOTION_MEDIAN_RATIO = 0.6       # median |b̂ − b| / |b| at 120 s: measured 0.13 (max 0.21; 0.30, 0.50 before the warm-up gains)
 MOTION_MAX_RATIO = 1.05         # max over the run and the seeds: measured 1.00 (never worse than no estimate)
 MOTION_HORIZONTAL_DPS = 0.25    # |b̂ − b| perpendicular to the mean vertical at 120 s: measured 0.048
                                 # (along it: median 0.25, max 0.44 — learned from the heading error
@@ -319,12 +319,9 @@ def test_bias_after_a_long_rest(seed, frame, bias):
     assert np.max(np.abs(err)) < REST_LONG_DPS
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "defaults: the bias about the vertical is learned from the heading error at the slow "
-    "bias_gain_head (a fast one lets magnetic disturbances into the bias) and from the inclination "
-    "only as far as the body turns that axis away from the vertical: worst axis after 120 s median "
-    "0.21, max 0.38 °/s; along the mean vertical median 0.25, max 0.44 °/s"))
 def test_bias_in_motion_meets_requirement():
+    # Met since the warm-up gains (warmup_bias_gain_head until the first rest; these recordings
+    # never rest): worst axis after 120 s median 0.093, max 0.137 deg/s (before: 0.21, 0.38).
     for s in MOTION_SEEDS:
         per_axis = bias_in_motion(s)[1]
         assert np.max(per_axis[-1]) < MOTION_REQ_DPS
@@ -833,3 +830,41 @@ def test_start_in_motion_random_rotations_never_resting():
         assert not est.rest.any()  # never at rest: the warm-up ends by time alone
         means.append(np.degrees(attitude_errors(est.quat, rec.quat).total)[400:].mean())
     assert np.mean(means) < 4.0
+
+
+# Until the first rest (the gyro bias not learned yet) the heading gain is at least
+# warmup_k_lin_head and the heading's bias gain at least warmup_bias_gain_head. Random rotations
+# (never at rest), 60 s, seeds 0-5, mean total error: 5.58 deg with those off, 1.45 with them.
+
+
+def test_never_resting_recording_learns_the_bias_from_the_heading():
+    on, off = [], []
+    for seed in range(6):
+        rec = sim.make_recording("random", 60.0, 100.0, frame="ENU", seed=seed)
+        for out, kw in ((on, {}), (off, {"warmup_k_lin_head": 0.0, "warmup_bias_gain_head": 0.0})):
+            est = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame="ENU", **kw)
+            out.append(np.degrees(attitude_errors(est, rec.quat).total).mean())
+    assert np.mean(on) < 2.5
+    assert np.mean(off) > 4.0  # the scenario does test the warm-up gains
+
+
+def test_warm_up_gains_end_at_the_first_rest():
+    rec = sim.make_recording("robot", 20.0, 100.0, frame="ENU", seed=1, pause_s=(2.5, 4.0))
+    obs = coahrs.Observer(100.0, frame="ENU")
+    est = obs.process(rec.gyr, rec.acc, rec.mag, full_output=True)
+    first = int(np.argmax(est.rest))
+    assert est.rest.any() and first > 0
+    obs = coahrs.Observer(100.0, frame="ENU")
+    obs.process(rec.gyr[:first], rec.acc[:first], rec.mag[:first])
+    assert obs.state["bias_rested"][0] == 0.0
+    obs.process(rec.gyr[first:first + 1], rec.acc[first:first + 1], rec.mag[first:first + 1])
+    assert obs.state["bias_rested"][0] == 1.0
+    # From there on the warm-up gains do nothing: the same state goes on alike without them.
+    tail = slice(first + 1, None)
+    a = obs.process(rec.gyr[tail], rec.acc[tail], rec.mag[tail])
+    other = coahrs.Observer(100.0, frame="ENU", warmup_k_lin_head=0.0, warmup_bias_gain_head=0.0)
+    obs2 = coahrs.Observer(100.0, frame="ENU")
+    obs2.process(rec.gyr[:first + 1], rec.acc[:first + 1], rec.mag[:first + 1])
+    other.state = obs2.state
+    b = other.process(rec.gyr[tail], rec.acc[tail], rec.mag[tail])
+    np.testing.assert_array_equal(a, b)

@@ -10,6 +10,7 @@ void coahrs_bias_reset(CoahrsBias *bias) {
     bias->gyr[0] = COAHRS_R(0.0);
     bias->gyr[1] = COAHRS_R(0.0);
     bias->gyr[2] = COAHRS_R(0.0);
+    bias->rested = COAHRS_R(0.0);
 }
 
 void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real rate_lp[3], coahrs_real k) {

@@ -254,10 +254,15 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
             /* After an initialisation from data the heading gain is at least 1/t (t since then, the
              * first sample's step included): the heading is the running mean of the field's
              * headings since the start, not one sample's, until the gain the tuning chose takes
-             * over (after 1/k_lin, 39 s with the default). */
-            const coahrs_real k_mean = x->dt_mag / obs->state.acc_filter.warm_time;
-            if (k_mean > k_lin) {
-                k_head_extra = (k_mean < COAHRS_R(1.0) ? k_mean : COAHRS_R(1.0)) - k_lin;
+             * over (after 1/k_lin, 39 s with the default). And until the first rest it is at least
+             * warmup_k_lin_head: an unlearned gyro bias drifts the heading faster than k_lin_head
+             * (39 s) brings it back. */
+            coahrs_real k_head = x->dt_mag / obs->state.acc_filter.warm_time;
+            if (obs->state.bias.rested == COAHRS_R(0.0) && p->warmup_k_lin_head * x->dt_mag > k_head) {
+                k_head = p->warmup_k_lin_head * x->dt_mag;
+            }
+            if (k_head > k_lin) {
+                k_head_extra = (k_head < COAHRS_R(1.0) ? k_head : COAHRS_R(1.0)) - k_lin;
             }
         }
         d2[i + 1] = k_lin * e[i];
@@ -309,8 +314,15 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
     if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
         coahrs_real z_b[3];
         earth_z_in_body(q, z_b);
+        /* Until the first rest the bias is learned from the heading with at least
+         * warmup_bias_gain_head: the vertical bias is seen only there (the inclination sees it only
+         * as far as the body turns it away from the vertical). */
+        const coahrs_real gain_head = s->bias.rested == COAHRS_R(0.0) && obs->params.warmup_bias_gain_head >
+                                                                              obs->params.bias_gain_head
+                                          ? obs->params.warmup_bias_gain_head
+                                          : obs->params.bias_gain_head;
         coahrs_bias_learn_in_motion(&s->bias, &obs->params, z_b, e, s->last_error, incl_ok, x->dt_acc, head_trusted,
-                                    x->dt_mag);
+                                    x->dt_mag, gain_head);
     }
 }
 
@@ -387,6 +399,7 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     at_rest = rest_step(obs, &x, dt, flags);     /* 4. rest detection, bias and ‖g‖ at rest */
     if (at_rest) {
         flags |= COAHRS_FLAG_REST;
+        s->bias.rested = COAHRS_R(1.0); /* the bias is learned: the warm-up gains end */
     }
     incl_ok = inclination_error(obs, &x, q, e, &flags); /* 5. inclination error */
     head = heading_step(obs, &x, q, e, &flags);         /* 6. heading error */

@@ -44,24 +44,24 @@ static void test_in_motion(void) {
     CoahrsBias b;
     /* inclination and trusted heading: each axis with its own gain, against the error */
     coahrs_bias_reset(&b);
-    coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, dt, 1, dt);
+    coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, dt, 1, dt, p.bias_gain_head);
     CHECK_NEAR(b.gyr[0], -2.0 * (double)p.bias_gain * 0.01 * 1e-4, CHECK_TOL(1e-15, 1e-9));
     CHECK_NEAR(b.gyr[1], 2.0 * (double)p.bias_gain * 0.01 * 2e-4, CHECK_TOL(1e-15, 1e-9));
     CHECK_NEAR(b.gyr[2], -2.0 * (double)p.bias_gain_head * 0.01 * 3e-4, CHECK_TOL(1e-15, 1e-11));
     /* a field not trusted: the vertical part does not move (the inclination cannot see it here) */
     coahrs_bias_reset(&b);
-    coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, dt, 0, dt);
+    coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, dt, 0, dt, p.bias_gain_head);
     CHECK(b.gyr[0] < COAHRS_R(0.0) && b.gyr[1] > COAHRS_R(0.0));
     CHECK_NEAR(b.gyr[2], 0.0, CHECK_TOL(1e-18, 1e-12));
     /* after an outage (an interval over 0.2 s) no step at all */
     coahrs_bias_reset(&b);
-    coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, COAHRS_R(0.5), 1, COAHRS_R(0.5));
+    coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, COAHRS_R(0.5), 1, COAHRS_R(0.5), p.bias_gain_head);
     CHECK(b.gyr[0] == COAHRS_R(0.0) && b.gyr[1] == COAHRS_R(0.0) && b.gyr[2] == COAHRS_R(0.0));
     /* a non-finite step is not stored */
     {
         const coahrs_real nan_e[3] = {(coahrs_real)NAN, COAHRS_R(0.0), COAHRS_R(0.0)};
         b.gyr[0] = COAHRS_R(0.001);
-        coahrs_bias_learn_in_motion(&b, &p, z_b, nan_e, nan_e, 1, dt, 0, dt);
+        coahrs_bias_learn_in_motion(&b, &p, z_b, nan_e, nan_e, 1, dt, 0, dt, p.bias_gain_head);
         CHECK(b.gyr[0] == COAHRS_R(0.001));
     }
     /* a large error for long: bounded by bias_max */
@@ -70,7 +70,7 @@ static void test_in_motion(void) {
         int i;
         coahrs_bias_reset(&b);
         for (i = 0; i < 1000; ++i) {
-            coahrs_bias_learn_in_motion(&b, &p, z_b, big, big, 1, dt, 1, dt);
+            coahrs_bias_learn_in_motion(&b, &p, z_b, big, big, 1, dt, 1, dt, p.bias_gain_head);
         }
         CHECK(b.gyr[0] == -p.bias_max && b.gyr[1] == -p.bias_max);
         CHECK(b.gyr[2] < COAHRS_R(0.0) && b.gyr[2] >= -p.bias_max);

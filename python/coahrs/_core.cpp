@@ -275,7 +275,9 @@ const ScalarField kScalarFields[] = {
     COAHRS_FIELD(rest_acc_th, Real),       COAHRS_FIELD(rest_min_time, Real),
     COAHRS_FIELD(rest_filter_tau, Real),   COAHRS_FIELD(bias_rest_tau, Real),
     COAHRS_FIELD(bias_in_motion, Switch),  COAHRS_FIELD(bias_gain, Real), COAHRS_FIELD(bias_gain_head, Real),
-    COAHRS_FIELD(bias_max, Real),          COAHRS_FIELD(mag_rejection, Switch),
+    COAHRS_FIELD(bias_max, Real),
+    COAHRS_FIELD(warmup_k_lin_head, Real), COAHRS_FIELD(warmup_bias_gain_head, Real),
+    COAHRS_FIELD(mag_rejection, Switch),
     COAHRS_FIELD(mag_norm_tol, Real),      COAHRS_FIELD(mag_dip_tol, Real),
     COAHRS_FIELD(mag_ref_tau, Real),       COAHRS_FIELD(mag_disturbed_gain, Real),
     COAHRS_FIELD(mag_recover_time, Real),  COAHRS_FIELD(mag_new_field_time, Real),
@@ -481,6 +483,7 @@ struct StateVector {
 #define COAHRS_STATE_FIELD(name, member, n) {name, offsetof(CoahrsState, member), n}
 const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("gyr_bias", bias.gyr, 3),
+    COAHRS_STATE_FIELD("bias_rested", bias.rested, 1),
     COAHRS_STATE_FIELD("quat_gyr", acc_filter.quat_gyr, 4),
     COAHRS_STATE_FIELD("acc_lp", acc_filter.z, 9),
     COAHRS_STATE_FIELD("acc_filter_dt", acc_filter.dt, 1),

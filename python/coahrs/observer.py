@@ -92,6 +92,11 @@ _EXTENDED = {
     "bias_gain_head": ("bias_gain_head", 1.0, "real",
                        "the same on the heading error, while the field agrees with the reference (1/s^2)"),
     "bias_max_dps": ("bias_max", _DEG, "real", "bound on each gyro-bias component (deg/s)"),
+    "warmup_k_lin_head": ("warmup_k_lin_head", 1.0, "real",
+                          "until the first rest (gyro bias not yet learned), k_lin_head is at least this (1/s; "
+                          "0.3: the bias is learned from the heading while an unlearned one would drift it; 0: off)"),
+    "warmup_bias_gain_head": ("warmup_bias_gain_head", 1.0, "real",
+                              "until the first rest, bias_gain_head is at least this (1/s^2; 0.01, 0: off)"),
     "mag_rejection": ("mag_rejection", 1, "switch", "no heading correction while the field is disturbed"),
     "mag_norm_tol": ("mag_norm_tol", 1.0, "real", "tolerated | |m|/|m_ref| - 1 | (dimensionless)"),
     "mag_dip_tol_deg": ("mag_dip_tol", _DEG, "real", "tolerated departure of the dip angle (deg)"),

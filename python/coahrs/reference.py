@@ -384,7 +384,7 @@ EPS = float(np.finfo(float).eps)
 EXTENDED_PARAM_FIELDS = (
     "acc_filter_tau", "acc_rejection", "acc_rejection_norm", "acc_rejection_gyr",
     "bias_at_rest", "rest_gyr_th", "rest_acc_th", "rest_min_time", "rest_filter_tau", "bias_rest_tau",
-    "bias_in_motion", "bias_gain", "bias_gain_head", "bias_max",
+    "bias_in_motion", "bias_gain", "bias_gain_head", "bias_max", "warmup_k_lin_head", "warmup_bias_gain_head",
     "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau", "mag_disturbed_gain",
     "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error", "mag_hard_iron_max_residual",
@@ -401,7 +401,7 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
-    "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
+    "gyr_bias": 3, "bias_rested": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
     "acc_warm_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
@@ -716,6 +716,7 @@ class ExtendedReferenceObserver:
         self.last_error = np.zeros(3)
         self.last_flags = 0
         self.gyr_bias = np.zeros(3)
+        self.bias_rested = 0.0  # 1 after the first rest: the bias learned, the warm-up gains off
         self.rest_gyr_lp = np.zeros(3)
         self.rest_acc_lp = np.zeros(3)
         self.quat_gyr = q.copy()
@@ -1028,12 +1029,15 @@ class ExtendedReferenceObserver:
         the prediction run ahead by ``b·Δt`` per sample, which the error (half-angle vector) shows
         as ``−b/2`` per second, so ``b ← b − R(q)ᵀ [2 k_b Δt_i e_x, 2 k_b Δt_i e_y, 2 k_h Δt_h e_3]``
         (``k_b`` = ``bias_gain`` when the inclination was corrected, ``k_h`` = ``bias_gain_head``
-        when the field agrees with the reference, else 0, and 0 for a sensor interval over 0.2 s:
+        (before the first rest at least ``warmup_bias_gain_head``) when the field agrees with the reference, else 0, and 0 for a sensor interval over 0.2 s:
         after an outage the error holds the drift of the outage, not a bias), each component bounded
         by ``bias_max``."""
         p = self.p
+        gain_head = p["bias_gain_head"]
+        if self.bias_rested == 0.0 and p["warmup_bias_gain_head"] > gain_head:
+            gain_head = p["warmup_bias_gain_head"]  # until the first rest: the vertical bias is seen only there
         k_i = 2.0 * p["bias_gain"] * dt_acc if incl_ok and dt_acc <= 0.2 else 0.0
-        k_h = 2.0 * p["bias_gain_head"] * dt_mag if head_trusted and dt_mag <= 0.2 else 0.0
+        k_h = 2.0 * gain_head * dt_mag if head_trusted and dt_mag <= 0.2 else 0.0
         e_b = rotate_inverse(q, np.array([k_i * e[0], k_i * e[1], k_h * e[2]]))
         b = clamp(self.gyr_bias - e_b, -p["bias_max"], p["bias_max"])
         self.gyr_bias = np.where(np.isfinite(b), b, self.gyr_bias)  # clamp lets NaN through
@@ -1197,6 +1201,7 @@ class ExtendedReferenceObserver:
         at_rest = self.rest_time > 0.0 and self.rest_time >= p["rest_min_time"]
         if at_rest:
             flags |= FLAG_REST
+            self.bias_rested = 1.0  # the bias is learned: the warm-up gains end
             self.learn_at_rest(acc_norm if have_acc else None, dt, dt_acc, bool(flags & FLAG_GYR_SATURATED))
 
         # Inclination: the LMA on the accelerometer alone (rejected, filtered).
@@ -1231,10 +1236,14 @@ class ExtendedReferenceObserver:
             # first sample's step included): the running mean of the headings since the start, until
             # the tuned gain takes over.  The part above k_lin's is a rotation of its own about the
             # vertical, so that it cannot tilt the estimate.
-            k_mean = dt_mag / self.acc_warm_time
+            # Until the first rest it is at least warmup_k_lin_head (an unlearned gyro bias drifts the
+            # heading faster than k_lin_head brings it back).
+            k_head = dt_mag / self.acc_warm_time
+            if self.bias_rested == 0.0 and p["warmup_k_lin_head"] * dt_mag > k_head:
+                k_head = p["warmup_k_lin_head"] * dt_mag
             k_lin_dt = min(p["k_lin"][2] * dt_mag, 1.0)
-            if k_mean > k_lin_dt:
-                k_extra = min(k_mean, 1.0) - k_lin_dt
+            if k_head > k_lin_dt:
+                k_extra = min(k_head, 1.0) - k_lin_dt
                 q = _qmul(quat_normalize(np.array([1.0, 0.0, 0.0, k_extra * e[2] * head_scale])), _quat_normalize_or_keep(q)[0])
             self.last_error = rotate_inverse(q, e)
             # Not while the heading waits for a known field after a saturation either: the error

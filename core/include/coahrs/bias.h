@@ -24,6 +24,8 @@ extern "C" {
 /** State of the bias estimate (part of CoahrsState). */
 typedef struct {
     coahrs_real gyr[3]; /**< estimated gyroscope bias (rad/s, body axes), subtracted from ω. */
+    coahrs_real rested; /**< 1 once a rest was detected since the reset (the bias learned there; the
+                             warm-up gains warmup_k_lin_head, warmup_bias_gain_head end), else 0. */
 } CoahrsBias;
 
 /** Zero bias. */
@@ -40,7 +42,7 @@ void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const co
  *
  * A bias b makes the prediction run ahead by b·dt per sample, which the error (half-angle vector)
  * shows as −b/2 per second: b ← b − 2 k_i dt_a R(q)ᵀ [e₁, e₂, 0] − 2 k_h dt_m R(q)ᵀ [0, 0, e₃], with
- * k_i = bias_gain while the inclination was corrected and k_h = bias_gain_head while the field is
+ * k_i = bias_gain while the inclination was corrected and k_h = gain_head while the field is
  * trusted (each 0 otherwise, and for a sensor interval over 0.2 s: after an outage the error holds
  * the drift of the whole outage, not a bias).
  *
@@ -49,6 +51,7 @@ void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const co
  * @param e_b        the same error in body axes, R(q)ᵀ e.
  * @param incl_ok    1 when e₁, e₂ came from an accelerometer sample; dt_acc its interval (s).
  * @param head_trusted 1 when e₃ came from a trusted field; dt_mag its interval (s).
+ * @param gain_head  k_h (1/s²): bias_gain_head, or more before the first rest (warmup_bias_gain_head).
  */
 /* Inline (like quaternion.h and lma.h), so that the observer's loop inlines it. clamp to ±max as
  * x < −max ? −max : (x > max ? max : x), which lets NaN through. */
@@ -58,7 +61,8 @@ static inline coahrs_real coahrs_bias_clamp_(coahrs_real x, coahrs_real max) {
 
 static inline void coahrs_bias_learn_in_motion(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real z_b[3],
                                                const coahrs_real e[3], const coahrs_real e_b[3], int incl_ok,
-                                               coahrs_real dt_acc, int head_trusted, coahrs_real dt_mag) {
+                                               coahrs_real dt_acc, int head_trusted, coahrs_real dt_mag,
+                                               coahrs_real gain_head) {
     /* The inclination error sees the horizontal part of the bias; the heading error, with its own
      * gain and only while the field agrees with the reference (a disturbance would wind the
      * integrator up), the vertical part, which the inclination sees only as far as the body turns
@@ -66,7 +70,7 @@ static inline void coahrs_bias_learn_in_motion(CoahrsBias *bias, const CoahrsPar
     const coahrs_real k_i = incl_ok && dt_acc <= COAHRS_R(0.2) ? COAHRS_R(2.0) * p->bias_gain * dt_acc
                                                              : COAHRS_R(0.0);
     const coahrs_real k_h = head_trusted && dt_mag <= COAHRS_R(0.2)
-                                ? COAHRS_R(2.0) * p->bias_gain_head * dt_mag
+                                ? COAHRS_R(2.0) * gain_head * dt_mag
                                 : COAHRS_R(0.0);
     /* R(q)ᵀ [k_i e₀, k_i e₁, k_h e₂] = k_i R(q)ᵀ e + (k_h − k_i) e₂ R(q)ᵀ ẑ. */
     const coahrs_real kz = (k_h - k_i) * e[2];

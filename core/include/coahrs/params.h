@@ -58,6 +58,9 @@ typedef struct {
     coahrs_real bias_gain_head;    /**< the same on the heading error, while the field agrees with the
                                         reference (1/s²; 0: the vertical bias only from inclination). */
     coahrs_real bias_max;          /**< bound on each bias component (rad/s, > 0). */
+    coahrs_real warmup_k_lin_head; /**< until the first rest (an unlearned gyro bias): the heading gain k_lin[2]
+                                        is at least this (1/s; 0: no warm-up gain). */
+    coahrs_real warmup_bias_gain_head; /**< the same for bias_gain_head (1/s²; 0: none). */
     int mag_rejection;             /**< 1: no heading correction while the field departs from the learned one. */
     coahrs_real mag_norm_tol;      /**< tolerated | ‖m‖/‖m_ref‖ − 1 | (dimensionless, > 0). */
     coahrs_real mag_dip_tol;       /**< tolerated |dip − dip_ref| (rad, > 0). */
