@@ -868,3 +868,26 @@ def test_warm_up_gains_end_at_the_first_rest():
     other.state = obs2.state
     b = other.process(rec.gyr[tail], rec.acc[tail], rec.mag[tail])
     np.testing.assert_array_equal(a, b)
+
+
+# The inclination part of the in-motion bias only while | |a|/g - 1 | <= bias_acc_tol (0.03):
+# on the knee chain (seeds 0-4, 10 sensors, 60 s) the mean total error is 3.60 deg with it, 5.81
+# with it off (bias_acc_tol 1000); per seed it varies (seed 0: 3.87 against 3.74), so all five.
+
+
+def test_in_motion_bias_skips_accelerated_samples_on_the_chain():
+    from pathlib import Path
+
+    from coahrs.body import load_model, simulate_chain
+
+    model = Path(__file__).resolve().parents[1] / "examples" / "models" / "knee.toml"
+    errs = {0.03: [], 1000.0: []}
+    for seed in range(5):
+        rec = simulate_chain(load_model(str(model)), 60.0, 100.0, movement="varied", seed=seed)
+        for name, truth in rec.sensors.items():
+            gyr, acc, mag = rec.inputs(name)
+            for tol, out in errs.items():
+                est = coahrs.estimate(gyr, acc, mag, rate_hz=100.0, frame="ENU", bias_acc_tol=tol)
+                out.append(np.degrees(attitude_errors(est, truth.quat).total).mean())
+    on, off = np.mean(errs[0.03]), np.mean(errs[1000.0])
+    assert on < 4.0 and on < 0.8 * off, (on, off)

@@ -311,6 +311,12 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
                       int incl_ok, int head_trusted, uint32_t flags) {
     CoahrsState *s = &obs->state;
     const int after_saturation = s->heading_pending && s->mag_monitor.norm_ref > COAHRS_R(0.0);
+    /* Not the inclination part on a sample whose specific force departs from g by more than
+     * bias_acc_tol: a linear or lever-arm acceleration tilts the measured vertical, and what the
+     * filter lets through of it would be learned as a bias. */
+    if (incl_ok && COAHRS_FABS(x->acc_norm / s->rest.acc_norm_ref - COAHRS_R(1.0)) > obs->params.bias_acc_tol) {
+        incl_ok = 0;
+    }
     if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
         coahrs_real z_b[3];
         earth_z_in_body(q, z_b);

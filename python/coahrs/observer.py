@@ -91,6 +91,10 @@ _EXTENDED = {
     "bias_gain": ("bias_gain", 1.0, "real", "integral gain of the bias in motion, on the inclination error (1/s^2)"),
     "bias_gain_head": ("bias_gain_head", 1.0, "real",
                        "the same on the heading error, while the field agrees with the reference (1/s^2)"),
+    "bias_acc_tol": ("bias_acc_tol", 1.0, "real",
+                     "the inclination part of the bias in motion only while | |a|/g - 1 | <= this (fraction of g; "
+                     "0.03: larger linear or lever-arm accelerations tilt the measured vertical and the integral "
+                     "would learn them as a bias; >= 100: on every sample)"),
     "bias_max_dps": ("bias_max", _DEG, "real", "bound on each gyro-bias component (deg/s)"),
     "warmup_k_lin_head": ("warmup_k_lin_head", 1.0, "real",
                           "until the first rest (gyro bias not yet learned), k_lin_head is at least this (1/s; "

@@ -57,6 +57,8 @@ typedef struct {
                                         of bias per rad of error per s). */
     coahrs_real bias_gain_head;    /**< the same on the heading error, while the field agrees with the
                                         reference (1/s²; 0: the vertical bias only from inclination). */
+    coahrs_real bias_acc_tol;      /**< the inclination part of that action only on samples with
+                                        | ‖a‖/‖g‖ − 1 | ≤ this (fraction of g; ≥ 100: on every sample). */
     coahrs_real bias_max;          /**< bound on each bias component (rad/s, > 0). */
     coahrs_real warmup_k_lin_head; /**< until the first rest (an unlearned gyro bias): the heading gain k_lin[2]
                                         is at least this (1/s; 0: no warm-up gain). */
