@@ -383,3 +383,13 @@ def test_state_saved_during_the_warm_up_resumes_bit_for_bit(shank_in_motion, k):
     q_t, f_t, b_t = reference.estimate_extended(gyr[k:], acc[k:], mag[k:], dt=dt[k:], observer=twin)
     np.testing.assert_array_equal(f_t, f_full[k:])
     assert np.abs(q_t - q_full[k:]).max() < TOL
+
+
+def test_streaming_in_chunks_through_the_warm_up_equals_batch(shank_in_motion):
+    import coahrs
+
+    gyr, acc, mag, _dt, _params = shank_in_motion
+    full = coahrs.estimate(gyr, acc, mag, rate_hz=100.0, frame="ENU")
+    obs = coahrs.Observer(100.0, frame="ENU")
+    parts = [obs.process(gyr[a:b], acc[a:b], mag[a:b]) for a, b in ((0, 1), (1, 57), (57, 316), (316, 800))]
+    np.testing.assert_array_equal(np.vstack(parts), full[:800])
