@@ -269,6 +269,9 @@ static const FzField fz_fields[] = {
     FZ_R(gyr_range, 0.0, 1e6),
     FZ_R(max_dt, 0.0, 1e9),
     FZ_R(bias_gain_head, 0.0, 1e3),
+    FZ_R(warmup_k_lin_head, 0.0, 1e3),
+    FZ_R(warmup_bias_gain_head, 0.0, 1e3),
+    FZ_R(bias_acc_tol, 0.0, 1e3),
     /* Append new fields here (not in struct order): a field's index is its selector, and the
      * committed corpus and regression inputs select fields by index. */
 };
@@ -628,6 +631,9 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(acc_filter.z, k);
     FZ_NO_NAN(acc_filter.dt, k);
     FZ_NO_NAN(acc_filter.coef, k);
+    FZ_NO_NAN(acc_filter.warm_time, k);
+    FZ_NO_NAN(acc_filter.warm_n, k);
+    FZ_NO_NAN(acc_filter.warm_mean, k);
     FZ_NO_NAN(rest.gyr_lp, k);
     FZ_NO_NAN(rest.acc_lp, k);
     FZ_NO_NAN(rest.dev, k);
@@ -639,6 +645,7 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(mag_monitor.cand_dip, k);
     FZ_NO_NAN(mag_monitor.cand_time, k);
     FZ_NO_NAN(mag_monitor.ok_time, k);
+    FZ_NO_NAN(mag_monitor.warm_field, k);
     FZ_NO_NAN(hard_iron.offset, k);
     FZ_NO_NAN(hard_iron.scale, k);
     FZ_NO_NAN(hard_iron.radius, k);

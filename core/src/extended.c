@@ -73,6 +73,7 @@ static uint32_t read_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3], c
 static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt) {
     const CoahrsCoeffs *c = &obs->coeffs;
     CoahrsState *s = &obs->state;
+    const int relearn = s->mag_monitor.norm_ref <= COAHRS_R(0.0);
     if (x->have_mag) {
         coahrs_real up[3];
         coahrs_real mag_dir[3];
@@ -84,6 +85,12 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
     }
     s->heading_pending = !x->have_mag; /* gravity alone: the heading is arbitrary */
     coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, s->quat, x->acc, dt);
+    /* A field learned here (not one kept over a gap) warms up with the accelerometer filter: its
+     * dip from the means, not from this one sample (coahrs_mag_monitor_warm). */
+    s->mag_monitor.warm_field[0] = s->mag_monitor.warm_field[1] = s->mag_monitor.warm_field[2] = COAHRS_R(0.0);
+    if (x->have_mag && relearn && obs->params.acc_filter_tau > COAHRS_R(0.0)) {
+        coahrs_quat_rotate(s->quat, x->h_b, s->mag_monitor.warm_field);
+    }
     coahrs_rest_start(&s->rest, all_finite3(x->gyr) ? x->gyr : NULL, x->acc, x->acc_norm);
     s->initialised = 1;
 }
@@ -200,14 +207,21 @@ COAHRS_NOINLINE static ExtHeading heading_step(CoahrsObserver *obs, const ExtSam
     ExtHeading h = {0, 0, COAHRS_R(1.0)};
     coahrs_real m_e[3];
     coahrs_real k;
+    int warm = 0;
     if (!x->have_mag) {
         return h;
+    }
+    if (coahrs_acc_filter_warming(&obs->state.acc_filter, obs->params.acc_filter_tau)) {
+        coahrs_real h_i[3];
+        coahrs_quat_rotate(obs->state.acc_filter.quat_gyr, x->h_b, h_i);
+        warm = coahrs_mag_monitor_warm(&obs->state.mag_monitor, obs->params.mag_inclination_from_data,
+                                       obs->state.acc_filter.warm_mean, h_i);
     }
     coahrs_quat_rotate(q, x->mag, m_e);
     k = lowpass_gain_memo(&obs->coeffs, COAHRS_LOWPASS_MAG_REF, x->dt_mag);
     h.use = coahrs_mag_monitor_update(&obs->state.mag_monitor, &obs->params, x->mag_norm,
                                       coahrs_mag_dip(obs->coeffs.acc_ref, m_e, x->mag_norm), x->dt_mag, k, flags,
-                                      &h.trusted, &h.scale);
+                                      &h.trusted, &h.scale, warm);
     if (h.use) {
         e[2] = heading_error(obs, m_e);
     }
@@ -227,6 +241,7 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
     coahrs_real rho[3];
     coahrs_real inv_rho[3];
     coahrs_real e_incl; /* norm of the inclination error */
+    coahrs_real k_head_extra = COAHRS_R(0.0); /* per-sample heading gain above k_lin's (warm-up) */
     int i;
     d1[0] = COAHRS_R(1.0);
     d2[0] = COAHRS_R(1.0);
@@ -235,6 +250,21 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
          * the tuning chose, a low sampling rate would otherwise overshoot. */
         coahrs_real k_lin;
         correction_gains(cm, p, i, i < 2 ? x->dt_acc : x->dt_mag, &k1[i], &k_lin);
+        if (i == 2) {
+            /* After an initialisation from data the heading gain is at least 1/t (t since then, the
+             * first sample's step included): the heading is the running mean of the field's
+             * headings since the start, not one sample's, until the gain the tuning chose takes
+             * over (after 1/k_lin, 39 s with the default). And until the first rest it is at least
+             * warmup_k_lin_head: an unlearned gyro bias drifts the heading faster than k_lin_head
+             * (39 s) brings it back. */
+            coahrs_real k_head = x->dt_mag / obs->state.acc_filter.warm_time;
+            if (obs->state.bias.rested == COAHRS_R(0.0) && p->warmup_k_lin_head * x->dt_mag > k_head) {
+                k_head = p->warmup_k_lin_head * x->dt_mag;
+            }
+            if (k_head > k_lin) {
+                k_head_extra = (k_head < COAHRS_R(1.0) ? k_head : COAHRS_R(1.0)) - k_lin;
+            }
+        }
         d2[i + 1] = k_lin * e[i];
         /* The boundary layer is at least one sample's switching step: inside it the correction
          * k1·e/ρ must not exceed e, or the sliding mode chatters at the sampling rate. */
@@ -260,6 +290,16 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
     coahrs_quat_mul(d2, d1, d1);
     coahrs_quat_mul(d1, q, q);
     (void)coahrs_quat_normalize(q);
+    if (k_head_extra > COAHRS_R(0.0)) {
+        /* The heading gain above k_lin's as a rotation of its own about the vertical: inside δ_K2
+         * its product with the inclination's part would tilt the estimate (second order, but the
+         * warm-up's gain is up to a thousand times k_lin's), and the field must never tilt it. */
+        d2[1] = COAHRS_R(0.0);
+        d2[2] = COAHRS_R(0.0);
+        d2[3] = k_head_extra * e[2] * head_scale;
+        coahrs_quat_mul(d2, q, q);
+        (void)coahrs_quat_normalize(q);
+    }
     return flags;
 }
 
@@ -271,11 +311,24 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
                       int incl_ok, int head_trusted, uint32_t flags) {
     CoahrsState *s = &obs->state;
     const int after_saturation = s->heading_pending && s->mag_monitor.norm_ref > COAHRS_R(0.0);
+    /* Not the inclination part on a sample whose specific force departs from g by more than
+     * bias_acc_tol: a linear or lever-arm acceleration tilts the measured vertical, and what the
+     * filter lets through of it would be learned as a bias. */
+    if (incl_ok && COAHRS_FABS(x->acc_norm / s->rest.acc_norm_ref - COAHRS_R(1.0)) > obs->params.bias_acc_tol) {
+        incl_ok = 0;
+    }
     if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
         coahrs_real z_b[3];
         earth_z_in_body(q, z_b);
+        /* Until the first rest the bias is learned from the heading with at least
+         * warmup_bias_gain_head: the vertical bias is seen only there (the inclination sees it only
+         * as far as the body turns it away from the vertical). */
+        const coahrs_real gain_head = s->bias.rested == COAHRS_R(0.0) && obs->params.warmup_bias_gain_head >
+                                                                              obs->params.bias_gain_head
+                                          ? obs->params.warmup_bias_gain_head
+                                          : obs->params.bias_gain_head;
         coahrs_bias_learn_in_motion(&s->bias, &obs->params, z_b, e, s->last_error, incl_ok, x->dt_acc, head_trusted,
-                                    x->dt_mag);
+                                    x->dt_mag, gain_head);
     }
 }
 
@@ -332,6 +385,7 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         s->last_flags = flags;
         return flags;
     }
+    coahrs_acc_filter_tick(&s->acc_filter, dt); /* the warm-up's clock */
     if (x.have_acc) {
         coahrs_rest_gravity_if_unknown(&s->rest, x.acc_norm); /* initialised from an explicit quaternion */
     }
@@ -351,6 +405,7 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     at_rest = rest_step(obs, &x, dt, flags);     /* 4. rest detection, bias and ‖g‖ at rest */
     if (at_rest) {
         flags |= COAHRS_FLAG_REST;
+        s->bias.rested = COAHRS_R(1.0); /* the bias is learned: the warm-up gains end */
     }
     incl_ok = inclination_error(obs, &x, q, e, &flags); /* 5. inclination error */
     head = heading_step(obs, &x, q, e, &flags);         /* 6. heading error */

@@ -384,7 +384,7 @@ EPS = float(np.finfo(float).eps)
 EXTENDED_PARAM_FIELDS = (
     "acc_filter_tau", "acc_rejection", "acc_rejection_norm", "acc_rejection_gyr",
     "bias_at_rest", "rest_gyr_th", "rest_acc_th", "rest_min_time", "rest_filter_tau", "bias_rest_tau",
-    "bias_in_motion", "bias_gain", "bias_gain_head", "bias_max",
+    "bias_in_motion", "bias_gain", "bias_gain_head", "bias_acc_tol", "bias_max", "warmup_k_lin_head", "warmup_bias_gain_head",
     "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau", "mag_disturbed_gain",
     "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error", "mag_hard_iron_max_residual",
@@ -401,9 +401,10 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
-    "gyr_bias": 3, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
+    "gyr_bias": 3, "bias_rested": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
+    "acc_warm_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
-    "mag_cand_time": 1, "mag_ok_time": 1, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
+    "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
     "acc_elapsed": 1, "mag_elapsed": 1, "acc_interval": 1, "mag_interval": 1,
 }
 
@@ -715,12 +716,17 @@ class ExtendedReferenceObserver:
         self.last_error = np.zeros(3)
         self.last_flags = 0
         self.gyr_bias = np.zeros(3)
+        self.bias_rested = 0.0  # 1 after the first rest: the bias learned, the warm-up gains off
         self.rest_gyr_lp = np.zeros(3)
         self.rest_acc_lp = np.zeros(3)
         self.quat_gyr = q.copy()
         self.acc_lp = np.zeros(9)
         self.acc_filter_dt = 0.0
         self.acc_filter_coef = np.zeros(5)
+        self.acc_warm_time = 1e30  # an explicit attitude needs no warm-up
+        self.acc_warm_n = 0.0
+        self.acc_warm_mean = np.zeros(3)
+        self.mag_warm_field = np.zeros(3)
         self.rest_time = 0.0
         self.rest_dev = np.zeros(2)
         self.acc_norm_ref = 0.0
@@ -779,6 +785,13 @@ class ExtendedReferenceObserver:
         The gyro-integrated frame starts at the attitude, the accelerometer filter (when on) in its
         steady state for this specific force in that frame (:func:`acc_filter_init`), the rest
         filters at this sample; ``‖g‖`` at ``‖acc‖``.
+
+        The warm-up starts here (its clock ``acc_warm_time`` at this sample's step, the mean
+        ``acc_warm_mean`` of the specific force in the gyro frame at this sample): for the first
+        ``acc_filter_tau`` the filter holds that running mean (:meth:`filter_acc`), a field learned
+        here (not one kept over a gap) its dip from the means (:meth:`check_field`,
+        ``mag_warm_field``), and the heading gain is at least ``1/acc_warm_time`` (the running
+        mean of the headings since the start).
         """
         p = self.p
         relearn = self.mag_norm_ref <= 0.0  # after a gap the learned field and |g| are kept
@@ -798,6 +811,12 @@ class ExtendedReferenceObserver:
             self.acc_filter_dt = dt if dt > 0.0 else 0.01
             self.acc_filter_coef = butterworth_coeffs(p["acc_filter_tau"], self.acc_filter_dt)
             self.acc_lp = acc_filter_init(a_i)
+        self.acc_warm_time = dt if dt > 0.0 else 0.01  # the first sample is the first of the means
+        self.acc_warm_n = 1.0
+        self.acc_warm_mean = a_i.copy()
+        self.mag_warm_field = np.zeros(3)
+        if mag is not None and relearn and p["acc_filter_tau"] > 0.0:
+            self.mag_warm_field = _rotate(self.quat, h_b)
         self.rest_acc_lp = acc.copy()
         self.rest_gyr_lp = gyr.copy() if np.all(np.isfinite(gyr)) else np.zeros(3)
         if self.acc_norm_ref <= 0.0:
@@ -883,6 +902,16 @@ class ExtendedReferenceObserver:
         unit direction, or None."""
         a_i = _rotate(self.quat_gyr, acc)
         tau = self.p["acc_filter_tau"]
+        if self.acc_warm_time < tau:
+            # Warm-up: the running mean of the samples so far, the filter held steady at it.
+            n = self.acc_warm_n + 1.0
+            with np.errstate(over="ignore", invalid="ignore"):
+                mean = self.acc_warm_mean + (a_i - self.acc_warm_mean) / n
+            if np.all(np.isfinite(mean)):  # else a sample so large that the mean overflows: left out
+                self.acc_warm_n = n
+                self.acc_warm_mean = mean
+            self.acc_lp = acc_filter_init(self.acc_warm_mean)
+            return _vec_normalize(rotate_inverse(self.quat_gyr, self.acc_warm_mean))
         # Coefficients for this step, computed again when the step changes. Jitter and a missing
         # sample or two (within a factor 2.5) keep the states; a larger change re-seeds them, steady, at the level the filter
         # holds, z0/(1 − b0).
@@ -914,7 +943,7 @@ class ExtendedReferenceObserver:
         q_e = earth_error_quaternion(q, q_m)
         return q_e[1], q_e[2]
 
-    def check_field(self, m_e, mag_norm, dt):
+    def check_field(self, m_e, mag_norm, dt, h_b=None):
         """Magnetic-disturbance handling: compare the norm and dip (:func:`dip_angle`) of the field
         ``m_e`` (earth axes, through the predicted attitude) with the learned ones (``mag_norm_tol``,
         ``mag_dip_tol``); learn them (τ = ``mag_ref_tau``) while the field agrees, and after a disturbance wait ``mag_recover_time``; a disturbance that agrees with
@@ -923,9 +952,22 @@ class ExtendedReferenceObserver:
         Returns ``(head_ok, head_scale, flags, head_trusted)``: whether the heading is corrected on
         this sample, with which fraction of its gains (``mag_disturbed_gain`` when it would not be),
         and whether at full gain because the field agrees with the reference.
+
+        During the warm-up after a start that learned the field (``mag_warm_field`` not zero) the
+        unit field ``h_b`` joins the sum ``mag_warm_field`` in the gyro frame, the dip (when learned
+        from data) is that of the mean field against the mean specific force, and the field is not
+        tested as disturbed (the reference is still being learned).
         """
         p = self.p
         flags = 0
+        warm = False
+        if self.acc_warm_time < p["acc_filter_tau"] and h_b is not None and np.any(self.mag_warm_field != 0.0):
+            warm = True
+            self.mag_warm_field = self.mag_warm_field + _rotate(self.quat_gyr, h_b)
+            f = _vec_normalize(self.acc_warm_mean)
+            h = _vec_normalize(self.mag_warm_field)
+            if p["mag_inclination_from_data"] and f is not None and h is not None:
+                self.mag_dip_ref = math.asin(clamp(-float(f @ h), -1.0, 1.0))
         head_ok = False
         head_scale = 1.0
         dip = dip_angle(self.acc_ref, m_e, mag_norm)
@@ -935,7 +977,7 @@ class ExtendedReferenceObserver:
             self.mag_norm_ref = mag_norm
             if p["mag_inclination_from_data"]:
                 self.mag_dip_ref = dip
-        if p["mag_rejection"]:
+        if p["mag_rejection"] and not warm:
             disturbed = (abs(mag_norm / self.mag_norm_ref - 1.0) > p["mag_norm_tol"]
                          or abs(dip - self.mag_dip_ref) > p["mag_dip_tol"])
         if not disturbed:
@@ -987,12 +1029,15 @@ class ExtendedReferenceObserver:
         the prediction run ahead by ``b·Δt`` per sample, which the error (half-angle vector) shows
         as ``−b/2`` per second, so ``b ← b − R(q)ᵀ [2 k_b Δt_i e_x, 2 k_b Δt_i e_y, 2 k_h Δt_h e_3]``
         (``k_b`` = ``bias_gain`` when the inclination was corrected, ``k_h`` = ``bias_gain_head``
-        when the field agrees with the reference, else 0, and 0 for a sensor interval over 0.2 s:
+        (before the first rest at least ``warmup_bias_gain_head``) when the field agrees with the reference, else 0, and 0 for a sensor interval over 0.2 s:
         after an outage the error holds the drift of the outage, not a bias), each component bounded
         by ``bias_max``."""
         p = self.p
+        gain_head = p["bias_gain_head"]
+        if self.bias_rested == 0.0 and p["warmup_bias_gain_head"] > gain_head:
+            gain_head = p["warmup_bias_gain_head"]  # until the first rest: the vertical bias is seen only there
         k_i = 2.0 * p["bias_gain"] * dt_acc if incl_ok and dt_acc <= 0.2 else 0.0
-        k_h = 2.0 * p["bias_gain_head"] * dt_mag if head_trusted and dt_mag <= 0.2 else 0.0
+        k_h = 2.0 * gain_head * dt_mag if head_trusted and dt_mag <= 0.2 else 0.0
         e_b = rotate_inverse(q, np.array([k_i * e[0], k_i * e[1], k_h * e[2]]))
         b = clamp(self.gyr_bias - e_b, -p["bias_max"], p["bias_max"])
         self.gyr_bias = np.where(np.isfinite(b), b, self.gyr_bias)  # clamp lets NaN through
@@ -1069,6 +1114,7 @@ class ExtendedReferenceObserver:
         if self.mag_hi_radius <= 0.0:
             # A new sphere, not a drift of the old one: learn the field's norm and dip again.
             self.mag_norm_ref = 0.0
+            self.mag_warm_field = np.zeros(3)
         self.mag_hard_iron = b * self.mag_hi_scale
         self.mag_hi_radius = math.sqrt(r2) * self.mag_hi_scale
 
@@ -1131,6 +1177,8 @@ class ExtendedReferenceObserver:
             flags |= FLAG_BAD_DT
             self.last_flags = flags
             return flags
+        if self.acc_warm_time < 1e30:
+            self.acc_warm_time += dt  # the warm-up's clock
         if self.acc_norm_ref <= 0.0 and have_acc:
             self.acc_norm_ref = acc_norm  # initialised from an explicit quaternion
         # Slower sensors (NaN rows between their samples) and missing samples: each sensor's
@@ -1153,6 +1201,7 @@ class ExtendedReferenceObserver:
         at_rest = self.rest_time > 0.0 and self.rest_time >= p["rest_min_time"]
         if at_rest:
             flags |= FLAG_REST
+            self.bias_rested = 1.0  # the bias is learned: the warm-up gains end
             self.learn_at_rest(acc_norm if have_acc else None, dt, dt_acc, bool(flags & FLAG_GYR_SATURATED))
 
         # Inclination: the LMA on the accelerometer alone (rejected, filtered).
@@ -1170,7 +1219,7 @@ class ExtendedReferenceObserver:
         # Heading: the magnetometer, checked against the learned field.
         if have_mag:
             m_e = _rotate(q, mag)  # for the disturbance test and the heading alike
-            head_ok, head_scale, mag_flags, head_trusted = self.check_field(m_e, mag_norm, dt_mag)
+            head_ok, head_scale, mag_flags, head_trusted = self.check_field(m_e, mag_norm, dt_mag, h_b)
             flags |= mag_flags
             if head_ok:
                 e[2] = heading_error(p["frame"], m_e)
@@ -1183,13 +1232,29 @@ class ExtendedReferenceObserver:
                                                   np.array([dt_acc, dt_acc, dt_mag]), head_scale)
             q = _qmul(d1, q)
             q = _qmul(d2, q)                                 # q ← δ_K2 ⊗ δ_K1 ⊗ q⁻
+            # After an initialisation from data the heading gain is at least 1/t (t since then, the
+            # first sample's step included): the running mean of the headings since the start, until
+            # the tuned gain takes over.  The part above k_lin's is a rotation of its own about the
+            # vertical, so that it cannot tilt the estimate.
+            # Until the first rest it is at least warmup_k_lin_head (an unlearned gyro bias drifts the
+            # heading faster than k_lin_head brings it back).
+            k_head = dt_mag / self.acc_warm_time
+            if self.bias_rested == 0.0 and p["warmup_k_lin_head"] * dt_mag > k_head:
+                k_head = p["warmup_k_lin_head"] * dt_mag
+            k_lin_dt = min(p["k_lin"][2] * dt_mag, 1.0)
+            if k_head > k_lin_dt:
+                k_extra = min(k_head, 1.0) - k_lin_dt
+                q = _qmul(quat_normalize(np.array([1.0, 0.0, 0.0, k_extra * e[2] * head_scale])), _quat_normalize_or_keep(q)[0])
             self.last_error = rotate_inverse(q, e)
             # Not while the heading waits for a known field after a saturation either: the error
             # then holds what the clipped rate missed, not a bias.
             after_saturation = self.heading_pending and self.mag_norm_ref > 0.0
-            if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_ok or head_trusted)
+            # Not the inclination part on a sample whose specific force departs from g by more than
+            # bias_acc_tol (a linear or lever-arm acceleration would be learned as a bias).
+            incl_bias = incl_ok and not abs(acc_norm / self.acc_norm_ref - 1.0) > p["bias_acc_tol"]
+            if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_bias or head_trusted)
                     and not flags & FLAG_GYR_SATURATED and not after_saturation):
-                self.bias_in_motion(q, e, dt_acc, dt_mag, incl_ok, head_trusted)
+                self.bias_in_motion(q, e, dt_acc, dt_mag, incl_bias, head_trusted)
         if flags & FLAG_GYR_SATURATED:
             # A clipped rate turned the prediction by less than the body turned: the heading,
             # which only the slow magnetometer correction brings back, is not known any more.
