@@ -404,9 +404,13 @@ def test_two_dof_axes_poor_movement_or_loose_orientations_are_reported():
     with pytest.raises(CalibrationError, match="did not excite the joint enough"):
         two_dof_axes_laidig2022(s.inputs("u")[0], s.inputs("f")[0], s.sensors["u"].quat, s.sensors["f"].quat,
                                 heading_offset=False)
-    recs, _, _, _ = elbow_session(8)
-    q = [coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=100.0, frame="ENU", variant="offline") for r in recs]
-    h = two_dof_axes_laidig2022(recs[0].gyr, recs[1].gyr, q[0], q[1], strict=False)
+    # orientations that wander: the forearm's exact one with a heading error swinging ±25° (an
+    # estimator that had not converged did this before the warm-up; the check must not depend on one)
+    recs, quats, _, _ = elbow_session(8)
+    t = np.arange(len(quats[1])) / 100.0
+    wobble = np.deg2rad(25.0) * np.sin(2 * np.pi * 0.2 * t)
+    loose = quat_mul(np.column_stack([np.cos(wobble / 2), np.zeros((len(t), 2)), np.sin(wobble / 2)]), quats[1])
+    h = two_dof_axes_laidig2022(recs[0].gyr, recs[1].gyr, quats[0], loose, strict=False)
     assert h.quality["residual_axis_tilt_deg"] > 15.0 and "too loosely" in h.problems[0]
 
 

@@ -39,9 +39,9 @@ NEW_FIELD_S = PARAMS["mag_new_field_time_s"]
 REST_S = 10.0                   # rest at the start of the recording
 REST_REQ_DPS = 0.05             # the requirement, per axis, at the end of the rest (xfail, see test)
 REST_SEEDS = range(40)
-REST_RMS_DPS = 0.2              # per-axis RMS error over REST_SEEDS: measured 0.148 with the BROAD-tuned
-                                # bias_rest_tau_s = 6.1 s (10 s of rest is < 2 time constants; 0.038 at 2 s)
-REST_MEDIAN_DPS = 0.25          # median of the worst axis over REST_SEEDS (bias_rest_tau_s = 6.1 s)
+REST_RMS_DPS = 0.2              # per-axis RMS error over REST_SEEDS (bias_rest_tau_s = 3.0 s; 0.148 with
+                                # the BROAD-tuned 6.1 s, where 10 s of rest is < 2 time constants)
+REST_MEDIAN_DPS = 0.25          # median of the worst axis over REST_SEEDS
 REST_LONG_S = 20.0              # a longer rest, checked as a property over random seeds and biases
 REST_LONG_DPS = 0.12            # worst axis after 20 s: measured 0.086 (max over 300 seeds)
 
@@ -441,12 +441,13 @@ def test_magnet_rejection_matters(which, request):
 _PARTIAL_GAIN = (
     f"defaults: the heading gains drop to mag_disturbed_gain = {PARAMS['mag_disturbed_gain']} while the "
     "field is flagged, but a magnet that turns with the sensor is not flagged on every sample, and the "
-    "heading follows it there: worst heading error median 9.0°, max 57° (sensor axes); median 3.3°, "
-    "max 8.6° (earth axes, 15 s, drift on the gyro alone while flagged)")
+    "heading follows it there: worst heading error median 9.0°, max 57° (sensor axes)")
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=_PARTIAL_GAIN)
-@pytest.mark.parametrize("which", ["magnet_sensor_axes", "magnet_earth_axes"])
+# The magnet fixed in earth axes meets it since bias_rest_tau_s is 3.0 s (was 6.107: the heading
+# drifted up to 8.6° on the gyro alone while flagged, its bias not yet learned at rest).
+@pytest.mark.parametrize("which", [pytest.param("magnet_sensor_axes", marks=pytest.mark.xfail(
+    strict=True, raises=AssertionError, reason=_PARTIAL_GAIN)), "magnet_earth_axes"])
 def test_magnet_heading_meets_requirement(which, request):
     assert max(r["head"] for r in request.getfixturevalue(which)) < MAG_HEAD_REQ_DEG
 

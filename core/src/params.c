@@ -25,7 +25,7 @@
     COAHRS_R(0.02475), /* rest_acc_th, fraction of g */                       \
     COAHRS_R(1.5),               /* rest_min_time, s */                                            \
     COAHRS_R(0.5),               /* rest_filter_tau, s */                                          \
-    COAHRS_R(6.107), /* bias_rest_tau, s */                                            \
+    COAHRS_R(3.0),               /* bias_rest_tau, s (by hand over the tuned 6.107: docs/algorithm.md) */ \
     1,                           /* bias_in_motion */                                              \
     COAHRS_R(5.752), /* bias_gain, 1/s² */                                             \
     COAHRS_R(0.0003),            /* bias_gain_head, 1/s² (chosen by hand: docs/algorithm.md) */   \
