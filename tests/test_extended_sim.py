@@ -605,9 +605,14 @@ def test_taps_do_not_move_the_inclination():
 @given(seed=seeds, frame=frames)
 @example(seed=376078, frame="NED")  # explore runs (issue 12): failed the former ratio bound
 @example(seed=4265179, frame="NED")  # (0.413 vs 1.2 × 0.342)
+@example(seed=165, frame="NED")      # explore run after the warm-up: 1.48 vs 0.95 with its gains in 9D
 def test_6d_inclination_matches_9d(seed, frame):
+    # Against 9D without the warm-up gains: until the first rest they teach 9D the vertical bias
+    # through the heading 30 times faster, which 6D cannot have (this recording never rests: 9D
+    # 1.33° → 0.95° on seed 165, 6D 1.48° either way). The property is that dropping the
+    # magnetometer costs the inclination little otherwise.
     rec = sim.make_recording("random", 90.0, RATE, frame=frame, seed=seed)  # MTi: 1 °/s bias, random walk
-    e9, e6 = run(rec), run(rec, mag=False)
+    e9, e6 = run(rec, warmup_k_lin_head=0.0, warmup_bias_gain_head=0.0), run(rec, mag=False)
     sel = rec.t_s >= 10.0
     i9, i6 = errors_deg(e9, rec)[2][sel], errors_deg(e6, rec)[2][sel]
     assert np.all(np.isfinite(e6.quat)) and not e6.mag_disturbed.any()

@@ -329,7 +329,14 @@ def recovery_excess(variant, fault, rec, i0, length, axis, value, fraction, time
         kw["gyr_range_dps"] = np.degrees(rng)
     q = coahrs.estimate(g, a, m, rate_hz=RATE, frame=rec[2], variant=variant, **kw)
     fi, fh, _ = errors_deg(q, r)
-    ci, ch, _ = clean_errors(*rec, REC_DUR_S, variant)
+    if kw:
+        # The fault is the clipped stretch, not the range: the clean run has the same range (which
+        # flags the 1 % of samples at it all through the recording). Against a clean run without
+        # it, an explore run found a 1-sample clip "1.0° over" that was the range's own cost.
+        ci, ch, _ = errors_deg(coahrs.estimate(r.gyr, r.acc, r.mag, rate_hz=RATE, frame=rec[2], variant=variant,
+                                               **kw), r)
+    else:
+        ci, ch, _ = clean_errors(*rec, REC_DUR_S, variant)
     out = []
     for f_err, c_err in ((fi, ci), (fh, ch)):
         out.append([f_err[i1 + int(round(t * RATE)):].max() - c_err[i1 + int(round(t * RATE)):].max()
@@ -804,3 +811,22 @@ def _measure(trials=150):
 
 if __name__ == "__main__":
     _measure()
+
+
+def test_explore_findings_after_the_warm_up():
+    """Two explore findings (issue 17's warm-up): (1) after a gap in motion ("human"), the warm-up's
+    running mean of a few samples tilted the re-initialised estimate 4.4° over the start's error
+    (0.7° before the warm-up): no warm-up after a gap now; (2) a 1-sample clip of the gyroscope
+    counted as "1.0° over the clean run" what was the cost of the range itself (its saturation
+    flags on 1 % of the samples throughout): the clean run now has the same range."""
+    rec, start, hole = ("human", 1, "NED"), 1000, 279
+    r = recording(*rec, REC_DUR_S)
+    keep = np.ones(len(r), bool)
+    keep[start:start + hole] = False
+    est = coahrs.estimate(r.gyr[keep], r.acc[keep], r.mag[keep], timestamps_s=r.t_s[keep], frame="NED",
+                          variant="extended", full_output=True)
+    eq, excess, _ = gap_errors(rec, "extended", start, hole, [GAP_REC_S], {}, est)
+    assert eq <= GAP_EQ_DEG and excess <= GAP_START_MARGIN_DEG, (eq, excess)
+    t_incl, margin_incl, t_head, margin_head = RECOVERY[("extended", "sat")]
+    xi, xh = recovery_excess("extended", "sat", ("random", 1, "NED"), 1000, 1, 0, np.nan, 0.5, [t_incl, t_head])
+    assert xi[0] <= margin_incl and xh[1] <= margin_head, (xi, xh)

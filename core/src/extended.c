@@ -74,6 +74,8 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
     const CoahrsCoeffs *c = &obs->coeffs;
     CoahrsState *s = &obs->state;
     const int relearn = s->mag_monitor.norm_ref <= COAHRS_R(0.0);
+    /* ‖g‖ is learned at the first initialisation and kept: known here, this is one after a gap. */
+    const int again = s->rest.acc_norm_ref > COAHRS_R(0.0);
     if (x->have_mag) {
         coahrs_real up[3];
         coahrs_real mag_dir[3];
@@ -85,6 +87,12 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
     }
     s->heading_pending = !x->have_mag; /* gravity alone: the heading is arbitrary */
     coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, s->quat, x->acc, dt);
+    if (again) {
+        /* No warm-up after a gap: the bias and the field are learned, and in motion the running
+         * mean of a few samples' specific force tilted the estimate more than the one-sample start
+         * (explore run: 4.4° over the start's error against 0.7°; test_faults' gap property). */
+        s->acc_filter.warm_time = COAHRS_R(1e30);
+    }
     /* A field learned here (not one kept over a gap) warms up with the accelerometer filter: its
      * dip from the means, not from this one sample (coahrs_mag_monitor_warm). */
     s->mag_monitor.warm_field[0] = s->mag_monitor.warm_field[1] = s->mag_monitor.warm_field[2] = COAHRS_R(0.0);

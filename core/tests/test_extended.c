@@ -874,10 +874,13 @@ static void test_mag_never_tilts(void) {
                     worst_head_err[moving] = fabs(head - fabs(phi));
                 }
             } else if (kind != 1) {
-                /* a disturbance ended 14 s ago: it moved the heading (mag_disturbed_gain > 0); what
-                 * is left of it in the static cases (3e-3° in double) is within the float build's
-                 * rounding of two 60-s runs (±2e-3°), so there the bound is lower */
-                CHECK(head > CHECK_TOL(1e-3, 5e-4) * CHECK_DEG);
+                /* a disturbance ended 14 s ago: it moved the heading (mag_disturbed_gain > 0). Checked
+                 * in the moving cases: in the static ones the rest average (bias_rest_tau 3 s) has
+                 * taken it back below 1e-3° by then (3e-3° with 6.107 s), within the float build's
+                 * rounding of two 60-s runs (±2e-3°) */
+                if (moving) {
+                    CHECK(head > CHECK_TOL(1e-3, 5e-4) * CHECK_DEG);
+                }
                 if (head < min_head) {
                     min_head = head;
                 }

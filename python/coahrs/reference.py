@@ -791,10 +791,13 @@ class ExtendedReferenceObserver:
         ``acc_filter_tau`` the filter holds that running mean (:meth:`filter_acc`), a field learned
         here (not one kept over a gap) its dip from the means (:meth:`check_field`,
         ``mag_warm_field``), and the heading gain is at least ``1/acc_warm_time`` (the running
-        mean of the headings since the start).
+        mean of the headings since the start). Not after a gap (``‖g‖`` already known): the bias
+        and the field are learned, and in motion the running mean of a few samples tilted the
+        estimate more than the one-sample start.
         """
         p = self.p
         relearn = self.mag_norm_ref <= 0.0  # after a gap the learned field and |g| are kept
+        again = self.acc_norm_ref > 0.0     # |g| known: an initialisation after a gap
         if mag is not None:
             if p["mag_inclination_from_data"] and relearn:
                 self.mag_dip_ref = math.asin(clamp(-float(f_b @ h_b), -1.0, 1.0))
@@ -814,6 +817,8 @@ class ExtendedReferenceObserver:
         self.acc_warm_time = dt if dt > 0.0 else 0.01  # the first sample is the first of the means
         self.acc_warm_n = 1.0
         self.acc_warm_mean = a_i.copy()
+        if again:
+            self.acc_warm_time = 1e30  # no warm-up after a gap (as coahrs_update_extended)
         self.mag_warm_field = np.zeros(3)
         if mag is not None and relearn and p["acc_filter_tau"] > 0.0:
             self.mag_warm_field = _rotate(self.quat, h_b)
