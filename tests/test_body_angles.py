@@ -19,7 +19,7 @@ from coahrs.body.euler import (
     quat_from_grood_suntay,
     twist_angle,
 )
-from coahrs.quaternion import quat_rotate
+from coahrs.quaternion import quat_mul, quat_rotate
 
 CARDAN = [s for s in SEQUENCES if s[0] != s[2]]
 PROPER = [s for s in SEQUENCES if s[0] == s[2]]
@@ -240,3 +240,24 @@ def test_bad_shapes_are_named():
         cv.convention("knee").rotation(np.zeros((3, 2)))
     with pytest.raises(ValueError, match="sequence must be"):
         angles_from_quat(np.array([[1.0, 0, 0, 0]]), "ZX")
+
+
+@given(st.sampled_from(SEQUENCES), unit_quat, unit_vec, st.floats(0.0, 2.0))
+@examples(400)
+def test_angle_errors_are_bounded_by_the_orientation_error_and_the_distance_from_lock(seq, q, axis, err_deg):
+    """The joint angles are as good as the relative orientation they come from: an orientation
+    error of ε moves the middle angle by at most ε and the other two by at most 2ε / sin(d), d the
+    middle angle's distance from gimbal lock (the Euler angles' conditioning: their rates are the
+    angular velocity divided by sin d); near lock only the rotation is defined (above)."""
+    eps = np.deg2rad(err_deg)
+    wrong = quat_mul(np.concatenate([[np.cos(eps / 2)], np.sin(eps / 2) * axis])[None], q[None])
+    a, b = angles_from_quat(q[None], seq)[0], angles_from_quat(wrong, seq)[0]
+    mid = np.deg2rad(a[1])
+    d = abs(np.cos(mid)) if seq in CARDAN else abs(np.sin(mid))        # sin of the distance from lock
+    d_after = abs(np.cos(np.deg2rad(b[1]))) if seq in CARDAN else abs(np.sin(np.deg2rad(b[1])))
+    if min(d, d_after) < np.sin(np.deg2rad(10.0)):
+        return
+    diff = np.abs(angle_diff(b, a))
+    assert diff[1] <= err_deg + 1e-9
+    bound = 2.0 * err_deg / min(d, d_after) + 1e-9
+    assert diff[0] <= bound and diff[2] <= bound, (diff, bound)
