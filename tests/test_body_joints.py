@@ -481,3 +481,22 @@ def test_one_file_of_prefixed_columns_and_usage_errors(tmp_path, knee_chain, cap
     assert "--calibration 'magic': choose from auto, model" in capsys.readouterr().err
     assert main(["joints", str(MODELS / "knee.toml"), str(tmp_path / "both.csv"), "--static-window", "1"]) == 2
     assert "--static-window '1': expected 2 numbers" in capsys.readouterr().err
+
+
+def test_offline_orientations_are_estimated_only_for_a_calibration_that_needs_them(knee_chain, monkeypatch):
+    import coahrs.body.joints as joints
+
+    variants = []
+    real = joints.estimate
+
+    def counting(*args, **kwargs):
+        variants.append(kwargs.get("variant"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(joints, "estimate", counting)
+    session = session_of(knee_chain)
+    estimate_joints(with_mountings(knee_chain.model, knee_chain), session, frame="ENU")   # the model's mountings
+    assert variants == ["extended", "extended"]
+    variants.clear()
+    estimate_joints(knee_chain.model, session, frame="ENU")                            # functional: the zero
+    assert variants == ["extended", "extended", "offline", "offline"]

@@ -118,6 +118,26 @@ class JointsResult:
         return out
 
 
+class _OnDemand(Mapping):
+    """``key → make(key)`` for the keys given, each made when first looked up and kept."""
+
+    def __init__(self, make, keys):
+        self._make, self._keys, self._made = make, tuple(keys), {}
+
+    def __getitem__(self, key):
+        if key not in self._keys:
+            raise KeyError(key)
+        if key not in self._made:
+            self._made[key] = self._make(key)
+        return self._made[key]
+
+    def __iter__(self):
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+
 def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", mountings=None, pose="npose",
                     forward=None, static_window_s=None, alignments=None, rate_hz=None, variant: str = "extended",
                     frame: str = "NED", **params) -> JointsResult:
@@ -165,8 +185,10 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
     if alignments is None:
         # The calibration rests on the sensors' orientations (a static pose, a 2-DoF joint's axes):
         # it takes the offline variant's, the more accurate, whatever the variant of the angles.
-        offline = sensor_quat if variant == "offline" else {
-            s: estimate(*session.inputs(s), frame=frame, variant="offline", **timing, **params) for s in model.sensors}
+        # Estimated when a calibration asks for them: the model's or given mountings need none, and
+        # the offline variant is three passes.
+        offline = sensor_quat if variant == "offline" else _OnDemand(
+            lambda s: estimate(*session.inputs(s), frame=frame, variant="offline", **timing, **params), model.sensors)
         alignments = calibrate_segments(model, session, offline, calibration=calibration, mountings=mountings,
                                         pose=pose, forward=forward, static_window_s=static_window_s, frame=frame)
     else:
