@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["positive", "non_negative"]
+__all__ = ["positive", "non_negative", "describe"]
 
 
 def _number(name: str, value, need: str) -> float:
@@ -38,3 +38,11 @@ def non_negative(name: str, value) -> float:
     if not (math.isfinite(v) and v >= 0.0):
         raise ValueError(f"{name} must be a finite number >= 0, got {name}={value!r}")
     return v
+
+
+def describe(value) -> str:
+    """A short description of a bad argument for an error message: its value, or dtype and shape."""
+    if isinstance(value, np.ndarray):
+        return f"an array of dtype {value.dtype} shaped {value.shape}"
+    text = repr(value)
+    return text if len(text) <= 60 else f"{type(value).__name__} {text[:57]}..."

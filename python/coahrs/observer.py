@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from .arguments import positive
+from .arguments import describe, positive
 
 __all__ = ["estimate", "estimate_many", "Observer", "Estimate", "default_params", "time_steps", "VARIANTS", "FRAMES",
            "DTYPES", "PARAM_DOC"]
@@ -308,14 +308,6 @@ def _user_message(msg: str) -> str:
     return msg
 
 
-def _describe(value) -> str:
-    """A short description of a bad argument for an error message: its value, or dtype and shape."""
-    if isinstance(value, np.ndarray):
-        return f"an array of dtype {value.dtype} shaped {value.shape}"
-    text = repr(value)
-    return text if len(text) <= 60 else f"{type(value).__name__} {text[:57]}..."
-
-
 def _vectors(name: str, value, n: int | None = None, dtype=np.float64) -> np.ndarray:
     raw = value if isinstance(value, np.ndarray) else None
     if raw is None:
@@ -326,11 +318,11 @@ def _vectors(name: str, value, n: int | None = None, dtype=np.float64) -> np.nda
     # Complex numbers would lose their imaginary part and None would become NaN: neither is a reading.
     if (raw is None or raw.dtype.kind in "cVMm"
             or (raw.dtype.kind == "O" and any(v is None for v in raw.ravel().tolist()))):
-        raise ValueError(f"{name} must be an array of real numbers shaped (N, 3), got {_describe(value)}")
+        raise ValueError(f"{name} must be an array of real numbers shaped (N, 3), got {describe(value)}")
     try:
         arr = raw.astype(dtype, copy=False)  # keeps the shape (ascontiguousarray makes a scalar 1-D)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of real numbers shaped (N, 3), got {_describe(value)}") from None
+        raise ValueError(f"{name} must be an array of real numbers shaped (N, 3), got {describe(value)}") from None
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must be shaped (N, 3), got shape {arr.shape}")
     if n is not None and arr.shape[0] != n:
@@ -445,7 +437,7 @@ class Observer:
         try:
             return float(dt_s)
         except (TypeError, ValueError):
-            raise ValueError(f"dt_s must be a number of seconds, got {_describe(dt_s)}") from None
+            raise ValueError(f"dt_s must be a number of seconds, got {describe(dt_s)}") from None
 
     def update(self, gyr, acc, mag=None, dt_s=None) -> np.ndarray:
         """Process one sample and return the attitude ``[w, x, y, z]`` after it (a copy).
@@ -478,7 +470,7 @@ class Observer:
             try:
                 dt_arr = np.ascontiguousarray(dt_s, dtype=self._dtype)
             except (TypeError, ValueError):
-                raise ValueError(f"dt_s must be a scalar or an array of seconds, got {_describe(dt_s)}") from None
+                raise ValueError(f"dt_s must be a scalar or an array of seconds, got {describe(dt_s)}") from None
             if dt_arr.shape != (n,):
                 raise ValueError(f"dt_s must be a scalar or shaped ({n},), got shape {dt_arr.shape}")
         quat, flags, bias = self._core.update_batch(g, a, m, dt_arr, dt_fixed)
@@ -567,7 +559,7 @@ def _dt_from_timestamps(timestamps_s, n: int) -> np.ndarray:
     try:
         t = np.asarray(timestamps_s, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"timestamps_s must be an array of numbers (s), got {_describe(timestamps_s)}") from None
+        raise ValueError(f"timestamps_s must be an array of numbers (s), got {describe(timestamps_s)}") from None
     if t.shape != (n,):
         raise ValueError(f"timestamps_s must be shaped ({n},) like gyr, got shape {t.shape}")
     if not np.all(np.isfinite(t)):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arguments import describe
 from .observer import estimate
 from .quaternion import quat_conj, quat_mul
 
@@ -28,19 +29,12 @@ _CONSTRAINED = ("the heading constraint of a {joint} joint (its axes the same li
                 "the joint's axes for calibration come from coahrs.body")
 
 
-def _describe(value) -> str:
-    if isinstance(value, np.ndarray):
-        return f"an array of dtype {value.dtype} shaped {value.shape}"
-    text = repr(value)
-    return text if len(text) <= 60 else f"{type(value).__name__} {text[:57]}..."
-
-
 def sensor_inputs(name: str, value):
     """``(gyr, acc, mag_or_None, timing_or_None)`` of a sensor given as ``(gyr, acc)``,
     ``(gyr, acc, mag)`` or ``(gyr, acc, mag, rate_hz or timestamps_s)``; gyr, acc and mag as
     float ``(N, 3)`` arrays of one length. A ValueError naming ``name`` (and the item) otherwise."""
     if not isinstance(value, (tuple, list)) or not 2 <= len(value) <= 4:
-        raise ValueError(f"{name} must be a tuple (gyr, acc, mag_or_None) of (N, 3) arrays, got {_describe(value)}")
+        raise ValueError(f"{name} must be a tuple (gyr, acc, mag_or_None) of (N, 3) arrays, got {describe(value)}")
     items = list(value) + [None] * (4 - len(value))
     arrays = []
     for k, (label, v) in enumerate(zip(("gyr", "acc", "mag"), items[:3])):
@@ -50,7 +44,7 @@ def sensor_inputs(name: str, value):
         try:
             arr = np.asarray(v, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"{name}[{k}] ({label}) must be an (N, 3) array of numbers, got {_describe(v)}") from None
+            raise ValueError(f"{name}[{k}] ({label}) must be an (N, 3) array of numbers, got {describe(v)}") from None
         if arr.ndim != 2 or arr.shape[1] != 3:
             raise ValueError(f"{name}[{k}] ({label}) must be shaped (N, 3), got shape {arr.shape}")
         if arrays and arr.shape[0] != arrays[0].shape[0]:
