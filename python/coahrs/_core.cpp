@@ -689,6 +689,9 @@ nb::tuple update_batch(PyObserver &self, const RealArray &gyr, const RealArray &
     return nb::make_tuple(quat, flags, bias);
 }
 
+// The joint and chain classes (_core_joint.cpp).
+void bind_joint(nb::module_ &m);
+
 } // namespace COAHRS_BINDING_NS
 
 using namespace COAHRS_BINDING_NS;
@@ -993,4 +996,6 @@ NB_MODULE(_core, m) {
             return vec_out(q, 4);
         },
         "m"_a, "Unit quaternion (w >= 0) of a rotation matrix, 3x3 or 9 values row-major.");
+
+    bind_joint(m);
 }

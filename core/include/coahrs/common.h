@@ -27,6 +27,8 @@ typedef float coahrs_real;
 #define COAHRS_EXP expf
 #define COAHRS_TAN tanf
 #define COAHRS_ATAN2 atan2f
+#define COAHRS_ACOS acosf
+#define COAHRS_FLOOR floorf
 #define COAHRS_COPYSIGN copysignf
 #define COAHRS_EPS COAHRS_R(1.1920929e-7)
 #define COAHRS_REAL_MAX FLT_MAX
@@ -43,6 +45,8 @@ typedef double coahrs_real;
 #define COAHRS_EXP exp
 #define COAHRS_TAN tan
 #define COAHRS_ATAN2 atan2
+#define COAHRS_ACOS acos
+#define COAHRS_FLOOR floor
 #define COAHRS_COPYSIGN copysign
 #define COAHRS_EPS 2.220446049250313e-16
 #define COAHRS_REAL_MAX DBL_MAX

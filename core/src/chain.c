@@ -1,0 +1,135 @@
+/* A chain of sensors through their joints (chain.h); twin: ReferenceChain in python/coahrs/reference_joint.py. */
+#include "coahrs/chain.h"
+
+static const uint32_t field_untrusted = COAHRS_FLAG_NO_MAG | COAHRS_FLAG_MAG_DISTURBED | COAHRS_FLAG_UNINITIALISED;
+
+int coahrs_chain_init(CoahrsChain *chain, int n_sensors, const int *parent, const CoahrsParams *sensor_params,
+                      const CoahrsJointParams *joint_params) {
+    int i, status;
+    if (chain == NULL || parent == NULL) {
+        return COAHRS_ERR_NULL;
+    }
+    if (n_sensors < 1 || n_sensors > COAHRS_CHAIN_MAX_SENSORS) {
+        return COAHRS_ERR_ARGUMENT;
+    }
+    for (i = 0; i < n_sensors; ++i) {
+        if (parent[i] < -1 || parent[i] >= i) {
+            return COAHRS_ERR_ARGUMENT;
+        }
+    }
+    for (i = 0; i < n_sensors; ++i) {
+        CoahrsJointParams jp = joint_params != NULL ? joint_params[i] : coahrs_joint_params_default;
+        if (joint_params == NULL) {
+            jp.type = COAHRS_JOINT_BALL;
+        }
+        if (parent[i] >= 0 && coahrs_joint_params_check(&jp).status != COAHRS_OK) {
+            return COAHRS_ERR_PARAM;
+        }
+        if (parent[i] < 0) {
+            jp = coahrs_joint_params_default;
+        }
+        status = coahrs_observer_init(&chain->sensor[i],
+                                      sensor_params != NULL ? sensor_params : &coahrs_params_extended_default);
+        if (status != COAHRS_OK) {
+            return status;
+        }
+        (void)coahrs_joint_heading_init(&chain->joint[i], &jp);
+        chain->parent[i] = parent[i];
+    }
+    chain->n_sensors = n_sensors;
+    coahrs_chain_reset(chain);
+    return COAHRS_OK;
+}
+
+void coahrs_chain_reset(CoahrsChain *chain) {
+    int i, k;
+    for (i = 0; i < chain->n_sensors; ++i) {
+        (void)coahrs_observer_reset(&chain->sensor[i], NULL);
+        coahrs_joint_heading_reset(&chain->joint[i]);
+        for (k = 0; k < 4; ++k) {
+            chain->quat[i][k] = k == 0 ? COAHRS_R(1.0) : COAHRS_R(0.0);
+        }
+        chain->sensor_flags[i] = 0;
+        chain->joint_flags[i] = 0;
+    }
+}
+
+static int field_trusted(const CoahrsChain *chain, int i, const coahrs_real *mag) {
+    return mag != NULL && (chain->sensor_flags[i] & field_untrusted) == 0 && !chain->sensor[i].state.heading_pending;
+}
+
+uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const coahrs_real *acc,
+                             const coahrs_real *mag, coahrs_real dt) {
+    uint32_t all = 0;
+    int i;
+    if (chain == NULL || gyr == NULL || acc == NULL) {
+        return 0;
+    }
+    for (i = 0; i < chain->n_sensors; ++i) {
+        chain->sensor_flags[i] = coahrs_observer_update(&chain->sensor[i], gyr + 3 * i, acc + 3 * i,
+                                                        mag != NULL ? mag + 3 * i : NULL, dt);
+    }
+    for (i = 0; i < chain->n_sensors; ++i) {
+        const int p = chain->parent[i];
+        coahrs_real q[4];
+        coahrs_observer_get_quat(&chain->sensor[i], q);
+        if (p < 0) {
+            int k;
+            for (k = 0; k < 4; ++k) {
+                chain->quat[i][k] = q[k];
+            }
+            chain->joint_flags[i] = 0;
+            continue;
+        }
+        if (((chain->sensor_flags[i] | chain->sensor_flags[p]) & COAHRS_FLAG_UNINITIALISED) == 0) {
+            /* the parent's offset, where both fields say the two headings agree */
+            const coahrs_real parent_delta = chain->parent[p] < 0 ? COAHRS_R(0.0) : chain->joint[p].state.delta;
+            const int agree = field_trusted(chain, i, mag) && field_trusted(chain, p, mag);
+            chain->joint_flags[i] = coahrs_joint_heading_update(&chain->joint[i], chain->quat[p], q, dt,
+                                                                agree ? &parent_delta : NULL);
+        } else {
+            chain->joint_flags[i] = 0;
+        }
+        coahrs_joint_heading_apply(&chain->joint[i], q, chain->quat[i]);
+        all |= chain->joint_flags[i];
+    }
+    return all;
+}
+
+int coahrs_chain_update_batch(CoahrsChain *chain, const coahrs_real *gyr, const coahrs_real *acc,
+                              const coahrs_real *mag, const coahrs_real *dt, coahrs_real dt_fixed, size_t n,
+                              coahrs_real *quat_out, coahrs_real *delta_out, uint32_t *joint_flags_out,
+                              uint32_t *sensor_flags_out, coahrs_real *residual_out) {
+    size_t t;
+    int i, k;
+    size_t s;
+    if (chain == NULL || (n > 0 && (gyr == NULL || acc == NULL))) {
+        return COAHRS_ERR_NULL;
+    }
+    s = (size_t)chain->n_sensors;
+    for (t = 0; t < n; ++t) {
+        (void)coahrs_chain_update(chain, gyr + 3 * s * t, acc + 3 * s * t, mag != NULL ? mag + 3 * s * t : NULL,
+                                  dt != NULL ? dt[t] : dt_fixed);
+        for (i = 0; i < chain->n_sensors; ++i) {
+            const size_t j = s * t + (size_t)i;
+            if (quat_out != NULL) {
+                for (k = 0; k < 4; ++k) {
+                    quat_out[4 * j + (size_t)k] = chain->quat[i][k];
+                }
+            }
+            if (delta_out != NULL) {
+                delta_out[j] = chain->parent[i] < 0 ? COAHRS_R(0.0) : chain->joint[i].state.delta;
+            }
+            if (joint_flags_out != NULL) {
+                joint_flags_out[j] = chain->joint_flags[i];
+            }
+            if (sensor_flags_out != NULL) {
+                sensor_flags_out[j] = chain->sensor_flags[i];
+            }
+            if (residual_out != NULL) {
+                residual_out[j] = chain->parent[i] < 0 ? COAHRS_R(0.0) : chain->joint[i].state.residual;
+            }
+        }
+    }
+    return COAHRS_OK;
+}

@@ -1,0 +1,359 @@
+// The joint part of coahrs._core / coahrs._core_f: CoahrsJointHeading and CoahrsChain
+// (core/include/coahrs/joint_heading.h, chain.h). Registered by _core.cpp's module (bind_joint).
+//
+// Parameters travel as dicts keyed by the CoahrsJointParams field names ("type" as 0/1/2, the
+// axes as 3 values); the batch calls take C-contiguous arrays of the core's type and release the
+// GIL. The user-facing wrappers are coahrs.JointHeading and coahrs.body's chain functions.
+
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/vector.h>
+
+#include <cmath>
+#include <cstring>
+#include <optional>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+extern "C" {
+#include "coahrs/chain.h"
+#include "coahrs/joint_heading.h"
+}
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+#ifdef COAHRS_USE_FLOAT
+#define COAHRS_JOINT_NS coahrs_joint_binding_f
+#define COAHRS_BINDING_NS coahrs_binding_f
+#else
+#define COAHRS_JOINT_NS coahrs_joint_binding_d
+#define COAHRS_BINDING_NS coahrs_binding_d
+#endif
+
+namespace COAHRS_BINDING_NS {
+// from _core.cpp: the observer parameters from a dict over a base set
+CoahrsParams params_from(nb::handle obj, const CoahrsParams &base);
+void bind_joint(nb::module_ &m);
+} // namespace COAHRS_BINDING_NS
+
+namespace COAHRS_JOINT_NS {
+
+using real = coahrs_real;
+using RealIn = nb::ndarray<const real, nb::c_contig, nb::device::cpu>;
+using RealOut = nb::ndarray<nb::numpy, real>;
+using FlagOut = nb::ndarray<nb::numpy, uint32_t>;
+
+struct Scalar {
+    const char *name;
+    size_t offset;
+};
+
+#define JF(f) {#f, offsetof(CoahrsJointParams, f)}
+const Scalar kJointScalars[] = {
+    JF(axis_angle), JF(constraint_sigma), JF(constraint_corr_time), JF(heading_noise), JF(rate_noise),
+    JF(rate_max), JF(initial_rate_sigma), JF(acquire_tau), JF(acquire_min_time), JF(acquire_period),
+    JF(acquire_ratio), JF(acquire_min_step), JF(mag_sigma), JF(mag_corr_time), JF(residual_tau),
+    JF(residual_limit), JF(min_weight),
+};
+#undef JF
+
+[[noreturn]] void value_error(const std::string &msg) { throw nb::value_error(msg.c_str()); }
+
+double to_double(nb::handle v, const std::string &name) {
+    const double x = PyFloat_AsDouble(v.ptr());
+    if (x == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        value_error(name + " must be a number, got " + nb::cast<std::string>(nb::repr(v)));
+    }
+    return x;
+}
+
+real *scalar_at(CoahrsJointParams &p, const Scalar &s) {
+    return reinterpret_cast<real *>(reinterpret_cast<char *>(&p) + s.offset);
+}
+
+CoahrsJointParams joint_params_from(nb::handle obj) {
+    CoahrsJointParams p = coahrs_joint_params_default;
+    if (obj.is_none()) {
+        return p;
+    }
+    if (!nb::isinstance<nb::dict>(obj)) {
+        throw nb::type_error("joint params must be a dict (or None for the defaults)");
+    }
+    for (auto item : nb::borrow<nb::dict>(obj)) {
+        const std::string key = nb::cast<std::string>(nb::str(item.first));
+        nb::handle v = item.second;
+        if (key == "type") {
+            p.type = static_cast<CoahrsJointType>(static_cast<int>(to_double(v, key)));
+        } else if (key == "parent_axis" || key == "child_axis") {
+            real *dst = key == "parent_axis" ? p.parent_axis : p.child_axis;
+            nb::sequence seq = nb::borrow<nb::sequence>(v);
+            if (nb::len(seq) != 3) {
+                value_error(key + " must have 3 values");
+            }
+            for (size_t i = 0; i < 3; ++i) {
+                dst[i] = static_cast<real>(to_double(seq[i], key));
+            }
+        } else {
+            bool found = false;
+            for (const Scalar &s : kJointScalars) {
+                if (key == s.name) {
+                    *scalar_at(p, s) = static_cast<real>(to_double(v, key));
+                    found = true;
+                }
+            }
+            if (!found) {
+                value_error("unknown joint parameter '" + key + "'");
+            }
+        }
+    }
+    const CoahrsParamCheck c = coahrs_joint_params_check(&p);
+    if (c.status != COAHRS_OK) {
+        value_error(std::string(c.name) + " must be in [" + std::to_string(c.min) + ", " + std::to_string(c.max) +
+                    "], got " + std::to_string(c.value));
+    }
+    return p;
+}
+
+nb::dict joint_params_to_dict(const CoahrsJointParams &p) {
+    nb::dict d;
+    d["type"] = static_cast<int>(p.type);
+    d["parent_axis"] = nb::make_tuple(static_cast<double>(p.parent_axis[0]), static_cast<double>(p.parent_axis[1]),
+                                      static_cast<double>(p.parent_axis[2]));
+    d["child_axis"] = nb::make_tuple(static_cast<double>(p.child_axis[0]), static_cast<double>(p.child_axis[1]),
+                                     static_cast<double>(p.child_axis[2]));
+    CoahrsJointParams copy = p;
+    for (const Scalar &s : kJointScalars) {
+        d[s.name] = static_cast<double>(*scalar_at(copy, s));
+    }
+    return d;
+}
+
+#define JS(f) {#f, offsetof(CoahrsJointState, f)}
+const Scalar kStateScalars[] = {
+    JS(delta), JS(rate), JS(p00), JS(p01), JS(p11), JS(cost_weight), JS(acquire_elapsed), JS(residual),
+    JS(sign_evidence), JS(sign_weight), JS(child_sign),
+};
+#undef JS
+
+nb::dict state_to_dict(const CoahrsJointState &s) {
+    nb::dict d;
+    CoahrsJointState copy = s;
+    for (const Scalar &f : kStateScalars) {
+        d[f.name] = static_cast<double>(*reinterpret_cast<real *>(reinterpret_cast<char *>(&copy) + f.offset));
+    }
+    nb::list cost;
+    for (int i = 0; i < 6; ++i) {
+        cost.append(static_cast<double>(s.cost[i]));
+    }
+    d["cost"] = cost;
+    d["initialised"] = s.initialised;
+    d["acquired"] = s.acquired;
+    return d;
+}
+
+void state_from_dict(CoahrsJointState &s, nb::handle obj) {
+    nb::dict d = nb::borrow<nb::dict>(obj);
+    for (const Scalar &f : kStateScalars) {
+        if (d.contains(f.name)) {
+            *reinterpret_cast<real *>(reinterpret_cast<char *>(&s) + f.offset) =
+                static_cast<real>(to_double(d[f.name], f.name));
+        }
+    }
+    if (d.contains("cost")) {
+        nb::sequence c = nb::borrow<nb::sequence>(d["cost"]);
+        for (size_t i = 0; i < 6; ++i) {
+            s.cost[i] = static_cast<real>(to_double(c[i], "cost"));
+        }
+    }
+    if (d.contains("initialised")) {
+        s.initialised = static_cast<int>(to_double(d["initialised"], "initialised"));
+    }
+    if (d.contains("acquired")) {
+        s.acquired = static_cast<int>(to_double(d["acquired"], "acquired"));
+    }
+}
+
+template <typename A>
+void need_shape(const A &a, const char *name, size_t n, size_t cols) {
+    const bool ok = cols ? (a.ndim() == 2 && a.shape(0) == n && a.shape(1) == cols) : (a.ndim() == 1 && a.shape(0) == n);
+    if (!ok) {
+        value_error(std::string(name) + " has the wrong shape");
+    }
+}
+
+RealOut new_real(size_t n, size_t cols) {
+    real *data = new real[n * (cols ? cols : 1)];
+    nb::capsule owner(data, [](void *p) noexcept { delete[] static_cast<real *>(p); });
+    if (cols) {
+        return RealOut(data, {n, cols}, owner);
+    }
+    return RealOut(data, {n}, owner);
+}
+
+FlagOut new_flags(size_t n, size_t cols) {
+    uint32_t *data = new uint32_t[n * (cols ? cols : 1)];
+    nb::capsule owner(data, [](void *p) noexcept { delete[] static_cast<uint32_t *>(p); });
+    if (cols) {
+        return FlagOut(data, {n, cols}, owner);
+    }
+    return FlagOut(data, {n}, owner);
+}
+
+struct PyJointHeading {
+    CoahrsJointHeading jh;
+};
+
+struct PyChain {
+    CoahrsChain chain;
+};
+
+} // namespace COAHRS_JOINT_NS
+
+namespace COAHRS_BINDING_NS {
+
+void bind_joint(nb::module_ &m) {
+    using namespace COAHRS_JOINT_NS;
+    m.attr("JOINT_HINGE") = static_cast<int>(COAHRS_JOINT_HINGE);
+    m.attr("JOINT_2DOF") = static_cast<int>(COAHRS_JOINT_2DOF);
+    m.attr("JOINT_BALL") = static_cast<int>(COAHRS_JOINT_BALL);
+    m.attr("JOINT_FLAG_CONSTRAINED") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_CONSTRAINED);
+    m.attr("JOINT_FLAG_ACQUIRED") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_ACQUIRED);
+    m.attr("JOINT_FLAG_JUMPED") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_JUMPED);
+    m.attr("JOINT_FLAG_MAG_USED") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_MAG_USED);
+    m.attr("JOINT_FLAG_MISMATCH") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_MISMATCH);
+    m.attr("JOINT_FLAG_SIGN_FLIPPED") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_SIGN_FLIPPED);
+    m.attr("CHAIN_MAX_SENSORS") = static_cast<int>(COAHRS_CHAIN_MAX_SENSORS);
+    m.def("default_joint_params", []() { return joint_params_to_dict(coahrs_joint_params_default); },
+          "The default joint parameters (coahrs_joint_params_default) as a dict.");
+
+    nb::class_<PyJointHeading>(m, "JointHeading", "The heading offset through one joint (C CoahrsJointHeading).")
+        .def(
+            "__init__",
+            [](PyJointHeading *self, nb::handle params) {
+                const CoahrsJointParams p = joint_params_from(params);
+                new (self) PyJointHeading();
+                (void)coahrs_joint_heading_init(&self->jh, &p);
+            },
+            "params"_a.none() = nb::none())
+        .def_prop_ro("params", [](PyJointHeading &self) { return joint_params_to_dict(self.jh.params); })
+        .def("reset", [](PyJointHeading &self) { coahrs_joint_heading_reset(&self.jh); })
+        .def("get_state", [](PyJointHeading &self) { return state_to_dict(self.jh.state); })
+        .def("set_state", [](PyJointHeading &self, nb::handle s) { state_from_dict(self.jh.state, s); }, "state"_a)
+        .def(
+            "update_batch",
+            [](PyJointHeading &self, RealIn qp, RealIn qc, RealIn dt, RealIn target) {
+                const size_t n = qp.ndim() == 2 ? qp.shape(0) : 0;
+                need_shape(qp, "q_parent", n, 4);
+                need_shape(qc, "q_child", n, 4);
+                need_shape(dt, "dt", n, 0);
+                need_shape(target, "delta_target", n, 0);
+                RealOut delta = new_real(n, 0), residual = new_real(n, 0), sigma = new_real(n, 0);
+                FlagOut flags = new_flags(n, 0);
+                {
+                    nb::gil_scoped_release release;
+                    for (size_t i = 0; i < n; ++i) {
+                        const real t = target.data()[i];
+                        flags.data()[i] = coahrs_joint_heading_update(&self.jh, qp.data() + 4 * i, qc.data() + 4 * i,
+                                                                      dt.data()[i], std::isnan(t) ? nullptr : &t);
+                        const CoahrsJointDiagnostics d = coahrs_joint_heading_diagnostics(&self.jh);
+                        delta.data()[i] = d.delta;
+                        residual.data()[i] = d.residual;
+                        sigma.data()[i] = d.delta_sigma;
+                    }
+                }
+                return nb::make_tuple(delta, flags, residual, sigma);
+            },
+            "q_parent"_a, "q_child"_a, "dt"_a, "delta_target"_a,
+            "N samples: q_parent (N, 4) in the chain's heading, q_child (N, 4), dt (N,) s, delta_target (N,) "
+            "rad (NaN: the fields do not agree). Returns (delta (N,) rad, flags (N,) uint32, residual (N,) rad, "
+            "delta_sigma (N,) rad).");
+
+    nb::class_<PyChain>(m, "Chain", "Sensors on a tree of joints, one step for all (C CoahrsChain).")
+        .def(
+            "__init__",
+            [](PyChain *self, std::vector<int> parent, nb::handle sensor_params, nb::list joint_params) {
+                const int n = static_cast<int>(parent.size());
+                if (n < 1 || n > COAHRS_CHAIN_MAX_SENSORS) {
+                    value_error("a chain has 1 to " + std::to_string(COAHRS_CHAIN_MAX_SENSORS) + " sensors, got " +
+                                std::to_string(n));
+                }
+                if (nb::len(joint_params) != parent.size()) {
+                    value_error("joint_params must have one entry per sensor");
+                }
+                const CoahrsParams sp = params_from(sensor_params, coahrs_params_extended_default);
+                std::vector<CoahrsJointParams> jp;
+                for (size_t i = 0; i < parent.size(); ++i) {
+                    jp.push_back(joint_params_from(joint_params[i]));
+                }
+                new (self) PyChain();
+                const int rc = coahrs_chain_init(&self->chain, n, parent.data(), &sp, jp.data());
+                if (rc != COAHRS_OK) {
+                    value_error("coahrs_chain_init failed with status " + std::to_string(rc) +
+                                " (parent indices must be -1 or below their own index)");
+                }
+            },
+            "parent"_a, "sensor_params"_a.none(), "joint_params"_a)
+        .def("reset", [](PyChain &self) { coahrs_chain_reset(&self.chain); })
+        .def(
+            "get_state",
+            [](PyChain &self) {
+                nb::list joints;
+                for (int i = 0; i < self.chain.n_sensors; ++i) {
+                    joints.append(state_to_dict(self.chain.joint[i].state));
+                }
+                // the whole object as bytes: observers' states included, restored exactly
+                return nb::make_tuple(nb::bytes(reinterpret_cast<const char *>(&self.chain), sizeof(CoahrsChain)),
+                                      joints);
+            })
+        .def(
+            "set_state",
+            [](PyChain &self, nb::bytes blob) {
+                if (blob.size() != sizeof(CoahrsChain)) {
+                    value_error("a chain state of another build");
+                }
+                std::memcpy(&self.chain, blob.c_str(), sizeof(CoahrsChain));
+            },
+            "state"_a)
+        .def(
+            "update_batch",
+            [](PyChain &self, RealIn gyr, RealIn acc, std::optional<RealIn> mag, RealIn dt) {
+                const size_t s = static_cast<size_t>(self.chain.n_sensors);
+                const size_t n = gyr.ndim() == 3 ? gyr.shape(0) : 0;
+                if (gyr.ndim() != 3 || gyr.shape(1) != s || gyr.shape(2) != 3) {
+                    value_error("gyr must be shaped (N, n_sensors, 3)");
+                }
+                if (acc.ndim() != 3 || acc.shape(0) != n || acc.shape(1) != s || acc.shape(2) != 3) {
+                    value_error("acc must be shaped like gyr");
+                }
+                if (mag && (mag->ndim() != 3 || mag->shape(0) != n || mag->shape(1) != s || mag->shape(2) != 3)) {
+                    value_error("mag must be shaped like gyr");
+                }
+                need_shape(dt, "dt", n, 0);
+                real *q = new real[n * s * 4];
+                real *d = new real[n * s];
+                real *r = new real[n * s];
+                uint32_t *jf = new uint32_t[n * s];
+                uint32_t *sf = new uint32_t[n * s];
+                {
+                    nb::gil_scoped_release release;
+                    (void)coahrs_chain_update_batch(&self.chain, gyr.data(), acc.data(), mag ? mag->data() : nullptr,
+                                                    dt.data(), COAHRS_R(0.0), n, q, d, jf, sf, r);
+                }
+                auto own = [](void *p) noexcept { delete[] static_cast<real *>(p); };
+                auto ownf = [](void *p) noexcept { delete[] static_cast<uint32_t *>(p); };
+                return nb::make_tuple(RealOut(q, {n, s, 4}, nb::capsule(q, own)), RealOut(d, {n, s}, nb::capsule(d, own)),
+                                      FlagOut(jf, {n, s}, nb::capsule(jf, ownf)),
+                                      FlagOut(sf, {n, s}, nb::capsule(sf, ownf)), RealOut(r, {n, s}, nb::capsule(r, own)));
+            },
+            "gyr"_a, "acc"_a, "mag"_a.none(), "dt"_a,
+            "N steps of every sensor: gyr, acc (N, n_sensors, 3), mag the same or None, dt (N,) s. Returns "
+            "(quat (N, n_sensors, 4) in the chain's heading, delta (N, n_sensors) rad, joint_flags, sensor_flags "
+            "(N, n_sensors) uint32, residual (N, n_sensors) rad).");
+}
+
+} // namespace COAHRS_BINDING_NS
