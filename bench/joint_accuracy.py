@@ -62,6 +62,10 @@ oa = importlib.util.module_from_spec(_spec)
 sys.modules["openaxes_data"] = oa  # dataclasses look their module up there
 _spec.loader.exec_module(oa)
 
+_spec = importlib.util.spec_from_file_location("joint_heading_cases", Path(__file__).with_name("joint_heading_cases.py"))
+jhc = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(jhc)
+
 MODELS = Path(__file__).resolve().parents[1] / "examples" / "models"
 RATE_HZ = 100.0
 #: Simulator errors skip the first seconds, as the OpenAXES figures do (the estimates settle).
@@ -343,15 +347,20 @@ def main(argv=None) -> int:
             print(f"OpenAXES not found ({args.data or oa.DEFAULT}): skipped; see ../shared/data/openaxes/README.md")
         else:
             openaxes(folder)
+            jhc.openaxes_constrained(oa, folder, estimators())
     if not args.no_sim:
         if args.quick:
             joint_angles_table(duration_s=10.0, seeds=range(1))
             calibration_table(seeds=range(1, 2))
             clock_offset_table(seeds=range(1), offsets_s=(-2.0, 0.0, 2.0))
+            jhc.heading_table(estimators(), duration_s=30.0, seeds=range(1))
+            jhc.mismatch_table(duration_s=20.0, seeds=range(1))
         else:
             joint_angles_table()
             calibration_table()
             clock_offset_table()
+            jhc.heading_table(estimators())
+            jhc.mismatch_table()
     print(f"({time.time() - t0:.1f} s; coahrs {coahrs.__version__})")
     return 0
 

@@ -33,7 +33,7 @@ const CoahrsJointParams coahrs_joint_params_default = {
     COAHRS_R(0.17453292519943295),    /* mag_sigma 10° */
     COAHRS_R(1.0),                    /* mag_corr_time */
     COAHRS_R(1.0),                    /* residual_tau */
-    COAHRS_R(0.17453292519943295),    /* residual_limit 10° */
+    COAHRS_R(0.06981317007977318),    /* residual_limit 4° */
     COAHRS_R(1e-3),                   /* min_weight */
 };
 

@@ -38,7 +38,7 @@ from .metrics import attitude_errors, error_summary, rmse_deg
 from .motion import dynamic_body_acceleration, linear_acceleration, odba, static_acceleration, vedba
 from .observer import FRAMES, VARIANTS, Estimate, Observer, default_params, estimate, estimate_many
 from .pipeline import EstimationOptions, OutputOptions, ReadOptions, run_file
-from .relative import relative_orientation
+from .body.relative import relative_orientation
 
 FLAG_INITIALISED = _core.FLAG_INITIALISED
 FLAG_NO_ACC = _core.FLAG_NO_ACC

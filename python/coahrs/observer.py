@@ -292,6 +292,16 @@ def _core_params(frame: str, params: dict, variant: str = "extended") -> dict:
     return c
 
 
+def core_params(frame: str = "NED", variant: str = "extended", **params) -> dict:
+    """The C core's parameter dict (``CoahrsParams`` field names, SI units) for the user-facing
+    parameters ``params`` (the names :class:`Observer` takes), validated as :class:`Observer`
+    validates them: what a chain of sensors (:func:`coahrs.estimate_chain`) gives each observer."""
+    _check_variant(variant)
+    if variant == "offline":
+        raise ValueError("variant='offline' needs the whole recording; a chain streams 'paper' or 'extended'")
+    return _core_params(frame, params, variant)
+
+
 def _user_message(msg: str) -> str:
     """Say the user-facing name (and unit) of a C field named in a range error."""
     field = msg.split(" ", 1)[0]

@@ -75,9 +75,12 @@ JOINT_HEADING_DEFAULTS = {
     # sensor to sensor (indoors) does not pull a constrained δ far.
     "mag_sigma": math.radians(10.0),
     "mag_corr_time": 1.0,
-    # Residual: low-pass (s) and the level (rad) above which the joint does not match its type.
+    # Residual: low-pass (s) and the level (rad) above which the joint does not match its type:
+    # a simulated hinge (60 s, MTi noise) stays below 2.7°, the OpenAXES robot's hinge below 2.9°;
+    # a simulated ankle (ball joint) moved about all three axes reads 7-8°, in gait 5-7°
+    # (bench/joint_accuracy.py, mismatch table).
     "residual_tau": 1.0,
-    "residual_limit": math.radians(10.0),
+    "residual_limit": math.radians(4.0),
     # A hinge whose axis is within asin(√min_weight) ≈ 1.8° of vertical measures nothing.
     "min_weight": 1e-3,
 }

@@ -74,7 +74,7 @@ typedef struct {
     coahrs_real mag_sigma;             /**< error of the two fields' agreement (rad, > 0). 10°. */
     coahrs_real mag_corr_time;         /**< time over which it holds (s, > 0). 1 s. */
     coahrs_real residual_tau;          /**< low-pass of the residual (s, > 0). 1 s. */
-    coahrs_real residual_limit;        /**< residual above which COAHRS_JOINT_FLAG_MISMATCH (rad, > 0). 10°. */
+    coahrs_real residual_limit;        /**< residual above which COAHRS_JOINT_FLAG_MISMATCH (rad, > 0). 4°. */
     coahrs_real min_weight;            /**< a hinge sample weighs |a_h||b_h|; below this it measures nothing ([0, 1)). 1e-3. */
 } CoahrsJointParams;
 

@@ -44,7 +44,7 @@ from ..io.recording import GAP_FACTOR, Recording
 from ..io.text import sniff_text, text_encoding
 from ..io.timebase import interpolate, slerp
 from ..observer import estimate
-from ..relative import relative_orientation
+from .relative import relative_orientation
 from .clock_offset import ClockOffset, ClockOffsetError, estimate_clock_offset
 from .device_exports import pick_sensors, read_xsens_folder
 
