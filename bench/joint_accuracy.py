@@ -24,7 +24,9 @@ baselines of the same run (each sensor estimated alone by coahrs and by VQF).
   the hinge angle (twist about the axis of the functional calibration,
   :func:`coahrs.body.hinge_axes_seel2012`, and about the principal direction of the relative rates,
   the bench's earlier stand-in) and of the rotation angle of the relative orientation (the
-  README's measure: VQF 6D 1.33°, offline VQF 6D 1.20° over the six synchronised scenarios).
+  README's measure: VQF 6D 1.33°, offline VQF 6D 1.20° over the six synchronised scenarios); and
+  by RING, the two sensors as a chain, where ``--ring-python`` or ``$COAHRS_RING_PYTHON`` names the
+  python of its environment (bench/ring_peer.py).
 
 ``--quick`` runs the simulator sections on short recordings and few seeds (a smoke test, not
 figures).
@@ -65,6 +67,10 @@ _spec.loader.exec_module(oa)
 _spec = importlib.util.spec_from_file_location("joint_heading_cases", Path(__file__).with_name("joint_heading_cases.py"))
 jhc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(jhc)
+
+_spec = importlib.util.spec_from_file_location("ring_peer", Path(__file__).with_name("ring_peer.py"))
+rp = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(rp)
 
 MODELS = Path(__file__).resolve().parents[1] / "examples" / "models"
 RATE_HZ = 100.0
@@ -292,13 +298,16 @@ def clock_offset_table(seeds=range(4), duration_s=60.0, offsets_s=(-2.0, -1.5, -
           f"follows the movement, not the offset, and is the same with noise-free sensors)")
 
 
-def openaxes(folder) -> None:
+def openaxes(folder, ring_python=None) -> None:
     methods = estimators()
     _no_vqf_note(methods)
+    ring = rp.ring_python(ring_python)
+    if ring is None:
+        print(rp.NOT_INSTALLED)
     print(f"OpenAXES ({folder}): mean absolute error after {oa.SKIP_S:g} s, deg: hinge angle about the "
           f"functional axis of Seel 2012 / about the stand-in axis / rotation angle of the relative "
           f"orientation (README's measure)")
-    names = list(methods)
+    names = list(methods) + (["ring"] if ring else [])
     width = 24
     print(f"{'scenario':14s} {'sync':6s} " + " ".join(f"{n:>{width}s}" for n in names))
     totals = {n: [] for n in names}
@@ -311,12 +320,16 @@ def openaxes(folder) -> None:
         gp, gc = session.recordings[oa.PARENT].gyr, session.recordings[oa.CHILD].gyr
         axes = {"seel": oa.functional_axis(gp, gc)}
         cells = []
-        for n, f in methods.items():
-            if n.startswith("coahrs"):
+        for n in names:
+            p, c = session.recordings[oa.PARENT], session.recordings[oa.CHILD]
+            if n == "ring":
+                # the two sensors as a chain, the forearm its root: 6D, the hinge's constraint learnt
+                q = rp.ring_relative(p.gyr, p.acc, c.gyr, c.acc, session.rate_hz, python=ring)
+            elif n.startswith("coahrs"):
                 q = session.relative_orientation(oa.PARENT, oa.CHILD, joint=None,
                                                  variant="offline" if "offline" in n else "extended")
             else:
-                p, c = session.recordings[oa.PARENT], session.recordings[oa.CHILD]
+                f = methods[n]
                 q = quat_mul(quat_conj(f(p.gyr, p.acc, None, session.rate_hz)), f(c.gyr, c.acc, None, session.rate_hz))
             seel, rot = oa.hinge_angle_errors(q, truth, gp, gc, axis=axes["seel"])
             stand_in, _ = oa.hinge_angle_errors(q, truth, gp, gc)
@@ -339,14 +352,21 @@ def main(argv=None) -> int:
     ap.add_argument("--no-openaxes", action="store_true", help="skip the OpenAXES section")
     ap.add_argument("--quick", action="store_true",
                     help="simulator sections on short recordings and one or two seeds (a smoke test)")
+    ap.add_argument("--ring-python", metavar="PATH",
+                    help=f"python of a venv with imt-ring, for a RING column (default ${rp.ENV_VAR}; bench/README.md)")
     args = ap.parse_args(argv)
+    try:  # a wrong path told before the long run, not at the OpenAXES table
+        if not args.no_openaxes:
+            rp.ring_python(args.ring_python, name="--ring-python")
+    except ValueError as exc:
+        ap.error(str(exc))
     t0 = time.time()
     if not args.no_openaxes:
         folder = oa.data_dir(args.data)
         if folder is None:
             print(f"OpenAXES not found ({args.data or oa.DEFAULT}): skipped; see ../shared/data/openaxes/README.md")
         else:
-            openaxes(folder)
+            openaxes(folder, ring_python=args.ring_python)
             jhc.openaxes_constrained(oa, folder, estimators())
     if not args.no_sim:
         if args.quick:
