@@ -231,3 +231,52 @@ def test_a_ball_joint_declared_a_hinge_is_flagged_within_seconds():
     out = coahrs.relative_orientation(ins[0], ins[1], rate_hz=RATE, joint="hinge", frame="ENU", full_output=True)
     assert out.offsets.mismatch.any() and rec.t_s[np.argmax(out.offsets.mismatch)] < 5.0
     assert out.offsets.mismatch[rec.t_s >= 5.0].mean() > 0.9
+
+
+@pytest.mark.parametrize("mag", [False, True])
+def test_the_chain_equals_its_twin(mag):
+    from coahrs.observer import core_params
+    from coahrs.reference_joint import ReferenceChain
+    model, names, parents, types = _leg()
+    rec = simulate_chain(model, 6.0, RATE, movement="gait", seed=1)
+    sensors = [(rec.sensors[s].gyr, rec.sensors[s].acc, rec.sensors[s].mag if mag else None) for s in names]
+    rng = np.random.default_rng(0)
+    axes = [None] + [tuple(v / np.linalg.norm(v)) for v in rng.normal(size=(len(names) - 1, 3))]
+    specs = [None] + [("hinge", axes[i], axes[i], math.pi / 2) if t == "hinge" else None
+                      for i, t in enumerate(types[1:], start=1)]
+    joints = [None] + [joint_params(s[0], s[1], s[2]) if s else None for s in specs[1:]]
+    out = estimate_chain(sensors, parents, joints, rate_hz=RATE, frame="ENU")
+    ref = ReferenceChain(parents, core_params("ENU", "extended"), specs)
+    for t in range(len(rec)):
+        ref.update([s[0][t] for s in sensors], [s[1][t] for s in sensors],
+                   None if not mag else [s[2][t] for s in sensors], 1 / RATE)
+        assert np.max(np.abs(np.array(ref.quat) - out.quat[t])) <= 1e-10, t
+        assert list(ref.joint_flags) == list(out.joint_flags[t]), t
+
+
+def test_estimate_joints_holds_a_hinge_without_magnetometers_and_streams_the_same():
+    from coahrs.body import JointsObserver, estimate_joints, session_from_recordings
+    model = load_model(MODELS / "knee.toml")
+    rec = simulate_chain(model, 120.0, RATE, movement="varied", seed=2,
+                         sensor=sim.SensorModel(gyr_bias_rps=np.deg2rad(0.5)))
+    given = {s.name: rec.mounting[s.sensor] for s in model.segments}
+    from coahrs.io import Recording
+    recs = {s: Recording(gyr=rec.sensors[s].gyr, acc=rec.sensors[s].acc, mag=None, t_s=rec.t_s, rate_hz=RATE)
+            for s in model.sensors}
+    session = session_from_recordings(recs)
+    truth = rec.joint_angles_deg["knee"]
+    err = {}
+    for constraint in ("auto", None):
+        res = estimate_joints(model, session, calibration="given", mountings=given, constraint=constraint,
+                              frame="ENU")
+        e = (res.angles_deg["knee"] - truth + 180) % 360 - 180
+        err[constraint] = np.sqrt(np.mean(e[rec.t_s > 60] ** 2))
+    assert err["auto"] < 2.0 < err[None]
+    assert res.constraints == {} and res.joint_offsets == {}
+    auto = estimate_joints(model, session, calibration="given", mountings=given, frame="ENU")
+    assert auto.constraints["knee"] is not None and auto.mismatch_fraction()["knee"] < 0.05
+    obs = JointsObserver(model, auto.alignments, constraints=auto.constraints, frame="ENU")
+    dt = np.diff(session.t_s, prepend=session.t_s[0] - 1 / RATE)
+    streamed = np.array([obs.update({s: tuple(None if v is None else v[i] for v in session.inputs(s))
+                                     for s in model.sensors}, dt_s=dt[i])["knee"] for i in range(300)])
+    assert np.array_equal(streamed, auto.angles_deg["knee"][:300])

@@ -72,6 +72,7 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
     for (i = 0; i < chain->n_sensors; ++i) {
         const int p = chain->parent[i];
         coahrs_real q[4];
+        coahrs_real parent_delta;
         coahrs_observer_get_quat(&chain->sensor[i], q);
         if (p < 0) {
             int k;
@@ -81,9 +82,14 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
             chain->joint_flags[i] = 0;
             continue;
         }
+        /* a joint nothing has measured yet takes its parent's offset: the two own headings taken to
+         * agree (as two fields do), until the constraint or the fields say otherwise */
+        parent_delta = chain->parent[p] < 0 ? COAHRS_R(0.0) : chain->joint[p].state.delta;
+        if (!chain->joint[i].state.initialised) {
+            chain->joint[i].state.delta = parent_delta;
+        }
         if (((chain->sensor_flags[i] | chain->sensor_flags[p]) & COAHRS_FLAG_UNINITIALISED) == 0) {
-            /* the parent's offset, where both fields say the two headings agree */
-            const coahrs_real parent_delta = chain->parent[p] < 0 ? COAHRS_R(0.0) : chain->joint[p].state.delta;
+            /* the parent's offset is the target where both fields say the two headings agree */
             const int agree = field_trusted(chain, i, mag) && field_trusted(chain, p, mag);
             chain->joint_flags[i] = coahrs_joint_heading_update(&chain->joint[i], chain->quat[p], q, dt,
                                                                 agree ? &parent_delta : NULL);

@@ -21,7 +21,7 @@ const CoahrsJointParams coahrs_joint_params_default = {
     COAHRS_R(1.5707963267948966),
     COAHRS_R(0.03490658503988659),    /* constraint_sigma 2° */
     COAHRS_R(1.0),                    /* constraint_corr_time */
-    COAHRS_R(0.0008726646259971648),  /* heading_noise 0.05°/√s */
+    COAHRS_R(0.017453292519943295),   /* heading_noise 1°/√s */
     COAHRS_R(0.00017453292519943296), /* rate_noise 0.01°/s/√s */
     COAHRS_R(0.17453292519943295),    /* rate_max 10°/s */
     COAHRS_R(0.017453292519943295),   /* initial_rate_sigma 1°/s */
@@ -359,9 +359,14 @@ uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q
             flags |= two_dof(jh, a, b0, dt, corr);
         }
         if (delta_target != NULL && s->initialised) {
-            measure(jh, wrap(*delta_target - s->delta), COAHRS_R(1.0),
-                    p->mag_sigma * p->mag_sigma * p->mag_corr_time / dt);
-            flags |= COAHRS_JOINT_FLAG_MAG_USED;
+            /* the fields are used only where they agree with δ within two of their and δ's standard
+             * deviations: a field that disagrees with the constraint (a disturbance taken as the new
+             * reference, a field that differs from sensor to sensor) does not pull against it */
+            const coahrs_real nu = wrap(*delta_target - s->delta);
+            if (nu * nu <= COAHRS_R(4.0) * (p->mag_sigma * p->mag_sigma + s->p00)) {
+                measure(jh, nu, COAHRS_R(1.0), p->mag_sigma * p->mag_sigma * p->mag_corr_time / dt);
+                flags |= COAHRS_JOINT_FLAG_MAG_USED;
+            }
         }
         if (delta_target != NULL && !s->initialised) {
             s->delta = wrap(*delta_target);

@@ -27,8 +27,8 @@ from .arguments import describe
 from .observer import Observer, core_params, time_steps
 from .quaternion import quat_mul
 
-__all__ = ["JOINT_TYPES", "JointOffsets", "ChainEstimate", "joint_params", "heading_offsets", "apply_heading",
-           "estimate_chain"]
+__all__ = ["JOINT_TYPES", "JointOffsets", "ChainEstimate", "ChainObserver", "joint_params", "heading_offsets",
+           "apply_heading", "estimate_chain"]
 
 #: The joint types, in the core's order.
 JOINT_TYPES = ("hinge", "2dof", "ball")
@@ -198,6 +198,79 @@ class ChainEstimate:
         return (self.joint_flags & FLAG_MISMATCH) != 0
 
 
+def _chain_layout(parents, joints, s):
+    if s < 1 or s > core.CHAIN_MAX_SENSORS:
+        raise ValueError(f"a chain has 1 to {core.CHAIN_MAX_SENSORS} sensors, got {s}")
+    parents = [int(p) for p in parents]
+    if len(parents) != s or any(not -1 <= p < i for i, p in enumerate(parents)):
+        raise ValueError(f"parents must give each sensor's parent index (-1 for a root), a parent before its "
+                         f"children, got parents={parents!r}")
+    joints = list(joints)
+    if len(joints) != s:
+        raise ValueError(f"joints must have one entry per sensor ({s}), got {len(joints)}")
+    return parents, [joint_params("ball") if j is None else dict(j) for j in joints]
+
+
+class ChainObserver:
+    """A chain streamed one time step at a time (the C chain; :func:`estimate_chain` in one call).
+
+    Parameters
+    ----------
+    parents, joints
+        As for :func:`estimate_chain`.
+    rate_hz : float, optional
+        Nominal rate; :meth:`update` uses ``1/rate_hz`` unless given ``dt_s``.
+    frame, variant, **params
+        Each sensor's observer, as for :class:`coahrs.Observer`.
+    """
+
+    def __init__(self, parents, joints, rate_hz=None, *, frame="NED", variant="extended", **params):
+        self._parents, self._joints = _chain_layout(parents, joints, len(list(parents)))
+        self._dt = None if rate_hz is None else 1.0 / Observer(rate_hz).rate_hz
+        self._core = core.Chain(self._parents, core_params(frame, variant, **params), self._joints)
+        s = len(self._parents)
+        self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (s, 1))
+        self.delta_rad = np.zeros(s)
+        self.residual_deg = np.zeros(s)
+        self.joint_flags = np.zeros(s, dtype=np.uint32)
+
+    def process(self, gyr, acc, mag=None, *, dt_s=None) -> ChainEstimate:
+        """A block of steps, continuing from the current state: ``gyr``, ``acc`` (and ``mag``)
+        shaped ``(N, S, 3)``; ``dt_s`` a scalar or ``(N,)`` (default ``1/rate_hz``)."""
+        g = np.ascontiguousarray(gyr, dtype=np.float64)
+        n = g.shape[0] if g.ndim == 3 else 0
+        dt = self._dt if dt_s is None else dt_s
+        if dt is None:
+            raise ValueError("give dt_s (or rate_hz when making the ChainObserver)")
+        dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)))
+        q, d, jf, sf, r = self._core.update_batch(g, np.ascontiguousarray(acc, dtype=np.float64),
+                                                  None if mag is None else np.ascontiguousarray(mag, dtype=np.float64),
+                                                  dt)
+        if n:
+            self.quat, self.delta_rad, self.residual_deg, self.joint_flags = q[-1], d[-1], np.rad2deg(r[-1]), jf[-1]
+        return ChainEstimate(q, d, np.rad2deg(r), jf, sf)
+
+    def update(self, gyr, acc, mag=None, dt_s=None) -> np.ndarray:
+        """One step: ``gyr``, ``acc`` (and ``mag``) shaped ``(S, 3)``; returns the ``(S, 4)``
+        attitudes in the chain's heading."""
+        self.process(np.asarray(gyr, dtype=np.float64)[None], np.asarray(acc, dtype=np.float64)[None],
+                     None if mag is None else np.asarray(mag, dtype=np.float64)[None],
+                     dt_s=None if dt_s is None else [dt_s])
+        return self.quat.copy()
+
+    @property
+    def state(self) -> bytes:
+        """The whole chain's state; assigning it back resumes bit for bit (same build)."""
+        return self._core.get_state()[0]
+
+    @state.setter
+    def state(self, value) -> None:
+        self._core.set_state(value)
+
+    def reset(self) -> None:
+        self._core.reset()
+
+
 def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None, frame="NED", variant="extended",
                    **params) -> ChainEstimate:
     """A tree of sensors, each through its joint to its parent, one time step for all (the C chain).
@@ -215,16 +288,7 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
     frame, variant, **params
         Each sensor's observer, as for :class:`coahrs.Observer` (``"extended"`` or ``"paper"``).
     """
-    s = len(sensors)
-    if s < 1 or s > core.CHAIN_MAX_SENSORS:
-        raise ValueError(f"a chain has 1 to {core.CHAIN_MAX_SENSORS} sensors, got {s}")
-    parents = [int(p) for p in parents]
-    if len(parents) != s or any(not -1 <= p < i for i, p in enumerate(parents)):
-        raise ValueError(f"parents must give each sensor's parent index (-1 for a root), a parent before its "
-                         f"children, got parents={parents!r}")
-    joints = list(joints)
-    if len(joints) != s:
-        raise ValueError(f"joints must have one entry per sensor ({s}), got {len(joints)}")
+    parents, jp = _chain_layout(parents, joints, len(sensors))
     gyr = np.ascontiguousarray(np.stack([np.asarray(x[0], dtype=np.float64) for x in sensors], axis=1))
     acc = np.ascontiguousarray(np.stack([np.asarray(x[1], dtype=np.float64) for x in sensors], axis=1))
     mags = [x[2] if len(x) > 2 else None for x in sensors]
@@ -240,8 +304,6 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
         dt = np.full(n, 1.0 / float(rate_hz))
     else:
         dt = time_steps(np.asarray(timestamps_s, dtype=np.float64))
-    cparams = core_params(frame, variant, **params)
-    jp = [joint_params("ball") if j is None else dict(j) for j in joints]
-    chain = core.Chain(parents, cparams, jp)
+    chain = core.Chain(parents, core_params(frame, variant, **params), jp)
     q, d, jf, sf, r = chain.update_batch(gyr, acc, mag, np.ascontiguousarray(dt))
     return ChainEstimate(q, d, np.rad2deg(r), jf, sf)

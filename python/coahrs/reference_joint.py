@@ -34,7 +34,9 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["JOINT_TYPES", "JOINT_HEADING_DEFAULTS", "JOINT_HEADING_STATE_FIELDS", "ReferenceJointHeading",
+from . import reference
+
+__all__ = ["ReferenceChain", "JOINT_TYPES", "JOINT_HEADING_DEFAULTS", "JOINT_HEADING_STATE_FIELDS", "ReferenceJointHeading",
            "FLAG_CONSTRAINED", "FLAG_ACQUIRED", "FLAG_JUMPED", "FLAG_MAG_USED", "FLAG_MISMATCH",
            "FLAG_SIGN_FLIPPED"]
 
@@ -55,10 +57,14 @@ JOINT_HEADING_DEFAULTS = {
     # consecutive samples are not independent measurements.
     "constraint_sigma": math.radians(2.0),
     "constraint_corr_time": 1.0,
-    # Random walk of δ (rad/√s): the two gyroscopes' white noise (≈ 0.05 °/s/√Hz each) and the
-    # inclination errors that leak into the heading; of δ̇ (rad/s/√s): the vertical bias the
-    # sensors' own observers have not learned changes as the segments turn.
-    "heading_noise": math.radians(0.05),
+    # Random walk of δ (rad/√s): not only the two gyroscopes' white noise (≈ 0.05 °/s/√Hz each):
+    # a sensor's own heading corrections (its field taken as the new reference in a disturbance,
+    # then recovering) move δ by tens of degrees within seconds. 1 °/√s follows them (simulated
+    # hinge, 9D, 60-s disturbance: 2.08° at 0.05, 1.39° at 1; bench/joint_accuracy.py), and the
+    # 6D figures do not depend on it between 0.05 and 1 (hinge 0.76°, 2-DoF 0.75-0.77°).
+    # Of δ̇ (rad/s/√s): the vertical bias the sensors' own observers have not learned changes as
+    # the segments turn.
+    "heading_noise": math.radians(1.0),
     "rate_noise": math.radians(0.01),
     "rate_max": math.radians(10.0),          # bound on δ̇ (rad/s): consumer gyros' bias ≤ 5 °/s each
     "initial_rate_sigma": math.radians(1.0),  # prior on δ̇ (rad/s): the two biases' difference
@@ -239,8 +245,12 @@ class ReferenceJointHeading:
         elif self.joint_type == "2dof":
             flags |= self._two_dof(a, b0, dt, corr)
         if delta_target is not None and self.initialised:
-            self._measure(_wrap(delta_target - self.delta), 1.0, p["mag_sigma"] ** 2 * p["mag_corr_time"] / dt)
-            flags |= FLAG_MAG_USED
+            # the fields are used only where they agree with δ within two of their and δ's standard
+            # deviations: a field that disagrees with the constraint does not pull against it
+            nu = _wrap(delta_target - self.delta)
+            if nu * nu <= 4.0 * (p["mag_sigma"] * p["mag_sigma"] + self.p00):
+                self._measure(nu, 1.0, p["mag_sigma"] ** 2 * p["mag_corr_time"] / dt)
+                flags |= FLAG_MAG_USED
         if delta_target is not None and not self.initialised:
             self.delta = _wrap(delta_target)
             self.p00 = p["mag_sigma"] ** 2
@@ -363,3 +373,53 @@ class ReferenceJointHeading:
     def state(self, value):
         for k in JOINT_HEADING_STATE_FIELDS:
             setattr(self, k, list(value[k]) if k == "cost" else value[k])
+
+
+class ReferenceChain:
+    """The chain of ``core/src/chain.c``: sensors on a tree (``parents[i] < i``, −1 for a root),
+    each its own :class:`coahrs.reference.ExtendedReferenceObserver`, each joint a
+    :class:`ReferenceJointHeading` (``joints[i]``: ``(joint_type, parent_axis, child_axis,
+    axis_angle)`` or None for a ball joint; ignored for roots).
+
+    Per step: every observer, then in tree order each joint from the parent's attitude in the
+    chain's heading; a joint nothing has measured yet takes its parent's offset (the two own
+    headings taken to agree, as two fields do); where both sensors' fields are trusted, the
+    parent's offset is the joint's target."""
+
+    _UNTRUSTED = reference.FLAG_NO_MAG | reference.FLAG_MAG_DISTURBED | reference.FLAG_UNINITIALISED
+
+    def __init__(self, parents, sensor_params, joints, joint_params=None):
+        self.parents = list(parents)
+        self.sensors = [reference.ExtendedReferenceObserver(dict(sensor_params)) for _ in self.parents]
+        self.joints = []
+        for j in joints:
+            kind, pa, ca, angle = j if j is not None else ("ball", (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), math.pi / 2)
+            self.joints.append(ReferenceJointHeading(kind, pa, ca, angle, joint_params))
+        self.quat = [(1.0, 0.0, 0.0, 0.0) for _ in self.parents]
+        self.sensor_flags = [0] * len(self.parents)
+        self.joint_flags = [0] * len(self.parents)
+
+    def _trusted(self, i, mag):
+        return mag is not None and not (self.sensor_flags[i] & self._UNTRUSTED) and not self.sensors[i].heading_pending
+
+    def update(self, gyr, acc, mag, dt):
+        """One step: ``gyr``, ``acc`` (and ``mag`` or None) one row per sensor."""
+        for i, obs in enumerate(self.sensors):
+            self.sensor_flags[i] = obs.update(gyr[i], acc[i], None if mag is None else mag[i], dt)
+        for i, p in enumerate(self.parents):
+            q = tuple(float(v) for v in self.sensors[i].quat)
+            if p < 0:
+                self.quat[i] = q
+                self.joint_flags[i] = 0
+                continue
+            jh = self.joints[i]
+            parent_delta = 0.0 if self.parents[p] < 0 else self.joints[p].delta
+            if not jh.initialised:
+                jh.delta = parent_delta
+            if not ((self.sensor_flags[i] | self.sensor_flags[p]) & reference.FLAG_UNINITIALISED):
+                agree = self._trusted(i, mag) and self._trusted(p, mag)
+                self.joint_flags[i] = jh.update(self.quat[p], q, dt, parent_delta if agree else None)
+            else:
+                self.joint_flags[i] = 0
+            self.quat[i] = jh.apply(q)
+

@@ -62,7 +62,7 @@ typedef struct {
     coahrs_real axis_angle;            /**< γ (rad, [0, π]) between a 2-DoF joint's axes. Default π/2. */
     coahrs_real constraint_sigma;      /**< error of an axis seen from both sensors (rad, > 0). 2°. */
     coahrs_real constraint_corr_time;  /**< time over which such errors hold (s, > 0). 1 s. */
-    coahrs_real heading_noise;         /**< random walk of δ (rad/√s, ≥ 0). 0.05°/√s. */
+    coahrs_real heading_noise;         /**< random walk of δ (rad/√s, ≥ 0). 1°/√s. */
     coahrs_real rate_noise;            /**< random walk of δ̇ (rad/s/√s, ≥ 0). 0.01°/s/√s. */
     coahrs_real rate_max;              /**< bound on δ̇ (rad/s, ≥ 0). 10°/s. */
     coahrs_real initial_rate_sigma;    /**< prior standard deviation of δ̇ (rad/s, ≥ 0). 1°/s. */

@@ -12,8 +12,8 @@ numbers bit for bit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Dict, Mapping, Tuple
+from dataclasses import dataclass, field
+from typing import Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from ..observer import estimate
 from ..quaternion import quat_conj, quat_mul
 from .alignment import SegmentAlignment
 from .calibrate import calibrate_segments
+from .joint_constraints import CONSTRAINTS, constrained_orientations, joint_constraints
 from .model import BodyModel
 from .session import Session
 
@@ -86,6 +87,14 @@ class JointsResult:
         The names of each joint's angles, in column order.
     alignments : dict of str → SegmentAlignment
         The alignment used for each segment, with its method and quality figures.
+    constraints : dict of str → dict or None
+        Each joint's heading constraint (:func:`coahrs.joint_heading.joint_params`: its type and
+        axes in the sensors' axes), None where the joint constrains no heading (a ball joint, or
+        ``constraint=None``).
+    joint_offsets : dict of str → JointOffsets
+        Each constrained joint's heading offset and residual per sample
+        (:attr:`coahrs.joint_heading.JointOffsets.mismatch`: where the joint does not move as its
+        type says).
     """
 
     model: BodyModel
@@ -96,6 +105,12 @@ class JointsResult:
     angles_deg: Dict[str, np.ndarray]
     angle_names: Dict[str, Tuple[str, ...]]
     alignments: Dict[str, SegmentAlignment]
+    constraints: Dict[str, Optional[dict]] = field(default_factory=dict)
+    joint_offsets: Dict[str, object] = field(default_factory=dict)
+
+    def mismatch_fraction(self) -> Dict[str, float]:
+        """Each constrained joint's fraction of samples whose residual says it is not of its type."""
+        return {k: float(np.mean(v.mismatch)) for k, v in self.joint_offsets.items()}
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
@@ -139,8 +154,8 @@ class _OnDemand(Mapping):
 
 
 def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", mountings=None, pose="npose",
-                    forward=None, static_window_s=None, alignments=None, rate_hz=None, variant: str = "extended",
-                    frame: str = "NED", **params) -> JointsResult:
+                    forward=None, static_window_s=None, alignments=None, constraint="auto", rate_hz=None,
+                    variant: str = "extended", frame: str = "NED", **params) -> JointsResult:
     """Segment orientations and joint angles of a session.
 
     Parameters
@@ -157,6 +172,12 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
     alignments : dict of str → SegmentAlignment, optional
         Alignments found before (a :attr:`JointsResult.alignments`), by segment name: used as they
         are instead of calibrating.
+    constraint : {"auto", None}
+        ``"auto"`` (the default): every hinge and 2-DoF joint of the model holds its child
+        sensor's heading to its parent's (:mod:`coahrs.body.joint_constraints`; axes from the
+        alignments where they fix them, else from the two sensors' rates), so the joint angles do
+        not drift without magnetometers and do not take the field's differences between sensors;
+        None: every sensor alone.
     rate_hz : float, optional
         Estimate at this fixed rate instead of the session's time stamps.
     variant, frame, **params
@@ -179,6 +200,8 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
     if not isinstance(session, Session):
         raise ValueError(f"session must be a coahrs.body.Session, got session={type(session).__name__}")
     model.check_sensors(session.sensors)
+    if constraint not in CONSTRAINTS:
+        raise ValueError(f"constraint must be 'auto' or None, got constraint={constraint!r}")
     timing = {"timestamps_s": session.t_s} if rate_hz is None else {"rate_hz": rate_hz}
     sensor_quat = {s: estimate(*session.inputs(s), frame=frame, variant=variant, **timing, **params)
                    for s in model.sensors}
@@ -192,13 +215,20 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
         alignments = calibrate_segments(model, session, offline, calibration=calibration, mountings=mountings,
                                         pose=pose, forward=forward, static_window_s=static_window_s, frame=frame)
     else:
+        offline = sensor_quat
         alignments = check_alignments(model, alignments)
+    constraints, offsets = {}, {}
+    if constraint == "auto":
+        constraints = joint_constraints(model, alignments, session, offline, timing=timing)
+        if any(v is not None for v in constraints.values()):
+            sensor_quat, offsets = constrained_orientations(model, session, constraints, sensor_quat, timing=timing,
+                                                            variant=variant, frame=frame, **params)
     segment_quat = {s.name: alignments[s.name].segment_quat(sensor_quat[s.sensor]) for s in model.segments}
     return JointsResult(model=model, t_s=np.asarray(session.t_s, dtype=float).copy(), frame=frame,
                         sensor_quat=sensor_quat, segment_quat=segment_quat,
                         angles_deg=model_joint_angles(model, segment_quat),
                         angle_names={j.name: j.angle_convention().angle_names for j in model.joints},
-                        alignments=dict(alignments))
+                        alignments=dict(alignments), constraints=constraints, joint_offsets=offsets)
 
 
 def check_alignments(model: BodyModel, alignments) -> Dict[str, SegmentAlignment]:

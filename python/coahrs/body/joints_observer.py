@@ -14,6 +14,8 @@ from typing import Dict, Mapping
 
 import numpy as np
 
+from ..joint_heading import ChainObserver
+from .joint_constraints import chain_layout, joint_constraints
 from .joints import check_alignments, model_joint_angles
 from .model import BodyModel
 from .session_observer import SessionObserver
@@ -31,6 +33,11 @@ class JointsObserver:
         One per segment, by segment name (e.g. :attr:`coahrs.body.JointsResult.alignments`).
     rate_hz : float, optional
         Nominal rate; :meth:`update` uses ``1/rate_hz`` unless given ``dt_s``.
+    constraints : "auto", dict or None
+        The joints' heading constraints: a :attr:`JointsResult.constraints` (the same numbers as
+        that ``estimate_joints`` bit for bit), ``"auto"`` (the default: from the alignments, for
+        the hinge and 2-DoF joints whose axes they fix) or None (every sensor alone). With any
+        constraint the sensors run as one C chain (:class:`coahrs.joint_heading.ChainObserver`).
     frame, variant, **params
         As for :class:`coahrs.Observer`, the same for every sensor (a variant that streams:
         ``"extended"`` or ``"paper"``).
@@ -44,12 +51,21 @@ class JointsObserver:
     ...     knee = angles["knee"]             # (dof,) degrees
     """
 
-    def __init__(self, model: BodyModel, alignments, rate_hz=None, *, frame: str = "NED",
+    def __init__(self, model: BodyModel, alignments, rate_hz=None, *, constraints="auto", frame: str = "NED",
                  variant: str = "extended", **params):
         if not isinstance(model, BodyModel):
             raise ValueError(f"model must be a BodyModel, got model={type(model).__name__}")
         self.model = model
         self.alignments = check_alignments(model, alignments)
+        if isinstance(constraints, str) and constraints == "auto":
+            constraints = joint_constraints(model, self.alignments)
+        elif constraints is not None and not isinstance(constraints, Mapping):
+            raise ValueError(f"constraints must be 'auto', None or a JointsResult's constraints, got {constraints!r}")
+        self.constraints = dict(constraints or {})
+        self._chain = None
+        if any(v is not None for v in self.constraints.values()):
+            self._order, parents, joints = chain_layout(model, self.constraints)
+            self._chain = ChainObserver(parents, joints, rate_hz, frame=frame, variant=variant, **params)
         self._sensors = SessionObserver(model.sensors, rate_hz, frame=frame, variant=variant, **params)
 
     @property
@@ -63,33 +79,58 @@ class JointsObserver:
     def update(self, samples: Mapping, dt_s=None) -> Dict[str, np.ndarray]:
         """One time step of every sensor (``samples`` as for :meth:`SessionObserver.update`);
         returns each joint's angles ``(dof,)`` (deg) after it."""
-        self._sensors.update(samples, dt_s)
+        if self._chain is None:
+            self._sensors.update(samples, dt_s)
+            return self.angles
+        rows = [tuple(samples[s]) + (None,) * (3 - len(samples[s])) for s in self._order]
+        mag = None if any(r[2] is None for r in rows) else [r[2] for r in rows]
+        self._chain.update([r[0] for r in rows], [r[1] for r in rows], mag, dt_s)
         return self.angles
 
     def process(self, inputs: Mapping, *, dt_s=None) -> Dict[str, np.ndarray]:
         """A block of steps (``inputs`` as for :meth:`SessionObserver.process`), continuing from the
         current state; returns each joint's angles ``(N, dof)``."""
-        return model_joint_angles(self.model, self._segments_of(self._sensors.process(inputs, dt_s=dt_s)))
+        if self._chain is None:
+            return model_joint_angles(self.model, self._segments_of(self._sensors.process(inputs, dt_s=dt_s)))
+        arrs = [inputs[s] for s in self._order]
+        stack = lambda k: np.stack([np.asarray(a[k], dtype=float) for a in arrs], axis=1)  # noqa: E731
+        mag = None if any(len(a) < 3 or a[2] is None for a in arrs) else stack(2)
+        est = self._chain.process(stack(0), stack(1), mag, dt_s=dt_s)
+        quat = {s: est.quat[:, i] for i, s in enumerate(self._order)}
+        return model_joint_angles(self.model, self._segments_of(quat))
 
     @property
     def segment_quat(self) -> Dict[str, np.ndarray]:
         """Each segment's current orientation ``(4,)`` (segment → earth)."""
-        return {k: q[0] for k, q in self._segments_of(self._sensors.quat).items()}
+        return {k: q[0] for k, q in self._segments_of(self._current()).items()}
 
     @property
     def angles(self) -> Dict[str, np.ndarray]:
         """Each joint's current angles ``(dof,)`` (deg)."""
-        return {k: a[0] for k, a in model_joint_angles(self.model, self._segments_of(self._sensors.quat)).items()}
+        return {k: a[0] for k, a in model_joint_angles(self.model, self._segments_of(self._current())).items()}
+
+    def _current(self):
+        if self._chain is None:
+            return self._sensors.quat
+        return {s: self._chain.quat[i] for i, s in enumerate(self._order)}
 
     @property
     def state(self) -> Dict[str, dict]:
-        """Every sensor's saved observer state; assigning it back resumes bit for bit."""
-        return self._sensors.state
+        """Every sensor's saved observer state (with constraints: the chain's); assigning it back
+        resumes bit for bit."""
+        return self._sensors.state if self._chain is None else {"chain": self._chain.state}
 
     @state.setter
     def state(self, value) -> None:
-        self._sensors.state = value
+        if self._chain is None:
+            self._sensors.state = value
+        elif not isinstance(value, Mapping) or "chain" not in value:
+            raise ValueError("state must be a JointsObserver.state of a chain ({'chain': ...})")
+        else:
+            self._chain.state = value["chain"]
 
     def reset(self) -> None:
         """Forget every sensor's state."""
         self._sensors.reset()
+        if self._chain is not None:
+            self._chain.reset()

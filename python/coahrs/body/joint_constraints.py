@@ -1,0 +1,156 @@
+"""A body model's joints as heading constraints: which joints constrain the heading, their axes in
+the sensors' axes, and every sensor's orientation in the root's heading.
+
+A hinge or a 2-DoF joint of the model (:attr:`Joint.type`) holds its child sensor's heading to its
+parent's (:mod:`coahrs.joint_heading`); a ball joint does not. The axes come from the segments'
+alignments where those determine them (a mounting given or from the model, a full static pose, a
+functional calibration of the joint): the convention's axes (``Convention.factors``) turned from the
+segments' axes into the sensors' (``R(mounting)ᵀ``). Where an alignment leaves a needed axis free
+(a static pose seen by the accelerometer only fixes the vertical), the joint's axes are estimated
+from the two sensors' rates instead (Seel 2012, Laidig 2022), as
+:func:`coahrs.relative_orientation` does.
+
+:func:`constrained_orientations` is :func:`coahrs.body.estimate_joints`' step between the sensors'
+own orientations and the segments': causal variants run the C chain (one step for all sensors, as
+on a microcontroller, and as :class:`coahrs.body.JointsObserver` streams it), the offline variant
+the offsets forwards and backwards over the offline orientations.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, Mapping, Optional, Tuple
+
+import numpy as np
+
+from ..joint_heading import JointOffsets, apply_heading, estimate_chain, heading_offsets, joint_params
+from ..observer import estimate, time_steps
+from ..quaternion import quat_conj, quat_rotate
+from .alignment import CalibrationError, SegmentAlignment
+from .joint_axes import hinge_axes_seel2012
+from .model import BodyModel
+from .two_dof_axes import two_dof_axes_laidig2022
+
+__all__ = ["CONSTRAINTS", "CONSTRAINED_TYPES", "joint_constraints", "chain_layout", "constrained_orientations"]
+
+#: Values of ``constraint`` for :func:`coahrs.body.estimate_joints`.
+CONSTRAINTS = ("auto", None)
+#: Joint types whose constraint says something about the heading.
+CONSTRAINED_TYPES = ("hinge", "2dof")
+
+
+def _determined(alignment: SegmentAlignment, axis_seg) -> bool:
+    """Whether ``alignment`` fixes the direction of ``axis_seg`` (segment axes) in sensor axes."""
+    free = alignment.free_axis
+    if free is None:
+        return True
+    f = np.asarray(free, dtype=float)
+    return abs(float(np.dot(f / np.linalg.norm(f), axis_seg))) > np.cos(np.deg2rad(1.0))
+
+
+def _from_alignments(joint, alignments):
+    axes, signs = joint.angle_convention().factors()
+    a0 = np.asarray(axes[0], dtype=float) * signs[0]
+    a1 = a0 if joint.type == "hinge" else np.asarray(axes[1], dtype=float) * signs[1]
+    p, c = alignments[joint.parent], alignments[joint.child]
+    if not (_determined(p, a0) and _determined(c, a1)):
+        return None
+    angle = float(np.degrees(np.arccos(np.clip(np.dot(a0, a1), -1.0, 1.0))))
+    return quat_rotate(quat_conj(p.mounting), a0), quat_rotate(quat_conj(c.mounting), a1), angle
+
+
+def _from_rates(joint, model, session, sensor_quat, dt, sixd):
+    gp = session.inputs(model.segment(joint.parent).sensor)[0]
+    gc = session.inputs(model.segment(joint.child).sensor)[0]
+    rate = 1.0 / float(np.median(dt[dt > 0]))
+    try:
+        if joint.type == "hinge":
+            fit = hinge_axes_seel2012(gp, gc, rate_hz=rate, strict=False)
+            return fit.parent_axis, fit.child_axis, 90.0
+        fit = two_dof_axes_laidig2022(gp, gc, sensor_quat[model.segment(joint.parent).sensor],
+                                      sensor_quat[model.segment(joint.child).sensor], heading_offset=sixd,
+                                      strict=False)
+        return fit.parent_axis, fit.child_axis, float(fit.quality.get("axes_angle_deg", 90.0))
+    except CalibrationError:
+        return None
+
+
+def joint_constraints(model: BodyModel, alignments: Mapping, session=None, sensor_quat: Optional[Mapping] = None, *,
+                      timing=None, settings: Optional[Mapping] = None) -> Dict[str, Optional[dict]]:
+    """Each joint's heading constraint (:func:`coahrs.joint_heading.joint_params`), or None where
+    the joint constrains no heading (a ball joint) or its axes cannot be had.
+
+    ``sensor_quat`` are the sensors' own orientations (for a 2-DoF joint whose axes must be
+    estimated), ``timing`` the session's ``{"rate_hz": …}`` or ``{"timestamps_s": …}``;
+    ``settings`` other ``CoahrsJointParams`` fields for every joint. Without ``session`` (a
+    stream: no recording to estimate axes from) only the alignments give axes."""
+    if session is not None:
+        n = len(session)
+        dt = (np.full(n, 1.0 / float(timing["rate_hz"])) if "rate_hz" in timing
+              else time_steps(np.asarray(timing["timestamps_s"], dtype=float)))
+        sixd = any(session.inputs(s)[2] is None for s in model.sensors)
+    out = {}
+    for j in model.joints:
+        if j.type not in CONSTRAINED_TYPES:
+            out[j.name] = None
+            continue
+        found = _from_alignments(j, alignments)
+        if found is None and session is not None:
+            found = _from_rates(j, model, session, sensor_quat, dt, sixd)
+        out[j.name] = None if found is None else joint_params(j.type, found[0], found[1], axis_angle_deg=found[2],
+                                                              **dict(settings or {}))
+    return out
+
+
+def chain_layout(model: BodyModel, constraints: Mapping) -> Tuple[Tuple[str, ...], list, list]:
+    """``(sensors, parents, joints)`` of the C chain: the model's sensors in tree order, each one's
+    parent index (−1 for the root), each one's joint parameters (None: a ball joint or the root)."""
+    order = model.order()
+    sensors = tuple(model.segment(s).sensor for s in order)
+    parents, joints = [], []
+    for s in order:
+        j = model.parent_joint(s)
+        parents.append(-1 if j is None else order.index(j.parent))
+        joints.append(None if j is None else constraints.get(j.name))
+    return sensors, parents, joints
+
+
+def constrained_orientations(model: BodyModel, session, constraints: Mapping, sensor_quat: Mapping, *, timing,
+                             variant: str, frame: str, **params):
+    """Every sensor's orientation in the root's heading, and each constrained joint's offsets.
+
+    Returns ``(sensor_quat, offsets)``: by sensor name ``(N, 4)``; by joint name a
+    :class:`coahrs.joint_heading.JointOffsets` (joints with a constraint only)."""
+    sensors, parents, joints = chain_layout(model, constraints)
+    order = model.order()
+    offsets = {}
+    if variant == "offline":
+        n = len(session)
+        dt = (np.full(n, 1.0 / float(timing["rate_hz"])) if "rate_hz" in timing
+              else time_steps(np.asarray(timing["timestamps_s"], dtype=float)))
+        out, delta = {}, {}
+        for i, s in enumerate(sensors):
+            if parents[i] < 0:
+                out[s], delta[s] = sensor_quat[s], np.zeros(n)
+                continue
+            par = sensors[parents[i]]
+            if joints[i] is None:
+                delta[s] = delta[par]   # nothing measures it: the two own headings taken to agree
+            else:
+                res = heading_offsets(out[par], sensor_quat[s], params=joints[i], dt_s=dt, smooth=True)
+                delta[s] = res.delta_rad
+                offsets[model.parent_joint(order[i]).name] = res
+            out[s] = apply_heading(sensor_quat[s], delta[s])
+        return out, offsets
+    chain = estimate_chain([session.inputs(s) for s in sensors], parents, joints, variant=variant, frame=frame,
+                           **timing, **params)
+    out = {s: chain.quat[:, i] for i, s in enumerate(sensors)}
+    for i, s in enumerate(sensors):
+        if parents[i] >= 0 and joints[i] is not None:
+            offsets[model.parent_joint(order[i]).name] = JointOffsets(
+                chain.delta_rad[:, i], np.full(len(session), np.nan), chain.residual_deg[:, i], chain.joint_flags[:, i])
+    return out, offsets
+
+
+def sensor_estimates(model: BodyModel, session, *, timing, variant, frame, **params) -> Dict[str, np.ndarray]:
+    """Each sensor alone (:func:`coahrs.estimate`)."""
+    return {s: estimate(*session.inputs(s), frame=frame, variant=variant, **timing, **params) for s in model.sensors}
