@@ -25,5 +25,5 @@ def test_c_core_builds_standalone_and_its_ctest_suite_passes(tmp_path):
     assert "100% tests passed" in run.stdout
     for name in ("quaternion_double", "quaternion_float", "lma_double", "lma_float",
                  "observer_double", "observer_float", "extended_double", "extended_float",
-                 "core_no_heap_no_stdio"):
+                 "joint_heading_double", "joint_heading_float", "core_no_heap_no_stdio"):
         assert name in run.stdout
