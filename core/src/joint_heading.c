@@ -78,12 +78,14 @@ CoahrsParamCheck coahrs_joint_params_check(const CoahrsJointParams *p) {
         {"min_weight", p->min_weight, 0.0, 0.999999, 0},
     };
     size_t i;
-    int k;
+    int k, type;
     if (p == NULL) {
         return check_fail("params", 0.0, 0.0, 0.0);
     }
-    if ((int)p->type < (int)COAHRS_JOINT_HINGE || (int)p->type > (int)COAHRS_JOINT_BALL) {
-        return check_fail("type", 0.0, 2.0, (double)p->type);
+    /* through an int: with short enums (arm-none-eabi) the enum is unsigned, type < 0 always false */
+    type = (int)p->type;
+    if (type < (int)COAHRS_JOINT_HINGE || type > (int)COAHRS_JOINT_BALL) {
+        return check_fail("type", 0.0, 2.0, (double)type);
     }
     for (k = 0; k < 2; ++k) {
         const coahrs_real *a = k == 0 ? p->parent_axis : p->child_axis;
