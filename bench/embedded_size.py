@@ -9,9 +9,10 @@ libnewlib-arm-none-eabi) and a host C compiler (cc) with nm. What it measures:
 
 - every core source (core/src/*.c) compiled for the target with TARGET_FLAGS: .text, .rodata,
   .data and .bss per object (arm-none-eabi-size -A, sections summed by kind);
-- sizeof(CoahrsObserver), sizeof(CoahrsParams), sizeof(CoahrsCoeffs), sizeof(CoahrsState) on the
-  target (float) and on the host (double), read as the sizes of arrays `char x[sizeof(T)]` (nm -S);
-- the stack of the core's own frames along the deepest call path from coahrs_observer_update
+- sizeof of the public structs (STRUCTS: the observer's and the joint/chain ones) on the target
+  (float) and on the host (double), read as the sizes of arrays `char x[sizeof(T)]` (nm -S), and
+  COAHRS_CHAIN_MAX_SENSORS, which CoahrsChain's size is for;
+- the stack of the core's own frames along the deepest call path from each of STACK_ROOTS
   (GCC's -fcallgraph-info=su; libm's frames not included);
 - the example firmware (examples/embedded: main.c, startup_cm4.c, cortex_m4.ld) linked with
   LINK_FLAGS: no start files, newlib-nano, no syscalls, so that a heap or stdio user cannot link.
@@ -45,10 +46,15 @@ LINK_FLAGS = ["-nostartfiles", "--specs=nano.specs", "-Wl,--gc-sections"]
 LINK_LIBS = ["-lm"]
 HOST_FLAGS = ["-std=c99", "-O2"]
 
-STRUCTS = ("CoahrsObserver", "CoahrsParams", "CoahrsCoeffs", "CoahrsState")
+STRUCTS = ("CoahrsObserver", "CoahrsParams", "CoahrsCoeffs", "CoahrsState",
+           "CoahrsJointHeading", "CoahrsJointParams", "CoahrsJointState", "CoahrsChain")
+# The one-call-per-sample entry points whose stack is reported.
+STACK_ROOTS = ("coahrs_observer_update", "coahrs_chain_update")
 
-SIZES_C = "#include \"coahrs/observer.h\"\n" + "".join(
-    f"char coahrs_sizeof_{name}[sizeof({name})];\n" for name in STRUCTS)
+# chain.h includes observer.h and joint_heading.h.
+SIZES_C = "#include \"coahrs/chain.h\"\n" + "".join(
+    f"char coahrs_sizeof_{name}[sizeof({name})];\n" for name in STRUCTS) + \
+    "char coahrs_chain_max_sensors[COAHRS_CHAIN_MAX_SENSORS];\n"
 
 
 def tool(name):
@@ -128,13 +134,16 @@ def undefined_symbols(path, nm=None):
 
 
 def struct_sizes(outdir, cc, flags, nm):
-    """sizeof of the public structs for one compiler and flag set."""
+    """sizeof of the public structs for one compiler and flag set (and COAHRS_CHAIN_MAX_SENSORS, as
+    "COAHRS_CHAIN_MAX_SENSORS")."""
     src = Path(outdir) / "coahrs_sizes.c"
     obj = src.with_suffix(".o")
     src.write_text(SIZES_C)
     compile_c(cc, flags, src, obj)
     syms = defined_symbols(obj, nm)
-    return {name: syms[f"coahrs_sizeof_{name}"][1] for name in STRUCTS}
+    sizes = {name: syms[f"coahrs_sizeof_{name}"][1] for name in STRUCTS}
+    sizes["COAHRS_CHAIN_MAX_SENSORS"] = syms["coahrs_chain_max_sensors"][1]
+    return sizes
 
 
 def calls_by_function(obj):
@@ -154,8 +163,9 @@ def calls_by_function(obj):
     return calls
 
 
-def stack_report(outdir, root="coahrs_observer_update"):
-    """Deepest stack (bytes) of the core's own frames from `root`, and that path (-fcallgraph-info=su)."""
+def stack_report(outdir, roots=STACK_ROOTS):
+    """{root: (deepest stack in bytes of the core's own frames from it, that path as [(function,
+    frame bytes)])} for each of `roots`, and the functions with a dynamic frame (-fcallgraph-info=su)."""
     frames, edges = {}, {}
     for src in core_sources():
         obj = Path(outdir) / f"cg_{src.stem}.o"
@@ -182,9 +192,12 @@ def stack_report(outdir, root="coahrs_observer_update"):
         memo[fn] = (frames[fn][0] + best[0], [fn] + best[1])
         return memo[fn]
 
-    total, path = deepest(root)
+    stacks = {}
+    for root in roots:
+        total, path = deepest(root)
+        stacks[root] = (total, [(f, frames[f][0]) for f in path])
     dynamic = sorted(f for f, (_, kind) in frames.items() if kind != "static")
-    return total, [(f, frames[f][0]) for f in path], dynamic
+    return stacks, dynamic
 
 
 def link_firmware(outdir, core_objects=None, extra_sources=(), extra_link=()):
@@ -271,7 +284,7 @@ def measure():
                     doubles[fn] = hits
         target = struct_sizes(tmp, tool("gcc"), TARGET_FLAGS, tool("nm"))
         host = struct_sizes(tmp, host_cc, HOST_FLAGS, host_nm)
-        stack, stack_path, dynamic = stack_report(tmp)
+        stacks, dynamic = stack_report(tmp)
         elf, mapfile = link_firmware(tmp)
         firmware = section_sizes(elf)
         contrib = map_contributions(mapfile)
@@ -283,8 +296,7 @@ def measure():
         "doubles": doubles,
         "target_structs": target,
         "host_structs": host,
-        "stack": stack,
-        "stack_path": stack_path,
+        "stacks": stacks,
         "stack_dynamic": dynamic,
         "firmware": firmware,
         "contrib": contrib,
@@ -324,9 +336,9 @@ def render(r):
         "## Code size per object (bytes)",
         "",
         "`arm-none-eabi-size -A` of each object, sections summed by kind (`.text.*` is code and",
-        "its literal pools, `.rodata.*` the const tables: the two default parameter sets and the",
-        "parameter names of `coahrs_params_check`). `.data` + `.bss` = 0: the core has no",
-        "mutable global state.",
+        "its literal pools, `.rodata.*` the const tables: the default parameter sets and the",
+        "parameter names of `coahrs_params_check` and `coahrs_joint_params_check`). `.data` +",
+        "`.bss` = 0: the core has no mutable global state.",
         "",
         "| object | text | rodata | data | bss | total |",
         "|---|---:|---:|---:|---:|---:|",
@@ -346,25 +358,35 @@ def render(r):
         "## State size (bytes)",
         "",
         "`sizeof`, read as the size of `char x[sizeof(T)]` with `nm -S`. The observer object holds",
-        "everything (parameters, derived coefficients, state); it is the only RAM the core needs",
-        "besides the stack.",
+        "everything of one sensor (parameters, derived coefficients, state), a `CoahrsJointHeading`",
+        "everything of one joint; with the stack, they are all the RAM the core needs.",
         "",
         "| struct | Cortex-M4F, float | host, double |",
         "|---|---:|---:|",
     ]
     for name in STRUCTS:
         lines.append(f"| `{name}` | {r['target_structs'][name]} | {r['host_structs'][name]} |")
+    n_max = r["target_structs"]["COAHRS_CHAIN_MAX_SENSORS"]
     lines += [
+        "",
+        f"`CoahrsChain`'s size is for `COAHRS_CHAIN_MAX_SENSORS` = {n_max} (chain.h; define it before",
+        "including the header, the same for the library and its users) and scales with it: every",
+        "sensor slot holds a `CoahrsObserver`, a `CoahrsJointHeading`, its parent index, its attitude",
+        "and two flag words, used or not.",
         "",
         "## Stack",
         "",
-        f"Deepest path of the core's own frames from `coahrs_observer_update` (GCC `-fcallgraph-info=su`,",
-        f"same flags): **{r['stack']} bytes**, plus the frame of the libm function called at its end",
-        "(newlib's single-precision functions: small, but not measured here).",
+        "Deepest path of the core's own frames from each per-sample entry point (GCC",
+        "`-fcallgraph-info=su`, same flags), plus the frame of the libm function called at its end",
+        "(newlib's single-precision functions: small, but not measured here):",
         "",
-        "    " + " -> ".join(f"{f} ({n})" for f, n in r["stack_path"]),
-        "",
+        "| entry point | bytes |",
+        "|---|---:|",
     ]
+    lines += [f"| `{root}` | **{total}** |" for root, (total, _) in r["stacks"].items()]
+    lines.append("")
+    for root, (_, path) in r["stacks"].items():
+        lines += [f"`{root}`:", "", "    " + " -> ".join(f"{f} ({n})" for f, n in path), ""]
     if r["stack_dynamic"]:
         lines += [f"Functions with a dynamic frame (not bounded statically): {', '.join(r['stack_dynamic'])}.", ""]
     else:
@@ -434,9 +456,11 @@ def render(r):
         lines += [
             "",
             "`coahrs_params_check` (and `rotation_defect`, which it calls) runs once per",
-            "`coahrs_observer_init`/`set_params`, not per sample: its result type `CoahrsParamCheck` is",
-            "double by API. Any other function here puts double arithmetic on the per-sample path",
-            "and pulls libm's double functions into the image (see the library members above).",
+            "`coahrs_observer_init`/`set_params`, `coahrs_joint_params_check` once per",
+            "`coahrs_joint_heading_init`/`coahrs_chain_init`, not per sample: their result type",
+            "`CoahrsParamCheck` is double by API. Any other function here puts double arithmetic on the",
+            "per-sample path and pulls libm's double functions into the image (see the library members",
+            "above).",
             "",
         ]
     else:

@@ -49,10 +49,12 @@ FORBIDDEN = set(re.search(r"set\(_forbidden(.*?)\)", _cmake, re.S).group(1).spli
     "scanf", "sscanf", "fgets", "getchar", "fputs", "fread", "fclose", "_exit", "_kill", "_getpid"}
 assert {"malloc", "free", "printf", "fprintf", "puts", "sprintf", "snprintf"} <= FORBIDDEN
 
-# Called once per coahrs_observer_init / set_params, not per sample: parameter validation, whose
-# result (CoahrsParamCheck) is double by API (and the two functions it may be inlined into).
+# Called once per coahrs_observer_init / set_params (coahrs_joint_heading_init / coahrs_chain_init),
+# not per sample: parameter validation, whose result (CoahrsParamCheck) is double by API (and the
+# functions it may be inlined into).
 INIT_ONLY_DOUBLE = {"coahrs_params_check", "rotation_defect", "check_range", "coahrs_observer_set_params",
-                    "coahrs_observer_init"}
+                    "coahrs_observer_init", "coahrs_joint_params_check", "in_range", "check_fail",
+                    "coahrs_joint_heading_init", "coahrs_chain_init"}
 FLOAT_LIBM = {"sqrtf", "sinf", "cosf", "tanf", "asinf", "acosf", "atanf", "atan2f", "expf", "logf", "powf",
               "fabsf", "floorf", "ceilf", "fmodf", "hypotf"}
 LIBC_MEM = {"memcpy", "memset", "memmove"}
@@ -143,6 +145,10 @@ def test_example_firmware_links_bare_metal_without_heap_or_stdio(core, tmp_path)
     structs = es.struct_sizes(tmp_path, es.tool("gcc"), es.TARGET_FLAGS, es.tool("nm"))
     assert syms["g_ahrs"] == ("b", structs["CoahrsObserver"])
     assert structs["CoahrsObserver"] == structs["CoahrsParams"] + structs["CoahrsCoeffs"] + structs["CoahrsState"]
+    # The chain holds COAHRS_CHAIN_MAX_SENSORS observers and joints, in use or not.
+    n_max = structs["COAHRS_CHAIN_MAX_SENSORS"]
+    assert n_max >= 1
+    assert structs["CoahrsChain"] >= n_max * (structs["CoahrsObserver"] + structs["CoahrsJointHeading"])
 
 
 @needs_cross
@@ -168,6 +174,11 @@ def test_size_report_regenerates():
         assert heading in report
     m = re.search(r"\| `CoahrsObserver` \| (\d+) \| (\d+) \|", report)
     assert m and 0 < int(m.group(1)) < int(m.group(2)), "float observer smaller than the double one"
+    for name in es.STRUCTS:
+        assert f"| `{name}` |" in report, name
+    for root in es.STACK_ROOTS:
+        assert re.search(rf"\| `{root}` \| \*\*\d+\*\* \|", report), root
+    assert re.search(r"`COAHRS_CHAIN_MAX_SENSORS` = \d+", report)
     assert (ROOT / "bench" / "embedded.md").is_file()
 
 
