@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # valgrind's exit status when memcheck found an error (any non-zero status fails; this one tells a
 # memcheck finding from a failing unit test, which exits 1).
 MEMCHECK_EXIT = 97
-UNIT_TESTS = [f"test_{name}_{precision}" for name in ("quaternion", "lma", "observer", "extended")
+UNIT_TESTS = [f"test_{name}_{precision}" for name in ("quaternion", "lma", "observer", "extended", "joint_heading")
               for precision in ("double", "float")]
 
 
