@@ -113,16 +113,6 @@ if(COAHRS_BUILD_TESTS)
     endforeach()
   endforeach()
 
-  # A known bug, reported and not yet fixed (core/src/joint_heading.c: a hinge's child-axis sign
-  # flip leaves δ off by π, which the filter then slews for tens of seconds): the property that
-  # fails today, run alone, passes only while it fails. Once fixed, this test fails: then remove it
-  # and check the property in test_hinge_tilted's normal run (core/tests/test_joint_heading.c).
-  foreach(_precision IN ITEMS double float)
-    add_test(NAME joint_heading_known_bugs_${_precision} COMMAND test_joint_heading_${_precision} known-bugs)
-    set_tests_properties(joint_heading_known_bugs_${_precision} PROPERTIES TIMEOUT 120 LABELS "${_precision}"
-      PASS_REGULAR_EXPRESSION "sign flip: delta off by")
-  endforeach()
-
   # The sanitizers must be able to fail: canaries with a heap overflow and a signed overflow. The
   # second one must also stop there (-fno-sanitize-recover), not print "survived".
   if(COAHRS_SANITIZE)

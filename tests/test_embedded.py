@@ -53,7 +53,7 @@ assert {"malloc", "free", "printf", "fprintf", "puts", "sprintf", "snprintf"} <=
 # not per sample: parameter validation, whose result (CoahrsParamCheck) is double by API (and the
 # functions it may be inlined into).
 INIT_ONLY_DOUBLE = {"coahrs_params_check", "rotation_defect", "check_range", "coahrs_observer_set_params",
-                    "coahrs_observer_init", "coahrs_joint_params_check", "in_range", "check_fail",
+                    "coahrs_observer_init", "coahrs_joint_params_check", "check_ranges", "in_range", "check_fail",
                     "coahrs_joint_heading_init", "coahrs_chain_init"}
 FLOAT_LIBM = {"sqrtf", "sinf", "cosf", "tanf", "asinf", "acosf", "atanf", "atan2f", "expf", "logf", "powf",
               "fabsf", "floorf", "ceilf", "fmodf", "hypotf"}

@@ -55,11 +55,23 @@ static int in_range(coahrs_real v, double lo, double hi, int open_lo) {
     return open_lo ? d > lo : d >= lo;
 }
 
+static CoahrsParamCheck check_ranges(const CoahrsJointParams *p);
+
 CoahrsParamCheck coahrs_joint_params_check(const CoahrsJointParams *p) {
+    if (p == NULL) {
+        CoahrsParamCheck c = check_fail("params", 0.0, 0.0, 0.0);
+        c.status = COAHRS_ERR_NULL;
+        return c;
+    }
+    return check_ranges(p);
+}
+
+static CoahrsParamCheck check_ranges(const CoahrsJointParams *p) {
     CoahrsParamCheck ok = {COAHRS_OK, NULL, 0.0, 0.0, 0.0};
     const double inf = (double)COAHRS_REAL_MAX;
+    const double pi = (double)JH_PI; /* π in the build's precision: (float)π is allowed as π */
     const struct { const char *name; coahrs_real v; double lo, hi; int open_lo; } r[] = {
-        {"axis_angle", p->axis_angle, 0.0, 3.141592653589793, 0},
+        {"axis_angle", p->axis_angle, 0.0, pi, 0},
         {"constraint_sigma", p->constraint_sigma, 0.0, inf, 1},
         {"constraint_corr_time", p->constraint_corr_time, 0.0, inf, 1},
         {"heading_noise", p->heading_noise, 0.0, inf, 0},
@@ -70,7 +82,7 @@ CoahrsParamCheck coahrs_joint_params_check(const CoahrsJointParams *p) {
         {"acquire_min_time", p->acquire_min_time, 0.0, inf, 1},
         {"acquire_period", p->acquire_period, 0.0, inf, 1},
         {"acquire_ratio", p->acquire_ratio, 0.0, 1.0, 1},
-        {"acquire_min_step", p->acquire_min_step, 0.0, 3.141592653589793, 0},
+        {"acquire_min_step", p->acquire_min_step, 0.0, pi, 0},
         {"mag_sigma", p->mag_sigma, 0.0, inf, 1},
         {"mag_corr_time", p->mag_corr_time, 0.0, inf, 1},
         {"residual_tau", p->residual_tau, 0.0, inf, 1},
@@ -246,6 +258,10 @@ static uint32_t hinge(CoahrsJointHeading *jh, const coahrs_real a[3], coahrs_rea
         b0[0] = -b0[0];
         b0[1] = -b0[1];
         b0[2] = -b0[2];
+        if (s->initialised) {
+            s->delta = wrap(s->delta + JH_PI); /* the axis' other end: the offset turns by half a turn */
+        }
+        s->residual = COAHRS_R(0.0); /* what was low-passed before belonged to the other sign */
         flags |= COAHRS_JOINT_FLAG_SIGN_FLIPPED;
     }
     c = COAHRS_COS(s->delta);
@@ -301,6 +317,7 @@ static uint32_t two_dof(CoahrsJointHeading *jh, const coahrs_real a[3], const co
                 s->p00 = p->constraint_sigma * p->constraint_sigma;
                 s->p01 = COAHRS_R(0.0);
                 s->p11 = p->initial_rate_sigma * p->initial_rate_sigma;
+                s->residual = COAHRS_R(0.0); /* what was low-passed before belonged to another δ */
                 flags |= COAHRS_JOINT_FLAG_JUMPED;
             }
             s->acquired = 1;

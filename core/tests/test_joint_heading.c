@@ -16,9 +16,6 @@
  * - the chain: its arguments checked; the batch call is n single calls bit for bit; each output
  *   is its observer's attitude turned by its joint's δ; a NaN row of one sensor leaves every
  *   output finite.
- *
- * `known-bugs` as the first argument runs only the property that fails today (a hinge's sign
- * flip leaves δ off by π, slewed back over tens of seconds; see core/CMakeLists.txt).
  */
 #include <math.h>
 
@@ -255,8 +252,8 @@ static void test_hinge_random_motion(void) {
 
 /* The axis kept 20..70° from the horizontal (up or down), its azimuth turning. With the child
  * axis' sign right: never turned. With it wrong: turned exactly once, within the first second, and
- * then δ must be δ0 as with the right sign. `known_bug`: only that last property (see main). */
-static void test_hinge_tilted(int known_bug) {
+ * then δ must be δ0 as with the right sign (the flip turns δ by half a turn). */
+static void test_hinge_tilted(void) {
     CheckRng rng = check_rng(0x4a02);
     int n;
     for (n = 0; n < 40; ++n) {
@@ -286,24 +283,17 @@ static void test_hinge_tilted(int known_bug) {
             seen_add(&seen, f);
         }
         d = coahrs_joint_heading_diagnostics(&jh);
-        if (known_bug) {
-            if (child_sign < 0.0) {
-                CHECK_MSG(fabs(wrap_d((double)d.delta - h.delta0)) <= 1e-3 && mismatch_late == 0,
-                          "sign flip: delta off by %.3g rad after 5 s, %ld samples with MISMATCH after 1 s",
-                          wrap_d((double)d.delta - h.delta0), mismatch_late);
-            }
-            continue;
-        }
         CHECK_EQ_INT(seen.flips, child_sign < 0.0 ? 1 : 0);
         CHECK_EQ_INT(jh.state.child_sign == COAHRS_R(-1.0), child_sign < 0.0);
         CHECK(seen.last & COAHRS_JOINT_FLAG_ACQUIRED);
         if (child_sign < 0.0) {
             CHECK(first_flip >= 0 && first_flip < 100);
+            CHECK_EQ_INT(mismatch_late, 0);
         } else {
-            CHECK_LE(fabs(wrap_d((double)d.delta - h.delta0)), 1e-3);
             CHECK_EQ_INT(seen.mismatch, 0);
             CHECK_LE(d.residual, CHECK_TOL(1e-5, 2e-3));
         }
+        CHECK_LE(fabs(wrap_d((double)d.delta - h.delta0)), 1e-3);
     }
     check_context("");
 }
@@ -1076,14 +1066,9 @@ static void test_chain_nan_row(void) {
     check_context("");
 }
 
-int main(int argc, char **argv) {
-    /* `known-bugs`: only the properties that fail today (CTest expects their failure; see CMakeLists.txt) */
-    if (argc > 1 && strcmp(argv[1], "known-bugs") == 0) {
-        test_hinge_tilted(1);
-        return check_report("test_joint_heading known-bugs");
-    }
+int main(void) {
     test_hinge_random_motion();
-    test_hinge_tilted(0);
+    test_hinge_tilted();
     test_two_dof();
     test_ball();
     test_state_copy_and_reset();

@@ -289,6 +289,9 @@ class ReferenceJointHeading:
             self.child_sign = -self.child_sign
             self.sign_evidence = -self.sign_evidence
             b0 = (-b0[0], -b0[1], -b0[2])
+            if self.initialised:
+                self.delta = _wrap(self.delta + math.pi)  # the axis' other end: δ turns by half a turn
+            self.residual = 0.0  # what was low-passed before belonged to the other sign
             flags |= FLAG_SIGN_FLIPPED
         return self._hinge_measure(a, b0, dt, corr, flags), b0
 
@@ -339,6 +342,7 @@ class ReferenceJointHeading:
                     self.p00 = p["constraint_sigma"] ** 2
                     self.p01 = 0.0
                     self.p11 = p["initial_rate_sigma"] ** 2
+                    self.residual = 0.0  # what was low-passed before belonged to another δ
                     flags |= FLAG_JUMPED
                 self.acquired = 1
                 self.initialised = 1
