@@ -187,31 +187,6 @@ def _summary(errors) -> str:
     return f"{np.median(e):7.2f} {np.max(e):7.2f}"
 
 
-def _elbow_session(seed, duration_s):
-    """An elbow (the arm model's 2-DoF joint, flexion about Z then pronation about Y) moved about
-    both axes independently and widely (flexion 60° ± 55°, pronation ± 70°: sums of two sines),
-    its upper arm turning freely: the simulator's reaching
-    moves the two angles in lockstep and its varied movement pronates by 10° only, neither enough
-    to tell the axes apart. Each sensor at a random mounting with MEMS noise and bias, no lever
-    arm. Returns the two recordings and the true axes in the sensors' axes."""
-    conv = load_model(MODELS / "arm.toml").joint("elbow").angle_convention()
-    rng = np.random.default_rng(seed)
-    upper = sim.random_rotation(duration_s, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=60.0)
-    t = upper.t_s
-    f1, f2 = rng.uniform(0.2, 0.5, 2), rng.uniform(0.2, 0.6, 2)
-    flexion = 60 + 40 * np.sin(2 * np.pi * f1[0] * t + 1) + 15 * np.sin(2 * np.pi * f1[1] * t)
-    pronation = 50 * np.sin(2 * np.pi * f2[0] * t + 2) + 20 * np.sin(2 * np.pi * f2[1] * t + 0.5)
-    fore = quat_mul(upper.quat, conv.rotation(np.column_stack([flexion, pronation])))
-    mountings = rng.standard_normal((2, 4))
-    mountings /= np.linalg.norm(mountings, axis=1, keepdims=True)
-    zero = np.zeros((t.shape[0], 3))
-    recs = [sim.simulate(sim.trajectory_from_attitude(t, quat_mul(q, m), zero, zero, RATE_HZ, "ENU"),
-                         seed=seed + 1000 * k) for k, (q, m) in enumerate(zip((upper.quat, fore), mountings))]
-    axes, signs = conv.factors()
-    return recs, quat_rotate(quat_conj(mountings[0]), axes[0] * signs[0]), quat_rotate(quat_conj(mountings[1]),
-                                                                                    axes[1] * signs[1])
-
-
 def calibration_table(seeds=range(8), duration_s=20.0) -> None:
     """Functional calibration (hinge, 2-DoF) and a static pose on the simulator: axis or mounting
     errors, median and max over the seeds and both sensors."""
@@ -236,7 +211,7 @@ def calibration_table(seeds=range(8), duration_s=20.0) -> None:
     methods = {n: f for n, f in estimators().items() if "offline" in n}
     results = {n: ([], 0) for n in methods}
     for seed in seeds:
-        recs, t1, t2 = _elbow_session(seed, duration_s)
+        recs, t1, t2, _, _ = jhc.elbow_session(seed, duration_s)
         (g1, a1), (g2, a2) = ((r.gyr, r.acc) for r in recs)
         for n, f in methods.items():
             errs, fails = results[n]

@@ -20,71 +20,107 @@ import numpy as np
 import coahrs
 from coahrs import sim
 from coahrs.body import MagDisturbance, load_model, simulate_chain
-from coahrs.quaternion import quat_conj, quat_mul
+from coahrs.quaternion import quat_conj, quat_mul, quat_rotate
 
 MODELS = Path(__file__).resolve().parents[1] / "examples" / "models"
 RATE_HZ = 100.0
 SKIP_S = 5.0
 BIAS_DPS = 0.5
-#: (label, model file, movement, joint, magnetometers, disturbance at the child)
-HEADING_CASES = (
-    ("hinge, 6D", "knee.toml", "varied", "knee", False, False),
-    ("2-DoF, 6D", "arm.toml", "varied", "elbow", False, False),
-    ("hinge, 9D + 60 s disturbance", "knee.toml", "varied", "knee", True, True),
-)
+ELBOW = load_model(MODELS / "arm.toml").joint("elbow").angle_convention()
 
 
 def _wrapped(a):
     return (a + 180.0) % 360.0 - 180.0
 
 
-def _methods(estimators):
-    """Name → ``f(rec, parent, child, joint_type, mag) -> q_rel``."""
-    def constrained(variant):
-        def f(rec, p, c, jt, mag):
-            ins = [(rec.sensors[s].gyr, rec.sensors[s].acc, rec.sensors[s].mag if mag else None) for s in (p, c)]
-            return coahrs.relative_orientation(ins[0], ins[1], rate_hz=RATE_HZ, joint=jt, variant=variant,
-                                               frame="ENU")
-        return f
+def elbow_session(seed, duration_s, sensor=None):
+    """An elbow (the arm model's 2-DoF joint, flexion about Z then pronation about Y) moved about
+    both axes independently and widely (flexion 60° ± 55°, pronation ± 70°: sums of two sines),
+    its upper arm turning freely: the simulator's reaching moves the two angles in lockstep and
+    its varied movement pronates by 10° only, neither enough to tell the axes apart. Each sensor
+    at a random mounting with MEMS noise and bias (``sensor``: a coahrs.sim.SensorModel), no lever
+    arm. Returns the two recordings, the true axes in the sensors' axes, the two mountings and the
+    true angles (deg)."""
+    rng = np.random.default_rng(seed)
+    upper = sim.random_rotation(duration_s, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=60.0)
+    t = upper.t_s
+    f1, f2 = rng.uniform(0.2, 0.5, 2), rng.uniform(0.2, 0.6, 2)
+    flexion = 60 + 40 * np.sin(2 * np.pi * f1[0] * t + 1) + 15 * np.sin(2 * np.pi * f1[1] * t)
+    pronation = 50 * np.sin(2 * np.pi * f2[0] * t + 2) + 20 * np.sin(2 * np.pi * f2[1] * t + 0.5)
+    angles = np.column_stack([flexion, pronation])
+    fore = quat_mul(upper.quat, ELBOW.rotation(angles))
+    mountings = rng.standard_normal((2, 4))
+    mountings /= np.linalg.norm(mountings, axis=1, keepdims=True)
+    zero = np.zeros((t.shape[0], 3))
+    kw = {} if sensor is None else {"sensor": sensor}
+    recs = [sim.simulate(sim.trajectory_from_attitude(t, quat_mul(q, m), zero, zero, RATE_HZ, "ENU"),
+                         seed=seed + 1000 * k, **kw) for k, (q, m) in enumerate(zip((upper.quat, fore), mountings))]
+    axes, signs = ELBOW.factors()
+    j1 = quat_rotate(quat_conj(mountings[0]), axes[0] * signs[0])
+    j2 = quat_rotate(quat_conj(mountings[1]), axes[1] * signs[1])
+    return recs, j1, j2, mountings, angles
 
-    def alone(est):
-        def f(rec, p, c, jt, mag):
-            q = [est(rec.sensors[s].gyr, rec.sensors[s].acc, rec.sensors[s].mag if mag else None, RATE_HZ)
-                 for s in (p, c)]
-            return quat_mul(quat_conj(q[0]), q[1])
-        return f
 
-    out = {"coahrs joint": constrained("extended"), "coahrs offline joint": constrained("offline")}
-    out.update({f"{n} alone": alone(e) for n, e in estimators.items()})
-    return out
+def _model_case(file, movement, joint, mag, disturbed):
+    def make(seed, duration_s, sensor):
+        model = load_model(MODELS / file)
+        j = model.joint(joint)
+        p, c = model.segment(j.parent).sensor, model.segment(j.child).sensor
+        dist = (MagDisturbance(c, (0.25, 0.15, 0.0), start_s=min(200.0, 0.3 * duration_s), duration_s=60.0,
+                               ramp_s=2.0) if disturbed else None)
+        rec = simulate_chain(model, duration_s, RATE_HZ, movement=movement, seed=seed, mag_disturbance=dist,
+                             sensor=sensor)
+        ins = [(rec.sensors[s].gyr, rec.sensors[s].acc, rec.sensors[s].mag if mag else None) for s in (p, c)]
+        axes, signs = j.angle_convention().factors()
+        a1 = axes[0] * signs[0] if j.type == "hinge" else axes[1] * signs[1]
+        true_axes = (quat_rotate(quat_conj(rec.mounting[p]), axes[0] * signs[0]),
+                     quat_rotate(quat_conj(rec.mounting[c]), a1))
+        return (ins, j.type, j.angle_convention(), (rec.mounting[p], rec.mounting[c]), rec.joint_angles_deg[joint],
+                true_axes)
+    return make
+
+
+def _elbow_case(seed, duration_s, sensor):
+    recs, j1, j2, m, angles = elbow_session(seed, duration_s, sensor)
+    return [(r.gyr, r.acc, None) for r in recs], "2dof", ELBOW, (m[0], m[1]), angles, (j1, j2)
+
+
+#: (label, case builder, axes given): axes estimated from the recording unless given (the truth).
+HEADING_CASES = (
+    ("hinge, 6D", _model_case("knee.toml", "varied", "knee", False, False), False),
+    ("2-DoF, 6D (elbow, both axes)", _elbow_case, False),
+    ("2-DoF, 6D (arm, axes given)", _model_case("arm.toml", "varied", "elbow", False, False), True),
+    ("hinge, 9D + 60 s disturbance", _model_case("knee.toml", "varied", "knee", True, True), False),
+)
 
 
 def heading_table(estimators, duration_s=600.0, seeds=range(4)) -> None:
-    methods = _methods(estimators)
+    names = ["coahrs joint", "coahrs offline joint"] + [f"{n} alone" for n in estimators]
     print(f"Simulator: heading through the joint; {duration_s:g} s at {RATE_HZ:g} Hz, MEMS noise, gyro bias "
-          f"{BIAS_DPS:g} deg/s per sensor; joint-angle RMS error (deg) after {SKIP_S:g} s / first minute / "
-          f"last minute, mean over {len(seeds)} seeds (max over seeds in brackets); axes estimated from the "
-          f"recording for 'joint' methods")
+          f"{BIAS_DPS:g} deg/s per sensor; joint-angle RMS error (deg) after {SKIP_S:g} s (mean of the angles; "
+          f"max over seeds in brackets) / first minute / last minute, mean over {len(seeds)} seeds; 'joint' "
+          f"methods: coahrs.relative_orientation(joint=...), axes estimated from the recording unless given")
     print(f"{'case':30s} {'method':22s} {'RMS':>14s} {'first min':>10s} {'last min':>10s}")
-    for label, file, movement, joint, mag, disturbed in HEADING_CASES:
-        model = load_model(MODELS / file)
-        j = model.joint(joint)
-        conv = j.angle_convention()
-        p, c = model.segment(j.parent).sensor, model.segment(j.child).sensor
-        rows = {n: [] for n in methods}
+    sensor = sim.SensorModel(gyr_bias_rps=np.deg2rad(BIAS_DPS))
+    for label, make, given in HEADING_CASES:
+        rows = {n: [] for n in names}
         for seed in seeds:
-            dist = (MagDisturbance(c, (0.25, 0.15, 0.0), start_s=min(200.0, 0.3 * duration_s), duration_s=60.0,
-                                   ramp_s=2.0) if disturbed else None)
-            rec = simulate_chain(model, duration_s, RATE_HZ, movement=movement, seed=seed, mag_disturbance=dist,
-                                 sensor=sim.SensorModel(gyr_bias_rps=np.deg2rad(BIAS_DPS)))
-            truth = conv.angles(rec.joint_quat[joint])
-            t = rec.t_s
-            for n, f in methods.items():
-                q_rel = f(rec, p, c, j.type, mag)
-                q_seg = quat_mul(quat_mul(rec.mounting[p], q_rel), quat_conj(rec.mounting[c]))
+            ins, jtype, conv, (mp, mc), truth, true_axes = make(seed, duration_s, sensor)
+            t = np.arange(ins[0][0].shape[0]) / RATE_HZ
+            for n in names:
+                if n.endswith("joint"):
+                    q_rel = coahrs.relative_orientation(ins[0], ins[1], rate_hz=RATE_HZ, joint=jtype, frame="ENU",
+                                                        variant="offline" if "offline" in n else "extended",
+                                                        axes=true_axes if given else None)
+                else:
+                    f = estimators[n[: -len(" alone")]]
+                    q = [f(*x, RATE_HZ) for x in ins]
+                    q_rel = quat_mul(quat_conj(q[0]), q[1])
+                q_seg = quat_mul(quat_mul(mp, q_rel), quat_conj(mc))
                 err = _wrapped(conv.angles(q_seg) - truth)
+
                 def rms(mask):
-                    return float(np.sqrt(np.mean(err[mask] ** 2)))
+                    return float(np.mean(np.sqrt(np.mean(err[mask] ** 2, axis=0))))
                 first = (t >= SKIP_S) & (t < SKIP_S + 60.0)
                 rows[n].append((rms(t >= SKIP_S), rms(first), rms(t >= t[-1] - 60.0)))
         for n, r in rows.items():

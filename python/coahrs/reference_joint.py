@@ -194,7 +194,7 @@ class ReferenceJointHeading:
         return (m[0] * c * c + 2.0 * m[1] * c * s + 2.0 * m[2] * c + m[3] * s * s + 2.0 * m[4] * s + m[5])
 
     def _global_minimum(self):
-        """``(δ*, cost at δ*, best cost ≥ 30° away)`` of the windowed cost."""
+        """``(δ*, cost at δ*, best other local minimum ≥ 30° away, or the largest cost)``."""
         costs = [self._cost_at(2.0 * math.pi * k / _GRID) for k in range(_GRID)]
         best = 0
         for k in range(1, _GRID):
@@ -206,6 +206,10 @@ class ReferenceJointHeading:
                 if abs(((k - best + _GRID // 2) % _GRID) - _GRID // 2) >= _GRID // 12:
                     if other < 0.0 or costs[k] < other:
                         other = costs[k]
+        if other < 0.0:  # one minimum only: it must stand out against the largest cost
+            for k in range(_GRID):
+                if costs[k] > other:
+                    other = costs[k]
         d = 2.0 * math.pi * best / _GRID
         m = self.cost
         for _ in range(3):  # Newton on the cost's derivative

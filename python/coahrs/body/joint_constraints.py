@@ -23,14 +23,15 @@ from typing import Dict, Mapping, Optional, Tuple
 import numpy as np
 
 from ..joint_heading import JointOffsets, apply_heading, estimate_chain, heading_offsets, joint_params
-from ..observer import estimate, time_steps
+from ..observer import time_steps
 from ..quaternion import quat_conj, quat_rotate
 from .alignment import CalibrationError, SegmentAlignment
 from .joint_axes import hinge_axes_seel2012
 from .model import BodyModel
 from .two_dof_axes import two_dof_axes_laidig2022
 
-__all__ = ["CONSTRAINTS", "CONSTRAINED_TYPES", "joint_constraints", "chain_layout", "constrained_orientations"]
+__all__ = ["CONSTRAINTS", "CONSTRAINED_TYPES", "AXES_WINDOW_S", "estimate_joint_axes", "joint_constraints",
+           "chain_layout", "constrained_orientations"]
 
 #: Values of ``constraint`` for :func:`coahrs.body.estimate_joints`.
 CONSTRAINTS = ("auto", None)
@@ -58,18 +59,52 @@ def _from_alignments(joint, alignments):
     return quat_rotate(quat_conj(p.mounting), a0), quat_rotate(quat_conj(c.mounting), a1), angle
 
 
+#: A 2-DoF joint's axes are fitted on windows this long (s): the fit takes the heading offset
+#: between the two 6D orientations as constant, which holds for tens of seconds (the gyroscopes'
+#: unlearned vertical bias turns it by up to a degree per second), not for a whole recording.
+AXES_WINDOW_S = 30.0
+#: and on at most this many windows spread over the recording, the best fit kept.
+AXES_WINDOWS = 8
+
+
+def estimate_joint_axes(joint_type, gyr_parent, gyr_child, quat_parent, quat_child, *, rate_hz, heading_offset=True):
+    """A hinge's or 2-DoF joint's axes in the two sensors' axes from a recording:
+    ``(parent_axis, child_axis, axis_angle_deg)``.
+
+    A hinge by Seel 2012 on the whole recording (the gyroscopes alone); a 2-DoF joint by Laidig
+    2022 on windows of :data:`AXES_WINDOW_S` (the orientations' heading offset constant within
+    one), the fit of the smallest axis uncertainty among those without problems kept. A
+    CalibrationError when no fit can be had."""
+    if joint_type == "hinge":
+        fit = hinge_axes_seel2012(gyr_parent, gyr_child, rate_hz=rate_hz, strict=False)
+        return fit.parent_axis, fit.child_axis, 90.0
+    n = len(gyr_parent)
+    size = max(int(AXES_WINDOW_S * rate_hz), 10)
+    starts = np.unique(np.linspace(0, max(n - size, 0), min(AXES_WINDOWS, max(n // size, 1))).astype(int))
+    fits = []
+    for a in starts:
+        w = slice(int(a), int(a) + size)
+        try:
+            fit = two_dof_axes_laidig2022(gyr_parent[w], gyr_child[w], quat_parent[w], quat_child[w],
+                                          heading_offset=heading_offset, strict=False)
+        except CalibrationError:
+            continue
+        spread = max(fit.quality["axis_std_deg_parent"], fit.quality["axis_std_deg_child"])
+        fits.append((len(fit.problems) > 0, spread, fit))
+    if not fits:
+        raise CalibrationError("no stretch of the recording determines the 2-DoF joint's axes (move the joint "
+                               "about both of its axes, independently, for half a minute)")
+    fit = min(fits, key=lambda f: (f[0], f[1]))[2]
+    return fit.parent_axis, fit.child_axis, float(fit.quality["axes_angle_deg"])
+
+
 def _from_rates(joint, model, session, sensor_quat, dt, sixd):
     gp = session.inputs(model.segment(joint.parent).sensor)[0]
     gc = session.inputs(model.segment(joint.child).sensor)[0]
-    rate = 1.0 / float(np.median(dt[dt > 0]))
     try:
-        if joint.type == "hinge":
-            fit = hinge_axes_seel2012(gp, gc, rate_hz=rate, strict=False)
-            return fit.parent_axis, fit.child_axis, 90.0
-        fit = two_dof_axes_laidig2022(gp, gc, sensor_quat[model.segment(joint.parent).sensor],
-                                      sensor_quat[model.segment(joint.child).sensor], heading_offset=sixd,
-                                      strict=False)
-        return fit.parent_axis, fit.child_axis, float(fit.quality.get("axes_angle_deg", 90.0))
+        return estimate_joint_axes(joint.type, gp, gc, sensor_quat[model.segment(joint.parent).sensor],
+                                   sensor_quat[model.segment(joint.child).sensor],
+                                   rate_hz=1.0 / float(np.median(dt[dt > 0])), heading_offset=sixd)
     except CalibrationError:
         return None
 
@@ -149,8 +184,3 @@ def constrained_orientations(model: BodyModel, session, constraints: Mapping, se
             offsets[model.parent_joint(order[i]).name] = JointOffsets(
                 chain.delta_rad[:, i], np.full(len(session), np.nan), chain.residual_deg[:, i], chain.joint_flags[:, i])
     return out, offsets
-
-
-def sensor_estimates(model: BodyModel, session, *, timing, variant, frame, **params) -> Dict[str, np.ndarray]:
-    """Each sensor alone (:func:`coahrs.estimate`)."""
-    return {s: estimate(*session.inputs(s), frame=frame, variant=variant, **timing, **params) for s in model.sensors}

@@ -23,8 +23,7 @@ from ..joint_heading import JointOffsets, apply_heading, estimate_chain, heading
 from ..observer import estimate, time_steps
 from ..quaternion import quat_conj, quat_mul
 from .alignment import CalibrationError
-from .joint_axes import hinge_axes_seel2012
-from .two_dof_axes import two_dof_axes_laidig2022
+from .joint_constraints import estimate_joint_axes
 
 __all__ = ["JOINTS", "RelativeOrientation", "relative_orientation", "sensor_inputs"]
 
@@ -95,11 +94,7 @@ def _axes(joint, gp, gc, qp, qc, dt, sixd):
     """A joint's axes in the two sensors' axes from the recording (functional calibration)."""
     rate = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 1.0
     try:
-        if joint == "hinge":
-            fit = hinge_axes_seel2012(gp, gc, rate_hz=rate, strict=False)
-            return fit.parent_axis, fit.child_axis, 90.0
-        fit = two_dof_axes_laidig2022(gp, gc, qp, qc, heading_offset=sixd, strict=False)
-        return fit.parent_axis, fit.child_axis, float(fit.quality.get("axes_angle_deg", 90.0))
+        return estimate_joint_axes(joint, gp, gc, qp, qc, rate_hz=rate, heading_offset=sixd)
     except CalibrationError as exc:
         raise ValueError(f"joint={joint!r} without axes: the axes could not be estimated from the recording "
                          f"({exc}); give axes=(parent_axis, child_axis)") from None
@@ -197,7 +192,10 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
     q_parent = estimate(gp, ap, mp, variant=variant, **kw, **params)
     q_child = estimate(gc, ac, mc, variant=variant, **kw, **params)
     if axes is None:
-        pa, ca, angle = _axes(joint, gp, gc, q_parent, q_child, dt, mp is None)
+        # a 2-DoF joint's axes rest on the orientations: the offline variant's, the more accurate
+        qa = (q_parent, q_child) if variant == "offline" or joint == "hinge" else (
+            estimate(gp, ap, mp, variant="offline", **kw, **params), estimate(gc, ac, mc, variant="offline", **kw, **params))
+        pa, ca, angle = _axes(joint, gp, gc, qa[0], qa[1], dt, mp is None)
     else:
         if not isinstance(axes, (tuple, list)) or len(axes) != 2:
             raise ValueError(f"axes must be (parent_axis, child_axis), got {describe(axes)}")
