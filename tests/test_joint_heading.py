@@ -280,3 +280,19 @@ def test_estimate_joints_holds_a_hinge_without_magnetometers_and_streams_the_sam
     streamed = np.array([obs.update({s: tuple(None if v is None else v[i] for v in session.inputs(s))
                                      for s in model.sensors}, dt_s=dt[i])["knee"] for i in range(300)])
     assert np.array_equal(streamed, auto.angles_deg["knee"][:300])
+
+
+def test_a_joint_that_moves_unlike_its_declared_type_is_warned_about():
+    from coahrs.body import estimate_joints, model_from_toml, session_from_recordings
+    from coahrs.io import Recording
+    text = (MODELS / "leg.toml").read_text().replace('type = "ball"', 'type = "hinge"\naxis = [0.0, 0.0, 1.0]')
+    text = text.replace('convention = "ankle"', 'convention = "axis"')
+    declared = model_from_toml(text)
+    truth = load_model(MODELS / "leg.toml")
+    rec = simulate_chain(truth, 30.0, RATE, movement="varied", seed=1)
+    session = session_from_recordings({s: Recording(gyr=rec.sensors[s].gyr, acc=rec.sensors[s].acc, mag=None,
+                                                    t_s=rec.t_s, rate_hz=RATE) for s in truth.sensors})
+    given = {s.name: rec.mounting[s.sensor] for s in truth.segments}
+    with pytest.warns(UserWarning, match=r"joint 'ankle' is declared hinge .* moves more freely"):
+        res = estimate_joints(declared, session, calibration="given", mountings=given, frame="ENU")
+    assert res.mismatch_fraction()["ankle"] > 0.5 and res.mismatch_fraction()["knee"] < 0.05

@@ -159,6 +159,7 @@ void coahrs_joint_heading_reset(CoahrsJointHeading *jh) {
     s->sign_evidence = COAHRS_R(0.0);
     s->sign_weight = COAHRS_R(0.0);
     s->child_sign = COAHRS_R(1.0);
+    s->settled_time = COAHRS_R(0.0);
     s->initialised = 0;
     s->acquired = 0;
 }
@@ -203,7 +204,7 @@ static coahrs_real cost_at(const coahrs_real m[6], coahrs_real d) {
 }
 
 /* The windowed cost's global minimum *best at δ* (returned), and the best other local minimum
- * 30° or more away in *other (−1: none). */
+ * 30° or more away in *other (where there is none, the largest cost). */
 static coahrs_real global_minimum(const coahrs_real m[6], coahrs_real *best_cost, coahrs_real *other) {
     coahrs_real costs[JH_GRID];
     coahrs_real d;
@@ -221,6 +222,13 @@ static coahrs_real global_minimum(const coahrs_real m[6], coahrs_real *best_cost
         if (costs[k] <= costs[(k + JH_GRID - 1) % JH_GRID] && costs[k] <= costs[(k + 1) % JH_GRID]) {
             int sep = ((k - best + JH_GRID / 2) % JH_GRID + JH_GRID) % JH_GRID - JH_GRID / 2;
             if ((sep < 0 ? -sep : sep) >= JH_GRID / 12 && (*other < COAHRS_R(0.0) || costs[k] < *other)) {
+                *other = costs[k];
+            }
+        }
+    }
+    if (*other < COAHRS_R(0.0)) { /* one minimum only: it must stand out against the largest cost */
+        for (k = 0; k < JH_GRID; ++k) {
+            if (costs[k] > *other) {
                 *other = costs[k];
             }
         }
@@ -262,6 +270,7 @@ static uint32_t hinge(CoahrsJointHeading *jh, const coahrs_real a[3], coahrs_rea
             s->delta = wrap(s->delta + JH_PI); /* the axis' other end: the offset turns by half a turn */
         }
         s->residual = COAHRS_R(0.0); /* what was low-passed before belonged to the other sign */
+        s->settled_time = COAHRS_R(0.0);
         flags |= COAHRS_JOINT_FLAG_SIGN_FLIPPED;
     }
     c = COAHRS_COS(s->delta);
@@ -318,6 +327,7 @@ static uint32_t two_dof(CoahrsJointHeading *jh, const coahrs_real a[3], const co
                 s->p01 = COAHRS_R(0.0);
                 s->p11 = p->initial_rate_sigma * p->initial_rate_sigma;
                 s->residual = COAHRS_R(0.0); /* what was low-passed before belonged to another δ */
+                s->settled_time = COAHRS_R(0.0);
                 flags |= COAHRS_JOINT_FLAG_JUMPED;
             }
             s->acquired = 1;
@@ -405,11 +415,15 @@ uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q
             }
             s->residual += (COAHRS_R(1.0) - COAHRS_EXP(-dt / p->residual_tau)) * (r - s->residual);
         }
+        if (s->acquired) {
+            s->settled_time += dt;
+        }
     }
     if (s->acquired) {
         flags |= COAHRS_JOINT_FLAG_ACQUIRED;
     }
-    if (s->acquired && s->residual > p->residual_limit) {
+    /* the residual has settled: the sensors' own estimates converge over their first seconds too */
+    if (s->acquired && s->settled_time >= COAHRS_R(3.0) * p->residual_tau && s->residual > p->residual_limit) {
         flags |= COAHRS_JOINT_FLAG_MISMATCH;
     }
     return flags;

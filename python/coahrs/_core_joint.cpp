@@ -136,7 +136,7 @@ nb::dict joint_params_to_dict(const CoahrsJointParams &p) {
 #define JS(f) {#f, offsetof(CoahrsJointState, f)}
 const Scalar kStateScalars[] = {
     JS(delta), JS(rate), JS(p00), JS(p01), JS(p11), JS(cost_weight), JS(acquire_elapsed), JS(residual),
-    JS(sign_evidence), JS(sign_weight), JS(child_sign),
+    JS(sign_evidence), JS(sign_weight), JS(child_sign), JS(settled_time),
 };
 #undef JS
 

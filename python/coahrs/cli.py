@@ -632,6 +632,7 @@ def _calibration_options(args, model) -> dict:
     if args.pose not in POSE_NAMES:
         raise UsageError(f"--pose {args.pose!r}: choose from {', '.join(POSE_NAMES)}")
     return dict(calibration=calibration, mountings=mountings or None, pose=args.pose, clock=args.clock,
+                constraint=None if args.constraint == "none" else "auto",
                 forward=None if args.forward is None else _numbers(args.forward, 3, "--forward"),
                 static_window_s=None if args.static_window is None else _numbers(args.static_window, 2,
                                                                                   "--static-window"))
@@ -1141,6 +1142,10 @@ def _add_calibration(g):
                         "the vertical is used and each segment's rotation about it stays free)")
     g.add_argument("--mounting", action="append", default=[], metavar="SEGMENT=W,X,Y,Z",
                    help="the rotation sensor -> segment of a segment calibrated 'given' (repeatable)")
+    g.add_argument("--constraint", choices=("auto", "none"), default="auto",
+                   help="auto (default): every hinge and 2-DoF joint of the model holds its child sensor's heading "
+                        "to its parent's (no drift without magnetometers, no field differences between sensors); "
+                        "none: every sensor alone")
     g.add_argument("--clock", choices=("shared", "estimate"), default="shared",
                    help="the sensors share one clock (default), or estimate each one's offset from the rates")
 

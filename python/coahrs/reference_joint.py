@@ -93,7 +93,8 @@ JOINT_HEADING_DEFAULTS = {
 
 #: The state, in the C struct's order (all floats but the last three, which are counts/ints).
 JOINT_HEADING_STATE_FIELDS = ("delta", "rate", "p00", "p01", "p11", "cost", "cost_weight", "acquire_elapsed",
-                              "residual", "sign_evidence", "sign_weight", "child_sign", "initialised", "acquired")
+                              "residual", "sign_evidence", "sign_weight", "child_sign", "settled_time", "initialised",
+                              "acquired")
 
 _SIGN_MIN_TILT2 = 0.003
 _GRID = 72  # the 2-DoF cost is searched every 5 degrees, then refined by Newton steps
@@ -160,6 +161,7 @@ class ReferenceJointHeading:
         self.sign_evidence = 0.0     # Σ λ a_z b_z of a hinge
         self.sign_weight = 0.0       # Σ λ (a_z² + b_z²) / 2
         self.child_sign = 1.0
+        self.settled_time = 0.0      # since δ was acquired, jumped or its sign turned (s)
         self.initialised = 0
         self.acquired = 0
 
@@ -270,12 +272,15 @@ class ReferenceJointHeading:
             else:
                 r = abs(math.acos(dot) - self.angle)
             self.residual += _lowpass_gain(dt, p["residual_tau"]) * (r - self.residual)
+        if self.acquired:
+            self.settled_time += dt
         return self._flags(flags)
 
     def _flags(self, flags):
         if self.acquired:
             flags |= FLAG_ACQUIRED
-        if self.acquired and self.residual > self.p["residual_limit"]:
+        # the residual has settled: the sensors' own estimates converge over their first seconds too
+        if self.acquired and self.settled_time >= 3.0 * self.p["residual_tau"] and self.residual > self.p["residual_limit"]:
             flags |= FLAG_MISMATCH
         return flags
 
@@ -296,6 +301,7 @@ class ReferenceJointHeading:
             if self.initialised:
                 self.delta = _wrap(self.delta + math.pi)  # the axis' other end: δ turns by half a turn
             self.residual = 0.0  # what was low-passed before belonged to the other sign
+            self.settled_time = 0.0
             flags |= FLAG_SIGN_FLIPPED
         return self._hinge_measure(a, b0, dt, corr, flags), b0
 
@@ -347,6 +353,7 @@ class ReferenceJointHeading:
                     self.p01 = 0.0
                     self.p11 = p["initial_rate_sigma"] ** 2
                     self.residual = 0.0  # what was low-passed before belonged to another δ
+                    self.settled_time = 0.0
                     flags |= FLAG_JUMPED
                 self.acquired = 1
                 self.initialised = 1

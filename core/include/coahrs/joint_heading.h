@@ -98,6 +98,8 @@ typedef struct {
     coahrs_real sign_evidence;   /**< hinge: Σ λ a_z b_z. */
     coahrs_real sign_weight;     /**< hinge: Σ λ (a_z² + b_z²)/2. */
     coahrs_real child_sign;      /**< ±1 applied to j_c. */
+    coahrs_real settled_time;    /**< time since δ was acquired (or last jumped, or its sign turned) (s): the
+                                      residual says MISMATCH only once it has settled, 3 residual_tau on. */
     int initialised;             /**< 1 once δ has a value from data. */
     int acquired;                /**< 1 once δ is known (COAHRS_JOINT_FLAG_ACQUIRED). */
 } CoahrsJointState;

@@ -12,6 +12,7 @@ numbers bit for bit.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Dict, Mapping, Optional, Tuple
 
@@ -25,7 +26,11 @@ from .joint_constraints import CONSTRAINTS, constrained_orientations, joint_cons
 from .model import BodyModel
 from .session import Session
 
-__all__ = ["JointsResult", "estimate_joints", "model_joint_angles", "angle_columns", "check_alignments", "ranges_of_motion"]
+#: Share of the samples above which a joint's constraint residual makes a warning (the joint moves
+#: unlike its declared type): a true hinge in the benchmarks stays below 1 %.
+MISMATCH_WARN = 0.1
+
+__all__ = ["MISMATCH_WARN", "JointsResult", "estimate_joints", "model_joint_angles", "angle_columns", "check_alignments", "ranges_of_motion"]
 
 
 def model_joint_angles(model: BodyModel, segment_quat: Mapping) -> Dict[str, np.ndarray]:
@@ -223,6 +228,14 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
         if any(v is not None for v in constraints.values()):
             sensor_quat, offsets = constrained_orientations(model, session, constraints, sensor_quat, timing=timing,
                                                             variant=variant, frame=frame, **params)
+            for name, off in offsets.items():
+                share = float(np.mean(off.mismatch))
+                if share > MISMATCH_WARN:
+                    j = model.joint(name)
+                    warnings.warn(f"joint {name!r} is declared {j.type} in the model, but its constraint's residual "
+                                  f"is above the limit on {100 * share:.0f}% of the samples: the joint moves more "
+                                  f"freely than a {j.type} (or the sensors' clocks disagree); check its type in the "
+                                  f"model (a ball joint constrains no heading)", stacklevel=2)
     segment_quat = {s.name: alignments[s.name].segment_quat(sensor_quat[s.sensor]) for s in model.segments}
     return JointsResult(model=model, t_s=np.asarray(session.t_s, dtype=float).copy(), frame=frame,
                         sensor_quat=sensor_quat, segment_quat=segment_quat,

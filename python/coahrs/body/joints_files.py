@@ -153,6 +153,16 @@ def joints_summary(result: JointsResult) -> str:
         free = "" if a.free_axis is None else f", free about {np.round(a.free_axis, 3).tolist()}"
         figures = _figures(a.quality)
         lines.append(f"  {segment} ({a.sensor}): {a.method}{free}{'; ' + figures if figures else ''}")
+    if result.constraints:
+        lines.append("heading through the joints:")
+        mismatch = result.mismatch_fraction()
+        for j in result.model.joints:
+            c = result.constraints.get(j.name)
+            if c is None:
+                lines.append(f"  {j.name} ({j.type}): none, the child's heading as its sensor has it")
+                continue
+            lines.append(f"  {j.name} ({j.type}): the child's heading held to the parent's; constraint residual above "
+                         f"its limit on {100 * mismatch.get(j.name, 0.0):.1f}% of the samples")
     return "\n".join(lines)
 
 
