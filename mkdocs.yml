@@ -69,6 +69,7 @@ nav:
       - coahrs.motion: reference/motion.md
       - coahrs.sim: reference/sim.md
       - coahrs.body: reference/body.md
+      - coahrs.joint_heading: reference/joint_heading.md
       - coahrs.reference (NumPy twin): reference/twin.md
       - coahrs.plotting and report: reference/plotting.md
       - coahrs.tuning and batch: reference/tuning.md

@@ -195,7 +195,8 @@ def test_functional_two_dof_elbow_gives_the_truth_up_to_its_figures():
         assert spread < 1.0 + q["residual_axis_tilt_deg"] + 3.0 * q["axis_std_deg"]
     # the model's mounting where it gives one: the upper arm keeps it, the forearm is calibrated
     given = BodyModel((replace(model.segments[0], mounting=(1.0, 0.0, 0.0, 0.0)), model.segments[1]), model.joints)
-    auto = estimate_joints(given, session, frame="ENU")
+    with pytest.warns(UserWarning, match="declared 2dof .* axes in the sensors"):   # that mounting is not the truth
+        auto = estimate_joints(given, session, frame="ENU")
     assert auto.alignments["upper_arm"].method == "given" and auto.alignments["forearm"].method == "2dof_laidig2022"
 
 
@@ -256,8 +257,9 @@ def test_impossible_calibrations_say_why(leg_chain, knee_chain):
                                                 t_s=r.t_s[:1500]) for n, r in still.recordings.items()})
     with pytest.raises(CalibrationError, match="joint 'knee', functional calibration: .*did not excite"):
         estimate_joints(knee_chain.model, short)
-    given = estimate_joints(leg_chain.model, session, calibration="given",
-                            mountings={"thigh": [1, 0, 0, 0], "shank_imu": np.eye(3), "foot": [0, 0, 0, 1]})
+    with pytest.warns(UserWarning, match="joint 'knee' is declared hinge"):   # mountings not the truth
+        given = estimate_joints(leg_chain.model, session, calibration="given",
+                                mountings={"thigh": [1, 0, 0, 0], "shank_imu": np.eye(3), "foot": [0, 0, 0, 1]})
     assert [a.method for a in given.alignments.values()] == ["given"] * 3
 
 
@@ -338,6 +340,15 @@ def test_cli_writes_the_joint_angles_of_per_sensor_files(tmp_path, knee_chain, c
                                {j: (python.angle_names[j], a) for j, a in python.angles_deg.items()},
                                frame="ENU", title=f"Joint angles: {model.name or 'body model'}")
     assert (tmp_path / "knee.html").read_text(encoding="utf-8") == page
+    assert "heading through the joints:" in text and "knee (hinge): the child's heading held" in text
+    # --constraint none: every sensor alone, as estimate_joints(constraint=None)
+    alone = tmp_path / "alone.csv"
+    assert main(["joints", str(tmp_path / "knee.toml"), str(tmp_path), "-o", str(alone), "--frame", "ENU",
+                 "--constraint", "none"]) == 0
+    assert "heading through the joints:" not in capsys.readouterr().out
+    none = estimate_joints(model, read_model_session(model, tmp_path), frame="ENU", constraint=None)
+    np.testing.assert_allclose(read_joints_csv(alone)["knee_angle_deg"], none.angles_deg["knee"][:, 0], atol=1e-7)
+    assert not np.allclose(none.angles_deg["knee"], python.angles_deg["knee"])
 
 
 def test_cli_errors_are_one_line_and_leave_no_file(tmp_path, leg_chain, capsys):

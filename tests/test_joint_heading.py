@@ -230,7 +230,7 @@ def test_a_ball_joint_declared_a_hinge_is_flagged_within_seconds():
     ins = [(rec.sensors[s].gyr, rec.sensors[s].acc, None) for s in (p, c)]
     out = coahrs.relative_orientation(ins[0], ins[1], rate_hz=RATE, joint="hinge", frame="ENU", full_output=True)
     assert out.offsets.mismatch.any() and rec.t_s[np.argmax(out.offsets.mismatch)] < 5.0
-    assert out.offsets.mismatch[rec.t_s >= 5.0].mean() > 0.9
+    assert out.offsets.mismatch[rec.t_s >= 5.0].mean() > 0.5
 
 
 @pytest.mark.parametrize("mag", [False, True])

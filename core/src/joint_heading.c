@@ -408,10 +408,16 @@ uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q
             const coahrs_real b[3] = {c * b0[0] - sn * b0[1], sn * b0[0] + c * b0[1], b0[2]};
             coahrs_real dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
             coahrs_real r;
+            (void)b;
             dot = dot > COAHRS_R(1.0) ? COAHRS_R(1.0) : (dot < COAHRS_R(-1.0) ? COAHRS_R(-1.0) : dot);
-            r = COAHRS_ACOS(dot);
             if (p->type == COAHRS_JOINT_2DOF) {
-                r = COAHRS_FABS(r - jh->coeffs.angle);
+                r = COAHRS_FABS(COAHRS_ACOS(dot) - jh->coeffs.angle);
+            } else {
+                /* a hinge: what no δ can fix, the two ends' elevations apart (so the fields' pull on δ,
+                 * which turns the horizontal parts, does not show here) */
+                const coahrs_real az = a[2] > COAHRS_R(1.0) ? COAHRS_R(1.0) : (a[2] < COAHRS_R(-1.0) ? COAHRS_R(-1.0) : a[2]);
+                const coahrs_real bz = b0[2] > COAHRS_R(1.0) ? COAHRS_R(1.0) : (b0[2] < COAHRS_R(-1.0) ? COAHRS_R(-1.0) : b0[2]);
+                r = COAHRS_FABS(COAHRS_ASIN(az) - COAHRS_ASIN(bz));
             }
             s->residual += (COAHRS_R(1.0) - COAHRS_EXP(-dt / p->residual_tau)) * (r - s->residual);
         }

@@ -97,8 +97,9 @@ class JointOffsets:
     delta_sigma_deg : ndarray (N,)
         Its standard deviation (deg): small where the constraint measures it, growing where not.
     residual_deg : ndarray (N,)
-        The constraint's low-passed residual (deg): the two axes' angle apart (hinge), the
-        departure from the axes' angle (2-DoF); a few degrees at most for a joint of its type.
+        The constraint's low-passed residual (deg): the elevations of the axis seen from the two
+        sensors apart (hinge: what no heading offset can fix), the departure from the axes' angle
+        (2-DoF); a few degrees at most for a joint of its type.
     flags : ndarray (N,) uint32
         ``coahrs._core.JOINT_FLAG_*`` bits.
     """

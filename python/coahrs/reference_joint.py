@@ -23,9 +23,10 @@ scalar measurement. Where both sensors have a magnetometer and both fields are u
 measurement pulls ``δ`` towards the parent's (the two fields agree): the constraint, much stronger
 wherever the joint is excited, wins where the two disagree, and neither moves the other's sensor.
 
-The residual of the constraint (the angle between the two axes' lines for a hinge, ``|angle − γ|``
-for a 2-DoF joint), low-passed, says when the joint is not what the model says: a hinge that is a
-ball joint leaves its axes apart by far more than the estimation errors.
+The residual of the constraint (for a hinge the elevations of the axis seen from the two sensors
+apart: what no ``δ`` can fix, so the fields' pull on ``δ`` does not show in it; ``|angle − γ|`` at
+``δ`` for a 2-DoF joint), low-passed, says when the joint is not what the model says: a hinge that
+is a ball joint leaves its axes apart by more than the estimation errors.
 
 The tests hold the C core to this within 1e-10; use :class:`coahrs.JointHeading` for real work.
 """
@@ -82,8 +83,8 @@ JOINT_HEADING_DEFAULTS = {
     "mag_sigma": math.radians(10.0),
     "mag_corr_time": 1.0,
     # Residual: low-pass (s) and the level (rad) above which the joint does not match its type:
-    # a simulated hinge (60 s, MTi noise) stays below 2.7°, the OpenAXES robot's hinge below 2.9°;
-    # a simulated ankle (ball joint) moved about all three axes reads 7-8°, in gait 5-7°
+    # a simulated hinge (60 s, MTi noise, 6D or 9D) reads 0.9-2.6° (median), a simulated ankle (a
+    # ball joint) declared a hinge 4.3-6.3°, flagged on 66-100 % of its samples, the hinge never
     # (bench/joint_accuracy.py, mismatch table).
     "residual_tau": 1.0,
     "residual_limit": math.radians(4.0),
@@ -268,7 +269,11 @@ class ReferenceJointHeading:
             dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
             dot = 1.0 if dot > 1.0 else (-1.0 if dot < -1.0 else dot)
             if self.joint_type == "hinge":
-                r = math.acos(dot)
+                # what no δ can fix, the two ends' elevations apart (so the fields' pull on δ, which
+                # turns the horizontal parts, does not show here)
+                az = 1.0 if a[2] > 1.0 else (-1.0 if a[2] < -1.0 else a[2])
+                bz = 1.0 if b0[2] > 1.0 else (-1.0 if b0[2] < -1.0 else b0[2])
+                r = abs(math.asin(az) - math.asin(bz))
             else:
                 r = abs(math.acos(dot) - self.angle)
             self.residual += _lowpass_gain(dt, p["residual_tau"]) * (r - self.residual)

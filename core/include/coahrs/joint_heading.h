@@ -19,9 +19,9 @@
  * A two-state Kalman filter (δ, δ̇) tracks the offset: each sample's constraint is one scalar
  * measurement. Where the caller says both fields are undisturbed (delta_target), a weak
  * measurement pulls δ towards the parent's: the constraint, far stronger wherever the joint is
- * excited, wins where the two disagree. The constraint's residual (hinge: angle between the two
- * axes after the correction; 2-DoF: |angle − γ|), low-passed, says when the joint is not of its
- * type (COAHRS_JOINT_FLAG_MISMATCH).
+ * excited, wins where the two disagree. The constraint's residual (hinge: the elevations of the
+ * two axis ends apart, what no δ can fix; 2-DoF: |angle − γ| at δ), low-passed, says when the
+ * joint is not of its type (COAHRS_JOINT_FLAG_MISMATCH).
  *
  * Parameters, derived coefficients and state are kept apart (observer.h); no heap, no globals.
  * The Python twin is python/coahrs/reference_joint.py (same names, within 1e-10).

@@ -27,8 +27,9 @@ from .model import BodyModel
 from .session import Session
 
 #: Share of the samples above which a joint's constraint residual makes a warning (the joint moves
-#: unlike its declared type): a true hinge in the benchmarks stays below 1 %.
-MISMATCH_WARN = 0.1
+#: unlike its declared type): a simulated hinge is flagged on none of its samples, a ball joint
+#: declared a hinge on 66-100 % (bench/joint_accuracy.py, mismatch table).
+MISMATCH_WARN = 0.3
 
 __all__ = ["MISMATCH_WARN", "JointsResult", "estimate_joints", "model_joint_angles", "angle_columns", "check_alignments", "ranges_of_motion"]
 
@@ -234,8 +235,9 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
                     j = model.joint(name)
                     warnings.warn(f"joint {name!r} is declared {j.type} in the model, but its constraint's residual "
                                   f"is above the limit on {100 * share:.0f}% of the samples: the joint moves more "
-                                  f"freely than a {j.type} (or the sensors' clocks disagree); check its type in the "
-                                  f"model (a ball joint constrains no heading)", stacklevel=2)
+                                  f"freely than a {j.type}, or its axes in the sensors (the segments' alignments) "
+                                  f"are wrong, or the sensors' clocks disagree; check its type in the model (a ball "
+                                  f"joint constrains no heading) and the calibration", stacklevel=2)
     segment_quat = {s.name: alignments[s.name].segment_quat(sensor_quat[s.sensor]) for s in model.segments}
     return JointsResult(model=model, t_s=np.asarray(session.t_s, dtype=float).copy(), frame=frame,
                         sensor_quat=sensor_quat, segment_quat=segment_quat,
