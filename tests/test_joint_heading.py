@@ -296,3 +296,52 @@ def test_a_joint_that_moves_unlike_its_declared_type_is_warned_about():
     with pytest.warns(UserWarning, match=r"joint 'ankle' is declared hinge .* moves more freely"):
         res = estimate_joints(declared, session, calibration="given", mountings=given, frame="ENU")
     assert res.mismatch_fraction()["ankle"] > 0.5 and res.mismatch_fraction()["knee"] < 0.05
+
+
+@examples(8)
+@given(seed=st.integers(0, 2 ** 16), bad=st.integers(1, 2), start=st.integers(300, 1500),
+       kind=st.sampled_from(["nan", "gap", "saturated", "zero_acc"]))
+def test_a_fault_at_one_sensor_of_a_chain_stays_there_and_the_joint_recovers(seed, bad, start, kind):
+    model, names, parents, types = _leg()
+    rec = simulate_chain(model, 60.0, RATE, movement="gait", seed=seed)
+    gyr = [rec.sensors[s].gyr.copy() for s in names]
+    acc = [rec.sensors[s].acc.copy() for s in names]
+    t = rec.t_s.copy()
+    stop = start + 50
+    if kind == "nan":
+        gyr[bad][start:stop] = np.nan
+    elif kind == "saturated":
+        gyr[bad][start:stop] = np.deg2rad(2000.0)
+    elif kind == "zero_acc":
+        acc[bad][start:stop] = 0.0
+    else:
+        t[start:] += 2.0        # a gap for every sensor (one clock)
+    axes = {i: (_true_axis(rec, "knee", 0, "parent"), _true_axis(rec, "knee", 0, "child"))
+            for i, ty in enumerate(types) if ty == "hinge"}
+    joints = [None] + [joint_params("hinge", *axes[i]) if ty == "hinge" else None
+                       for i, ty in enumerate(types) if i > 0]
+    out = estimate_chain([(g, a, None) for g, a in zip(gyr, acc)], parents, joints, timestamps_s=t, frame="ENU")
+    assert np.all(np.isfinite(out.quat)) and np.all(np.isfinite(out.delta_rad))
+    clean = estimate_chain([(rec.sensors[s].gyr, rec.sensors[s].acc, None) for s in names], parents, joints,
+                           timestamps_s=t, frame="ENU")
+    for i in range(len(names)):
+        below = i == bad or any(p == bad for p in [parents[i]]) or (parents[i] >= 0 and parents[parents[i]] == bad)
+        if not below and kind != "gap":
+            assert np.array_equal(out.quat[:, i], clean.quat[:, i]), i
+    k = names.index(model.segment("shank").sensor)
+    p = parents[k]
+    truth = quat_mul(quat_conj(rec.sensors[names[p]].quat), rec.sensors[names[k]].quat)
+    late = np.arange(len(t)) >= stop + int(20 * RATE)
+
+    def late_error(q):
+        est = quat_mul(quat_conj(q[:, p]), q[:, k])
+        return np.sqrt(np.mean(np.degrees(quat_angle(quat_mul(quat_conj(truth), est)))[late] ** 2))
+    # 20 s after the fault the constraint holds the heading again: the relative error is the clean
+    # run's, or what the two sensors' own inclination errors leave (their observers' recovery is
+    # theirs, not the chain's), within 2°
+    from coahrs.metrics import attitude_errors
+
+    def inclination(i):
+        e = attitude_errors(out.quat[:, i], rec.sensors[names[i]].quat)
+        return np.degrees(np.sqrt(np.mean(e.inclination[late] ** 2)))
+    assert late_error(out.quat) < max(late_error(clean.quat), inclination(p) + inclination(k)) + 2.0
