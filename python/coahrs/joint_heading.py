@@ -95,7 +95,8 @@ class JointOffsets:
     delta_rad : ndarray (N,)
         ``δ``: the child's attitude in the parent's heading is ``R_z(δ) ⊗ q_child``.
     delta_sigma_deg : ndarray (N,)
-        Its standard deviation (deg): small where the constraint measures it, growing where not.
+        Its standard deviation (deg): small where the constraint measures it, growing where not
+        (NaN where the offsets come from the C chain, whose batch call does not return it).
     residual_deg : ndarray (N,)
         The constraint's low-passed residual (deg): the elevations of the axis seen from the two
         sensors apart (hinge: what no heading offset can fix), the departure from the axes' angle
