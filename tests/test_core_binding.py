@@ -33,7 +33,7 @@ PARAM_KEYS = {
     # extended variant
     "acc_filter_tau", "acc_rejection", "acc_rejection_norm", "acc_rejection_gyr", "bias_at_rest",
     "rest_gyr_th", "rest_acc_th", "rest_min_time", "rest_filter_tau", "bias_rest_tau", "bias_in_motion",
-    "bias_gain", "bias_gain_head", "bias_acc_tol", "bias_max", "warmup_k_lin_head", "warmup_bias_gain_head", "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau",
+    "bias_gain", "bias_gain_head", "bias_acc_tol", "bias_gyr_max", "bias_max", "warmup_k_lin_head", "warmup_bias_gain_head", "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau",
     "mag_disturbed_gain", "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error",
     "mag_hard_iron_max_residual", "gyr_range", "max_dt",

@@ -290,6 +290,27 @@ def test_human_segment_rates_and_accelerations_are_plausible(seed, frame, rate_h
     assert swing.max() < 180.0
 
 
+@fast
+@given(seed=seeds, frame=frames, amp=st.floats(10.0, 90.0), f=st.floats(0.3, 2.0))
+def test_swing_is_a_pendulum_about_a_horizontal_pivot(seed, frame, amp, f):
+    rate_hz = 200.0
+    tr = sim.swing(10.0, rate_hz, frame=frame, seed=seed, amplitude_deg=amp, frequency_hz=f, sway_deg=0.0)
+    # the sensor keeps its distance from the pivot, and hangs below it at the swing's middle
+    r = np.linalg.norm(tr.pos, axis=1)
+    assert np.ptp(r) < 1e-12 and abs(r[0] - 0.4) < 1e-12
+    down = sim.gravity_vector(frame) / 9.81
+    assert np.allclose(tr.pos[0], 0.4 * down, atol=1e-12)
+    # the body turns about one fixed horizontal axis, at the documented peak rate
+    w_e = quat_rotate(tr.quat, tr.gyr)
+    big = np.linalg.norm(w_e, axis=1) > 1e-3
+    u = w_e[big] / np.linalg.norm(w_e[big], axis=1, keepdims=True)
+    assert np.max(np.abs(u @ down)) < 1e-6
+    assert abs(np.max(np.linalg.norm(tr.gyr, axis=1)) - 2 * np.pi * f * np.deg2rad(amp)) < 0.02 * 2 * np.pi * f * np.deg2rad(amp) + 1e-3
+    # the acceleration is the position's second derivative (tangential and centripetal terms)
+    d2 = (tr.pos[2:] - 2 * tr.pos[1:-1] + tr.pos[:-2]) * rate_hz ** 2
+    assert np.max(np.abs(d2 - tr.acc_lin[1:-1])) < 1e-3 * max(1.0, np.max(np.abs(tr.acc_lin)))
+
+
 def test_human_segment_main_axis_dominates():
     tr = sim.human_segment(30.0, 100.0, seed=5, main_axis=0, minor_axis_scale=0.0)
     # With the minor axes switched off it is a pure rotation about body x.

@@ -325,6 +325,13 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
     if (incl_ok && COAHRS_FABS(x->acc_norm / s->rest.acc_norm_ref - COAHRS_R(1.0)) > obs->params.bias_acc_tol) {
         incl_ok = 0;
     }
+    /* Nor while the body turns faster than bias_gyr_max: a lever arm's accelerations grow with ω²
+     * (0.3 m at 6 rad/s: 1.1 g), and where their sum with gravity happens to have g's norm the
+     * test above passes them (swinging pendulums learned a bias from them: 4.45° of inclination
+     * error against 2.71° with the test; docs/algorithm.md). */
+    if (incl_ok && x->have_gyr && coahrs_vec_norm(x->omega) > obs->params.bias_gyr_max) {
+        incl_ok = 0;
+    }
     if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
         coahrs_real z_b[3];
         earth_z_in_body(q, z_b);

@@ -30,6 +30,7 @@
     COAHRS_R(5.752), /* bias_gain, 1/s² */                                             \
     COAHRS_R(0.0003),            /* bias_gain_head, 1/s² (chosen by hand: docs/algorithm.md) */   \
     COAHRS_R(0.03),              /* bias_acc_tol, fraction of g (docs/algorithm.md) */             \
+    COAHRS_R(6.0),               /* bias_gyr_max, rad/s (docs/algorithm.md) */                     \
     COAHRS_R(0.03490658503988659), /* bias_max, rad/s (2 deg/s) */                                   \
     COAHRS_R(0.3),               /* warmup_k_lin_head, 1/s (until the first rest: docs/algorithm.md) */ \
     COAHRS_R(0.01),              /* warmup_bias_gain_head, 1/s² (the same) */                       \
@@ -183,6 +184,7 @@ CoahrsParamCheck coahrs_params_check(const CoahrsParams *p) {
     COAHRS_CHECK("bias_gain", p->bias_gain, 0.0, 1e3);
     COAHRS_CHECK("bias_gain_head", p->bias_gain_head, 0.0, 1e3);
     COAHRS_CHECK("bias_acc_tol", p->bias_acc_tol, 0.0, 1e3);
+    COAHRS_CHECK("bias_gyr_max", p->bias_gyr_max, 1e-6, 1e4);
     COAHRS_CHECK("bias_max", p->bias_max, 1e-9, 100.0);
     COAHRS_CHECK("warmup_k_lin_head", p->warmup_k_lin_head, 0.0, 1e3);
     COAHRS_CHECK("warmup_bias_gain_head", p->warmup_bias_gain_head, 0.0, 1e3);

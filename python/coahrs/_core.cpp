@@ -275,7 +275,7 @@ const ScalarField kScalarFields[] = {
     COAHRS_FIELD(rest_acc_th, Real),       COAHRS_FIELD(rest_min_time, Real),
     COAHRS_FIELD(rest_filter_tau, Real),   COAHRS_FIELD(bias_rest_tau, Real),
     COAHRS_FIELD(bias_in_motion, Switch),  COAHRS_FIELD(bias_gain, Real), COAHRS_FIELD(bias_gain_head, Real),
-    COAHRS_FIELD(bias_acc_tol, Real),
+    COAHRS_FIELD(bias_acc_tol, Real),      COAHRS_FIELD(bias_gyr_max, Real),
     COAHRS_FIELD(bias_max, Real),
     COAHRS_FIELD(warmup_k_lin_head, Real), COAHRS_FIELD(warmup_bias_gain_head, Real),
     COAHRS_FIELD(mag_rejection, Switch),

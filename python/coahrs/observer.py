@@ -95,6 +95,10 @@ _EXTENDED = {
                      "the inclination part of the bias in motion only while | |a|/g - 1 | <= this (fraction of g; "
                      "0.03: larger linear or lever-arm accelerations tilt the measured vertical and the integral "
                      "would learn them as a bias; >= 100: on every sample)"),
+    "bias_gyr_max_dps": ("bias_gyr_max", _DEG, "real",
+                         "the inclination part of the bias in motion only while |w| <= this (deg/s; 344 = 6 rad/s: "
+                         "a lever arm's accelerations grow with w^2 and pass the bias_acc_tol test where their sum "
+                         "with gravity happens to have g's norm)"),
     "bias_max_dps": ("bias_max", _DEG, "real", "bound on each gyro-bias component (deg/s)"),
     "warmup_k_lin_head": ("warmup_k_lin_head", 1.0, "real",
                           "until the first rest (gyro bias not yet learned), k_lin_head is at least this (1/s; "

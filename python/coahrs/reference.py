@@ -384,7 +384,7 @@ EPS = float(np.finfo(float).eps)
 EXTENDED_PARAM_FIELDS = (
     "acc_filter_tau", "acc_rejection", "acc_rejection_norm", "acc_rejection_gyr",
     "bias_at_rest", "rest_gyr_th", "rest_acc_th", "rest_min_time", "rest_filter_tau", "bias_rest_tau",
-    "bias_in_motion", "bias_gain", "bias_gain_head", "bias_acc_tol", "bias_max", "warmup_k_lin_head", "warmup_bias_gain_head",
+    "bias_in_motion", "bias_gain", "bias_gain_head", "bias_acc_tol", "bias_gyr_max", "bias_max", "warmup_k_lin_head", "warmup_bias_gain_head",
     "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau", "mag_disturbed_gain",
     "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error", "mag_hard_iron_max_residual",
@@ -1257,6 +1257,9 @@ class ExtendedReferenceObserver:
             # Not the inclination part on a sample whose specific force departs from g by more than
             # bias_acc_tol (a linear or lever-arm acceleration would be learned as a bias).
             incl_bias = incl_ok and not abs(acc_norm / self.acc_norm_ref - 1.0) > p["bias_acc_tol"]
+            # Nor while the body turns faster than bias_gyr_max: a lever arm's accelerations grow
+            # with ω², and where their sum with gravity has g's norm the test above passes them.
+            incl_bias = incl_bias and not (have_gyr and _norm(omega) > p["bias_gyr_max"])
             if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_bias or head_trusted)
                     and not flags & FLAG_GYR_SATURATED and not after_saturation):
                 self.bias_in_motion(q, e, dt_acc, dt_mag, incl_bias, head_trusted)

@@ -65,6 +65,7 @@ __all__ = [
     "random_rotation",
     "robot_path",
     "human_segment",
+    "swing",
     "simulate",
     "make_recording",
     "trajectory_from_attitude",
@@ -493,6 +494,57 @@ def random_rotation(
     p, _, acc = _sines(t, t_amp, t_freq, t_phase)
     p = p - (t_amp * np.sin(t_phase)).sum(-1)
     return _finish(t, q, acc, p, float(rate_hz), frame)
+
+
+def swing(duration_s, rate_hz, *, frame="NED", seed: SeedLike = None, amplitude_deg=60.0, frequency_hz=1.2,
+          arm_m=0.4, sway_deg=10.0, sway_hz=0.37) -> Trajectory:
+    """A pendulum-like limb swing: a segment turning about a fixed horizontal pivot, the sensor on
+    it ``arm_m`` below the pivot (a lower leg swinging from the knee, an arm from the shoulder).
+
+    The swing angle is ``θ(t) = amplitude sin(2π f t) + sway sin(2π f_s t + 1)`` about a horizontal
+    axis of random heading; the sensor's attitude is the segment's turned by a random mounting.
+    Exact kinematics: the sensor at ``r = R(θ) (0, 0, arm)`` below the pivot (NED: +z down)
+    accelerates by ``θ̈ a × r + θ̇² a × (a × r)`` (tangential and centripetal), no numerical
+    differentiation. Peak rates: ``2π f amplitude`` (1.2 Hz, 60°: 7.9 rad/s, plus the sway).
+
+    Parameters
+    ----------
+    duration_s, rate_hz : float
+    frame : {"NED", "ENU"}
+    seed : int, SeedSequence, Generator or None
+        The pivot's heading and the mounting.
+    amplitude_deg, frequency_hz : float
+        The swing (deg, Hz).
+    arm_m : float
+        Distance (m) of the sensor from the pivot.
+    sway_deg, sway_hz : float
+        A slower second swing about the same axis (deg, Hz), so that no two periods are alike.
+
+    Returns
+    -------
+    Trajectory
+    """
+    frame = _check_frame(frame)
+    t = time_axis(duration_s, rate_hz)
+    amp = np.deg2rad(non_negative("amplitude_deg", amplitude_deg))
+    f = non_negative("frequency_hz", frequency_hz)
+    arm = non_negative("arm_m", arm_m)
+    sway = np.deg2rad(non_negative("sway_deg", sway_deg))
+    fs = non_negative("sway_hz", sway_hz)
+    rng = np.random.default_rng(seed)
+    heading = rng.uniform(0.0, 2.0 * np.pi)
+    axis = np.array([np.cos(heading), np.sin(heading), 0.0])
+    mounting = _random_quat(rng)
+    w, ws = 2.0 * np.pi * f, 2.0 * np.pi * fs
+    th = amp * np.sin(w * t) + sway * np.sin(ws * t + 1.0)
+    thd = amp * w * np.cos(w * t) + sway * ws * np.cos(ws * t + 1.0)
+    thdd = -amp * w * w * np.sin(w * t) - sway * ws * ws * np.sin(ws * t + 1.0)
+    segment = quat_from_rotvec(th[:, None] * axis)
+    r = quat_rotate(segment, np.broadcast_to([0.0, 0.0, arm], (t.shape[0], 3)))
+    a_r = np.cross(axis, r)
+    acc = thdd[:, None] * a_r + thd[:, None] ** 2 * np.cross(axis, a_r)
+    q = quat_mul(segment, np.broadcast_to(mounting, (t.shape[0], 4)))
+    return _finish(t, q, acc, r, float(rate_hz), frame)
 
 
 def _cycloid(tau, T):

@@ -59,6 +59,9 @@ typedef struct {
                                         reference (1/s²; 0: the vertical bias only from inclination). */
     coahrs_real bias_acc_tol;      /**< the inclination part of that action only on samples with
                                         | ‖a‖/‖g‖ − 1 | ≤ this (fraction of g; ≥ 100: on every sample). */
+    coahrs_real bias_gyr_max;      /**< and only while ‖ω‖ ≤ this (rad/s, > 0): a lever arm's accelerations grow
+                                        with ω², and where their sum with gravity happens to have g's norm
+                                        the test above passes them. Default 6 rad/s. */
     coahrs_real bias_max;          /**< bound on each bias component (rad/s, > 0). */
     coahrs_real warmup_k_lin_head; /**< until the first rest (an unlearned gyro bias): the heading gain k_lin[2]
                                         is at least this (1/s; 0: no warm-up gain). */
