@@ -320,6 +320,14 @@ def openaxes(folder, ring_python=None) -> None:
         print(f"time sync broken in {sc}: {'; '.join(why)} (left out of the mean)")
 
 
+def _ring_fn(path):
+    """RING as ``f(gyr_p, acc_p, gyr_c, acc_c, rate_hz) -> q_rel`` where it installs, else None."""
+    python = rp.ring_python(path)
+    if python is None:
+        return None
+    return lambda gp, ap, gc, ac, rate: rp.ring_relative(gp, ap, gc, ac, rate, python=python)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", help="OpenAXES folder (default ../shared/data/openaxes)")
@@ -348,13 +356,13 @@ def main(argv=None) -> int:
             joint_angles_table(duration_s=10.0, seeds=range(1))
             calibration_table(seeds=range(1, 2))
             clock_offset_table(seeds=range(1), offsets_s=(-2.0, 0.0, 2.0))
-            jhc.heading_table(estimators(), duration_s=30.0, seeds=range(1))
+            jhc.heading_table(estimators(), duration_s=30.0, seeds=range(1), ring=_ring_fn(args.ring_python))
             jhc.mismatch_table(duration_s=20.0, seeds=range(1))
         else:
             joint_angles_table()
             calibration_table()
             clock_offset_table()
-            jhc.heading_table(estimators())
+            jhc.heading_table(estimators(), ring=_ring_fn(args.ring_python))
             jhc.mismatch_table()
     print(f"({time.time() - t0:.1f} s; coahrs {coahrs.__version__})")
     return 0

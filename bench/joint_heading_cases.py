@@ -94,7 +94,13 @@ HEADING_CASES = (
 )
 
 
-def heading_table(estimators, duration_s=600.0, seeds=range(4)) -> None:
+#: RING is slow on CPU (about 3 s per 10 s of two sensors here): it runs on the first RING_S
+#: seconds of each seed of the 6D cases, and its row says so.
+RING_S = 120.0
+
+
+def heading_table(estimators, duration_s=600.0, seeds=range(4), ring=None) -> None:
+    """``ring``: ``f(gyr_p, acc_p, gyr_c, acc_c, rate_hz) -> q_rel`` (bench/ring_peer.py), or None."""
     names = ["coahrs joint", "coahrs offline joint"] + [f"{n} alone" for n in estimators]
     print(f"Simulator: heading through the joint; {duration_s:g} s at {RATE_HZ:g} Hz, MEMS noise, gyro bias "
           f"{BIAS_DPS:g} deg/s per sensor; joint-angle RMS error (deg) after {SKIP_S:g} s (mean of the angles; "
@@ -104,9 +110,19 @@ def heading_table(estimators, duration_s=600.0, seeds=range(4)) -> None:
     sensor = sim.SensorModel(gyr_bias_rps=np.deg2rad(BIAS_DPS))
     for label, make, given in HEADING_CASES:
         rows = {n: [] for n in names}
+        with_ring = ring is not None and all(x[2] is None for x in make(0, 1.0, sensor)[0])
+        if with_ring:
+            rows["ring"] = []
         for seed in seeds:
             ins, jtype, conv, (mp, mc), truth, true_axes = make(seed, duration_s, sensor)
             t = np.arange(ins[0][0].shape[0]) / RATE_HZ
+            if with_ring:
+                k = int(min(RING_S, duration_s) * RATE_HZ)
+                q_rel = ring(ins[0][0][:k], ins[0][1][:k], ins[1][0][:k], ins[1][1][:k], RATE_HZ)
+                err = _wrapped(conv.angles(quat_mul(quat_mul(mp, q_rel), quat_conj(mc))) - truth[:k])
+                after = t[:k] >= SKIP_S
+                rms = float(np.mean(np.sqrt(np.mean(err[after] ** 2, axis=0))))
+                rows["ring"].append((rms, float("nan"), float("nan")))
             for n in names:
                 if n.endswith("joint"):
                     q_rel = coahrs.relative_orientation(ins[0], ins[1], rate_hz=RATE_HZ, joint=jtype, frame="ENU",
@@ -125,8 +141,9 @@ def heading_table(estimators, duration_s=600.0, seeds=range(4)) -> None:
                 rows[n].append((rms(t >= SKIP_S), rms(first), rms(t >= t[-1] - 60.0)))
         for n, r in rows.items():
             r = np.asarray(r)
-            print(f"{label:30s} {n:22s} {np.mean(r[:, 0]):6.2f} [{np.max(r[:, 0]):5.2f}] {np.mean(r[:, 1]):10.2f} "
-                  f"{np.mean(r[:, 2]):10.2f}")
+            shown = f"ring (first {min(RING_S, duration_s):g} s)" if n == "ring" else n
+            tail = (f"{'':>10s} {'':>10s}" if n == "ring" else f"{np.mean(r[:, 1]):10.2f} {np.mean(r[:, 2]):10.2f}")
+            print(f"{label:30s} {shown:22s} {np.mean(r[:, 0]):6.2f} [{np.max(r[:, 0]):5.2f}] {tail}")
             label = ""
     print("  (targets: hinge 6D <= 1.0 deg and last minute <= first minute + 0.3; 2-DoF 6D <= 2.0; hinge 9D with "
           "the disturbance <= 1.5)")
