@@ -306,9 +306,11 @@ def test_swing_is_a_pendulum_about_a_horizontal_pivot(seed, frame, amp, f):
     u = w_e[big] / np.linalg.norm(w_e[big], axis=1, keepdims=True)
     assert np.max(np.abs(u @ down)) < 1e-6
     assert abs(np.max(np.linalg.norm(tr.gyr, axis=1)) - 2 * np.pi * f * np.deg2rad(amp)) < 0.02 * 2 * np.pi * f * np.deg2rad(amp) + 1e-3
-    # the acceleration is the position's second derivative (tangential and centripetal terms)
+    # the acceleration is the position's second derivative (tangential and centripetal terms), up
+    # to the central difference's truncation, (ω h)²/12 relative for the highest harmonic 2f
     d2 = (tr.pos[2:] - 2 * tr.pos[1:-1] + tr.pos[:-2]) * rate_hz ** 2
-    assert np.max(np.abs(d2 - tr.acc_lin[1:-1])) < 1e-3 * max(1.0, np.max(np.abs(tr.acc_lin)))
+    truncation = (4 * np.pi * f / rate_hz) ** 2 / 12 * np.max(np.abs(tr.acc_lin))
+    assert np.max(np.abs(d2 - tr.acc_lin[1:-1])) < 2 * truncation + 1e-6
 
 
 def test_human_segment_main_axis_dominates():
