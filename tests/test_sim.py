@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import example, given, strategies as st
 from profiles import examples
 
 from coahrs import sim
@@ -292,6 +292,7 @@ def test_human_segment_rates_and_accelerations_are_plausible(seed, frame, rate_h
 
 @fast
 @given(seed=seeds, frame=frames, amp=st.floats(10.0, 90.0), f=st.floats(0.3, 2.0))
+@example(seed=0, frame="NED", amp=28.0, f=2.0)   # CI: the finite difference's truncation at 2 Hz
 def test_swing_is_a_pendulum_about_a_horizontal_pivot(seed, frame, amp, f):
     rate_hz = 200.0
     tr = sim.swing(10.0, rate_hz, frame=frame, seed=seed, amplitude_deg=amp, frequency_hz=f, sway_deg=0.0)
