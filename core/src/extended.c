@@ -332,6 +332,13 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
     if (incl_ok && x->have_gyr && coahrs_vec_norm(x->omega) > obs->params.bias_gyr_max) {
         incl_ok = 0;
     }
+    /* Nor from an inclination error over 5° (a half-angle component of sin 2.5°): a bias moves the
+     * estimate by b·dt between two corrections, a thousandth of that at 100 Hz and 5 °/s; an error
+     * that large is a wrong attitude (a start far off, the first samples after a fault), and
+     * learned as a bias it would wind the integral up towards bias_max. */
+    if (incl_ok && e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.001902650954127234)) {
+        incl_ok = 0;
+    }
     if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
         coahrs_real z_b[3];
         earth_z_in_body(q, z_b);

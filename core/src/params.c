@@ -31,7 +31,7 @@
     COAHRS_R(0.0003),            /* bias_gain_head, 1/s² (chosen by hand: docs/algorithm.md) */   \
     COAHRS_R(0.03),              /* bias_acc_tol, fraction of g (docs/algorithm.md) */             \
     COAHRS_R(6.0),               /* bias_gyr_max, rad/s (docs/algorithm.md) */                     \
-    COAHRS_R(0.03490658503988659), /* bias_max, rad/s (2 deg/s) */                                   \
+    COAHRS_R(0.08726646259971647), /* bias_max, rad/s (5 deg/s: docs/algorithm.md) */                \
     COAHRS_R(0.3),               /* warmup_k_lin_head, 1/s (until the first rest: docs/algorithm.md) */ \
     COAHRS_R(0.01),              /* warmup_bias_gain_head, 1/s² (the same) */                       \
     1,                           /* mag_rejection */                                               \

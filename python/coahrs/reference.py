@@ -1260,6 +1260,9 @@ class ExtendedReferenceObserver:
             # Nor while the body turns faster than bias_gyr_max: a lever arm's accelerations grow
             # with ω², and where their sum with gravity has g's norm the test above passes them.
             incl_bias = incl_bias and not (have_gyr and _norm(omega) > p["bias_gyr_max"])
+            # Nor from an inclination error over 5° (a half-angle component of sin 2.5°): a wrong
+            # attitude, not a bias, which would wind the integral up towards bias_max.
+            incl_bias = incl_bias and not (e[0] * e[0] + e[1] * e[1] > 0.001902650954127234)
             if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_bias or head_trusted)
                     and not flags & FLAG_GYR_SATURATED and not after_saturation):
                 self.bias_in_motion(q, e, dt_acc, dt_mag, incl_bias, head_trusted)
