@@ -275,6 +275,8 @@ def test_estimate_joints_holds_a_hinge_without_magnetometers_and_streams_the_sam
     assert res.constraints == {} and res.joint_offsets == {}
     auto = estimate_joints(model, session, calibration="given", mountings=given, frame="ENU")
     assert auto.constraints["knee"] is not None and auto.mismatch_fraction()["knee"] < 0.05
+    sigma = auto.joint_offsets["knee"].delta_sigma_deg
+    assert np.all(np.isfinite(sigma)) and np.max(sigma[rec.t_s > 10]) < 2.0   # the chain's δ uncertainty
     obs = JointsObserver(model, auto.alignments, constraints=auto.constraints, frame="ENU")
     dt = np.diff(session.t_s, prepend=session.t_s[0] - 1 / RATE)
     streamed = np.array([obs.update({s: tuple(None if v is None else v[i] for v in session.inputs(s))

@@ -105,7 +105,7 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
 int coahrs_chain_update_batch(CoahrsChain *chain, const coahrs_real *gyr, const coahrs_real *acc,
                               const coahrs_real *mag, const coahrs_real *dt, coahrs_real dt_fixed, size_t n,
                               coahrs_real *quat_out, coahrs_real *delta_out, uint32_t *joint_flags_out,
-                              uint32_t *sensor_flags_out, coahrs_real *residual_out) {
+                              uint32_t *sensor_flags_out, coahrs_real *residual_out, coahrs_real *sigma_out) {
     size_t t;
     int i, k;
     size_t s;
@@ -134,6 +134,10 @@ int coahrs_chain_update_batch(CoahrsChain *chain, const coahrs_real *gyr, const 
             }
             if (residual_out != NULL) {
                 residual_out[j] = chain->parent[i] < 0 ? COAHRS_R(0.0) : chain->joint[i].state.residual;
+            }
+            if (sigma_out != NULL) {
+                sigma_out[j] = chain->parent[i] < 0 ? COAHRS_R(0.0)
+                                                    : coahrs_joint_heading_diagnostics(&chain->joint[i]).delta_sigma;
             }
         }
     }

@@ -959,7 +959,7 @@ static void test_chain_batch_equals_update(void) {
         memset(&g_out_single, 0, sizeof g_out_single);
         CHECK_EQ_INT(coahrs_chain_update_batch(&g_chain_a, g_data.gyr, g_data.acc, mag, dt, dt_fixed, CH_STEPS,
                                                g_out_batch.quat, g_out_batch.delta, g_out_batch.joint_flags,
-                                               g_out_batch.sensor_flags, g_out_batch.residual),
+                                               g_out_batch.sensor_flags, g_out_batch.residual, NULL),
                      COAHRS_OK);
         for (t = 0; t < CH_STEPS; ++t) {
             uint32_t all, expect = 0;
@@ -992,19 +992,19 @@ static void test_chain_batch_equals_update(void) {
         /* no outputs asked for: the same state */
         CHECK_EQ_INT(chain_init_clean(&g_chain_a, jp), COAHRS_OK);
         CHECK_EQ_INT(coahrs_chain_update_batch(&g_chain_a, g_data.gyr, g_data.acc, mag, dt, dt_fixed, CH_STEPS, NULL,
-                                               NULL, NULL, NULL, NULL),
+                                               NULL, NULL, NULL, NULL, NULL),
                      COAHRS_OK);
         CHECK_BITWISE_EQ(&g_chain_a, &g_chain_b, sizeof g_chain_a);
         /* n = 0 changes nothing (and needs no data); no chain or data: refused */
         CHECK_EQ_INT(coahrs_chain_update_batch(&g_chain_a, NULL, NULL, NULL, NULL, dt_fixed, 0, NULL, NULL, NULL, NULL,
-                                               NULL),
+                                               NULL, NULL),
                      COAHRS_OK);
         CHECK_BITWISE_EQ(&g_chain_a, &g_chain_b, sizeof g_chain_a);
         CHECK_EQ_INT(coahrs_chain_update_batch(NULL, g_data.gyr, g_data.acc, mag, dt, dt_fixed, 1, NULL, NULL, NULL,
-                                               NULL, NULL),
+                                               NULL, NULL, NULL),
                      COAHRS_ERR_NULL);
         CHECK_EQ_INT(coahrs_chain_update_batch(&g_chain_a, NULL, g_data.acc, mag, dt, dt_fixed, 1, NULL, NULL, NULL,
-                                               NULL, NULL),
+                                               NULL, NULL, NULL),
                      COAHRS_ERR_NULL);
         /* reset: the states of a new chain (the observers' coefficients keep their dt-cached gains) */
         coahrs_chain_reset(&g_chain_a);
@@ -1053,7 +1053,7 @@ static void test_chain_nan_row(void) {
             CHECK_EQ_INT(coahrs_chain_update_batch(&g_chain_a, g_data.gyr, g_data.acc, g_data.mag, g_data.dt, 0,
                                                    CH_STEPS, g_out_batch.quat, g_out_batch.delta,
                                                    g_out_batch.joint_flags, g_out_batch.sensor_flags,
-                                                   g_out_batch.residual),
+                                                   g_out_batch.residual, NULL),
                          COAHRS_OK);
             for (t = 0; t < CH_STEPS * CH_N; ++t) {
                 bad += !check_all_finite(g_out_batch.quat + 4 * t, 4) || !check_all_finite(g_out_batch.delta + t, 1)

@@ -337,23 +337,25 @@ void bind_joint(nb::module_ &m) {
                 real *q = new real[n * s * 4];
                 real *d = new real[n * s];
                 real *r = new real[n * s];
+                real *sg = new real[n * s];
                 uint32_t *jf = new uint32_t[n * s];
                 uint32_t *sf = new uint32_t[n * s];
                 {
                     nb::gil_scoped_release release;
                     (void)coahrs_chain_update_batch(&self.chain, gyr.data(), acc.data(), mag ? mag->data() : nullptr,
-                                                    dt.data(), COAHRS_R(0.0), n, q, d, jf, sf, r);
+                                                    dt.data(), COAHRS_R(0.0), n, q, d, jf, sf, r, sg);
                 }
                 auto own = [](void *p) noexcept { delete[] static_cast<real *>(p); };
                 auto ownf = [](void *p) noexcept { delete[] static_cast<uint32_t *>(p); };
                 return nb::make_tuple(RealOut(q, {n, s, 4}, nb::capsule(q, own)), RealOut(d, {n, s}, nb::capsule(d, own)),
                                       FlagOut(jf, {n, s}, nb::capsule(jf, ownf)),
-                                      FlagOut(sf, {n, s}, nb::capsule(sf, ownf)), RealOut(r, {n, s}, nb::capsule(r, own)));
+                                      FlagOut(sf, {n, s}, nb::capsule(sf, ownf)), RealOut(r, {n, s}, nb::capsule(r, own)),
+                                      RealOut(sg, {n, s}, nb::capsule(sg, own)));
             },
             "gyr"_a, "acc"_a, "mag"_a.none(), "dt"_a,
             "N steps of every sensor: gyr, acc (N, n_sensors, 3), mag the same or None, dt (N,) s. Returns "
             "(quat (N, n_sensors, 4) in the chain's heading, delta (N, n_sensors) rad, joint_flags, sensor_flags "
-            "(N, n_sensors) uint32, residual (N, n_sensors) rad).");
+            "(N, n_sensors) uint32, residual (N, n_sensors) rad, delta_sigma (N, n_sensors) rad).");
 }
 
 } // namespace COAHRS_BINDING_NS

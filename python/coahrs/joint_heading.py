@@ -95,8 +95,7 @@ class JointOffsets:
     delta_rad : ndarray (N,)
         ``δ``: the child's attitude in the parent's heading is ``R_z(δ) ⊗ q_child``.
     delta_sigma_deg : ndarray (N,)
-        Its standard deviation (deg): small where the constraint measures it, growing where not
-        (NaN where the offsets come from the C chain, whose batch call does not return it).
+        Its standard deviation (deg): small where the constraint measures it, growing where not.
     residual_deg : ndarray (N,)
         The constraint's low-passed residual (deg): the elevations of the axis seen from the two
         sensors apart (hinge: what no heading offset can fix), the departure from the axes' angle
@@ -183,8 +182,9 @@ class ChainEstimate:
     ----------
     quat : ndarray (N, S, 4)
         Each sensor's attitude (sensor → earth), the root's heading shared by all.
-    delta_rad, residual_deg : ndarray (N, S)
-        Each sensor's offset from its own heading, and its joint's constraint residual (0 for roots).
+    delta_rad, residual_deg, delta_sigma_deg : ndarray (N, S)
+        Each sensor's offset from its own heading, its joint's constraint residual and the
+        offset's standard deviation (0 for roots).
     joint_flags, sensor_flags : ndarray (N, S) uint32
         ``coahrs._core.JOINT_FLAG_*`` of each joint, ``coahrs._core.FLAG_*`` of each sensor's observer.
     """
@@ -194,6 +194,7 @@ class ChainEstimate:
     residual_deg: np.ndarray
     joint_flags: np.ndarray
     sensor_flags: np.ndarray
+    delta_sigma_deg: np.ndarray = None
 
     @property
     def mismatch(self) -> np.ndarray:
@@ -245,12 +246,12 @@ class ChainObserver:
         if dt is None:
             raise ValueError("give dt_s (or rate_hz when making the ChainObserver)")
         dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)))
-        q, d, jf, sf, r = self._core.update_batch(g, np.ascontiguousarray(acc, dtype=np.float64),
-                                                  None if mag is None else np.ascontiguousarray(mag, dtype=np.float64),
-                                                  dt)
+        q, d, jf, sf, r, sg = self._core.update_batch(g, np.ascontiguousarray(acc, dtype=np.float64),
+                                                      None if mag is None else np.ascontiguousarray(mag, dtype=np.float64),
+                                                      dt)
         if n:
             self.quat, self.delta_rad, self.residual_deg, self.joint_flags = q[-1], d[-1], np.rad2deg(r[-1]), jf[-1]
-        return ChainEstimate(q, d, np.rad2deg(r), jf, sf)
+        return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg))
 
     def update(self, gyr, acc, mag=None, dt_s=None) -> np.ndarray:
         """One step: ``gyr``, ``acc`` (and ``mag``) shaped ``(S, 3)``; returns the ``(S, 4)``
@@ -307,5 +308,5 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
     else:
         dt = time_steps(np.asarray(timestamps_s, dtype=np.float64))
     chain = core.Chain(parents, core_params(frame, variant, **params), jp)
-    q, d, jf, sf, r = chain.update_batch(gyr, acc, mag, np.ascontiguousarray(dt))
-    return ChainEstimate(q, d, np.rad2deg(r), jf, sf)
+    q, d, jf, sf, r, sg = chain.update_batch(gyr, acc, mag, np.ascontiguousarray(dt))
+    return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg))

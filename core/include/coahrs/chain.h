@@ -74,12 +74,13 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
  * @param delta_out n×n_sensors joint offsets δ (rad; 0 for roots) (may be NULL).
  * @param joint_flags_out n×n_sensors joint flags (may be NULL); sensor_flags_out likewise.
  * @param residual_out n×n_sensors low-passed constraint residuals (rad) (may be NULL).
+ * @param sigma_out n×n_sensors standard deviations of δ (rad; 0 for roots) (may be NULL).
  * @return COAHRS_OK or COAHRS_ERR_NULL.
  */
 int coahrs_chain_update_batch(CoahrsChain *chain, const coahrs_real *gyr, const coahrs_real *acc,
                               const coahrs_real *mag, const coahrs_real *dt, coahrs_real dt_fixed, size_t n,
                               coahrs_real *quat_out, coahrs_real *delta_out, uint32_t *joint_flags_out,
-                              uint32_t *sensor_flags_out, coahrs_real *residual_out);
+                              uint32_t *sensor_flags_out, coahrs_real *residual_out, coahrs_real *sigma_out);
 
 #ifdef __cplusplus
 }

@@ -182,5 +182,5 @@ def constrained_orientations(model: BodyModel, session, constraints: Mapping, se
     for i, s in enumerate(sensors):
         if parents[i] >= 0 and joints[i] is not None:
             offsets[model.parent_joint(order[i]).name] = JointOffsets(
-                chain.delta_rad[:, i], np.full(len(session), np.nan), chain.residual_deg[:, i], chain.joint_flags[:, i])
+                chain.delta_rad[:, i], chain.delta_sigma_deg[:, i], chain.residual_deg[:, i], chain.joint_flags[:, i])
     return out, offsets

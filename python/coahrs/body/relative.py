@@ -211,7 +211,7 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         # causal: the C chain of the two sensors, as a microcontroller runs it
         chain = estimate_chain([(gp, ap, mp), (gc, ac, mc)], [-1, 0], [None, jp], variant=variant, **kw, **params)
         q_parent, q_child = chain.quat[:, 0], chain.quat[:, 1]
-        offsets = JointOffsets(chain.delta_rad[:, 1], np.full(n, np.nan), chain.residual_deg[:, 1],
+        offsets = JointOffsets(chain.delta_rad[:, 1], chain.delta_sigma_deg[:, 1], chain.residual_deg[:, 1],
                                chain.joint_flags[:, 1])
     rel = quat_mul(quat_conj(q_parent), q_child)
     if not full_output:
