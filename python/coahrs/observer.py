@@ -17,6 +17,7 @@ import numpy as np
 
 from . import _core
 from .arguments import describe, positive
+from .gyro_bias import still_gyr_bias
 
 __all__ = ["estimate", "estimate_many", "Observer", "Estimate", "default_params", "time_steps", "VARIANTS", "FRAMES",
            "DTYPES", "PARAM_DOC"]
@@ -357,6 +358,30 @@ def _quat0(value):
     return q
 
 
+def _initial_bias(value, variant, bias_max):
+    """``initial_gyr_bias_dps`` (deg/s, 3 values) as rad/s, or None; a ValueError naming it."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        raise ValueError(f"initial_gyr_bias_dps={value!r}: a streaming Observer cannot look ahead for a still "
+                         f"stretch; coahrs.estimate(..., initial_gyr_bias_dps='still') can, or give the bias in deg/s")
+    if variant == "paper":
+        raise ValueError("initial_gyr_bias_dps belongs to the extended and offline variants (the paper's observer "
+                         "has no bias estimate), not to variant='paper'")
+    try:
+        b = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"initial_gyr_bias_dps must be 3 numbers (deg/s, sensor axes) or 'still', "
+                         f"got {describe(value)}") from None
+    if b.shape != (3,) or not np.all(np.isfinite(b)):
+        raise ValueError(f"initial_gyr_bias_dps must be 3 finite numbers (deg/s, sensor axes) or 'still', "
+                         f"got {describe(value)}")
+    if np.max(np.abs(np.deg2rad(b))) > bias_max:
+        raise ValueError(f"initial_gyr_bias_dps={b.tolist()} exceeds bias_max_dps={np.degrees(bias_max):g}: raise "
+                         f"bias_max_dps, or the bias is clamped on the first learning step")
+    return np.deg2rad(b)
+
+
 def _check_variant(variant: str) -> None:
     if not isinstance(variant, str) or variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
@@ -378,6 +403,10 @@ class Observer:
     initial_quat : array_like, optional
         Initial attitude ``[w, x, y, z]`` (sensor → earth). By default the first usable
         accelerometer/magnetometer sample sets it (closed form), so the output is right at once.
+    initial_gyr_bias_dps : array_like (3,), optional
+        The gyroscope's bias (deg/s, sensor axes) to start from, e.g. a previous run's
+        :attr:`gyr_bias` or a datasheet calibration (extended variant; within ``bias_max_dps``);
+        the estimate goes on learning from it. Default: zero. :meth:`reset` starts from it again.
     dtype : {numpy.float64, numpy.float32}
         Precision of the C core: ``float32`` runs the single-precision build (coahrs._core_f, as
         on a microcontroller's FPU); :meth:`process` then returns float32 ``quat`` and ``gyr_bias``.
@@ -397,7 +426,7 @@ class Observer:
     """
 
     def __init__(self, rate_hz=None, *, frame: str = "NED", variant: str = "extended", initial_quat=None,
-                 dtype=np.float64, **params):
+                 initial_gyr_bias_dps=None, dtype=np.float64, **params):
         _check_variant(variant)
         self._dtype, core_observer = _precision(dtype)
         if variant == "offline":
@@ -411,9 +440,9 @@ class Observer:
         self._user_params = dict(params)
         self._core = core_observer(_core_params(frame, params, variant))
         self._bias = None
+        self._initial_bias = _initial_bias(initial_gyr_bias_dps, variant, self._core.params["bias_max"])
         self._initial_quat = _quat0(initial_quat)
-        self._core.reset(self._initial_quat)
-        self._flags = 0
+        self.reset(initial_quat)
 
     # -- configuration ---------------------------------------------------------------------
     @property
@@ -498,6 +527,8 @@ class Observer:
         """Forget the state; start again from ``initial_quat`` or from the next usable sample."""
         self._initial_quat = _quat0(initial_quat)
         self._core.reset(self._initial_quat)
+        if self._initial_bias is not None:
+            self._core.set_state({"gyr_bias": self._initial_bias})
         self._flags = 0
 
     @property
@@ -678,7 +709,7 @@ def _negate_rates(state: dict) -> dict:
     return st
 
 
-def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params, dtype=np.float64) -> Estimate:
+def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params, dtype=np.float64, initial_gyr_bias_dps=None) -> Estimate:
     """Forward, backward and forward again; the last two averaged.
 
     The first pass only warms the state up (bias, learned field, filters), so that the backward
@@ -689,7 +720,8 @@ def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params, dtype=np.float64
     n = g.shape[0]
     if dt is None:
         dt = np.full(n, 1.0 / rate_hz)
-    obs = Observer(None, frame=frame, variant="extended", initial_quat=initial_quat, dtype=dtype, **params)
+    obs = Observer(None, frame=frame, variant="extended", initial_quat=initial_quat,
+                   initial_gyr_bias_dps=initial_gyr_bias_dps, dtype=dtype, **params)
     obs.process(g, a, m, dt_s=dt)
     if n == 0:
         return Estimate(np.empty((0, 4), obs.dtype), np.empty(0, np.uint32), np.empty((0, 3), obs.dtype), a, frame)
@@ -714,7 +746,7 @@ def _offline(rate_hz, dt, g, a, m, frame, initial_quat, params, dtype=np.float64
 
 
 def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str = "NED",
-             variant: str = "extended", initial_quat=None, return_flags: bool = False,
+             variant: str = "extended", initial_quat=None, initial_gyr_bias_dps=None, return_flags: bool = False,
              full_output: bool = False, mag_calibration=None, dtype=np.float64, **params):
     """Estimate the attitude over a whole recording (the batch loop runs in C, GIL released).
 
@@ -741,6 +773,11 @@ def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str 
         observer forward and backward over the whole recording, averaged (see ``docs/algorithm.md``).
     initial_quat : array_like, optional
         Initial attitude; by default the first usable accelerometer/magnetometer sample sets it.
+    initial_gyr_bias_dps : array_like (3,) or "still", optional
+        The gyroscope's bias to start from (deg/s, sensor axes; extended and offline variants), or
+        ``"still"``: the mean rate over the first still stretch of at least 1 s within the first
+        10 s (:func:`coahrs.gyro_bias.still_gyr_bias`; a ValueError when there is none). Default:
+        zero, learned at rest and in motion.
     return_flags : bool
         Also return the per-sample ``uint32`` flag bits (``coahrs.FLAG_*``).
     full_output : bool
@@ -779,11 +816,23 @@ def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str 
         dt = _dt_from_timestamps(timestamps_s, g.shape[0])
     else:
         rate_hz = positive("rate_hz", rate_hz)
+    if isinstance(initial_gyr_bias_dps, str):
+        if initial_gyr_bias_dps != "still":
+            raise ValueError(f"initial_gyr_bias_dps must be 3 numbers (deg/s), 'still' or None, got "
+                             f"{initial_gyr_bias_dps!r}")
+        if variant == "paper":
+            _initial_bias([0.0, 0.0, 0.0], variant, 1.0)  # the paper variant's message
+        rate = rate_hz if rate_hz is not None else 1.0 / float(np.median(dt[1:])) if g.shape[0] > 1 else 1.0
+        try:
+            initial_gyr_bias_dps = np.degrees(still_gyr_bias(g, a, rate_hz=rate))
+        except ValueError as exc:
+            raise ValueError(f"initial_gyr_bias_dps='still': {exc}") from None
     if variant == "offline":
         _core_params(frame, params, variant)  # validate before any work
-        est = _offline(rate_hz, dt, g, a, m, frame, _quat0(initial_quat), params, dtype)
+        est = _offline(rate_hz, dt, g, a, m, frame, _quat0(initial_quat), params, dtype, initial_gyr_bias_dps)
     else:
-        obs = Observer(rate_hz, frame=frame, variant=variant, initial_quat=initial_quat, dtype=dtype, **params)
+        obs = Observer(rate_hz, frame=frame, variant=variant, initial_quat=initial_quat,
+                       initial_gyr_bias_dps=initial_gyr_bias_dps, dtype=dtype, **params)
         est = obs.process(g, a, m, dt_s=dt, full_output=True)
     if full_output:
         return est
