@@ -27,8 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 # valgrind's exit status when memcheck found an error (any non-zero status fails; this one tells a
 # memcheck finding from a failing unit test, which exits 1).
 MEMCHECK_EXIT = 97
-UNIT_TESTS = [f"test_{name}_{precision}" for name in ("quaternion", "lma", "observer", "extended", "joint_heading")
-              for precision in ("double", "float")]
+# The joint heading in one precision only: its code is the same in both, and under valgrind each
+# build takes about 20 s of a suite that must stay under 10 minutes (ASan/UBSan runs both).
+UNIT_TESTS = [f"test_{name}_{precision}" for name in ("quaternion", "lma", "observer", "extended")
+              for precision in ("double", "float")] + ["test_joint_heading_double"]
 
 
 def _tools():
