@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core as core
-from .arguments import describe
-from .observer import Observer, core_params, time_steps
+from .arguments import describe, positive
+from .observer import core_params, time_steps
 from .quaternion import quat_mul
 
 __all__ = ["JOINT_TYPES", "JointOffsets", "ChainEstimate", "ChainObserver", "joint_params", "heading_offsets",
@@ -33,13 +33,10 @@ __all__ = ["JOINT_TYPES", "JointOffsets", "ChainEstimate", "ChainObserver", "joi
 #: The joint types, in the core's order.
 JOINT_TYPES = ("hinge", "2dof", "ball")
 
-FLAG_CONSTRAINED = core.JOINT_FLAG_CONSTRAINED
 FLAG_ACQUIRED = core.JOINT_FLAG_ACQUIRED
 FLAG_MISMATCH = core.JOINT_FLAG_MISMATCH
 
 _DEFAULTS = core.default_joint_params()
-_ANGLES = {"constraint_sigma", "heading_noise", "rate_noise", "rate_max", "initial_rate_sigma", "acquire_min_step",
-           "mag_sigma", "residual_limit"}
 
 
 def _axis(name, value):
@@ -229,7 +226,7 @@ class ChainObserver:
 
     def __init__(self, parents, joints, rate_hz=None, *, frame="NED", variant="extended", **params):
         self._parents, self._joints = _chain_layout(parents, joints, len(list(parents)))
-        self._dt = None if rate_hz is None else 1.0 / Observer(rate_hz).rate_hz
+        self._dt = None if rate_hz is None else 1.0 / positive("rate_hz", rate_hz)
         self._core = core.Chain(self._parents, core_params(frame, variant, **params), self._joints)
         s = len(self._parents)
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (s, 1))
@@ -303,8 +300,7 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
     if (rate_hz is None) == (timestamps_s is None):
         raise ValueError("give exactly one of rate_hz and timestamps_s")
     if rate_hz is not None:
-        Observer(rate_hz)  # the same check of rate_hz as a single sensor's
-        dt = np.full(n, 1.0 / float(rate_hz))
+        dt = np.full(n, 1.0 / positive("rate_hz", rate_hz))
     else:
         dt = time_steps(np.asarray(timestamps_s, dtype=np.float64))
     chain = core.Chain(parents, core_params(frame, variant, **params), jp)
