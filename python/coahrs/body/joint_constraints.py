@@ -39,6 +39,13 @@ CONSTRAINTS = ("auto", None)
 CONSTRAINED_TYPES = ("hinge", "2dof")
 
 
+def _time_steps(timing, n):
+    """The ``(N,)`` time steps of a session's ``{"rate_hz": …}`` or ``{"timestamps_s": …}``."""
+    if "rate_hz" in timing:
+        return np.full(n, 1.0 / float(timing["rate_hz"]))
+    return time_steps(np.asarray(timing["timestamps_s"], dtype=float))
+
+
 def _determined(alignment: SegmentAlignment, axis_seg) -> bool:
     """Whether ``alignment`` fixes the direction of ``axis_seg`` (segment axes) in sensor axes."""
     free = alignment.free_axis
@@ -67,14 +74,17 @@ AXES_WINDOW_S = 30.0
 AXES_WINDOWS = 8
 
 
-def estimate_joint_axes(joint_type, gyr_parent, gyr_child, quat_parent, quat_child, *, rate_hz, heading_offset=True):
+def estimate_joint_axes(joint_type, gyr_parent, gyr_child, quat_parent, quat_child, *, dt_s, heading_offset=True):
     """A hinge's or 2-DoF joint's axes in the two sensors' axes from a recording:
     ``(parent_axis, child_axis, axis_angle_deg)``.
 
-    A hinge by Seel 2012 on the whole recording (the gyroscopes alone); a 2-DoF joint by Laidig
-    2022 on windows of :data:`AXES_WINDOW_S` (the orientations' heading offset constant within
-    one), the fit of the smallest axis uncertainty among those without problems kept. A
-    CalibrationError when no fit can be had."""
+    A hinge by Seel 2012 on the whole recording (the gyroscopes alone: ``quat_parent`` and
+    ``quat_child`` unused, may be None); a 2-DoF joint by Laidig 2022 on windows of
+    :data:`AXES_WINDOW_S` (the orientations' heading offset constant within one), the fit of the
+    smallest axis uncertainty among those without problems kept. ``dt_s``: the time steps (s),
+    their median the rate. A CalibrationError when no fit can be had."""
+    dt = np.asarray(dt_s, dtype=float)
+    rate_hz = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 1.0
     if joint_type == "hinge":
         fit = hinge_axes_seel2012(gyr_parent, gyr_child, rate_hz=rate_hz, strict=False)
         return fit.parent_axis, fit.child_axis, 90.0
@@ -99,12 +109,13 @@ def estimate_joint_axes(joint_type, gyr_parent, gyr_child, quat_parent, quat_chi
 
 
 def _from_rates(joint, model, session, sensor_quat, dt, sixd):
-    gp = session.inputs(model.segment(joint.parent).sensor)[0]
-    gc = session.inputs(model.segment(joint.child).sensor)[0]
+    p, c = model.segment(joint.parent).sensor, model.segment(joint.child).sensor
+    # a hinge's axes from the gyroscopes alone: its orientations (offline estimates, made when
+    # first looked up) are not asked for
+    qp, qc = (None, None) if joint.type == "hinge" else (sensor_quat[p], sensor_quat[c])
     try:
-        return estimate_joint_axes(joint.type, gp, gc, sensor_quat[model.segment(joint.parent).sensor],
-                                   sensor_quat[model.segment(joint.child).sensor],
-                                   rate_hz=1.0 / float(np.median(dt[dt > 0])), heading_offset=sixd)
+        return estimate_joint_axes(joint.type, session.inputs(p)[0], session.inputs(c)[0], qp, qc, dt_s=dt,
+                                   heading_offset=sixd)
     except CalibrationError:
         return None
 
@@ -120,8 +131,7 @@ def joint_constraints(model: BodyModel, alignments: Mapping, session=None, senso
     stream: no recording to estimate axes from) only the alignments give axes."""
     if session is not None:
         n = len(session)
-        dt = (np.full(n, 1.0 / float(timing["rate_hz"])) if "rate_hz" in timing
-              else time_steps(np.asarray(timing["timestamps_s"], dtype=float)))
+        dt = _time_steps(timing, n)
         sixd = any(session.inputs(s)[2] is None for s in model.sensors)
     out = {}
     for j in model.joints:
@@ -160,8 +170,7 @@ def constrained_orientations(model: BodyModel, session, constraints: Mapping, se
     offsets = {}
     if variant == "offline":
         n = len(session)
-        dt = (np.full(n, 1.0 / float(timing["rate_hz"])) if "rate_hz" in timing
-              else time_steps(np.asarray(timing["timestamps_s"], dtype=float)))
+        dt = _time_steps(timing, n)
         out, delta = {}, {}
         for i, s in enumerate(sensors):
             if parents[i] < 0:

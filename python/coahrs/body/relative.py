@@ -92,9 +92,8 @@ def _timing_text(timing) -> str:
 
 def _axes(joint, gp, gc, qp, qc, dt, sixd):
     """A joint's axes in the two sensors' axes from the recording (functional calibration)."""
-    rate = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 1.0
     try:
-        return estimate_joint_axes(joint, gp, gc, qp, qc, rate_hz=rate, heading_offset=sixd)
+        return estimate_joint_axes(joint, gp, gc, qp, qc, dt_s=dt, heading_offset=sixd)
     except CalibrationError as exc:
         raise ValueError(f"joint={joint!r} without axes: the axes could not be estimated from the recording "
                          f"({exc}); give axes=(parent_axis, child_axis)") from None
@@ -189,13 +188,15 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         return RelativeOrientation(rel) if full_output else rel
     n = gp.shape[0]
     dt = np.full(n, 1.0 / float(timing)) if np.ndim(timing) == 0 else time_steps(np.asarray(timing, dtype=float))
-    q_parent = estimate(gp, ap, mp, variant=variant, **kw, **params)
-    q_child = estimate(gc, ac, mc, variant=variant, **kw, **params)
+    # Each sensor alone, offline: what the offline variant smooths, and what a 2-DoF joint's axes
+    # rest on (the more accurate orientations; a hinge's come from the gyroscopes alone). The
+    # causal variants run the two sensors in the C chain below and need neither.
+    q_parent = q_child = None
+    if variant == "offline" or (axes is None and joint == "2dof"):
+        q_parent = estimate(gp, ap, mp, variant="offline", **kw, **params)
+        q_child = estimate(gc, ac, mc, variant="offline", **kw, **params)
     if axes is None:
-        # a 2-DoF joint's axes rest on the orientations: the offline variant's, the more accurate
-        qa = (q_parent, q_child) if variant == "offline" or joint == "hinge" else (
-            estimate(gp, ap, mp, variant="offline", **kw, **params), estimate(gc, ac, mc, variant="offline", **kw, **params))
-        pa, ca, angle = _axes(joint, gp, gc, qa[0], qa[1], dt, mp is None)
+        pa, ca, angle = _axes(joint, gp, gc, q_parent, q_child, dt, mp is None)
     else:
         if not isinstance(axes, (tuple, list)) or len(axes) != 2:
             raise ValueError(f"axes must be (parent_axis, child_axis), got {describe(axes)}")
