@@ -506,8 +506,16 @@ def test_offline_orientations_are_estimated_only_for_a_calibration_that_needs_th
 
     monkeypatch.setattr(joints, "estimate", counting)
     session = session_of(knee_chain)
-    estimate_joints(with_mountings(knee_chain.model, knee_chain), session, frame="ENU")   # the model's mountings
+    model = with_mountings(knee_chain.model, knee_chain)
+    estimate_joints(model, session, frame="ENU", constraint=None)                      # the model's mountings
     assert variants == ["extended", "extended"]
     variants.clear()
-    estimate_joints(knee_chain.model, session, frame="ENU")                            # functional: the zero
-    assert variants == ["extended", "extended", "offline", "offline"]
+    estimate_joints(knee_chain.model, session, frame="ENU", constraint=None)           # functional: the zero
+    assert variants == ["offline", "offline", "extended", "extended"]   # the calibration's first, then each alone
+    # with the knee's heading constraint the C chain estimates both sensors itself: none alone
+    variants.clear()
+    estimate_joints(model, session, frame="ENU")
+    assert variants == []
+    variants.clear()
+    estimate_joints(knee_chain.model, session, frame="ENU")
+    assert variants == ["offline", "offline"]

@@ -209,25 +209,28 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
     if constraint not in CONSTRAINTS:
         raise ValueError(f"constraint must be 'auto' or None, got constraint={constraint!r}")
     timing = {"timestamps_s": session.t_s} if rate_hz is None else {"rate_hz": rate_hz}
-    sensor_quat = {s: estimate(*session.inputs(s), frame=frame, variant=variant, **timing, **params)
-                   for s in model.sensors}
+    # Each sensor alone, made when first looked up: with a heading constraint the causal variants
+    # estimate every sensor again in the C chain, and need these only for a calibration.
+    alone = _OnDemand(lambda s: estimate(*session.inputs(s), frame=frame, variant=variant, **timing, **params),
+                      model.sensors)
     if alignments is None:
         # The calibration rests on the sensors' orientations (a static pose, a 2-DoF joint's axes):
         # it takes the offline variant's, the more accurate, whatever the variant of the angles.
         # Estimated when a calibration asks for them: the model's or given mountings need none, and
         # the offline variant is three passes.
-        offline = sensor_quat if variant == "offline" else _OnDemand(
+        offline = alone if variant == "offline" else _OnDemand(
             lambda s: estimate(*session.inputs(s), frame=frame, variant="offline", **timing, **params), model.sensors)
         alignments = calibrate_segments(model, session, offline, calibration=calibration, mountings=mountings,
                                         pose=pose, forward=forward, static_window_s=static_window_s, frame=frame)
     else:
-        offline = sensor_quat
+        offline = alone
         alignments = check_alignments(model, alignments)
     constraints, offsets = {}, {}
+    sensor_quat = None
     if constraint == "auto":
         constraints = joint_constraints(model, alignments, session, offline, timing=timing)
         if any(v is not None for v in constraints.values()):
-            sensor_quat, offsets = constrained_orientations(model, session, constraints, sensor_quat, timing=timing,
+            sensor_quat, offsets = constrained_orientations(model, session, constraints, alone, timing=timing,
                                                             variant=variant, frame=frame, **params)
             for name, off in offsets.items():
                 share = float(np.mean(off.mismatch))
@@ -238,6 +241,8 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
                                   f"freely than a {j.type}, or its axes in the sensors (the segments' alignments) "
                                   f"are wrong, or the sensors' clocks disagree; check its type in the model (a ball "
                                   f"joint constrains no heading) and the calibration", stacklevel=2)
+    if sensor_quat is None:
+        sensor_quat = {s: alone[s] for s in model.sensors}
     segment_quat = {s.name: alignments[s.name].segment_quat(sensor_quat[s.sensor]) for s in model.segments}
     return JointsResult(model=model, t_s=np.asarray(session.t_s, dtype=float).copy(), frame=frame,
                         sensor_quat=sensor_quat, segment_quat=segment_quat,
