@@ -110,13 +110,11 @@ def heading_table(estimators, duration_s=600.0, seeds=range(4), ring=None) -> No
     sensor = sim.SensorModel(gyr_bias_rps=np.deg2rad(BIAS_DPS))
     for label, make, given in HEADING_CASES:
         rows = {n: [] for n in names}
-        with_ring = ring is not None and all(x[2] is None for x in make(0, 1.0, sensor)[0])
-        if with_ring:
-            rows["ring"] = []
         for seed in seeds:
             ins, jtype, conv, (mp, mc), truth, true_axes = make(seed, duration_s, sensor)
             t = np.arange(ins[0][0].shape[0]) / RATE_HZ
-            if with_ring:
+            if ring is not None and all(x[2] is None for x in ins):   # RING is 6D only
+                rows.setdefault("ring", [])
                 k = int(min(RING_S, duration_s) * RATE_HZ)
                 q_rel = ring(ins[0][0][:k], ins[0][1][:k], ins[1][0][:k], ins[1][1][:k], RATE_HZ)
                 err = _wrapped(conv.angles(quat_mul(quat_mul(mp, q_rel), quat_conj(mc))) - truth[:k])

@@ -441,7 +441,6 @@ class Observer:
         self._core = core_observer(_core_params(frame, params, variant))
         self._bias = None
         self._initial_bias = _initial_bias(initial_gyr_bias_dps, variant, self._core.params["bias_max"])
-        self._initial_quat = _quat0(initial_quat)
         self.reset(initial_quat)
 
     # -- configuration ---------------------------------------------------------------------
