@@ -12,6 +12,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <initializer_list>
 #include <optional>
 #include <cstddef>
 #include <cstdint>
@@ -186,22 +187,17 @@ void need_shape(const A &a, const char *name, size_t n, size_t cols) {
     }
 }
 
-RealOut new_real(size_t n, size_t cols) {
-    real *data = new real[n * (cols ? cols : 1)];
-    nb::capsule owner(data, [](void *p) noexcept { delete[] static_cast<real *>(p); });
-    if (cols) {
-        return RealOut(data, {n, cols}, owner);
+// A new NumPy array of `shape` that owns its buffer (freed with the array): the outputs of the
+// batch calls, filled by the core with the GIL released.
+template <typename T>
+nb::ndarray<nb::numpy, T> owned(std::initializer_list<size_t> shape) {
+    size_t count = 1;
+    for (size_t d : shape) {
+        count *= d;
     }
-    return RealOut(data, {n}, owner);
-}
-
-FlagOut new_flags(size_t n, size_t cols) {
-    uint32_t *data = new uint32_t[n * (cols ? cols : 1)];
-    nb::capsule owner(data, [](void *p) noexcept { delete[] static_cast<uint32_t *>(p); });
-    if (cols) {
-        return FlagOut(data, {n, cols}, owner);
-    }
-    return FlagOut(data, {n}, owner);
+    T *data = new T[count ? count : 1];
+    nb::capsule owner(data, [](void *p) noexcept { delete[] static_cast<T *>(p); });
+    return nb::ndarray<nb::numpy, T>(data, shape, owner);
 }
 
 struct PyJointHeading {
@@ -252,8 +248,8 @@ void bind_joint(nb::module_ &m) {
                 need_shape(qc, "q_child", n, 4);
                 need_shape(dt, "dt", n, 0);
                 need_shape(target, "delta_target", n, 0);
-                RealOut delta = new_real(n, 0), residual = new_real(n, 0), sigma = new_real(n, 0);
-                FlagOut flags = new_flags(n, 0);
+                RealOut delta = owned<real>({n}), residual = owned<real>({n}), sigma = owned<real>({n});
+                FlagOut flags = owned<uint32_t>({n});
                 {
                     nb::gil_scoped_release release;
                     for (size_t i = 0; i < n; ++i) {
@@ -334,23 +330,16 @@ void bind_joint(nb::module_ &m) {
                     value_error("mag must be shaped like gyr");
                 }
                 need_shape(dt, "dt", n, 0);
-                real *q = new real[n * s * 4];
-                real *d = new real[n * s];
-                real *r = new real[n * s];
-                real *sg = new real[n * s];
-                uint32_t *jf = new uint32_t[n * s];
-                uint32_t *sf = new uint32_t[n * s];
+                RealOut q = owned<real>({n, s, 4}), d = owned<real>({n, s}), r = owned<real>({n, s}),
+                        sg = owned<real>({n, s});
+                FlagOut jf = owned<uint32_t>({n, s}), sf = owned<uint32_t>({n, s});
                 {
                     nb::gil_scoped_release release;
                     (void)coahrs_chain_update_batch(&self.chain, gyr.data(), acc.data(), mag ? mag->data() : nullptr,
-                                                    dt.data(), COAHRS_R(0.0), n, q, d, jf, sf, r, sg);
+                                                    dt.data(), COAHRS_R(0.0), n, q.data(), d.data(), jf.data(),
+                                                    sf.data(), r.data(), sg.data());
                 }
-                auto own = [](void *p) noexcept { delete[] static_cast<real *>(p); };
-                auto ownf = [](void *p) noexcept { delete[] static_cast<uint32_t *>(p); };
-                return nb::make_tuple(RealOut(q, {n, s, 4}, nb::capsule(q, own)), RealOut(d, {n, s}, nb::capsule(d, own)),
-                                      FlagOut(jf, {n, s}, nb::capsule(jf, ownf)),
-                                      FlagOut(sf, {n, s}, nb::capsule(sf, ownf)), RealOut(r, {n, s}, nb::capsule(r, own)),
-                                      RealOut(sg, {n, s}, nb::capsule(sg, own)));
+                return nb::make_tuple(q, d, jf, sf, r, sg);
             },
             "gyr"_a, "acc"_a, "mag"_a.none(), "dt"_a,
             "N steps of every sensor: gyr, acc (N, n_sensors, 3), mag the same or None, dt (N,) s. Returns "
