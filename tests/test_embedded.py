@@ -49,12 +49,13 @@ FORBIDDEN = set(re.search(r"set\(_forbidden(.*?)\)", _cmake, re.S).group(1).spli
     "scanf", "sscanf", "fgets", "getchar", "fputs", "fread", "fclose", "_exit", "_kill", "_getpid"}
 assert {"malloc", "free", "printf", "fprintf", "puts", "sprintf", "snprintf"} <= FORBIDDEN
 
-# Called once per coahrs_observer_init / set_params (coahrs_joint_heading_init / coahrs_chain_init),
-# not per sample: parameter validation, whose result (CoahrsParamCheck) is double by API (and the
-# functions it may be inlined into).
+# Called once per coahrs_observer_init / set_params (coahrs_joint_heading_init / coahrs_chain_init /
+# coahrs_hinge_axes_init), not per sample: parameter validation, whose result (CoahrsParamCheck) is
+# double by API (and the functions it may be inlined into).
 INIT_ONLY_DOUBLE = {"coahrs_params_check", "rotation_defect", "check_range", "coahrs_observer_set_params",
                     "coahrs_observer_init", "coahrs_joint_params_check", "check_ranges", "in_range", "check_fail",
-                    "coahrs_joint_heading_init", "coahrs_chain_init"}
+                    "coahrs_joint_heading_init", "coahrs_chain_init", "coahrs_hinge_axes_params_check",
+                    "coahrs_hinge_axes_init"}
 FLOAT_LIBM = {"sqrtf", "sinf", "cosf", "tanf", "asinf", "acosf", "atanf", "atan2f", "expf", "logf", "powf",
               "fabsf", "floorf", "ceilf", "fmodf", "hypotf"}
 LIBC_MEM = {"memcpy", "memset", "memmove"}

@@ -34,6 +34,12 @@ int coahrs_chain_init(CoahrsChain *chain, int n_sensors, const int *parent, cons
             return status;
         }
         (void)coahrs_joint_heading_init(&chain->joint[i], &jp);
+        {
+            CoahrsHingeAxesParams ap = coahrs_hinge_axes_params_default;
+            ap.window_tau = jp.axes_window_tau;
+            ap.ready_sigma = jp.axes_ready_sigma;
+            (void)coahrs_hinge_axes_init(&chain->axes[i], &ap);
+        }
         chain->parent[i] = parent[i];
     }
     chain->n_sensors = n_sensors;
@@ -46,6 +52,7 @@ void coahrs_chain_reset(CoahrsChain *chain) {
     for (i = 0; i < chain->n_sensors; ++i) {
         (void)coahrs_observer_reset(&chain->sensor[i], NULL);
         coahrs_joint_heading_reset(&chain->joint[i]);
+        coahrs_hinge_axes_reset(&chain->axes[i]);
         for (k = 0; k < 4; ++k) {
             chain->quat[i][k] = k == 0 ? COAHRS_R(1.0) : COAHRS_R(0.0);
         }
@@ -73,6 +80,7 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
         const int p = chain->parent[i];
         coahrs_real q[4];
         coahrs_real parent_delta;
+        uint32_t axes_flags;
         coahrs_observer_get_quat(&chain->sensor[i], q);
         if (p < 0) {
             int k;
@@ -85,6 +93,16 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
         /* a joint nothing has measured yet takes its parent's offset: the two own headings taken to
          * agree (as two fields do), until the constraint or the fields say otherwise */
         parent_delta = chain->parent[p] < 0 ? COAHRS_R(0.0) : chain->joint[p].state.delta;
+        axes_flags = 0;
+        if (chain->joint[i].params.estimate_axes) {
+            const uint32_t f = coahrs_hinge_axes_update(&chain->axes[i], gyr + 3 * p, gyr + 3 * i, dt);
+            /* rates no hinge explains: the joint is not one, whether its axes were trusted before or not */
+            axes_flags = (f & COAHRS_HINGE_AXES_MISMATCH) ? COAHRS_JOINT_FLAG_MISMATCH : 0u;
+            if ((f & COAHRS_HINGE_AXES_READY) && ((f & COAHRS_HINGE_AXES_SOLVED) || !chain->joint[i].state.axes_known)) {
+                (void)coahrs_joint_heading_set_axes(&chain->joint[i], chain->axes[i].state.parent_axis,
+                                                    chain->axes[i].state.child_axis);
+            }
+        }
         if (!chain->joint[i].state.initialised) {
             chain->joint[i].state.delta = parent_delta;
         }
@@ -96,6 +114,7 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
         } else {
             chain->joint_flags[i] = 0;
         }
+        chain->joint_flags[i] |= axes_flags;
         coahrs_joint_heading_apply(&chain->joint[i], q, chain->quat[i]);
         all |= chain->joint_flags[i];
     }

@@ -35,6 +35,9 @@ const CoahrsJointParams coahrs_joint_params_default = {
     COAHRS_R(1.0),                    /* residual_tau */
     COAHRS_R(0.06981317007977318),    /* residual_limit 4° */
     COAHRS_R(1e-3),                   /* min_weight */
+    0,                                /* estimate_axes */
+    COAHRS_R(60.0),                   /* axes_window_tau */
+    COAHRS_R(0.017453292519943295),   /* axes_ready_sigma 1° */
 };
 
 static CoahrsParamCheck check_fail(const char *name, double min, double max, double value) {
@@ -88,6 +91,8 @@ static CoahrsParamCheck check_ranges(const CoahrsJointParams *p) {
         {"residual_tau", p->residual_tau, 0.0, inf, 1},
         {"residual_limit", p->residual_limit, 0.0, inf, 1},
         {"min_weight", p->min_weight, 0.0, 0.999999, 0},
+        {"axes_window_tau", p->axes_window_tau, 0.0, inf, 1},
+        {"axes_ready_sigma", p->axes_ready_sigma, 0.0, inf, 1},
     };
     size_t i;
     int k, type;
@@ -98,6 +103,10 @@ static CoahrsParamCheck check_ranges(const CoahrsJointParams *p) {
     type = (int)p->type;
     if (type < (int)COAHRS_JOINT_HINGE || type > (int)COAHRS_JOINT_BALL) {
         return check_fail("type", 0.0, 2.0, (double)type);
+    }
+    /* the axes of a 2-DoF joint are not estimated on the fly (docs/body.md): only a hinge's */
+    if (p->estimate_axes != 0 && (p->estimate_axes != 1 || type != (int)COAHRS_JOINT_HINGE)) {
+        return check_fail("estimate_axes", 0.0, type == (int)COAHRS_JOINT_HINGE ? 1.0 : 0.0, (double)p->estimate_axes);
     }
     for (k = 0; k < 2; ++k) {
         const coahrs_real *a = k == 0 ? p->parent_axis : p->child_axis;
@@ -160,8 +169,40 @@ void coahrs_joint_heading_reset(CoahrsJointHeading *jh) {
     s->sign_weight = COAHRS_R(0.0);
     s->child_sign = COAHRS_R(1.0);
     s->settled_time = COAHRS_R(0.0);
+    for (i = 0; i < 3; ++i) {
+        s->parent_axis[i] = jh->coeffs.parent_axis[i];
+        s->child_axis[i] = jh->coeffs.child_axis[i];
+    }
+    s->axes_known = jh->params.estimate_axes ? 0 : 1;
     s->initialised = 0;
     s->acquired = 0;
+}
+
+int coahrs_joint_heading_set_axes(CoahrsJointHeading *jh, const coahrs_real parent_axis[3],
+                                  const coahrs_real child_axis[3]) {
+    coahrs_real u[2][3];
+    int k, i;
+    if (jh == NULL || parent_axis == NULL || child_axis == NULL) {
+        return COAHRS_ERR_NULL;
+    }
+    for (k = 0; k < 2; ++k) {
+        const coahrs_real *a = k == 0 ? parent_axis : child_axis;
+        const coahrs_real n2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+        coahrs_real n;
+        if (!(n2 > COAHRS_R(0.0)) || !(n2 <= COAHRS_REAL_MAX)) {
+            return COAHRS_ERR_ARGUMENT;
+        }
+        n = COAHRS_SQRT(n2);
+        for (i = 0; i < 3; ++i) {
+            u[k][i] = a[i] / n;
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        jh->state.parent_axis[i] = u[0][i];
+        jh->state.child_axis[i] = u[1][i];
+    }
+    jh->state.axes_known = 1;
+    return COAHRS_OK;
 }
 
 /* Kalman prediction of (δ, δ̇): F = [[1, dt], [0, 1]], Q = diag(heading_noise², rate_noise²) dt. */
@@ -282,6 +323,18 @@ static uint32_t hinge(CoahrsJointHeading *jh, const coahrs_real a[3], coahrs_rea
         return flags;
     }
     e = COAHRS_ATAN2(bx * a[1] - by * a[0], bx * a[0] + by * a[1]);
+    if (s->initialised && !s->acquired && (e > JH_PI / COAHRS_R(2.0) || e < -JH_PI / COAHRS_R(2.0))) {
+        /* δ came from the fields, the axes' relative sign not yet from the constraint (axes
+         * estimated on the fly have none): the sign that agrees with the fields is taken, rather
+         * than turning δ by half a turn against them */
+        s->child_sign = -s->child_sign;
+        s->sign_evidence = -s->sign_evidence;
+        b0[0] = -b0[0];
+        b0[1] = -b0[1];
+        b0[2] = -b0[2];
+        e = wrap(e + JH_PI);
+        flags |= COAHRS_JOINT_FLAG_SIGN_FLIPPED;
+    }
     if (!s->initialised) {
         s->delta = wrap(s->delta + e);
         s->p00 = corr * dt / p->constraint_corr_time / (w * w);
@@ -376,13 +429,15 @@ uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q
         delta_target = NULL;
     }
     if (finite4(q_parent) && finite4(q_child) && dt > COAHRS_R(0.0)) {
-        coahrs_quat_rotate(q_parent, jh->coeffs.parent_axis, a);
-        coahrs_quat_rotate(q_child, jh->coeffs.child_axis, b0);
+        coahrs_quat_rotate(q_parent, s->parent_axis, a);
+        coahrs_quat_rotate(q_child, s->child_axis, b0);
         b0[0] *= s->child_sign;
         b0[1] *= s->child_sign;
         b0[2] *= s->child_sign;
         corr = p->constraint_sigma * p->constraint_sigma * p->constraint_corr_time / dt;
-        if (p->type == COAHRS_JOINT_HINGE) {
+        if (!s->axes_known) {
+            /* no axes yet: nothing measured, as for a ball joint */
+        } else if (p->type == COAHRS_JOINT_HINGE) {
             flags |= hinge(jh, a, b0, dt, corr);
         } else if (p->type == COAHRS_JOINT_2DOF) {
             flags |= two_dof(jh, a, b0, dt, corr);
@@ -403,7 +458,7 @@ uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q
             s->initialised = 1;
             flags |= COAHRS_JOINT_FLAG_MAG_USED;
         }
-        if (p->type != COAHRS_JOINT_BALL) {
+        if (p->type != COAHRS_JOINT_BALL && s->axes_known) {
             const coahrs_real c = COAHRS_COS(s->delta), sn = COAHRS_SIN(s->delta);
             const coahrs_real b[3] = {c * b0[0] - sn * b0[1], sn * b0[0] + c * b0[1], b0[2]};
             coahrs_real dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
@@ -427,6 +482,9 @@ uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q
     }
     if (s->acquired) {
         flags |= COAHRS_JOINT_FLAG_ACQUIRED;
+    }
+    if (p->estimate_axes && s->axes_known) {
+        flags |= COAHRS_JOINT_FLAG_AXES_ESTIMATED;
     }
     /* the residual has settled: the sensors' own estimates converge over their first seconds too */
     if (s->acquired && s->settled_time >= COAHRS_R(3.0) * p->residual_tau && s->residual > p->residual_limit) {

@@ -665,7 +665,9 @@ typedef struct {
     X(mag_corr_time, 0.0, INF, 1)              \
     X(residual_tau, 0.0, INF, 1)               \
     X(residual_limit, 0.0, INF, 1)             \
-    X(min_weight, 0.0, 0.999, 0)
+    X(min_weight, 0.0, 0.999, 0)               \
+    X(axes_window_tau, 0.0, INF, 1)            \
+    X(axes_ready_sigma, 0.0, INF, 1)
 
 #define FIELD_ACCESSOR(f, lo, hi, open_lo) \
     static coahrs_real *field_##f(CoahrsJointParams *p) { return &p->f; }
@@ -756,6 +758,19 @@ static void test_params_check(void) {
             expect_accepted(&p);
         } else {
             expect_refused(&p, "type");
+        }
+    }
+    check_context("parameter estimate_axes");
+    for (t = -1; t <= 2; ++t) {
+        for (k = 0; k < 3; ++k) {
+            p = coahrs_joint_params_default;
+            p.type = (CoahrsJointType)k;
+            p.estimate_axes = t;
+            if (t == 0 || (t == 1 && k == (int)COAHRS_JOINT_HINGE)) { /* a hinge's axes only */
+                expect_accepted(&p);
+            } else {
+                expect_refused(&p, "estimate_axes");
+            }
         }
     }
     check_context("");

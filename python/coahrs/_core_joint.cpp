@@ -8,6 +8,7 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/array.h>
 #include <nanobind/stl/vector.h>
 
 #include <cmath>
@@ -58,7 +59,7 @@ const Scalar kJointScalars[] = {
     JF(axis_angle), JF(constraint_sigma), JF(constraint_corr_time), JF(heading_noise), JF(rate_noise),
     JF(rate_max), JF(initial_rate_sigma), JF(acquire_tau), JF(acquire_min_time), JF(acquire_period),
     JF(acquire_ratio), JF(acquire_min_step), JF(mag_sigma), JF(mag_corr_time), JF(residual_tau),
-    JF(residual_limit), JF(min_weight),
+    JF(residual_limit), JF(min_weight), JF(axes_window_tau), JF(axes_ready_sigma),
 };
 #undef JF
 
@@ -90,6 +91,8 @@ CoahrsJointParams joint_params_from(nb::handle obj) {
         nb::handle v = item.second;
         if (key == "type") {
             p.type = static_cast<CoahrsJointType>(static_cast<int>(to_double(v, key)));
+        } else if (key == "estimate_axes") {
+            p.estimate_axes = static_cast<int>(to_double(v, key));
         } else if (key == "parent_axis" || key == "child_axis") {
             real *dst = key == "parent_axis" ? p.parent_axis : p.child_axis;
             nb::sequence seq = nb::borrow<nb::sequence>(v);
@@ -123,6 +126,7 @@ CoahrsJointParams joint_params_from(nb::handle obj) {
 nb::dict joint_params_to_dict(const CoahrsJointParams &p) {
     nb::dict d;
     d["type"] = static_cast<int>(p.type);
+    d["estimate_axes"] = p.estimate_axes;
     d["parent_axis"] = nb::make_tuple(static_cast<double>(p.parent_axis[0]), static_cast<double>(p.parent_axis[1]),
                                       static_cast<double>(p.parent_axis[2]));
     d["child_axis"] = nb::make_tuple(static_cast<double>(p.child_axis[0]), static_cast<double>(p.child_axis[1]),
@@ -152,6 +156,11 @@ nb::dict state_to_dict(const CoahrsJointState &s) {
         cost.append(static_cast<double>(s.cost[i]));
     }
     d["cost"] = cost;
+    d["parent_axis"] = nb::make_tuple(static_cast<double>(s.parent_axis[0]), static_cast<double>(s.parent_axis[1]),
+                                      static_cast<double>(s.parent_axis[2]));
+    d["child_axis"] = nb::make_tuple(static_cast<double>(s.child_axis[0]), static_cast<double>(s.child_axis[1]),
+                                     static_cast<double>(s.child_axis[2]));
+    d["axes_known"] = s.axes_known;
     d["initialised"] = s.initialised;
     d["acquired"] = s.acquired;
     return d;
@@ -170,6 +179,18 @@ void state_from_dict(CoahrsJointState &s, nb::handle obj) {
         for (size_t i = 0; i < 6; ++i) {
             s.cost[i] = static_cast<real>(to_double(c[i], "cost"));
         }
+    }
+    for (const char *key : {"parent_axis", "child_axis"}) {
+        if (d.contains(key)) {
+            nb::sequence c = nb::borrow<nb::sequence>(d[key]);
+            real *dst = std::string(key) == "parent_axis" ? s.parent_axis : s.child_axis;
+            for (size_t i = 0; i < 3; ++i) {
+                dst[i] = static_cast<real>(to_double(c[i], key));
+            }
+        }
+    }
+    if (d.contains("axes_known")) {
+        s.axes_known = static_cast<int>(to_double(d["axes_known"], "axes_known"));
     }
     if (d.contains("initialised")) {
         s.initialised = static_cast<int>(to_double(d["initialised"], "initialised"));
@@ -208,6 +229,51 @@ struct PyChain {
     CoahrsChain chain;
 };
 
+struct PyHingeAxes {
+    CoahrsHingeAxes ha;
+};
+
+#define HF(f) {#f, offsetof(CoahrsHingeAxesParams, f)}
+const Scalar kHingeAxesScalars[] = {
+    HF(window_tau), HF(solve_period), HF(min_time), HF(ready_sigma), HF(corr_time), HF(rate_floor),
+    HF(mismatch_ratio), HF(mismatch_time), HF(ambiguity_ratio),
+};
+#undef HF
+
+CoahrsHingeAxesParams hinge_axes_params_from(nb::handle obj) {
+    CoahrsHingeAxesParams p = coahrs_hinge_axes_params_default;
+    if (obj.is_none()) {
+        return p;
+    }
+    if (!nb::isinstance<nb::dict>(obj)) {
+        throw nb::type_error("hinge axes params must be a dict (or None for the defaults)");
+    }
+    for (auto item : nb::borrow<nb::dict>(obj)) {
+        const std::string key = nb::cast<std::string>(nb::str(item.first));
+        bool found = false;
+        for (const Scalar &f : kHingeAxesScalars) {
+            if (key == f.name) {
+                *reinterpret_cast<real *>(reinterpret_cast<char *>(&p) + f.offset) =
+                    static_cast<real>(to_double(item.second, key));
+                found = true;
+            }
+        }
+        if (!found) {
+            value_error("unknown hinge axes parameter '" + key + "'");
+        }
+    }
+    const CoahrsParamCheck c = coahrs_hinge_axes_params_check(&p);
+    if (c.status != COAHRS_OK) {
+        value_error(std::string(c.name) + " must be in (0, " + std::to_string(c.max) + "], got " +
+                    std::to_string(c.value));
+    }
+    return p;
+}
+
+nb::tuple vec3(const real *v) {
+    return nb::make_tuple(static_cast<double>(v[0]), static_cast<double>(v[1]), static_cast<double>(v[2]));
+}
+
 } // namespace COAHRS_JOINT_NS
 
 namespace COAHRS_BINDING_NS {
@@ -223,11 +289,85 @@ void bind_joint(nb::module_ &m) {
     m.attr("JOINT_FLAG_MAG_USED") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_MAG_USED);
     m.attr("JOINT_FLAG_MISMATCH") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_MISMATCH);
     m.attr("JOINT_FLAG_SIGN_FLIPPED") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_SIGN_FLIPPED);
+    m.attr("JOINT_FLAG_AXES_ESTIMATED") = static_cast<uint32_t>(COAHRS_JOINT_FLAG_AXES_ESTIMATED);
+    m.attr("HINGE_AXES_SOLVED") = static_cast<uint32_t>(COAHRS_HINGE_AXES_SOLVED);
+    m.attr("HINGE_AXES_READY") = static_cast<uint32_t>(COAHRS_HINGE_AXES_READY);
+    m.attr("HINGE_AXES_MISMATCH") = static_cast<uint32_t>(COAHRS_HINGE_AXES_MISMATCH);
+    m.def("default_hinge_axes_params", []() {
+        nb::dict d;
+        CoahrsHingeAxesParams p = coahrs_hinge_axes_params_default;
+        for (const Scalar &f : kHingeAxesScalars) {
+            d[f.name] = static_cast<double>(*reinterpret_cast<real *>(reinterpret_cast<char *>(&p) + f.offset));
+        }
+        return d;
+    }, "The default hinge axes estimator parameters (coahrs_hinge_axes_params_default) as a dict.");
+
+    nb::class_<PyHingeAxes>(m, "HingeAxes", "A hinge's axes on the fly from two gyroscopes (C CoahrsHingeAxes).")
+        .def(
+            "__init__",
+            [](PyHingeAxes *self, nb::handle params) {
+                const CoahrsHingeAxesParams p = hinge_axes_params_from(params);
+                new (self) PyHingeAxes();
+                (void)coahrs_hinge_axes_init(&self->ha, &p);
+            },
+            "params"_a.none() = nb::none())
+        .def("reset", [](PyHingeAxes &self) { coahrs_hinge_axes_reset(&self.ha); })
+        .def("get_state",
+             [](PyHingeAxes &self) {
+                 return nb::bytes(reinterpret_cast<const char *>(&self.ha.state), sizeof(CoahrsHingeAxesState));
+             })
+        .def(
+            "set_state",
+            [](PyHingeAxes &self, nb::bytes blob) {
+                if (blob.size() != sizeof(CoahrsHingeAxesState)) {
+                    value_error("a hinge axes state of another build");
+                }
+                std::memcpy(&self.ha.state, blob.c_str(), sizeof(CoahrsHingeAxesState));
+            },
+            "state"_a)
+        .def(
+            "update_batch",
+            [](PyHingeAxes &self, RealIn gp, RealIn gc, RealIn dt) {
+                const size_t n = gp.ndim() == 2 ? gp.shape(0) : 0;
+                need_shape(gp, "gyr_parent", n, 3);
+                need_shape(gc, "gyr_child", n, 3);
+                need_shape(dt, "dt", n, 0);
+                RealOut pa = owned<real>({n, 3}), ca = owned<real>({n, 3}), sg = owned<real>({n}),
+                        fr = owned<real>({n});
+                FlagOut flags = owned<uint32_t>({n});
+                {
+                    nb::gil_scoped_release release;
+                    for (size_t i = 0; i < n; ++i) {
+                        flags.data()[i] = coahrs_hinge_axes_update(&self.ha, gp.data() + 3 * i, gc.data() + 3 * i,
+                                                                   dt.data()[i]);
+                        for (size_t k = 0; k < 3; ++k) {
+                            pa.data()[3 * i + k] = self.ha.state.parent_axis[k];
+                            ca.data()[3 * i + k] = self.ha.state.child_axis[k];
+                        }
+                        sg.data()[i] = self.ha.state.sigma;
+                        fr.data()[i] = self.ha.state.fit_residual;
+                    }
+                }
+                return nb::make_tuple(pa, ca, sg, fr, flags);
+            },
+            "gyr_parent"_a, "gyr_child"_a, "dt"_a,
+            "N samples of both gyroscopes (N, 3) rad/s and dt (N,) s. Returns (parent_axis (N, 3), child_axis (N, 3), "
+            "sigma (N,) rad, fit_residual (N,), flags (N,) uint32) after each sample.");
     m.attr("CHAIN_MAX_SENSORS") = static_cast<int>(COAHRS_CHAIN_MAX_SENSORS);
     m.def("default_joint_params", []() { return joint_params_to_dict(coahrs_joint_params_default); },
           "The default joint parameters (coahrs_joint_params_default) as a dict.");
 
     nb::class_<PyJointHeading>(m, "JointHeading", "The heading offset through one joint (C CoahrsJointHeading).")
+        .def(
+            "set_axes",
+            [](PyJointHeading &self, std::array<double, 3> jp, std::array<double, 3> jc) {
+                const real a[3] = {static_cast<real>(jp[0]), static_cast<real>(jp[1]), static_cast<real>(jp[2])};
+                const real b[3] = {static_cast<real>(jc[0]), static_cast<real>(jc[1]), static_cast<real>(jc[2])};
+                if (coahrs_joint_heading_set_axes(&self.jh, a, b) != COAHRS_OK) {
+                    value_error("parent_axis and child_axis must be finite and not zero");
+                }
+            },
+            "parent_axis"_a, "child_axis"_a)
         .def(
             "__init__",
             [](PyJointHeading *self, nb::handle params) {
@@ -295,6 +435,28 @@ void bind_joint(nb::module_ &m) {
             },
             "parent"_a, "sensor_params"_a.none(), "joint_params"_a)
         .def("reset", [](PyChain &self) { coahrs_chain_reset(&self.chain); })
+        .def(
+            "joint_axes",
+            [](PyChain &self) {
+                nb::list out;
+                for (int i = 0; i < self.chain.n_sensors; ++i) {
+                    const CoahrsJointHeading &j = self.chain.joint[i];
+                    const CoahrsHingeAxes &a = self.chain.axes[i];
+                    nb::dict d;
+                    d["parent_axis"] = vec3(j.state.parent_axis);
+                    d["child_axis"] = vec3(j.state.child_axis);
+                    d["axes_known"] = j.state.axes_known;
+                    d["estimate_axes"] = j.params.estimate_axes;
+                    d["estimated_parent_axis"] = vec3(a.state.parent_axis);
+                    d["estimated_child_axis"] = vec3(a.state.child_axis);
+                    d["sigma"] = static_cast<double>(a.state.sigma);
+                    d["fit_residual"] = static_cast<double>(a.state.fit_residual);
+                    d["ambiguity"] = static_cast<double>(a.state.ambiguity);
+                    out.append(d);
+                }
+                return out;
+            },
+            "Each joint's axes in use now, and its on-the-fly estimator's latest (estimate_axes): a list of dicts.")
         .def(
             "get_state",
             [](PyChain &self) {

@@ -36,10 +36,11 @@ from __future__ import annotations
 import math
 
 from . import reference
+from .reference_hinge_axes import MISMATCH as AXES_MISMATCH, READY, SOLVED, ReferenceHingeAxes
 
 __all__ = ["ReferenceChain", "JOINT_TYPES", "JOINT_HEADING_DEFAULTS", "JOINT_HEADING_STATE_FIELDS", "ReferenceJointHeading",
            "FLAG_CONSTRAINED", "FLAG_ACQUIRED", "FLAG_JUMPED", "FLAG_MAG_USED", "FLAG_MISMATCH",
-           "FLAG_SIGN_FLIPPED"]
+           "FLAG_SIGN_FLIPPED", "FLAG_AXES_ESTIMATED"]
 
 #: The joint types, in the C enum's order (COAHRS_JOINT_HINGE = 0, ...).
 JOINT_TYPES = ("hinge", "2dof", "ball")
@@ -50,6 +51,7 @@ FLAG_JUMPED = 1 << 2        #: the windowed cost moved δ to its global minimum 
 FLAG_MAG_USED = 1 << 3      #: the two fields' agreement pulled δ on this sample
 FLAG_MISMATCH = 1 << 4      #: the residual is above residual_limit: the joint is not of this type
 FLAG_SIGN_FLIPPED = 1 << 5  #: the child axis' sign was turned (hinge: its tilt disagreed)
+FLAG_AXES_ESTIMATED = 1 << 6  #: estimate_axes: axes estimated on the fly are in use
 
 #: Parameters (C field names, SI units), their defaults and why (docs/body.md has the benchmark).
 JOINT_HEADING_DEFAULTS = {
@@ -90,12 +92,18 @@ JOINT_HEADING_DEFAULTS = {
     "residual_limit": math.radians(4.0),
     # A hinge whose axis is within asin(√min_weight) ≈ 1.8° of vertical measures nothing.
     "min_weight": 1e-3,
+    # estimate_axes (a hinge only): the axes come from the two gyroscopes on the fly
+    # (reference_hinge_axes.py; the chain feeds them, or set_axes); nothing is measured before the
+    # first. axes_window_tau and axes_ready_sigma are that estimator's window_tau and ready_sigma.
+    "estimate_axes": 0,
+    "axes_window_tau": 60.0,
+    "axes_ready_sigma": math.radians(1.0),
 }
 
 #: The state, in the C struct's order (all floats but the last three, which are counts/ints).
 JOINT_HEADING_STATE_FIELDS = ("delta", "rate", "p00", "p01", "p11", "cost", "cost_weight", "acquire_elapsed",
-                              "residual", "sign_evidence", "sign_weight", "child_sign", "settled_time", "initialised",
-                              "acquired")
+                              "residual", "sign_evidence", "sign_weight", "child_sign", "settled_time", "parent_axis",
+                              "child_axis", "axes_known", "initialised", "acquired")
 
 _SIGN_MIN_TILT2 = 0.003
 _GRID = 72  # the 2-DoF cost is searched every 5 degrees, then refined by Newton steps
@@ -143,8 +151,10 @@ class ReferenceJointHeading:
         self.joint_type = joint_type
         self.p = dict(JOINT_HEADING_DEFAULTS)
         self.p.update(params or {})
-        self.parent_axis = tuple(float(v) / math.sqrt(sum(u * u for u in parent_axis)) for v in parent_axis)
-        self.child_axis = tuple(float(v) / math.sqrt(sum(u * u for u in child_axis)) for v in child_axis)
+        if self.p["estimate_axes"] and joint_type != "hinge":
+            raise ValueError(f"estimate_axes is for a hinge only, got joint_type={joint_type!r}")
+        self.given_parent_axis = tuple(float(v) / math.sqrt(sum(u * u for u in parent_axis)) for v in parent_axis)
+        self.given_child_axis = tuple(float(v) / math.sqrt(sum(u * u for u in child_axis)) for v in child_axis)
         self.cos_angle = math.cos(axis_angle)
         self.angle = math.acos(self.cos_angle)
         self.reset()
@@ -163,6 +173,9 @@ class ReferenceJointHeading:
         self.sign_weight = 0.0       # Σ λ (a_z² + b_z²) / 2
         self.child_sign = 1.0
         self.settled_time = 0.0      # since δ was acquired, jumped or its sign turned (s)
+        self.parent_axis = self.given_parent_axis  # the axes in use (estimate_axes: the last ones set)
+        self.child_axis = self.given_child_axis
+        self.axes_known = 0 if self.p["estimate_axes"] else 1
         self.initialised = 0
         self.acquired = 0
 
@@ -246,7 +259,9 @@ class ReferenceJointHeading:
         sgn = self.child_sign
         b0 = (sgn * b0[0], sgn * b0[1], sgn * b0[2])
         corr = p["constraint_sigma"] ** 2 * p["constraint_corr_time"] / dt
-        if self.joint_type == "hinge":
+        if not self.axes_known:
+            pass  # no axes yet: nothing measured, as for a ball joint
+        elif self.joint_type == "hinge":
             f, b0 = self._hinge(a, b0, dt, corr)
             flags |= f
         elif self.joint_type == "2dof":
@@ -263,7 +278,7 @@ class ReferenceJointHeading:
             self.p00 = p["mag_sigma"] ** 2
             self.initialised = 1
             flags |= FLAG_MAG_USED
-        if self.joint_type != "ball":
+        if self.joint_type != "ball" and self.axes_known:
             c, s = math.cos(self.delta), math.sin(self.delta)
             b = (c * b0[0] - s * b0[1], s * b0[0] + c * b0[1], b0[2])
             dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -284,6 +299,8 @@ class ReferenceJointHeading:
     def _flags(self, flags):
         if self.acquired:
             flags |= FLAG_ACQUIRED
+        if self.p["estimate_axes"] and self.axes_known:
+            flags |= FLAG_AXES_ESTIMATED
         # the residual has settled: the sensors' own estimates converge over their first seconds too
         if self.acquired and self.settled_time >= 3.0 * self.p["residual_tau"] and self.residual > self.p["residual_limit"]:
             flags |= FLAG_MISMATCH
@@ -308,25 +325,35 @@ class ReferenceJointHeading:
             self.residual = 0.0  # what was low-passed before belonged to the other sign
             self.settled_time = 0.0
             flags |= FLAG_SIGN_FLIPPED
-        return self._hinge_measure(a, b0, dt, corr, flags), b0
+        return self._hinge_measure(a, b0, dt, corr, flags)
 
     def _hinge_measure(self, a, b0, dt, corr, flags):
+        """``(flags, b0)``: b0 with the child's sign as it is after the measurement."""
         p = self.p
         c, s = math.cos(self.delta), math.sin(self.delta)
         bx, by = c * b0[0] - s * b0[1], s * b0[0] + c * b0[1]
         w = math.sqrt((a[0] * a[0] + a[1] * a[1]) * (bx * bx + by * by))
         if w < p["min_weight"]:
-            return flags
+            return flags, b0
         e = math.atan2(bx * a[1] - by * a[0], bx * a[0] + by * a[1])
+        if self.initialised and not self.acquired and (e > math.pi / 2.0 or e < -math.pi / 2.0):
+            # δ came from the fields, the axes' relative sign not yet from the constraint (axes
+            # estimated on the fly have none): the sign that agrees with the fields is taken,
+            # rather than turning δ by half a turn against them
+            self.child_sign = -self.child_sign
+            self.sign_evidence = -self.sign_evidence
+            b0 = (-b0[0], -b0[1], -b0[2])
+            e = _wrap(e + math.pi)
+            flags |= FLAG_SIGN_FLIPPED
         if not self.initialised:
             self.delta = _wrap(self.delta + e)
             self.p00 = corr * dt / p["constraint_corr_time"] / (w * w)
             self.initialised = 1
             self.acquired = 1
-            return flags | FLAG_CONSTRAINED
+            return flags | FLAG_CONSTRAINED, b0
         self._measure(e, 1.0, corr / (w * w))
         self.acquired = 1
-        return flags | FLAG_CONSTRAINED
+        return flags | FLAG_CONSTRAINED, b0
 
     def _two_dof(self, a, b0, dt, corr):
         p = self.p
@@ -380,6 +407,18 @@ class ReferenceJointHeading:
                 a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
                 a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0])
 
+    def set_axes(self, parent_axis, child_axis):
+        """The axes to use from now on (estimate_axes): δ, the sign evidence and the child's sign kept."""
+        u = []
+        for a in (parent_axis, child_axis):
+            n2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+            if not (n2 > 0.0 and math.isfinite(n2)):
+                raise ValueError(f"an axis must be finite and not zero, got {tuple(a)}")
+            n = math.sqrt(n2)
+            u.append(tuple(float(v) / n for v in a))
+        self.parent_axis, self.child_axis = u
+        self.axes_known = 1
+
     @property
     def delta_sigma(self):
         """The standard deviation of δ (rad)."""
@@ -392,14 +431,16 @@ class ReferenceJointHeading:
     @state.setter
     def state(self, value):
         for k in JOINT_HEADING_STATE_FIELDS:
-            setattr(self, k, list(value[k]) if k == "cost" else value[k])
+            v = value[k]
+            setattr(self, k, list(v) if k == "cost" else (tuple(v) if k.endswith("_axis") else v))
 
 
 class ReferenceChain:
     """The chain of ``core/src/chain.c``: sensors on a tree (``parents[i] < i``, −1 for a root),
     each its own :class:`coahrs.reference.ExtendedReferenceObserver`, each joint a
     :class:`ReferenceJointHeading` (``joints[i]``: ``(joint_type, parent_axis, child_axis,
-    axis_angle)`` or None for a ball joint; ignored for roots).
+    axis_angle)`` or None for a ball joint; ignored for roots; a hinge with axes None has them
+    estimated on the fly from the two gyroscopes, :class:`ReferenceHingeAxes`).
 
     Per step: every observer, then in tree order each joint from the parent's attitude in the
     chain's heading; a joint nothing has measured yet takes its parent's offset (the two own
@@ -411,10 +452,15 @@ class ReferenceChain:
     def __init__(self, parents, sensor_params, joints, joint_params=None):
         self.parents = list(parents)
         self.sensors = [reference.ExtendedReferenceObserver(dict(sensor_params)) for _ in self.parents]
-        self.joints = []
+        self.joints, self.axes = [], []
         for j in joints:
             kind, pa, ca, angle = j if j is not None else ("ball", (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), math.pi / 2)
-            self.joints.append(ReferenceJointHeading(kind, pa, ca, angle, joint_params))
+            jp = dict(joint_params or {})
+            if pa is None or ca is None:
+                pa, ca, jp["estimate_axes"] = (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), 1
+            self.joints.append(ReferenceJointHeading(kind, pa, ca, angle, jp))
+            self.axes.append(ReferenceHingeAxes({"window_tau": self.joints[-1].p["axes_window_tau"],
+                                                 "ready_sigma": self.joints[-1].p["axes_ready_sigma"]}))
         self.quat = [(1.0, 0.0, 0.0, 0.0) for _ in self.parents]
         self.sensor_flags = [0] * len(self.parents)
         self.joint_flags = [0] * len(self.parents)
@@ -434,6 +480,13 @@ class ReferenceChain:
                 continue
             jh = self.joints[i]
             parent_delta = 0.0 if self.parents[p] < 0 else self.joints[p].delta
+            axes_flags = 0
+            if jh.p["estimate_axes"]:
+                f = self.axes[i].update(gyr[p], gyr[i], dt)
+                # rates no hinge explains: the joint is not one, whether its axes were trusted before or not
+                axes_flags = FLAG_MISMATCH if f & AXES_MISMATCH else 0
+                if f & READY and (f & SOLVED or not jh.axes_known):
+                    jh.set_axes(self.axes[i].parent_axis, self.axes[i].child_axis)
             if not jh.initialised:
                 jh.delta = parent_delta
             if not ((self.sensor_flags[i] | self.sensor_flags[p]) & reference.FLAG_UNINITIALISED):
@@ -441,5 +494,6 @@ class ReferenceChain:
                 self.joint_flags[i] = jh.update(self.quat[p], q, dt, parent_delta if agree else None)
             else:
                 self.joint_flags[i] = 0
+            self.joint_flags[i] |= axes_flags
             self.quat[i] = jh.apply(q)
 

@@ -12,6 +12,8 @@
  * only on samples where both sensors' fields are trusted (no COAHRS_FLAG_MAG_DISTURBED, no
  * COAHRS_FLAG_NO_MAG, heading known): the constraint decides elsewhere, and holds the offset
  * where the joint constrains nothing (a ball joint, a 2-DoF joint at rest).
+ * A hinge with estimate_axes has its axes estimated from the two gyroscopes (hinge_axes.h); the
+ * joint uses the latest trusted ones, and measures nothing before the first.
  *
  * No heap: the chain holds COAHRS_CHAIN_MAX_SENSORS observers (define it before including this
  * header, the same for the library and its users, to change it).
@@ -19,6 +21,7 @@
 #ifndef COAHRS_CHAIN_H
 #define COAHRS_CHAIN_H
 
+#include "coahrs/hinge_axes.h"
 #include "coahrs/joint_heading.h"
 #include "coahrs/observer.h"
 
@@ -36,6 +39,7 @@ typedef struct {
     int parent[COAHRS_CHAIN_MAX_SENSORS];                   /**< parent sensor of each, −1 for a root. */
     CoahrsObserver sensor[COAHRS_CHAIN_MAX_SENSORS];        /**< each sensor's own observer. */
     CoahrsJointHeading joint[COAHRS_CHAIN_MAX_SENSORS];     /**< joint[i]: parent[i] → i (unused for roots). */
+    CoahrsHingeAxes axes[COAHRS_CHAIN_MAX_SENSORS];         /**< axes[i]: joint[i]'s axes (used with estimate_axes). */
     coahrs_real quat[COAHRS_CHAIN_MAX_SENSORS][4];          /**< attitudes in the chain's heading, last sample. */
     uint32_t sensor_flags[COAHRS_CHAIN_MAX_SENSORS];        /**< COAHRS_FLAG_* of each sensor, last sample. */
     uint32_t joint_flags[COAHRS_CHAIN_MAX_SENSORS];         /**< COAHRS_JOINT_FLAG_* of each joint, last sample. */

@@ -50,7 +50,8 @@ enum {
     COAHRS_JOINT_FLAG_JUMPED = 1u << 2,       /**< the windowed cost moved δ to its global minimum. */
     COAHRS_JOINT_FLAG_MAG_USED = 1u << 3,     /**< the fields' agreement pulled δ on this sample. */
     COAHRS_JOINT_FLAG_MISMATCH = 1u << 4,     /**< residual above residual_limit: not a joint of this type. */
-    COAHRS_JOINT_FLAG_SIGN_FLIPPED = 1u << 5  /**< the child axis' sign was turned (a hinge axis tilting oppositely). */
+    COAHRS_JOINT_FLAG_SIGN_FLIPPED = 1u << 5, /**< the child axis' sign was turned (a hinge axis tilting oppositely). */
+    COAHRS_JOINT_FLAG_AXES_ESTIMATED = 1u << 6 /**< estimate_axes: axes estimated on the fly are in use. */
 };
 
 /** User parameters of one joint (SI units; defaults in coahrs_joint_params_default, their reasons
@@ -76,12 +77,18 @@ typedef struct {
     coahrs_real residual_tau;          /**< low-pass of the residual (s, > 0). 1 s. */
     coahrs_real residual_limit;        /**< residual above which COAHRS_JOINT_FLAG_MISMATCH (rad, > 0). 4°. */
     coahrs_real min_weight;            /**< a hinge sample weighs |a_h||b_h|; below this it measures nothing ([0, 1)). 1e-3. */
+    int estimate_axes;                 /**< 1: a hinge's axes are not known but estimated on the fly (hinge_axes.h; the
+                                            chain does it from the two gyroscopes, or call coahrs_joint_heading_set_axes);
+                                            parent_axis and child_axis are ignored, and nothing is measured until the
+                                            first axes are set. 0 (default): the axes given. */
+    coahrs_real axes_window_tau;       /**< estimate_axes: the estimator's window_tau (s, > 0). 60 s. */
+    coahrs_real axes_ready_sigma;      /**< estimate_axes: axes used once their standard deviation is below (rad, > 0). 1°. */
 } CoahrsJointParams;
 
 /** Derived from the parameters (not saved with the state). */
 typedef struct {
-    coahrs_real parent_axis[3];  /**< unit j_p. */
-    coahrs_real child_axis[3];   /**< unit j_c. */
+    coahrs_real parent_axis[3];  /**< unit j_p as given. */
+    coahrs_real child_axis[3];   /**< unit j_c as given. */
     coahrs_real cos_angle;       /**< cos γ. */
     coahrs_real angle;           /**< γ as acos(cos γ), as the residual compares it. */
 } CoahrsJointCoeffs;
@@ -100,6 +107,9 @@ typedef struct {
     coahrs_real child_sign;      /**< ±1 applied to j_c. */
     coahrs_real settled_time;    /**< time since δ was acquired (or last jumped, or its sign turned) (s): the
                                       residual says MISMATCH only once it has settled, 3 residual_tau on. */
+    coahrs_real parent_axis[3];  /**< unit j_p in use: the given one, or the last one set (estimate_axes). */
+    coahrs_real child_axis[3];   /**< unit j_c in use (before child_sign). */
+    int axes_known;              /**< 1 once the axes are in use (at once unless estimate_axes). */
     int initialised;             /**< 1 once δ has a value from data. */
     int acquired;                /**< 1 once δ is known (COAHRS_JOINT_FLAG_ACQUIRED). */
 } CoahrsJointState;
@@ -142,6 +152,12 @@ void coahrs_joint_heading_reset(CoahrsJointHeading *jh);
  */
 uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q_parent[4],
                                      const coahrs_real q_child[4], coahrs_real dt, const coahrs_real *delta_target);
+
+/** The axes to use from now on (estimate_axes; any length > 0, in the two sensors' axes): δ, its
+ * sign evidence and the child's sign are kept, so axes that move a little move δ a little.
+ * @return COAHRS_OK, COAHRS_ERR_NULL or COAHRS_ERR_ARGUMENT (an axis of zero length or not finite). */
+int coahrs_joint_heading_set_axes(CoahrsJointHeading *jh, const coahrs_real parent_axis[3],
+                                  const coahrs_real child_axis[3]);
 
 /** out = R_z(δ) ⊗ q_child: the child's attitude in the parent's heading. out may alias q_child. */
 void coahrs_joint_heading_apply(const CoahrsJointHeading *jh, const coahrs_real q_child[4], coahrs_real out[4]);
