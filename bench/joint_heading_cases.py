@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -85,7 +86,7 @@ def _elbow_case(seed, duration_s, sensor):
     return [(r.gyr, r.acc, None) for r in recs], "2dof", ELBOW, (m[0], m[1]), angles, (j1, j2)
 
 
-#: (label, case builder, axes given): axes estimated from the recording unless given (the truth).
+#: (label, case builder, axes given): axes estimated unless given (the truth).
 HEADING_CASES = (
     ("hinge, 6D", _model_case("knee.toml", "varied", "knee", False, False), False),
     ("2-DoF, 6D (elbow, both axes)", _elbow_case, False),
@@ -105,7 +106,8 @@ def heading_table(estimators, duration_s=600.0, seeds=range(4), ring=None) -> No
     print(f"Simulator: heading through the joint; {duration_s:g} s at {RATE_HZ:g} Hz, MEMS noise, gyro bias "
           f"{BIAS_DPS:g} deg/s per sensor; joint-angle RMS error (deg) after {SKIP_S:g} s (mean of the angles; "
           f"max over seeds in brackets) / first minute / last minute, mean over {len(seeds)} seeds; 'joint' "
-          f"methods: coahrs.relative_orientation(joint=...), axes estimated from the recording unless given")
+          f"methods: coahrs.relative_orientation(joint=...), axes estimated unless given (causal: on the fly from the "
+          f"gyroscopes for a hinge; offline and 2-DoF: from the recording)")
     print(f"{'case':30s} {'method':22s} {'RMS':>14s} {'first min':>10s} {'last min':>10s}")
     sensor = sim.SensorModel(gyr_bias_rps=np.deg2rad(BIAS_DPS))
     for label, make, given in HEADING_CASES:
@@ -150,8 +152,10 @@ def heading_table(estimators, duration_s=600.0, seeds=range(4), ring=None) -> No
 def mismatch_table(duration_s=60.0, seeds=range(4)) -> None:
     print(f"Residual of the hinge constraint: a ball joint (leg model's ankle: varied movement about all three "
           f"axes; gait, mostly about one) declared a hinge, and a true hinge (knee); {duration_s:g} s, 6D, axes "
-          f"estimated from the recording; flagged above residual_limit (4 deg)")
-    print(f"{'joint':26s} {'seed':>4s} {'first flagged (s)':>18s} {'flagged after 5 s':>18s} {'median residual':>16s}")
+          f"estimated on the fly (flagged where their fit leaves the rates unexplained, or the constraint's "
+          f"residual is above residual_limit, 4 deg); axes in use: the share of samples with trusted axes")
+    print(f"{'joint':26s} {'seed':>4s} {'first flagged (s)':>18s} {'flagged after 5 s':>18s} {'median residual':>16s} "
+          f"{'axes in use':>12s}")
     for label, file, movement, joint in (("ankle (ball) as hinge", "leg.toml", "varied", "ankle"),
                                          ("ankle in gait as hinge", "leg.toml", "gait", "ankle"),
                                          ("knee (hinge) as hinge", "knee.toml", "varied", "knee")):
@@ -166,18 +170,19 @@ def mismatch_table(duration_s=60.0, seeds=range(4)) -> None:
             m = out.offsets.mismatch
             first = f"{rec.t_s[np.argmax(m)]:.1f}" if m.any() else "never"
             after = rec.t_s >= SKIP_S
+            used = np.mean((out.offsets.flags[after] & coahrs.joint_heading.FLAG_AXES_ESTIMATED) != 0)
             print(f"{label:26s} {seed:4d} {first:>18s} {100 * np.mean(m[after]):17.1f}% "
-                  f"{np.median(out.offsets.residual_deg[after]):15.1f}°")
+                  f"{np.median(out.offsets.residual_deg[after]):15.1f}° {100 * used:11.1f}%")
             label = ""
 
 
 def openaxes_constrained(oa, folder, estimators) -> None:
-    print(f"OpenAXES ({folder}), 6D: the hinge constraint (coahrs relative_orientation(joint='hinge'), axis "
-          f"estimated from the recording) against each sensor alone; mean absolute error after {oa.SKIP_S:g} s "
+    print(f"OpenAXES ({folder}), 6D: the hinge constraint (coahrs relative_orientation(joint='hinge'), axes "
+          f"estimated on the fly; offline: from the recording) against each sensor alone; mean absolute error after {oa.SKIP_S:g} s "
           f"(deg): hinge angle about the functional axis / rotation angle of the relative orientation (README's "
           f"measure)")
     names = ["coahrs joint", "coahrs offline joint"] + [f"{n} alone" for n in estimators]
-    print(f"{'scenario':14s} {'sync':6s} " + " ".join(f"{n:>20s}" for n in names))
+    print(f"{'scenario':14s} {'sync':6s} " + " ".join(f"{n:>20s}" for n in names) + f" {'axes in use':>12s}")
     totals = {n: [] for n in names}
     for sc in oa.scenarios(folder):
         session = oa.read_session(folder, sc)
@@ -185,11 +190,18 @@ def openaxes_constrained(oa, folder, estimators) -> None:
         truth = oa.truth_rel(folder, sc, len(session))
         rp, rc = session.recordings[oa.PARENT], session.recordings[oa.CHILD]
         axis = oa.functional_axis(rp.gyr, rc.gyr)
-        cells = []
+        cells, used = [], ""
         for n in names:
             if n.startswith("coahrs") and "joint" in n:
-                q = session.relative_orientation(oa.PARENT, oa.CHILD, joint="hinge",
-                                                 variant="offline" if "offline" in n else "extended")
+                with warnings.catch_warnings():
+                    # the share of samples with trusted axes is shown instead of the warning
+                    warnings.filterwarnings("ignore", message=".*did not determine the hinge's axes")
+                    out = session.relative_orientation(oa.PARENT, oa.CHILD, joint="hinge", full_output=True,
+                                                       variant="offline" if "offline" in n else "extended")
+                q = out.quat
+                if "offline" not in n:
+                    share = np.mean((out.offsets.flags & coahrs.joint_heading.FLAG_AXES_ESTIMATED) != 0)
+                    used = f"{100 * share:11.0f}%"
             else:
                 f = estimators[n[: -len(" alone")]]
                 q = quat_mul(quat_conj(f(rp.gyr, rp.acc, None, session.rate_hz)), f(rc.gyr, rc.acc, None,
@@ -198,9 +210,9 @@ def openaxes_constrained(oa, folder, estimators) -> None:
             cells.append(f"{e[0]:6.2f} / {e[1]:6.2f}")
             if ok:
                 totals[n].append(e)
-        print(f"{sc:14s} {'ok' if ok else 'BROKEN':6s} " + " ".join(f"{x:>20s}" for x in cells))
+        print(f"{sc:14s} {'ok' if ok else 'BROKEN':6s} " + " ".join(f"{x:>20s}" for x in cells) + f" {used}")
     print(f"{'mean (synced)':14s} {'':6s} " + " ".join(
         f"{np.mean([e[0] for e in totals[n]]):6.2f} / {np.mean([e[1] for e in totals[n]]):6.2f}".rjust(20)
         for n in names))
     print("  (target: hinge angle <= 0.8 deg; README measure, each sensor alone: VQF 1.33, offline VQF 1.20, "
-          "RING as a chain 2.52)")
+          "RING as a chain 2.52; axes in use: the causal joint's samples with trusted on-the-fly axes)")

@@ -1,22 +1,12 @@
 """OpenAXES robot recordings (../shared/data/openaxes, not shipped with a clone) as sessions of two
 sensors: the broken time syncs found, the relative orientation's hinge angle near the encoders'."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("openaxes_data", ROOT / "bench" / "openaxes_data.py")
-oa = importlib.util.module_from_spec(_spec)
-sys.modules["openaxes_data"] = oa
-_spec.loader.exec_module(oa)
+from openaxes_fixture import FOLDER, SKIP_REASON, oa
 
-FOLDER = oa.data_dir()
-pytestmark = pytest.mark.skipif(FOLDER is None, reason=f"OpenAXES recordings not found in {oa.DEFAULT} "
-                                                        f"(not shipped with a clone; see bench/openaxes_data.py)")
+pytestmark = pytest.mark.skipif(FOLDER is None, reason=SKIP_REASON)
 
 
 def test_each_scenario_is_a_session_of_two_sensors_and_the_broken_syncs_are_found():

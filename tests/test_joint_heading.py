@@ -72,16 +72,8 @@ def test_core_equals_its_twin_with_bad_samples_and_a_flipped_axis(kind):
 
 
 def test_core_equals_its_twin_on_the_openaxes_robot():
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("openaxes_data", Path(__file__).resolve().parents[1] / "bench"
-                                                  / "openaxes_data.py")
-    oa = importlib.util.module_from_spec(spec)
-    import sys
-    sys.modules["openaxes_data"] = oa
-    spec.loader.exec_module(oa)
-    folder = oa.data_dir()
-    if folder is None:
-        pytest.skip("OpenAXES not found (../shared/data/openaxes): recorded-data twin check skipped")
+    from openaxes_fixture import folder_or_skip, oa
+    folder = folder_or_skip()
     session = oa.read_session(folder, "circle-150")
     rp, rc = session.recordings[oa.PARENT], session.recordings[oa.CHILD]
     qp = coahrs.estimate(rp.gyr, rp.acc, None, rate_hz=oa.RATE_HZ)
@@ -228,7 +220,9 @@ def test_a_ball_joint_declared_a_hinge_is_flagged_within_seconds():
     p, c = model.segment(j.parent).sensor, model.segment(j.child).sensor
     rec = simulate_chain(model, 30.0, RATE, movement="varied", seed=1)
     ins = [(rec.sensors[s].gyr, rec.sensors[s].acc, None) for s in (p, c)]
-    out = coahrs.relative_orientation(ins[0], ins[1], rate_hz=RATE, joint="hinge", frame="ENU", full_output=True)
+    # its axes estimated on the fly: no hinge explains the two rates, so they are never trusted
+    with pytest.warns(UserWarning, match="did not determine the hinge's axes"):
+        out = coahrs.relative_orientation(ins[0], ins[1], rate_hz=RATE, joint="hinge", frame="ENU", full_output=True)
     assert out.offsets.mismatch.any() and rec.t_s[np.argmax(out.offsets.mismatch)] < 5.0
     assert out.offsets.mismatch[rec.t_s >= 5.0].mean() > 0.5
 

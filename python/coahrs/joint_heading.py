@@ -27,7 +27,7 @@ from .arguments import describe, positive
 from .observer import core_params, time_steps
 from .quaternion import quat_mul
 
-__all__ = ["JOINT_TYPES", "JointOffsets", "ChainEstimate", "ChainObserver", "joint_params", "heading_offsets",
+__all__ = ["JOINT_TYPES", "FLAG_ACQUIRED", "FLAG_MISMATCH", "FLAG_AXES_ESTIMATED", "JointOffsets", "ChainEstimate", "ChainObserver", "joint_params", "heading_offsets",
            "apply_heading", "estimate_chain"]
 
 #: The joint types, in the core's order.
@@ -35,6 +35,7 @@ JOINT_TYPES = ("hinge", "2dof", "ball")
 
 FLAG_ACQUIRED = core.JOINT_FLAG_ACQUIRED
 FLAG_MISMATCH = core.JOINT_FLAG_MISMATCH
+FLAG_AXES_ESTIMATED = core.JOINT_FLAG_AXES_ESTIMATED
 
 _DEFAULTS = core.default_joint_params()
 
@@ -64,7 +65,11 @@ def joint_params(joint, parent_axis=(0.0, 0.0, 1.0), child_axis=(0.0, 0.0, 1.0),
         The constant angle between a 2-DoF joint's two axes (90 for the usual perpendicular ones).
     **params
         Any other field of ``CoahrsJointParams`` (``coahrs._core.default_joint_params()``), in SI
-        units (angles in rad, times in s).
+        units (angles in rad, times in s). ``estimate_axes=1`` (a hinge only): the axes are not
+        known but estimated on the fly from the two gyroscopes (``core/include/coahrs/hinge_axes.h``,
+        Seel 2012 without a buffer; ``parent_axis``/``child_axis`` ignored): the joint measures
+        nothing until they are trusted (``axes_ready_sigma``, default 1°), within 1–3 s of
+        varied movement. It needs both gyroscopes: :func:`estimate_chain`, :class:`ChainObserver`.
     """
     if joint not in JOINT_TYPES:
         raise ValueError(f"joint must be one of {', '.join(map(repr, JOINT_TYPES))}, got joint={joint!r}")
@@ -142,6 +147,9 @@ def heading_offsets(q_parent, q_child, *, params, dt_s, delta_target_rad=None, s
     smooth : bool
         Also run backwards in time and fuse the two passes by their variances (whole recordings).
     """
+    if params.get("estimate_axes"):
+        raise ValueError("params has estimate_axes: the axes are estimated from the two gyroscopes, which "
+                         "heading_offsets does not see; use estimate_chain or ChainObserver, or give the axes")
     qp = _quat_rows("q_parent", q_parent)
     n = qp.shape[0]
     qc = _quat_rows("q_child", q_child, n)
@@ -192,6 +200,11 @@ class ChainEstimate:
     joint_flags: np.ndarray
     sensor_flags: np.ndarray
     delta_sigma_deg: np.ndarray = None
+    #: Each joint's axes at the end, ``(parent_axis, child_axis)`` in the two sensors' axes (the
+    #: given ones, or with ``estimate_axes`` the last trusted estimate; None before one is), and
+    #: their standard deviation (deg; NaN where given). One entry per sensor, None for roots.
+    axes: list = None
+    axes_sigma_deg: np.ndarray = None
 
     @property
     def mismatch(self) -> np.ndarray:
@@ -248,7 +261,13 @@ class ChainObserver:
                                                       dt)
         if n:
             self.quat, self.delta_rad, self.residual_deg, self.joint_flags = q[-1], d[-1], np.rad2deg(r[-1]), jf[-1]
-        return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg))
+        axes, sigma = _joint_axes(self._core, self._parents)
+        return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg), axes, sigma)
+
+    @property
+    def axes(self) -> list:
+        """Each joint's axes now, as :attr:`ChainEstimate.axes` (None for roots and before an estimate)."""
+        return _joint_axes(self._core, self._parents)[0]
 
     def update(self, gyr, acc, mag=None, dt_s=None) -> np.ndarray:
         """One step: ``gyr``, ``acc`` (and ``mag``) shaped ``(S, 3)``; returns the ``(S, 4)``
@@ -305,4 +324,16 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
         dt = time_steps(np.asarray(timestamps_s, dtype=np.float64))
     chain = core.Chain(parents, core_params(frame, variant, **params), jp)
     q, d, jf, sf, r, sg = chain.update_batch(gyr, acc, mag, np.ascontiguousarray(dt))
-    return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg))
+    axes, sigma = _joint_axes(chain, parents)
+    return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg), axes, sigma)
+
+
+def _joint_axes(chain, parents):
+    axes, sigma = [], np.full(len(parents), np.nan)
+    for i, (p, a) in enumerate(zip(parents, chain.joint_axes())):
+        known = p >= 0 and a["axes_known"]
+        axes.append((np.array(a["parent_axis"]), np.array(a["child_axis"])) if known else None)
+        if p >= 0 and a["estimate_axes"]:
+            # the core's "no estimate yet" is the largest float, which degrees would overflow
+            sigma[i] = np.rad2deg(a["sigma"]) if a["sigma"] < 1e300 else np.inf
+    return axes, sigma

@@ -121,14 +121,17 @@ def _from_rates(joint, model, session, sensor_quat, dt, sixd):
 
 
 def joint_constraints(model: BodyModel, alignments: Mapping, session=None, sensor_quat: Optional[Mapping] = None, *,
-                      timing=None, settings: Optional[Mapping] = None) -> Dict[str, Optional[dict]]:
+                      timing=None, settings: Optional[Mapping] = None, causal: bool = True) -> Dict[str, Optional[dict]]:
     """Each joint's heading constraint (:func:`coahrs.joint_heading.joint_params`), or None where
     the joint constrains no heading (a ball joint) or its axes cannot be had.
 
-    ``sensor_quat`` are the sensors' own orientations (for a 2-DoF joint whose axes must be
-    estimated), ``timing`` the session's ``{"rate_hz": …}`` or ``{"timestamps_s": …}``;
-    ``settings`` other ``CoahrsJointParams`` fields for every joint. Without ``session`` (a
-    stream: no recording to estimate axes from) only the alignments give axes."""
+    Axes come from the segments' alignments where those fix them. Otherwise a hinge's are
+    estimated on the fly from the two gyroscopes when ``causal`` (``estimate_axes``: in the C
+    chain, from nothing but the samples so far) or without ``session`` (a stream), and from the
+    whole recording (Seel 2012) when not causal; a 2-DoF joint's from the recording (Laidig 2022
+    on windows), so not in a stream. ``sensor_quat`` are the sensors' own orientations (for a
+    2-DoF joint), ``timing`` the session's ``{"rate_hz": …}`` or ``{"timestamps_s": …}``;
+    ``settings`` other ``CoahrsJointParams`` fields for every joint."""
     if session is not None:
         n = len(session)
         dt = _time_steps(timing, n)
@@ -139,6 +142,9 @@ def joint_constraints(model: BodyModel, alignments: Mapping, session=None, senso
             out[j.name] = None
             continue
         found = _from_alignments(j, alignments)
+        if found is None and j.type == "hinge" and (causal or session is None):
+            out[j.name] = joint_params("hinge", **dict(settings or {}, estimate_axes=1))
+            continue
         if found is None and session is not None:
             found = _from_rates(j, model, session, sensor_quat, dt, sixd)
         out[j.name] = None if found is None else joint_params(j.type, found[0], found[1], axis_angle_deg=found[2],

@@ -18,6 +18,7 @@ from typing import Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
+from ..joint_heading import FLAG_AXES_ESTIMATED
 from ..observer import estimate
 from ..quaternion import quat_conj, quat_mul
 from .alignment import SegmentAlignment
@@ -228,11 +229,18 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
     constraints, offsets = {}, {}
     sensor_quat = None
     if constraint == "auto":
-        constraints = joint_constraints(model, alignments, session, offline, timing=timing)
+        constraints = joint_constraints(model, alignments, session, offline, timing=timing,
+                                        causal=variant != "offline")
         if any(v is not None for v in constraints.values()):
             sensor_quat, offsets = constrained_orientations(model, session, constraints, alone, timing=timing,
                                                             variant=variant, frame=frame, **params)
             for name, off in offsets.items():
+                if constraints[name].get("estimate_axes") and not np.any(off.flags & FLAG_AXES_ESTIMATED):
+                    warnings.warn(f"joint {name!r}: the movement did not determine its hinge axis (estimated from "
+                                  f"the two gyroscopes as the recording goes; the segments' alignments leave it "
+                                  f"open), so its heading was not constrained: move the joint together with turns "
+                                  f"of the whole limb for a few seconds, or calibrate the segments so that their "
+                                  f"alignments fix the axis", stacklevel=2)
                 share = float(np.mean(off.mismatch))
                 if share > MISMATCH_WARN:
                     j = model.joint(name)

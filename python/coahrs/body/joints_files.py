@@ -26,6 +26,7 @@ import numpy as np
 
 from ..files import AtomicPath
 from ..io.errors import RecordingError
+from ..joint_heading import FLAG_AXES_ESTIMATED
 from .joints import JointsResult
 from .model import BodyModel
 from .session import Session, read_sensors, sensor_prefixes
@@ -161,8 +162,13 @@ def joints_summary(result: JointsResult) -> str:
             if c is None:
                 lines.append(f"  {j.name} ({j.type}): none, the child's heading as its sensor has it")
                 continue
+            axes = ""
+            off = result.joint_offsets.get(j.name)
+            if c.get("estimate_axes") and off is not None:
+                used = float(np.mean((np.asarray(off.flags) & FLAG_AXES_ESTIMATED) != 0))
+                axes = f"; its axes estimated on the fly, in use on {100 * used:.1f}% of the samples"
             lines.append(f"  {j.name} ({j.type}): the child's heading held to the parent's; constraint residual above "
-                         f"its limit on {100 * mismatch.get(j.name, 0.0):.1f}% of the samples")
+                         f"its limit on {100 * mismatch.get(j.name, 0.0):.1f}% of the samples{axes}")
     return "\n".join(lines)
 
 

@@ -35,8 +35,9 @@ class JointsObserver:
         Nominal rate; :meth:`update` uses ``1/rate_hz`` unless given ``dt_s``.
     constraints : "auto", dict or None
         The joints' heading constraints: a :attr:`JointsResult.constraints` (the same numbers as
-        that ``estimate_joints`` bit for bit), ``"auto"`` (the default: from the alignments, for
-        the hinge and 2-DoF joints whose axes they fix) or None (every sensor alone). With any
+        that ``estimate_joints`` bit for bit), ``"auto"`` (the default: the hinge and 2-DoF joints
+        whose axes the alignments fix, and every other hinge with its axes estimated on the fly
+        from the two gyroscopes, ``estimate_axes``) or None (every sensor alone). With any
         constraint the sensors run as one C chain (:class:`coahrs.joint_heading.ChainObserver`).
     frame, variant, **params
         As for :class:`coahrs.Observer`, the same for every sensor (a variant that streams:

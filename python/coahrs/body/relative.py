@@ -14,6 +14,8 @@ constraint holds the child's heading to the parent's (:mod:`coahrs.joint_heading
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from dataclasses import dataclass
@@ -124,8 +126,9 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         two fields pull only where both are undisturbed and the constraint wins where excited.
     axes : (parent_axis, child_axis), optional
         The joint's axis (hinge) or its first and second axes (2-DoF) in the parent and child
-        sensor's axes; default: estimated from the recording (Seel 2012 for a hinge, Laidig
-        2022 for a 2-DoF joint).
+        sensor's axes; default: estimated from the data (Seel 2012 for a hinge: on the fly in
+        the C chain for the causal variants, from the whole recording for ``"offline"``; Laidig
+        2022 on the recording for a 2-DoF joint).
     axis_angle_deg : float, optional
         The constant angle between a 2-DoF joint's axes (default: 90, or the estimate's).
     full_output : bool
@@ -195,7 +198,12 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
     if variant == "offline" or (axes is None and joint == "2dof"):
         q_parent = estimate(gp, ap, mp, variant="offline", **kw, **params)
         q_child = estimate(gc, ac, mc, variant="offline", **kw, **params)
-    if axes is None:
+    settings = dict(joint_settings or {})
+    if axes is None and joint == "hinge" and variant != "offline":
+        # causal: a hinge's axes on the fly in the C chain, from the samples so far only
+        pa, ca, angle = (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), 90.0
+        settings["estimate_axes"] = 1
+    elif axes is None:
         pa, ca, angle = _axes(joint, gp, gc, q_parent, q_child, dt, mp is None)
     else:
         if not isinstance(axes, (tuple, list)) or len(axes) != 2:
@@ -203,7 +211,7 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         pa, ca, angle = axes[0], axes[1], 90.0
     if axis_angle_deg is not None:
         angle = axis_angle_deg
-    jp = joint_params(joint, pa, ca, axis_angle_deg=angle, **(joint_settings or {}))
+    jp = joint_params(joint, pa, ca, axis_angle_deg=angle, **settings)
     if variant == "offline":
         # whole recording: the offsets forwards and backwards on the offline attitudes, fused
         offsets = heading_offsets(q_parent, q_child, params=jp, dt_s=dt, smooth=True)
@@ -212,9 +220,18 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         # causal: the C chain of the two sensors, as a microcontroller runs it
         chain = estimate_chain([(gp, ap, mp), (gc, ac, mc)], [-1, 0], [None, jp], variant=variant, **kw, **params)
         q_parent, q_child = chain.quat[:, 0], chain.quat[:, 1]
+        # the axes in use at the end (estimated ones: the last trusted; NaN where none ever was)
+        pa, ca = chain.axes[1] if chain.axes[1] is not None else (np.full(3, np.nan), np.full(3, np.nan))
+        if chain.axes[1] is None:
+            warnings.warn(f"joint={joint!r}: the movement did not determine the hinge's axes (they are estimated "
+                          f"from the two gyroscopes as the recording goes, and need a few seconds of the joint "
+                          f"moving together with turns of the whole limb), so its heading was not constrained; "
+                          f"give axes=(parent_axis, child_axis)", stacklevel=2)
         offsets = JointOffsets(chain.delta_rad[:, 1], chain.delta_sigma_deg[:, 1], chain.residual_deg[:, 1],
                                chain.joint_flags[:, 1])
     rel = quat_mul(quat_conj(q_parent), q_child)
     if not full_output:
         return rel
-    return RelativeOrientation(rel, joint, np.asarray(jp["parent_axis"]), np.asarray(jp["child_axis"]), offsets)
+    if variant == "offline":
+        pa, ca = jp["parent_axis"], jp["child_axis"]
+    return RelativeOrientation(rel, joint, np.asarray(pa), np.asarray(ca), offsets)
