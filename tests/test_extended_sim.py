@@ -623,7 +623,7 @@ def test_6d_inclination_matches_9d(seed, frame):
 def _heading_kept(offset_deg):
     """Start 6D and 9D with the heading off by ``offset_deg`` (right tilt), 12 s rest then motion.
 
-    Returns (max |6D heading error − |offset||, 9D heading error at the start, at the end), degrees.
+    Returns (max |6D heading error − |offset||, 9D heading error after 1 s, at the end), degrees.
     """
     rec = rest_then_move(3, 12.0)
     q0 = quat_mul(quat_from_rotvec(offset_deg * DEG * -_down(rec)), rec.quat[0])
@@ -632,14 +632,16 @@ def _heading_kept(offset_deg):
     q9 = coahrs.estimate(rec.gyr, rec.acc, rec.mag, **kw)
     assert np.all(np.isfinite(q6))
     h6, h9 = errors_deg(q6, rec)[1], errors_deg(q9, rec)[1]
-    return float(np.max(np.abs(h6 - abs(offset_deg)))), float(h9[0]), float(h9[-1])
+    return float(np.max(np.abs(h6 - abs(offset_deg)))), float(h9[int(RATE)]), float(h9[-1])
 
 
 @pytest.mark.parametrize("offset_deg", [40.0, -120.0])
 def test_6d_heading_is_not_corrected(offset_deg):
-    kept, h9_start, h9_end = _heading_kept(offset_deg)
+    kept, h9_1s, h9_end = _heading_kept(offset_deg)
     assert kept < SIX_D_HEADING_KEEP_DEG
-    assert h9_end < h9_start - 5.0  # while the magnetometer does correct it
+    # while the magnetometer does correct it: an explicit attitude's heading is a start, weighed
+    # as one sample of the field (issue 17: within 5° in <= 3 s from any start)
+    assert h9_1s < 5.0 and h9_end < 5.0
 
 
 # ----------------------------------------------------------------------------------------------

@@ -36,7 +36,7 @@ def reference_params(frame, **p):
         boundary_layer=d["boundary_layer"], lma_lambda=d["lma_lambda"], lma_alpha=d["lma_alpha"],
         lma_iterations=d["lma_iterations"], mag_weight=d["mag_weight"],
         mag_inclination=np.radians(60.0 if incl is None else incl), mag_inclination_from_data=incl is None,
-        **mounts)
+        init_time=d["init_time_s"], **mounts)
 
 
 #: The paper's MTi/MTi-G as simulated for its claims: MTi noise densities and bias random walk,
@@ -60,7 +60,7 @@ def random_rotation_matrix(rng):
 CASES = list(itertools.product(
     ["NED", "ENU"],
     ["defaults", "linear_only", "sliding_only", "thick_layer", "lma3_alpha", "fixed_incl", "mount", "quat0",
-     "outages"],
+     "outages", "init_phase", "init_phase_quat0"],
     [True, False],   # with magnetometer
 ))
 
@@ -96,10 +96,12 @@ def test_c_core_matches_reference_twin(frame, case, with_mag):
                   "mount_mag": random_rotation_matrix(rng)},
         "quat0": {},
         "outages": {},
+        "init_phase": {"init_time_s": 2.0},
+        "init_phase_quat0": {"init_time_s": 3.0},
     }[case]
     if case == "outages":
         gyr, acc, mag = outages(gyr, acc, mag)
-    quat0 = quat_normalize(rng.normal(size=4)) if case == "quat0" else None
+    quat0 = quat_normalize(rng.normal(size=4)) if case in ("quat0", "init_phase_quat0") else None
     # Variable time steps exercise the per-sample dt path of the batch loop.
     t = np.cumsum(rng.uniform(0.005, 0.015, size=len(gyr)))
     got, flags = coahrs.estimate(gyr, acc, mag, timestamps_s=t, frame=frame, initial_quat=quat0,

@@ -272,6 +272,7 @@ static const FzField fz_fields[] = {
     FZ_R(warmup_k_lin_head, 0.0, 1e3),
     FZ_R(warmup_bias_gain_head, 0.0, 1e3),
     FZ_R(bias_acc_tol, 0.0, 1e3),
+    FZ_R(init_time, 0.0, 1e4),
     /* Append new fields here (not in struct order): a field's index is its selector, and the
      * committed corpus and regression inputs select fields by index. */
 };

@@ -100,6 +100,7 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
         coahrs_quat_rotate(s->quat, x->h_b, s->mag_monitor.warm_field);
     }
     coahrs_rest_start(&s->rest, all_finite3(x->gyr) ? x->gyr : NULL, x->acc, x->acc_norm);
+    s->start_time = s->acc_filter.warm_time; /* this sample's step, or none after a gap */
     s->initialised = 1;
 }
 
@@ -225,13 +226,38 @@ COAHRS_NOINLINE static ExtHeading heading_step(CoahrsObserver *obs, const ExtSam
         warm = coahrs_mag_monitor_warm(&obs->state.mag_monitor, obs->params.mag_inclination_from_data,
                                        obs->state.acc_filter.warm_mean, h_i);
     }
+    /* Nor is the field tested over the first acc_filter_tau of its use after an explicit start: the
+     * inclination is still converging, and the dip through it would look like a disturbance (a
+     * start 147° off: flagged for 1.7 s, the heading's warm-up lost), as after a start from data */
+    warm = warm || obs->state.start_time < obs->params.acc_filter_tau;
+    if (obs->state.mag_monitor.norm_ref <= COAHRS_R(0.0) && x->have_acc) {
+        /* The first field after a start without one (an explicit attitude, or gravity alone): its
+         * dip from the two measured vectors, as a start from data takes it, not through an attitude
+         * that may still be far off (an explicit start 147° off: its field then looked disturbed
+         * for the whole minute, and the heading was never corrected) */
+        coahrs_mag_monitor_start(&obs->state.mag_monitor, obs->params.mag_inclination_from_data, x->f_b, x->h_b,
+                                 x->mag_norm);
+    }
     coahrs_quat_rotate(q, x->mag, m_e);
     k = lowpass_gain_memo(&obs->coeffs, COAHRS_LOWPASS_MAG_REF, x->dt_mag);
     h.use = coahrs_mag_monitor_update(&obs->state.mag_monitor, &obs->params, x->mag_norm,
                                       coahrs_mag_dip(obs->coeffs.acc_ref, m_e, x->mag_norm), x->dt_mag, k, flags,
                                       &h.trusted, &h.scale, warm);
+    if (h.use && obs->state.start_time < obs->params.acc_filter_tau && obs->state.acc_filter.warm_time >= COAHRS_R(1e30)
+        && e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.007596123493895969)) {
+        /* An explicit start whose inclination is still more than 10° off (a half-angle component of
+         * sin 5°): the heading measured through it is wrong too, and the running mean would keep it
+         * (a start 123° off: 5.4° after 3 s); those so far are forgotten, and the first field used
+         * once the inclination is right replaces the heading */
+        h.use = 0;
+        h.trusted = 0;
+        obs->state.start_time = COAHRS_R(0.0);
+    }
     if (h.use) {
         e[2] = heading_error(obs, m_e);
+        if (obs->state.start_time < COAHRS_R(1e30)) {
+            obs->state.start_time += x->dt_mag; /* the fields used since the start */
+        }
     }
     return h;
 }
@@ -259,13 +285,16 @@ static uint32_t correct_extended(CoahrsObserver *obs, const ExtSample *x, const 
         coahrs_real k_lin;
         correction_gains(cm, p, i, i < 2 ? x->dt_acc : x->dt_mag, &k1[i], &k_lin);
         if (i == 2) {
-            /* After an initialisation from data the heading gain is at least 1/t (t since then, the
-             * first sample's step included): the heading is the running mean of the field's
-             * headings since the start, not one sample's, until the gain the tuning chose takes
-             * over (after 1/k_lin, 39 s with the default). And until the first rest it is at least
+            /* After an initialisation (from data, or an explicit attitude: a start, whose heading
+             * may be anything) the heading gain is at least 1/t (t since then, the first sample's
+             * step included): the heading is the running mean of the field's headings since the
+             * start, not one sample's nor the start's, until the gain the tuning chose takes over
+             * (after 1/k_lin, 39 s with the default). And until the first rest it is at least
              * warmup_k_lin_head: an unlearned gyro bias drifts the heading faster than k_lin_head
              * (39 s) brings it back. */
-            coahrs_real k_head = x->dt_mag / obs->state.acc_filter.warm_time;
+            /* (no field used yet since an explicit start: no warm-up gain either) */
+            coahrs_real k_head = obs->state.start_time > COAHRS_R(0.0) ? x->dt_mag / obs->state.start_time
+                                                                      : COAHRS_R(0.0);
             if (obs->state.bias.rested == COAHRS_R(0.0) && p->warmup_k_lin_head * x->dt_mag > k_head) {
                 k_head = p->warmup_k_lin_head * x->dt_mag;
             }
@@ -319,6 +348,13 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
                       int incl_ok, int head_trusted, uint32_t flags) {
     CoahrsState *s = &obs->state;
     const int after_saturation = s->heading_pending && s->mag_monitor.norm_ref > COAHRS_R(0.0);
+    /* Not over the warm-up of an explicit start (the first acc_filter_tau of fields used; its
+     * accelerometer has none, acc_warm_time = 1e30): the errors of its convergence are its own, not
+     * a bias (a start 64° off learned −0.35 °/s against a bias of +0.95 and drifted 5° off before
+     * the rest's average put it right; a start from data is close from its first sample) */
+    if (s->start_time < obs->params.acc_filter_tau && s->acc_filter.warm_time >= COAHRS_R(1e30)) {
+        return;
+    }
     /* Not the inclination part on a sample whose specific force departs from g by more than
      * bias_acc_tol: a linear or lever-arm acceleration tilts the measured vertical, and what the
      * filter lets through of it would be learned as a bias. */
@@ -338,6 +374,11 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
      * learned as a bias it would wind the integral up towards bias_max. */
     if (incl_ok && e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.001902650954127234)) {
         incl_ok = 0;
+    }
+    /* Nor the heading part from a heading error over 5°, for the same reason (an explicit start
+     * 147° off learned 0.8 °/s from it, and lost its heading by 5° before the first rest) */
+    if (head_trusted && e[2] * e[2] > COAHRS_R(0.001902650954127234)) {
+        head_trusted = 0;
     }
     if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
         coahrs_real z_b[3];
@@ -408,8 +449,10 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         return flags;
     }
     coahrs_acc_filter_tick(&s->acc_filter, dt); /* the warm-up's clock */
-    if (x.have_acc) {
-        coahrs_rest_gravity_if_unknown(&s->rest, x.acc_norm); /* initialised from an explicit quaternion */
+    if (x.have_acc && s->rest.acc_norm_ref <= COAHRS_R(0.0)) {
+        /* initialised from an explicit quaternion: the rest detector's filters start at this sample,
+         * as at a start from data (from zero they took 7 s to see a sensor at rest) */
+        coahrs_rest_start(&s->rest, x.have_gyr ? x.gyr : NULL, x.acc, x.acc_norm);
     }
     /* Sensors slower than the gyroscope (or missing samples) give NaN rows in between: each
      * correction, filter and timer of a sensor then steps over the time since its previous sample

@@ -69,8 +69,15 @@ static void body_error(const CoahrsObserver *obs, const coahrs_real q[4], const 
 /* Eqs. 9-11: χ1 = [1, k_sat dt sat(q_e/ρ)], χ2 = [1, k_lin dt q_e], into d1, d2. Their forced
  * normalisation is left to the end: a scale factor commutes with the products. Returns the
  * SATURATED flag. */
+/* The initialisation phase's gain at its start (1/s): a fifth of the error per sample at 100 Hz.
+ * Through the paper's one damped LMA step, which measures only part of a large error, it brought
+ * eight starts 60–179° off within 1° by 3 s, at rest and in motion (10/s: within 13°; a floor of
+ * 1/t, the running mean of the measured attitudes, within 64°). */
+#define COAHRS_INIT_GAIN COAHRS_R(20.0)
+
 static uint32_t corrections(CoahrsObserver *obs, const coahrs_real q_e[4], const coahrs_real f_b[3], int have_mag,
-                            coahrs_real dt_acc, coahrs_real dt_mag, coahrs_real d1[4], coahrs_real d2[4]) {
+                            coahrs_real dt_acc, coahrs_real dt_mag, coahrs_real k_floor, coahrs_real d1[4],
+                            coahrs_real d2[4]) {
     const CoahrsParams *p = &obs->params;
     CoahrsCoeffs *cm = &obs->coeffs; /* its gains k·dt are remembered per dt (correction_gains) */
     uint32_t flags = 0;
@@ -110,6 +117,9 @@ static uint32_t corrections(CoahrsObserver *obs, const coahrs_real q_e[4], const
         coahrs_real k_sat;
         coahrs_real k_lin;
         correction_gains(cm, p, i, dt_acc, &k_sat, &k_lin);
+        if (k_lin < k_floor) { /* the initialisation phase (init_time) */
+            k_lin = k_floor;
+        }
         d1[i + 1] = k_sat * sv[i];
         d2[i + 1] = k_lin * lv[i];
     }
@@ -150,6 +160,7 @@ uint32_t coahrs_update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
             flags |= COAHRS_FLAG_UNINITIALISED;
         } else {
             (void)coahrs_attitude_from_vectors(f_b, have_mag ? h_b : NULL, c->acc_ref, s->mag_ref, s->quat);
+            s->start_time = isfinite(dt) && dt > COAHRS_R(0.0) ? dt : COAHRS_R(0.01); /* one measured attitude */
             s->initialised = 1;
             s->heading_pending = !have_mag; /* gravity alone: the heading is arbitrary */
             flags |= COAHRS_FLAG_INITIALISED;
@@ -191,7 +202,14 @@ uint32_t coahrs_update_paper(CoahrsObserver *obs, const coahrs_real gyr_s[3], co
         for (i = 0; i < 3; ++i) {
             s->last_error[i] = q_e[i + 1];
         }
-        flags |= corrections(obs, q_e, f_b, have_mag, dt_acc, dt_mag, d1, d2);
+        coahrs_real k_floor = COAHRS_R(0.0);
+        if (obs->params.init_time > COAHRS_R(0.0) && s->start_time < obs->params.init_time) {
+            /* The initialisation phase, as Fusion's ramp: the linear gains at least
+             * COAHRS_INIT_GAIN, falling linearly to nothing at init_time */
+            s->start_time += dt_acc;
+            k_floor = dt_acc * COAHRS_INIT_GAIN * (COAHRS_R(1.0) - s->start_time / obs->params.init_time);
+        }
+        flags |= corrections(obs, q_e, f_b, have_mag, dt_acc, dt_mag, k_floor, d1, d2);
         /* Eq. 7, applied on the right where q_e lives: q ← q ⊗ δ_K1 ⊗ δ_K2. */
         coahrs_quat_mul(d1, d2, d1);
         coahrs_quat_mul(q, d1, q);

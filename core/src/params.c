@@ -50,7 +50,8 @@
 /* Fields after the extended ones, used by both variants (docs/robustness.md). */
 #define COAHRS_BAD_DATA_FIELDS_DEFAULT                                                              \
     COAHRS_R(0.0),               /* gyr_range, rad/s: unknown */                                  \
-    COAHRS_R(1.0)                /* max_dt, s */
+    COAHRS_R(1.0),               /* max_dt, s */                                                  \
+    COAHRS_R(0.0)                /* init_time, s: off (paper variant; the published behaviour) */
 
 /* Defaults: chosen by bench/tune_defaults.py (one set for all BROAD trials, with the paper's robot
  * result on the simulator as a constraint); see docs/algorithm.md, "Defaults". */
@@ -202,6 +203,7 @@ CoahrsParamCheck coahrs_params_check(const CoahrsParams *p) {
     COAHRS_CHECK("mag_hard_iron_max_residual", p->mag_hard_iron_max_residual, 1e-9, 100.0);
     COAHRS_CHECK("gyr_range", p->gyr_range, 0.0, 1e6);
     COAHRS_CHECK("max_dt", p->max_dt, 0.0, 1e9);
+    COAHRS_CHECK("init_time", p->init_time, 0.0, 1e6);
 #undef COAHRS_CHECK
     return c;
 }

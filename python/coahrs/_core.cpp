@@ -287,6 +287,8 @@ const ScalarField kScalarFields[] = {
     COAHRS_FIELD(mag_hard_iron_max_error, Real), COAHRS_FIELD(mag_hard_iron_max_residual, Real),
     // both variants
     COAHRS_FIELD(gyr_range, Real),         COAHRS_FIELD(max_dt, Real),
+    // the paper variant's initialisation phase
+    COAHRS_FIELD(init_time, Real),
 };
 #undef COAHRS_FIELD
 
@@ -490,6 +492,7 @@ const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("acc_filter_dt", acc_filter.dt, 1),
     COAHRS_STATE_FIELD("acc_filter_coef", acc_filter.coef, 5),
     COAHRS_STATE_FIELD("acc_warm_time", acc_filter.warm_time, 1),
+    COAHRS_STATE_FIELD("start_time", start_time, 1),
     COAHRS_STATE_FIELD("acc_warm_n", acc_filter.warm_n, 1),
     COAHRS_STATE_FIELD("acc_warm_mean", acc_filter.warm_mean, 3),
     COAHRS_STATE_FIELD("rest_gyr_lp", rest.gyr_lp, 3),

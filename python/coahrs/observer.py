@@ -67,6 +67,9 @@ PARAM_DOC = {
     "mount_gyr": "rotation from gyroscope axes to body axes (3x3, quaternion or scipy Rotation)",
     "mount_acc": "rotation from accelerometer axes to body axes",
     "mount_mag": "rotation from magnetometer axes to body axes",
+    "init_time_s": "initialisation phase (s): for this long after each start the linear gains are at least "
+                   "20/s, falling to nothing at its end, so a start of any error is forgotten within it; 0 = the "
+                   "published gains from the start",
 }
 
 # Parameters of the extended (and offline) variant: user name -> (C field, factor to the C unit, kind, doc).
@@ -143,9 +146,10 @@ for _name, (_c, _f, _k, _doc) in _COMMON.items():
 PARAM_DOC["k_sat"] += " [paper]"
 PARAM_DOC["k_lin"] += " [paper]"
 PARAM_DOC["mag_weight"] += " [paper]"
+PARAM_DOC["init_time_s"] += " [paper; the extended variant's start is always its warm-up]"
 #: Paper-only parameters: the extended variant takes its gains per error component instead
 #: (k_*_incl, k_*_head) and has no joint acc/mag LMA, so no magnetometer weight.
-_PAPER_ONLY = ("k_sat", "k_lin", "mag_weight")
+_PAPER_ONLY = ("k_sat", "k_lin", "mag_weight", "init_time_s")
 
 
 def _core_variant(variant: str) -> str:
@@ -167,6 +171,7 @@ def default_params(variant: str = "extended") -> dict:
         "lma_alpha": float(c["lma_alpha"]),
         "lma_iterations": int(c["lma_iterations"]),
         "mag_weight": float(c["mag_weight"]),
+        "init_time_s": float(c["init_time"]),
         "mag_inclination_deg": None if c["mag_inclination_from_data"] else math.degrees(c["mag_inclination"]),
         "mount_gyr": None,
         "mount_acc": None,
@@ -237,7 +242,11 @@ def _core_params(frame: str, params: dict, variant: str = "extended") -> dict:
                              f"not to variant='paper'")
     else:
         paper = sorted(set(params) & set(_PAPER_ONLY))
+        if paper == ["init_time_s"]:
+            raise ValueError(f"parameter 'init_time_s' belongs to variant='paper'; the {variant} variant needs "
+                             f"none: after any start its heading is the running mean of the fields since then")
         if paper:
+            paper = [k for k in paper if k != "init_time_s"]
             raise ValueError(f"parameter {paper[0]!r} belongs to variant='paper'; the {variant} variant takes "
                              f"k_sat_incl, k_sat_head, k_lin_incl, k_lin_head (1/s) and has no mag_weight")
     c = _core.default_params(_core_variant(variant))
@@ -267,6 +276,11 @@ def _core_params(frame: str, params: dict, variant: str = "extended") -> dict:
             continue
         if key in ("k_sat", "k_lin"):
             c[key] = _gains(key, value)
+        elif key == "init_time_s":
+            try:
+                c["init_time"] = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"init_time_s must be a number of seconds, got {value!r}") from None
         elif key in ("mount_gyr", "mount_acc", "mount_mag"):
             c[key] = _as_mount(key, value)
         elif key == "mag_inclination_deg":
@@ -313,6 +327,8 @@ def _user_message(msg: str) -> str:
     if field.startswith("k_sat[") or field.startswith("k_lin["):
         axis = "head" if field.endswith("[2]") else "incl"
         return f"{field[:5]}_{axis}: {msg}"
+    if field == "init_time":
+        return f"init_time_s: {msg}"
     for name, (f, factor, kind, _doc) in list(_EXTENDED.items()) + list(_COMMON.items()):
         if kind == "gain":
             continue
@@ -403,6 +419,10 @@ class Observer:
     initial_quat : array_like, optional
         Initial attitude ``[w, x, y, z]`` (sensor → earth). By default the first usable
         accelerometer/magnetometer sample sets it (closed form), so the output is right at once.
+        Given, it is a start, not a measurement: the extended variant replaces its heading by the
+        fields' (9D; in 6D the heading stays the caller's) and its inclination by the
+        accelerometer's within a second or two, whatever its error (the paper variant as published
+        corrects it at its gains; ``init_time_s`` adds an initialisation phase).
     initial_gyr_bias_dps : array_like (3,), optional
         The gyroscope's bias (deg/s, sensor axes) to start from, e.g. a previous run's
         :attr:`gyr_bias` or a datasheet calibration (extended variant; within ``bias_max_dps``);
@@ -771,7 +791,8 @@ def estimate(gyr, acc, mag=None, *, rate_hz=None, timestamps_s=None, frame: str 
         the paper). ``offline``: the extended
         observer forward and backward over the whole recording, averaged (see ``docs/algorithm.md``).
     initial_quat : array_like, optional
-        Initial attitude; by default the first usable accelerometer/magnetometer sample sets it.
+        Initial attitude, a start (see :class:`Observer`); by default the first usable
+        accelerometer/magnetometer sample sets it.
     initial_gyr_bias_dps : array_like (3,) or "still", optional
         The gyroscope's bias to start from (deg/s, sensor axes; extended and offline variants), or
         ``"still"``: the mean rate over the first still stretch of at least 1 s within the first

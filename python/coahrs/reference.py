@@ -178,14 +178,15 @@ def saturation(x):
     return np.clip(x, -1.0, 1.0)
 
 
-def correction_quaternions(q_e, k_sat, k_lin, boundary_layer, dt, axis=None, axis_scale=1.0):
+def correction_quaternions(q_e, k_sat, k_lin, boundary_layer, dt, axis=None, axis_scale=1.0, k_floor=0.0):
     """Eqs. 9–11: switching ``δ_K1`` and linear ``δ_K2`` corrections as unit quaternions.
 
     The gains are rates (1/s), so the per-sample gains of eq. 11 are ``k·dt``: the result does not
     change with the sampling rate.  The scalar parts are 1 (small incremental rotations) and eq. 9
     normalises them (forced normalisation).  With ``axis`` (a unit vector), the components of
     ``sat(q_e/ρ)`` and of ``q_e`` along it are scaled by ``axis_scale`` first (a slower
-    magnetometer: the heading part of the correction stands for its longer interval).
+    magnetometer: the heading part of the correction stands for its longer interval). ``k_floor``:
+    the least per-sample linear gain (the initialisation phase, ``init_time``).
     Returns ``(δ_K1, δ_K2, saturated)``.
     """
     v = q_e[1:]
@@ -196,7 +197,7 @@ def correction_quaternions(q_e, k_sat, k_lin, boundary_layer, dt, axis=None, axi
         v = v + (axis_scale - 1.0) * float(v @ axis) * axis
     # k·dt capped at 1 (the whole error in one sample) for the first sample after a long outage.
     chi1 = np.concatenate([[1.0], np.clip(np.asarray(k_sat) * dt, 0.0, 1.0) * s])
-    chi2 = np.concatenate([[1.0], np.clip(np.asarray(k_lin) * dt, 0.0, 1.0) * v])
+    chi2 = np.concatenate([[1.0], np.maximum(np.clip(np.asarray(k_lin) * dt, 0.0, 1.0), k_floor) * v])
     return quat_normalize(chi1), quat_normalize(chi2), saturated
 
 
@@ -229,6 +230,7 @@ class ReferenceParams:
     mount_mag: np.ndarray = field(default_factory=lambda: np.eye(3))
     gyr_range: float = 0.0
     max_dt: float = 1.0
+    init_time: float = 0.0
 
 
 def gyr_saturated(gyr, gyr_range) -> bool:
@@ -267,6 +269,8 @@ class ReferenceObserver:
         self.mag_ref_set = not self.p.mag_inclination_from_data
         self.mag_ref = self.mag_ref_fixed.copy() if self.mag_ref_set else np.zeros(3)
         self.heading_pending = False  # an explicit attitude's heading is the caller's
+        # time of the accelerometer corrections since a start (init_time): an explicit one weighs nothing
+        self.start_time = 0.0 if quat0 is not None else 1e30
 
     def _learn_mag_ref(self, f_b, h_b):
         # The dip angle is the angle between the field and the horizontal plane: sin θ = −f̂·ĥ.
@@ -304,6 +308,7 @@ class ReferenceObserver:
                 return flags | FLAG_UNINITIALISED
             q0 = attitude_from_vectors(f_b, h_b, self.acc_ref, self.mag_ref)
             self.quat = q0
+            self.start_time = dt if np.isfinite(dt) and dt > 0.0 else 0.01  # one measured attitude
             self.initialised = True
             self.heading_pending = h_b is None  # gravity alone: the heading is arbitrary
             return flags | FLAG_INITIALISED
@@ -339,7 +344,13 @@ class ReferenceObserver:
                 r = dt_mag / dt_acc
                 if k_max * dt_acc * r > 1.0:
                     r = 1.0 / (k_max * dt_acc) if k_max * dt_acc < 1.0 else 1.0
-            d1, d2, sat = correction_quaternions(q_e, p.k_sat, p.k_lin, p.boundary_layer, dt_acc, f_b, r)
+            k_floor = 0.0
+            if p.init_time > 0.0 and self.start_time < p.init_time:
+                # the initialisation phase, as Fusion's ramp: the linear gains at least 20/s, falling
+                # linearly to nothing at init_time (paper.c: COAHRS_INIT_GAIN)
+                self.start_time += dt_acc
+                k_floor = dt_acc * 20.0 * (1.0 - self.start_time / p.init_time)
+            d1, d2, sat = correction_quaternions(q_e, p.k_sat, p.k_lin, p.boundary_layer, dt_acc, f_b, r, k_floor)
             if sat:
                 flags |= FLAG_SATURATED
             q = quat_mul(quat_mul(q, d1), d2)                   # eq. 7 on the side where q_e lives
@@ -388,7 +399,7 @@ EXTENDED_PARAM_FIELDS = (
     "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau", "mag_disturbed_gain",
     "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error", "mag_hard_iron_max_residual",
-    "gyr_range", "max_dt",
+    "gyr_range", "max_dt", "init_time",
 )
 _SWITCH_FIELDS = ("mag_inclination_from_data", "acc_rejection", "bias_at_rest", "bias_in_motion", "mag_rejection",
                   "mag_hard_iron_tracking")
@@ -402,7 +413,7 @@ EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
     "gyr_bias": 3, "bias_rested": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
-    "acc_warm_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
+    "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
     "acc_elapsed": 1, "mag_elapsed": 1, "acc_interval": 1, "mag_interval": 1,
@@ -724,6 +735,9 @@ class ExtendedReferenceObserver:
         self.acc_filter_dt = 0.0
         self.acc_filter_coef = np.zeros(5)
         self.acc_warm_time = 1e30  # an explicit attitude needs no warm-up
+        # but its heading is a start: in 9D it is replaced by the first field used, then by their
+        # running mean, as after a start from data (the clock counts the fields used)
+        self.start_time = 0.0 if self.initialised else 1e30
         self.acc_warm_n = 0.0
         self.acc_warm_mean = np.zeros(3)
         self.mag_warm_field = np.zeros(3)
@@ -819,6 +833,7 @@ class ExtendedReferenceObserver:
         self.acc_warm_mean = a_i.copy()
         if again:
             self.acc_warm_time = 1e30  # no warm-up after a gap (as coahrs_update_extended)
+        self.start_time = self.acc_warm_time
         self.mag_warm_field = np.zeros(3)
         if mag is not None and relearn and p["acc_filter_tau"] > 0.0:
             self.mag_warm_field = _rotate(self.quat, h_b)
@@ -973,6 +988,9 @@ class ExtendedReferenceObserver:
             h = _vec_normalize(self.mag_warm_field)
             if p["mag_inclination_from_data"] and f is not None and h is not None:
                 self.mag_dip_ref = math.asin(clamp(-float(f @ h), -1.0, 1.0))
+        # nor over the first acc_filter_tau of its use after an explicit start: the inclination is
+        # still converging, and the dip through it would look like a disturbance
+        warm = warm or self.start_time < p["acc_filter_tau"]
         head_ok = False
         head_scale = 1.0
         dip = dip_angle(self.acc_ref, m_e, mag_norm)
@@ -1185,7 +1203,11 @@ class ExtendedReferenceObserver:
         if self.acc_warm_time < 1e30:
             self.acc_warm_time += dt  # the warm-up's clock
         if self.acc_norm_ref <= 0.0 and have_acc:
-            self.acc_norm_ref = acc_norm  # initialised from an explicit quaternion
+            # initialised from an explicit quaternion: the rest detector's filters start at this
+            # sample, as at a start from data
+            self.rest_acc_lp = acc.copy()
+            self.rest_gyr_lp = gyr.copy() if have_gyr else np.zeros(3)
+            self.acc_norm_ref = acc_norm
         # Slower sensors (NaN rows between their samples) and missing samples: each sensor's
         # corrections, filters and timers step over the time since its previous sample.
         dt_acc, self.acc_elapsed, self.acc_interval = sensor_step(self.acc_elapsed, self.acc_interval, have_acc, dt)
@@ -1214,6 +1236,7 @@ class ExtendedReferenceObserver:
         if have_acc and p["acc_rejection"] and self.acc_disturbed(acc_norm, omega, have_gyr):
             incl_ok = False
             flags |= FLAG_ACC_DISTURBED
+        f_raw = f_b  # the measured unit specific force (the filter's output replaces f_b)
         if have_acc and p["acc_filter_tau"] > 0.0:
             f_b = self.filter_acc(acc, dt_acc)
             if f_b is None:
@@ -1222,12 +1245,28 @@ class ExtendedReferenceObserver:
             e[0], e[1] = self.inclination_error(q, f_b)
 
         # Heading: the magnetometer, checked against the learned field.
+        if have_mag and self.mag_norm_ref <= 0.0 and have_acc:
+            # The first field after a start without one (an explicit attitude, or gravity alone):
+            # its dip from the two measured vectors, as a start from data takes it, not through an
+            # attitude that may still be far off
+            if p["mag_inclination_from_data"]:
+                self.mag_dip_ref = math.asin(clamp(-float(f_raw @ h_b), -1.0, 1.0))
+            self.mag_norm_ref = mag_norm
         if have_mag:
             m_e = _rotate(q, mag)  # for the disturbance test and the heading alike
             head_ok, head_scale, mag_flags, head_trusted = self.check_field(m_e, mag_norm, dt_mag, h_b)
             flags |= mag_flags
+            if (head_ok and self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30
+                    and e[0] * e[0] + e[1] * e[1] > 0.007596123493895969):
+                # An explicit start whose inclination is still more than 10° off: the heading
+                # measured through it is wrong too; those so far are forgotten, and the first field
+                # used once the inclination is right replaces the heading.
+                head_ok = head_trusted = False
+                self.start_time = 0.0
             if head_ok:
                 e[2] = heading_error(p["frame"], m_e)
+                if self.start_time < 1e30:
+                    self.start_time += dt_mag  # the fields used since the start
 
         # Steps 6–7 on the earth-frame error (eqs. 9–11, 13), applied from the left.
         if incl_ok or head_ok:
@@ -1237,13 +1276,13 @@ class ExtendedReferenceObserver:
                                                   np.array([dt_acc, dt_acc, dt_mag]), head_scale)
             q = _qmul(d1, q)
             q = _qmul(d2, q)                                 # q ← δ_K2 ⊗ δ_K1 ⊗ q⁻
-            # After an initialisation from data the heading gain is at least 1/t (t since then, the
-            # first sample's step included): the running mean of the headings since the start, until
-            # the tuned gain takes over.  The part above k_lin's is a rotation of its own about the
+            # After an initialisation (from data, or an explicit attitude: a start) the heading gain
+            # is at least 1/t (t since then, the first sample's step included): the running mean of
+            # the headings since the start, until the tuned gain takes over.  The part above k_lin's is a rotation of its own about the
             # vertical, so that it cannot tilt the estimate.
             # Until the first rest it is at least warmup_k_lin_head (an unlearned gyro bias drifts the
             # heading faster than k_lin_head brings it back).
-            k_head = dt_mag / self.acc_warm_time
+            k_head = dt_mag / self.start_time if self.start_time > 0.0 else 0.0  # no field used yet
             if self.bias_rested == 0.0 and p["warmup_k_lin_head"] * dt_mag > k_head:
                 k_head = p["warmup_k_lin_head"] * dt_mag
             k_lin_dt = min(p["k_lin"][2] * dt_mag, 1.0)
@@ -1263,9 +1302,15 @@ class ExtendedReferenceObserver:
             # Nor from an inclination error over 5° (a half-angle component of sin 2.5°): a wrong
             # attitude, not a bias, which would wind the integral up towards bias_max.
             incl_bias = incl_bias and not (e[0] * e[0] + e[1] * e[1] > 0.001902650954127234)
-            if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_bias or head_trusted)
-                    and not flags & FLAG_GYR_SATURATED and not after_saturation):
-                self.bias_in_motion(q, e, dt_acc, dt_mag, incl_bias, head_trusted)
+            # Nor the heading part from a heading error over 5°, for the same reason (a start far
+            # off learned 0.8 °/s from it).
+            head_bias = head_trusted and not (e[2] * e[2] > 0.001902650954127234)
+            # And not over the warm-up of an explicit start (its accelerometer has none): the
+            # errors of its convergence are its own, not a bias.
+            explicit_warming = self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30
+            if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_bias or head_bias)
+                    and not flags & FLAG_GYR_SATURATED and not after_saturation and not explicit_warming):
+                self.bias_in_motion(q, e, dt_acc, dt_mag, incl_bias, head_bias)
         if flags & FLAG_GYR_SATURATED:
             # A clipped rate turned the prediction by less than the body turned: the heading,
             # which only the slow magnetometer correction brings back, is not known any more.

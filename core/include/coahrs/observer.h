@@ -68,6 +68,11 @@ typedef struct {
     coahrs_real acc_interval;      /**< interval (s) the last accelerometer sample stood for (0: none yet):
                                         after an outage the next one stands for at most 2.5 times it. */
     coahrs_real mag_interval;      /**< the same for the magnetometer. */
+    coahrs_real start_time;        /**< time (s) of the measurements used since an initialisation whose attitude
+                                        is a start (from data: its sample's step; explicit: 0). Extended: of the
+                                        fields, the heading gain at least dt/start_time, the field untested below
+                                        acc_filter_tau, 1e30 after a gap; paper (init_time): of the
+                                        accelerometer, the linear gains at least dt/start_time. */
     coahrs_real last_error[3];     /**< q_e vector part of the last corrected sample (diagnostic). */
     uint32_t last_flags;           /**< flags of the last sample (diagnostic). */
 

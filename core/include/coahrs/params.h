@@ -100,6 +100,14 @@ typedef struct {
                                         the data, flagged COAHRS_FLAG_GAP, and the attitude is initialised
                                         again from the accelerometer/magnetometer; 0: no limit.
                                         Default 1 s. */
+
+    /* ---- Paper variant: an initialisation phase, off by default (the published behaviour). ---- */
+    coahrs_real init_time;         /**< s, ≥ 0: for this long after each initialisation (from data, an explicit
+                                        attitude, after a gap) the linear gains are at least 20/s·(1 − t/init_time)
+                                        (t since then; as Fusion's ramp), so a start of any error is forgotten
+                                        within it. 0 (default): the published gains from the start. The extended
+                                        variant's start needs no option (its heading is the running mean of the
+                                        fields from any start). */
 } CoahrsParams;
 
 /** Result of coahrs_params_check: which parameter is wrong, and its allowed range. */
