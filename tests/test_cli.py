@@ -157,7 +157,7 @@ def test_help_lists_commands_and_examples():
     r = cli("run", "--help")
     assert r.stdout.startswith("usage: coahrs run")
     for opt in ("--format", "--frame", "--rate", "--gyr-unit", "--acc-unit", "--repeated-times", "--no-mag", "--params",
-                "--set", "--initial-quat", "--chunk-samples", "--debug"):
+                "--set", "--initial-quat", "--initial-gyr-bias", "--chunk-samples", "--debug"):
         assert opt in r.stdout, opt
     assert "k_sat" in r.stdout and "examples:" in r.stdout
 
@@ -165,6 +165,15 @@ def test_help_lists_commands_and_examples():
 # ------------------------------------------------------------------------------------------------
 # The shipped example (no BROAD needed)
 # ------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("variant", ["extended", "offline"])
+def test_run_starts_from_the_given_gyro_bias_as_the_library_does(tmp_path, example, variant):
+    bias = (0.4, -0.25, 0.1)
+    cli("run", EXAMPLE, "-o", tmp_path / "b.csv", "--variant", variant, "--initial-gyr-bias=" + ",".join(map(str, bias)))
+    got = read_orientation(tmp_path / "b.csv")["quat"]
+    np.testing.assert_array_max_ulp(got, estimate_of(example, variant, initial_gyr_bias_dps=bias), maxulp=1)
+    assert np.max(np.abs(got - estimate_of(example, variant))) > 1e-6   # it does start from it
 
 
 def test_run_example_equals_estimate_and_chunked_equals_one_pass(tmp_path, example):

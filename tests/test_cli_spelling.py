@@ -68,6 +68,11 @@ def test_main_spells_the_options_of_errors_and_warnings(monkeypatch, capsys, tmp
 
 @pytest.mark.parametrize("args, expect, message", [
     (["--initial-quat", "0,0,0,0"], 2, "--initial-quat 0.0,0.0,0.0,0.0: expected four finite numbers"),
+    (["--initial-gyr-bias", "0.1,0.2"], 2, "--initial-gyr-bias '0.1,0.2': expected three numbers X,Y,Z"),
+    (["--initial-gyr-bias", "nan,0,0"], 2, "--initial-gyr-bias nan,0.0,0.0: expected three finite numbers"),
+    (["--variant", "paper", "--initial-gyr-bias", "0.1,0,0"], 2, "belongs to the extended and offline variants"),
+    (["--variant", "paper", "--set", "init_time_s=-1"], 2, "init_time_s"),
+    (["--set", "init_time_s=3"], 2, "'init_time_s' belongs to --variant paper"),
     (["--outputs", "bias,speed"], 2, "--outputs speed: choose from bias, flags"),
     (["--variant", "paper", "--set", "k_lin_incl=0.5"], 2,
      "parameter 'k_lin_incl' belongs to the extended and offline variants, not to --variant paper"),

@@ -76,6 +76,7 @@ CLI_OPTIONS = {
     "frame": ("--frame", "FRAME"),
     "params": ("--params", "FILE.json"),
     "initial_quat": ("--initial-quat", "W,X,Y,Z"),
+    "initial_gyr_bias_dps": ("--initial-gyr-bias", "X,Y,Z"),
     "use_mag": ("--no-mag", None),
     "mag_calibration": ("--mag-calibration", "CAL.json"),
     "chunk_samples": ("--chunk-samples", "N"),
@@ -171,17 +172,26 @@ def _params_and_variant(args):
     return variant, params
 
 
-def _parse_quat(text):
+def _parse_numbers(text, option, n, what):
+    """``n`` numbers of an option written ``A,B,...`` (commas or spaces), or None when not given."""
     if text is None:
         return None
     parts = [p for p in text.replace(" ", ",").split(",") if p]
     try:
-        q = [float(p) for p in parts]
+        values = [float(p) for p in parts]
     except ValueError:
-        q = []
-    if len(q) != 4:
-        raise UsageError(f"--initial-quat {text!r}: expected four numbers W,X,Y,Z")
-    return q
+        values = []
+    if len(values) != n:
+        raise UsageError(f"{option} {text!r}: expected {what}")
+    return values
+
+
+def _parse_bias(text):
+    return _parse_numbers(text, "--initial-gyr-bias", 3, "three numbers X,Y,Z (deg/s, the sensor's axes)")
+
+
+def _parse_quat(text):
+    return _parse_numbers(text, "--initial-quat", 4, "four numbers W,X,Y,Z")
 
 
 def _resolve_variant(args, file_variant) -> str:
@@ -238,6 +248,7 @@ def _estimation(args) -> EstimationOptions:
     params.update(_model_inclination(args))
     return EstimationOptions(variant=variant, frame=getattr(args, "frame", None), params=params,
                              initial_quat=_parse_quat(getattr(args, "initial_quat", None)),
+                             initial_gyr_bias_dps=_parse_bias(getattr(args, "initial_gyr_bias", None)),
                              use_mag=not getattr(args, "no_mag", False), mag_calibration=_mag_calibration(args),
                              chunk_samples=getattr(args, "chunk_samples", None) or DEFAULT_CHUNK)
 
@@ -804,6 +815,10 @@ def _parents():
     g.add_argument("--initial-quat", metavar="W,X,Y,Z",
                    help="initial attitude (default: from the first accelerometer/magnetometer sample); "
                         "write --initial-quat=-W,X,Y,Z when W is negative")
+    g.add_argument("--initial-gyr-bias", metavar="X,Y,Z",
+                   help="the gyroscope's bias to start from (deg/s, the sensor's axes; extended and offline "
+                        "variants), e.g. a previous run's gyr_bias output; the estimate goes on learning "
+                        "from it (write --initial-gyr-bias=-X,Y,Z when X is negative)")
     g.add_argument("--chunk-samples", type=_positive_int, metavar="N", default=DEFAULT_CHUNK,
                    help="samples read and processed at a time (default: %(default)s); the result "
                         "does not depend on it")

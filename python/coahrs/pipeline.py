@@ -191,6 +191,9 @@ class EstimationOptions:
         Algorithm parameters (see :func:`coahrs.default_params`).
     initial_quat : sequence of 4 floats, optional
         Initial attitude ``[w, x, y, z]``; default: from the first accelerometer/magnetometer sample.
+    initial_gyr_bias_dps : sequence of 3 floats, optional
+        The gyroscope's bias to start from (deg/s, sensor axes; extended and offline variants), e.g.
+        a previous run's or a datasheet calibration; the estimate goes on learning from it.
     use_mag : bool
         Use the magnetometer where the recording has one (False: inclination only).
     mag_calibration : MagCalibration, path or dict, optional
@@ -208,6 +211,7 @@ class EstimationOptions:
     frame: Optional[str] = None
     params: Mapping = field(default_factory=dict)
     initial_quat: Optional[tuple] = None
+    initial_gyr_bias_dps: Optional[tuple] = None
     use_mag: bool = True
     mag_calibration: object = None
     chunk_samples: int = DEFAULT_CHUNK_SAMPLES
@@ -226,6 +230,12 @@ class EstimationOptions:
             raise _bad("chunk_samples", n, "must be a positive integer")
         if self.initial_quat is not None:
             object.__setattr__(self, "initial_quat", _initial_quat(self.initial_quat))
+        if self.initial_gyr_bias_dps is not None:
+            object.__setattr__(self, "initial_gyr_bias_dps", _initial_bias(self.initial_gyr_bias_dps))
+            if self.variant == "paper":
+                raise _bad("initial_gyr_bias_dps", self.initial_gyr_bias_dps,
+                           "belongs to the extended and offline variants (the paper's observer has no gyro bias "
+                           "estimate)")
         if not isinstance(self.params, Mapping):
             raise _bad("params", self.params, "must be a mapping {name: value}")
         object.__setattr__(self, "params", dict(self.params))
@@ -236,7 +246,7 @@ class EstimationOptions:
         _check_variant_takes(self.variant, self.params)
         try:                                   # the parameters, as the observer checks them
             Observer(None, frame=self.frame or "NED", variant="extended" if self.variant == "offline" else self.variant,
-                     initial_quat=self.initial_quat, **self.params)
+                     initial_quat=self.initial_quat, initial_gyr_bias_dps=self.initial_gyr_bias_dps, **self.params)
         except (ValueError, TypeError) as exc:
             raise UsageError(one_line(exc)) from exc
 
@@ -255,6 +265,16 @@ def _check_variant_takes(variant: str, params: Mapping) -> None:
                          option=("variant", "paper"))
     raise UsageError(f"parameter {other[0]!r} belongs to {{option}}; the {variant} variant takes k_sat_incl, "
                      f"k_sat_head, k_lin_incl, k_lin_head (1/s) and has no mag_weight", option=("variant", "paper"))
+
+
+def _initial_bias(value) -> tuple:
+    try:
+        b = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        b = ()
+    if len(b) != 3 or not all(math.isfinite(v) for v in b):
+        raise _bad("initial_gyr_bias_dps", value, "expected three finite numbers X,Y,Z (deg/s)")
+    return b
 
 
 def _initial_quat(value) -> tuple:
@@ -540,7 +560,8 @@ class _Estimator:
             return
         try:
             self.obs = coahrs.Observer(blk.rate_hz, frame=self.frame, variant=self.opts.variant,
-                                       initial_quat=self.opts.initial_quat, **self.opts.params)
+                                       initial_quat=self.opts.initial_quat,
+                                       initial_gyr_bias_dps=self.opts.initial_gyr_bias_dps, **self.opts.params)
         except ValueError as exc:            # the rate (the parameters were checked already)
             raise InputError(one_line(exc)) from exc
 
@@ -553,8 +574,9 @@ class _Estimator:
         timing = {"timestamps_s": blk.t_s} if blk.t_s is not None else {"rate_hz": blk.rate_hz}
         try:
             return coahrs.estimate(blk.gyr, blk.acc, mag, frame=self.frame, variant="offline",
-                                   initial_quat=self.opts.initial_quat, full_output=True, **timing,
-                                   **self.opts.params)
+                                   initial_quat=self.opts.initial_quat,
+                                   initial_gyr_bias_dps=self.opts.initial_gyr_bias_dps, full_output=True,
+                                   **timing, **self.opts.params)
         except ValueError as exc:
             raise InputError(one_line(exc)) from exc
 
