@@ -105,6 +105,21 @@ def test_held_out_scores(data):
     assert len(half.held_out) == 2
     text = tuning.format_summary(loo)
     assert "Held-out mean" in text and "leave-one-out" in text and data[0] in text
+    # leave one group out: each group scored with the parameters fitted on the other groups
+    logo = tuning.tune(data, start=BAD, max_evals=15, folds="groups", groups=["a", "b", "a"], variant="paper")
+    assert logo.fold_test == [[0, 2], [1]] and logo.fold_train == [[1], [0, 2]] and len(logo.fold_params) == 2
+    assert logo.groups == ["a", "b", "a"] and logo.as_dict()["groups"] == ["a", "b", "a"]
+    assert len(logo.held_out) == 3 and all(math.isfinite(v) for v in logo.held_out)
+    # the held-out score of group b is that of the fit on group a's recordings alone
+    alone = tuning.tune([data[0], data[2]], start=BAD, max_evals=15, folds=None, variant="paper")
+    assert logo.fold_params[1] == alone.params
+    assert "leave-one-group-out" in tuning.format_summary(logo)
+    for groups, match in ((None, "needs groups"), (["a", "b"], "2 labels for 3 recordings"),
+                          (["a", "a", "a"], "at least 2 groups")):
+        with pytest.raises(ValueError, match=match):
+            tuning.tune(data, folds="groups", groups=groups, max_evals=3, variant="paper")
+    with pytest.raises(ValueError, match="groups belongs to folds='groups'"):
+        tuning.tune(data, folds="loo", groups=["a", "b", "a"], max_evals=3, variant="paper")
 
 
 def test_rejected_values_count_as_infinite_not_a_crash(data):
@@ -211,6 +226,10 @@ def test_cli_tune(tmp_path, data):
     assert "k_foo" in r.stderr
     r = cli("tune", data[0], "-o", tmp_path / "x.json", expect=2)               # split-half needs 2
     assert "--folds none" in r.stderr
+    r = cli("tune", *data, "--folds", "groups", "-o", tmp_path / "x.json", expect=2)
+    assert "--folds groups needs --groups" in r.stderr
+    r = cli("tune", *data, "--folds", "groups", "--groups", "a,b", "-o", tmp_path / "x.json", expect=2)
+    assert "2 labels for 3 DATA" in r.stderr
     r = cli("tune", data[0], tmp_path / "missing.npz", "-o", tmp_path / "x.json", expect=1)
     assert "missing.npz" in r.stderr
     assert not (tmp_path / "x.json").exists()

@@ -533,6 +533,16 @@ def cmd_tune(args) -> int:
     variant = _resolve_variant(args, file_variant)
     reading = _reading(args)
     folds = None if args.folds == "none" else args.folds
+    groups = None
+    if getattr(args, "groups", None) is not None:
+        if folds != "groups":
+            raise UsageError("--groups belongs to --folds groups")
+        groups = [g.strip() for g in args.groups.split(",")]
+        if len(groups) != len(args.data):
+            raise UsageError(f"--groups {args.groups!r}: {len(groups)} labels for {len(args.data)} DATA; give one "
+                             f"per recording, in order")
+    elif folds == "groups":
+        raise UsageError("--folds groups needs --groups LABEL,... (one per DATA)")
     space = None
     if args.tune:
         full = tuning.search_space(variant)
@@ -558,7 +568,7 @@ def cmd_tune(args) -> int:
 
         result = tuning.tune(paths, variant=variant, space=space, start=start, workers=args.workers,
                              max_evals=args.max_evals, scheduler=_scheduler(args),
-                             folds=folds, objective=args.objective, progress=progress,
+                             folds=folds, groups=groups, objective=args.objective, progress=progress,
                              read_options=reading.reader_kwargs())
     command = shlex.join(str(a) for a in getattr(args, "command_line", None) or [PROG, "tune", *paths])
     tuning.save_params(args.output, result.params, variant=variant, provenance=result.provenance(command))
@@ -1038,9 +1048,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "the result does not depend on it")
     g.add_argument("--max-evals", type=_positive_int, default=200, metavar="N",
                    help="most parameter sets scored per fit (default: %(default)s)")
-    g.add_argument("--folds", choices=("split-half", "loo", "none"), default="split-half",
+    g.add_argument("--folds", choices=("split-half", "loo", "groups", "none"), default="split-half",
                    help="held-out check: fit on half of the recordings and score the other half, both ways "
-                        "(split-half, the default), fit on all but one for each one (loo), or none")
+                        "(split-half, the default), fit on all but one for each one (loo), on all groups but "
+                        "one for each group (groups: --groups), or none")
+    g.add_argument("--groups", metavar="LABEL,...",
+                   help="with --folds groups: each DATA's group, in order (e.g. rotation,rotation,translation,...)")
     g.add_argument("--objective", choices=("total", "heading", "inclination", "inclination_6d"), default="total",
                    help="which BROAD RMSE to minimise; inclination_6d: the inclination of the filter run "
                         "without magnetometer (default: %(default)s)")

@@ -10,8 +10,9 @@ attitude (BROAD trials, optical motion capture, a simulation):
   space, then Nelder–Mead (or Powell) from its best point, in coordinates scaled to [0, 1] per
   parameter (logarithmic for ``"log"`` parameters), bounds enforced by clipping; at most
   ``max_evals`` parameter sets per fit;
-- against over-fitting, ``folds="split-half"`` or ``"loo"`` fits again on part of the recordings
-  and scores the recordings left out (the *held-out* scores);
+- against over-fitting, ``folds="split-half"``, ``"loo"`` or ``"groups"`` (leave one group out:
+  rotation, translation, disturbed, ...) fits again on part of the recordings and scores the
+  recordings left out (the *held-out* scores);
 - recordings run in worker processes (``workers=N``), on a Dask cluster (``scheduler=``) or on
   any ``concurrent.futures``-like executor; the result does not depend on any of them.
 
@@ -88,7 +89,7 @@ SEARCH_SPACES["offline"] = SEARCH_SPACES["extended"]
 #: What can be minimised: the fields of :class:`coahrs.metrics.ErrorSummary`.
 OBJECTIVES = ("total", "heading", "inclination", "inclination_6d")
 #: Held-out schemes (None: no held-out fit).
-FOLDS = ("split-half", "loo", None)
+FOLDS = ("split-half", "loo", "groups", None)
 #: Parameter file format name and version written by :func:`save_params`.
 PARAMS_FORMAT = "coahrs-params"
 PARAMS_VERSION = 1
@@ -308,8 +309,24 @@ def _folds(folds):
     if folds == "none":
         return None
     if folds not in FOLDS:
-        raise ValueError(f"folds must be 'split-half', 'loo' or None, got {folds!r}")
+        raise ValueError(f"folds must be 'split-half', 'loo', 'groups' or None, got {folds!r}")
     return folds
+
+
+def _groups(folds, groups, n):
+    """The recordings' group labels (``folds="groups"``), checked: one per recording, two groups at least."""
+    if folds != "groups":
+        if groups is not None:
+            raise ValueError("groups belongs to folds='groups' (leave one group out)")
+        return None
+    if groups is None or isinstance(groups, str):
+        raise ValueError(f"folds='groups' needs groups: one label per recording, got {groups!r}")
+    labels = [str(g) for g in groups]
+    if len(labels) != n:
+        raise ValueError(f"groups has {len(labels)} labels for {n} recordings: give one per recording")
+    if len(set(labels)) < 2:
+        raise ValueError(f"folds='groups' needs at least 2 groups, got {sorted(set(labels))}")
+    return labels
 
 
 # ------------------------------------------------------------------------------------------------
@@ -586,7 +603,9 @@ class TuneResult:
     start_params, start_score
         The start point of the search and its mean score.
     folds : str or None
-        "split-half", "loo" or None.
+        "split-half", "loo", "groups" or None.
+    groups : list of str or None
+        With ``folds="groups"``: each recording's group.
     held_out : list of float, or None
         Each recording's score with the parameters fitted without it (None without folds).
     held_out_score : float or None
@@ -629,6 +648,7 @@ class TuneResult:
     space: dict = field(default_factory=dict)
     at_bound: List[str] = field(default_factory=list)
     message: str = ""
+    groups: Optional[List[str]] = None
 
     def as_dict(self) -> dict:
         """Everything as plain JSON-safe Python (non-finite numbers as None)."""
@@ -637,7 +657,7 @@ class TuneResult:
             "recordings": self.recordings, "per_recording": self.per_recording,
             "baseline_score": self.baseline_score, "baseline_per_recording": self.baseline_per_recording,
             "start_params": self.start_params, "start_score": self.start_score, "folds": self.folds,
-            "held_out": self.held_out, "held_out_score": self.held_out_score, "fold_params": self.fold_params,
+            "groups": self.groups, "held_out": self.held_out, "held_out_score": self.held_out_score, "fold_params": self.fold_params,
             "fold_train": self.fold_train, "fold_test": self.fold_test, "n_evals": self.n_evals,
             "n_runs": self.n_runs, "seconds": self.seconds,
             "space": {k: list(v) for k, v in self.space.items()}, "at_bound": self.at_bound,
@@ -657,6 +677,7 @@ class TuneResult:
             "score": self.score,
             "baseline": self.baseline_score,
             "folds": self.folds,
+            "groups": self.groups,
             "held_out": self.held_out_score,
             "held_out_per_recording": self.held_out,
             "per_recording": self.per_recording,
@@ -685,7 +706,9 @@ class TuneResult:
 
 _FOLDS_TEXT = {"split-half": "split-half: fitted on the even-numbered recordings, scored on the odd ones, and "
                              "vice versa",
-               "loo": "leave-one-out: each recording scored with the parameters fitted on the others"}
+               "loo": "leave-one-out: each recording scored with the parameters fitted on the others",
+               "groups": "leave-one-group-out: each group's recordings scored with the parameters fitted on the "
+                         "other groups"}
 
 
 def _fmt_params(params: dict) -> str:
@@ -722,11 +745,14 @@ def format_summary(result: TuneResult) -> str:
 # ------------------------------------------------------------------------------------------------
 
 
-def _fold_sets(n: int, folds) -> List[Tuple[List[int], List[int]]]:
+def _fold_sets(n: int, folds, groups=None) -> List[Tuple[List[int], List[int]]]:
     if folds is None:
         return []
     if n < 2:
         raise ValueError(f"folds={folds!r} needs at least 2 recordings (got {n}); use folds=None")
+    if folds == "groups":
+        names = list(dict.fromkeys(groups))        # in order of first appearance
+        return [([j for j in range(n) if groups[j] != g], [j for j in range(n) if groups[j] == g]) for g in names]
     if folds == "loo":
         return [([j for j in range(n) if j != i], [i]) for i in range(n)]
     a, b = list(range(0, n, 2)), list(range(1, n, 2))       # interleaved halves
@@ -736,7 +762,7 @@ def _fold_sets(n: int, folds) -> List[Tuple[List[int], List[int]]]:
 def tune(recordings, *, variant: str = "extended", space=None, start=None, workers: int = 1,
          max_evals: int = DEFAULT_MAX_EVALS, folds="split-half", objective: str = "total",
          progress: Optional[Callable[[int, int], None]] = None, executor=None, method: str = "Nelder-Mead",
-         read_options: Optional[dict] = None, scheduler: Optional[str] = None) -> TuneResult:
+         read_options: Optional[dict] = None, scheduler: Optional[str] = None, groups=None) -> TuneResult:
     """Fit the parameters of ``variant`` to recordings with a reference attitude.
 
     Parameters
@@ -757,9 +783,13 @@ def tune(recordings, *, variant: str = "extended", space=None, start=None, worke
         or ``scheduler``.
     max_evals : int
         Most parameter sets scored per fit (design and local search together).
-    folds : {"split-half", "loo", None}
+    folds : {"split-half", "loo", "groups", None}
         Held-out scheme: fit on the even-numbered recordings and score the odd ones and vice
-        versa; fit on all but one, for each one; or no held-out fit.
+        versa; fit on all but one, for each one; fit on all groups but one, for each group
+        (``groups``); or no held-out fit.
+    groups : sequence of str, optional
+        With ``folds="groups"``: each recording's group (e.g. BROAD's rotation, translation and
+        disturbed trials), one label per recording.
     objective : {"total", "heading", "inclination"}
         Which BROAD RMSE is averaged over the recordings.
     progress : callable, optional
@@ -794,7 +824,8 @@ def tune(recordings, *, variant: str = "extended", space=None, start=None, worke
     if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
         raise ValueError(f"scheduler must be the address of a Dask scheduler, e.g. 'tcp://HOST:PORT'; got {scheduler!r}")
     items = _load(recordings, read_options)
-    fold_sets = _fold_sets(len(items), folds)
+    labels = _groups(folds, groups, len(items))
+    fold_sets = _fold_sets(len(items), folds, labels)
     sp = _Space(space, _defaults(variant))
     n = len(items)
     all_idx = list(range(n))
@@ -849,7 +880,7 @@ def tune(recordings, *, variant: str = "extended", space=None, start=None, worke
         variant=variant, params=fitted, score=_mean(per_rec), recordings=[it.label for it in items],
         per_recording=[float(v) for v in per_rec], baseline_score=_mean(baseline),
         baseline_per_recording=[float(v) for v in baseline], start_params=start_params,
-        start_score=_mean(start_row), folds=folds, held_out=held_out,
+        start_score=_mean(start_row), folds=folds, groups=labels, held_out=held_out,
         held_out_score=None if held_out is None else _mean(held_out), fold_params=fold_params,
         fold_train=[list(tr) for tr, _ in fold_sets], fold_test=[list(te) for _, te in fold_sets],
         n_evals=evals, n_runs=runner.runs, seconds=time.perf_counter() - t0, objective=objective,
