@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 import coahrs
@@ -103,6 +103,9 @@ def _hinge_rates(rng, n, noise):
 
 @examples(25)
 @given(seed=st.integers(0, 2 ** 32 - 1))
+@example(seed=16384)   # explored: trusted at 3.07 s 8.5° off (within 0.1° by 10 s)
+@example(seed=20146)   # explored: the unrelated pair fitted as a hinge from 3.07 to 3.99 s
+@example(seed=4566)    # explored: 2.07° off after 10 s
 def test_a_random_hinge_is_never_trusted_far_off_and_two_free_segments_are_no_hinge(seed):
     rng = np.random.default_rng(seed)
     n = int(10 * RATE)
