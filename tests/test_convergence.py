@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 import coahrs
@@ -38,6 +38,11 @@ unit3 = st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda v: np.linalg.norm(v
 
 @examples(12)
 @given(seed=st.integers(0, 2 ** 16), moving=st.booleans(), angle_deg=st.floats(0.0, 180.0), axis=unit3)
+# explored: a bias learned from the start's convergence (-0.35 against +0.95 deg/s), drifting 5 deg off
+@example(seed=9965, moving=False, angle_deg=64.0, axis=(-1.0, -1.0, -1.0))
+# explored: headings measured through an inclination still far off, kept by the running mean
+@example(seed=198, moving=False, angle_deg=123.0, axis=(0.0, 1.0, 1.0))
+@example(seed=198, moving=True, angle_deg=123.0, axis=(0.0, 1.0, 1.0))
 def test_the_extended_variant_forgets_a_wrong_start(seed, moving, angle_deg, axis):
     m, q0 = _case(seed, moving, angle_deg, axis)
     e = _errors_deg(coahrs.estimate(m.gyr, m.acc, m.mag, rate_hz=RATE, frame="ENU", initial_quat=q0), m)
