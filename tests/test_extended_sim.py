@@ -66,8 +66,12 @@ MAG_INCL_DIFF_DEG = 0.75        # |incl(disturbed) − incl(clean)| per sample: 
                                 # correct the tilt (3.6e-5° with bias_gain_head=0: rounding), but the
                                 # heading error feeds the gyro bias about the then-vertical body axis
                                 # (bias_gain_head), which tilts the estimate once that axis turns
-MAG_INCL_DIRECT_DEG = 1e-3      # the same with bias_gain_head=0: measured 3.6e-5 (0.015 while eq. 13
+MAG_INCL_DIRECT_DEG = 1e-3      # the same with bias_gain_head=0 and the integral bias in motion
+                                # (bias_sigma_motion_dps=0): measured 3.6e-5 (0.015 while eq. 13
                                 # clipped each inclination axis on its own)
+MAG_INCL_DIRECT_KF_DEG = 1e-2   # with the bias's Kalman filter (the default): measured 2.2e-3. Not to
+                                # rounding: the magnet turns the estimate's heading, and with it the
+                                # low-passed R through which the filter reads the inclination corrections
 MAG_FLAG_FRAC = 0.5             # flagged fraction of the window, every seed: measured 0.80 (earth, 25 s:
                                 # adopted after 20 s), 1.00 (earth, 15 s); sensor axes: 0.0 (xfail)
 MAG_FLAG_MEDIAN = 0.75          # median over seeds: measured 0.80 (sensor axes), 1.00 (earth, 15 s)
@@ -400,9 +404,11 @@ def test_magnet_tilts_the_estimate_less_than_the_stated_bound(which, request):
 @pytest.mark.parametrize("axes,window", [("sensor", MAG_WINDOW_S), ("earth", MAG_SHORT_WINDOW_S)])
 def test_magnetometer_corrections_never_tilt(axes, window):
     """The magnetometer's corrections turn the heading only: without the heading part of the bias
-    integral (bias_gain_head=0), a magnet leaves the inclination as it was, to rounding."""
+    integral (bias_gain_head=0), a magnet leaves the inclination as it was, to rounding (to a
+    hundredth of a degree with the bias's Kalman filter, which reads the inclination through R)."""
     for s in MAG_SEEDS[:8]:
-        assert magnet(s, axes, window, bias_gain_head=0.0)["incl_diff"] < MAG_INCL_DIRECT_DEG
+        assert magnet(s, axes, window, bias_gain_head=0.0, bias_sigma_motion_dps=0.0)["incl_diff"] < MAG_INCL_DIRECT_DEG
+        assert magnet(s, axes, window, bias_gain_head=0.0)["incl_diff"] < MAG_INCL_DIRECT_KF_DEG
 
 
 @pytest.mark.parametrize("which", ["magnet_sensor_axes", "magnet_earth_axes"])
@@ -889,13 +895,18 @@ def test_in_motion_bias_skips_accelerated_samples_on_the_chain():
     from coahrs.body import load_model, simulate_chain
 
     model = Path(__file__).resolve().parents[1] / "examples" / "models" / "knee.toml"
-    errs = {0.03: [], 1000.0: []}
+    # the integral path (bias_sigma_motion_dps=0), whose gate this is; the Kalman filter (the default)
+    # models the accelerometer filter instead and beats both (measured: 2.48° against 3.66° gated
+    # and 11.1° ungated)
+    errs = {0.03: [], 1000.0: [], "kf": []}
     for seed in range(5):
         rec = simulate_chain(load_model(str(model)), 60.0, 100.0, movement="varied", seed=seed)
         for name, truth in rec.sensors.items():
             gyr, acc, mag = rec.inputs(name)
             for tol, out in errs.items():
-                est = coahrs.estimate(gyr, acc, mag, rate_hz=100.0, frame="ENU", bias_acc_tol=tol)
+                kw = {} if tol == "kf" else {"bias_acc_tol": tol, "bias_sigma_motion_dps": 0.0}
+                est = coahrs.estimate(gyr, acc, mag, rate_hz=100.0, frame="ENU", **kw)
                 out.append(np.degrees(attitude_errors(est, truth.quat).total).mean())
-    on, off = np.mean(errs[0.03]), np.mean(errs[1000.0])
+    on, off, kf = np.mean(errs[0.03]), np.mean(errs[1000.0]), np.mean(errs["kf"])
     assert on < 4.0 and on < 0.8 * off, (on, off)
+    assert kf < on, (kf, on)

@@ -273,6 +273,8 @@ static const FzField fz_fields[] = {
     FZ_R(warmup_bias_gain_head, 0.0, 1e3),
     FZ_R(bias_acc_tol, 0.0, 1e3),
     FZ_R(init_time, 0.0, 1e4),
+    FZ_R(bias_sigma_motion, 0.0, 1e3),
+    FZ_R(bias_forgetting_time, 1e-3, 1e9),
     /* Append new fields here (not in struct order): a field's index is its selector, and the
      * committed corpus and regression inputs select fields by index. */
 };

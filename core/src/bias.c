@@ -6,11 +6,134 @@
 
 #include "steps.h"
 
+/* The filter's start and bounds (VQF's): σ₀ 0.5 °/s, innovations within ±2 °/s, the variance
+ * growing by (0.1 °/s)² per bias_forgetting_time. */
+#define BIAS_SIGMA_INIT COAHRS_R(0.008726646259971648)
+#define BIAS_INNOVATION_CLIP COAHRS_R(0.03490658503988659)
+#define BIAS_DRIFT COAHRS_R(0.0017453292519943296)
+
 void coahrs_bias_reset(CoahrsBias *bias) {
+    int i;
     bias->gyr[0] = COAHRS_R(0.0);
     bias->gyr[1] = COAHRS_R(0.0);
     bias->gyr[2] = COAHRS_R(0.0);
     bias->rested = COAHRS_R(0.0);
+    for (i = 0; i < 9; ++i) {
+        bias->p[i] = i % 4 == 0 ? BIAS_SIGMA_INIT * BIAS_SIGMA_INIT : COAHRS_R(0.0);
+    }
+    for (i = 0; i < 12; ++i) {
+        bias->r_lp[i] = COAHRS_R(0.0);
+    }
+    for (i = 0; i < 4; ++i) {
+        bias->rb_lp[i] = COAHRS_R(0.0);
+    }
+    bias->lp_started = COAHRS_R(0.0);
+}
+
+/* One step of the second-order low-pass (transposed direct form II, coef = [b0, b1, b2, a1, a2]),
+ * and its start steady at x. */
+static coahrs_real lowpass_step(const coahrs_real c[5], coahrs_real s[2], coahrs_real x) {
+    const coahrs_real y = c[0] * x + s[0];
+    s[0] = c[1] * x - c[3] * y + s[1];
+    s[1] = c[2] * x - c[4] * y;
+    return y;
+}
+
+static void lowpass_start(const coahrs_real c[5], coahrs_real s[2], coahrs_real x) {
+    s[0] = x - c[0] * x;
+    s[1] = c[2] * x - c[4] * x;
+}
+
+void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real q[4], const coahrs_real coef[5],
+                             const coahrs_real rate[2], int measure, coahrs_real dt) {
+    coahrs_real r[6], h[6], rb[2], rb_lp[2];
+    coahrs_real v;
+    int i, j;
+    if (!(dt > COAHRS_R(0.0)) || !(dt <= COAHRS_REAL_MAX)) {
+        return;
+    }
+    /* the first two rows of R(q) (body → earth): the horizontal, which the inclination sees */
+    r[0] = COAHRS_R(1.0) - COAHRS_R(2.0) * (q[2] * q[2] + q[3] * q[3]);
+    r[1] = COAHRS_R(2.0) * (q[1] * q[2] - q[0] * q[3]);
+    r[2] = COAHRS_R(2.0) * (q[1] * q[3] + q[0] * q[2]);
+    r[3] = COAHRS_R(2.0) * (q[1] * q[2] + q[0] * q[3]);
+    r[4] = COAHRS_R(1.0) - COAHRS_R(2.0) * (q[1] * q[1] + q[3] * q[3]);
+    r[5] = COAHRS_R(2.0) * (q[2] * q[3] - q[0] * q[1]);
+    rb[0] = r[0] * bias->gyr[0] + r[1] * bias->gyr[1] + r[2] * bias->gyr[2];
+    rb[1] = r[3] * bias->gyr[0] + r[4] * bias->gyr[1] + r[5] * bias->gyr[2];
+    if (bias->lp_started == COAHRS_R(0.0)) {
+        for (i = 0; i < 6; ++i) {
+            lowpass_start(coef, bias->r_lp + 2 * i, r[i]);
+        }
+        lowpass_start(coef, bias->rb_lp, rb[0]);
+        lowpass_start(coef, bias->rb_lp + 2, rb[1]);
+        bias->lp_started = COAHRS_R(1.0);
+    }
+    for (i = 0; i < 6; ++i) {
+        h[i] = lowpass_step(coef, bias->r_lp + 2 * i, r[i]);
+    }
+    rb_lp[0] = lowpass_step(coef, bias->rb_lp, rb[0]);
+    rb_lp[1] = lowpass_step(coef, bias->rb_lp + 2, rb[1]);
+    /* the variance grows (up to its start), measured or not */
+    v = BIAS_DRIFT * BIAS_DRIFT * dt / p->bias_forgetting_time;
+    for (i = 0; i < 3; ++i) {
+        if (bias->p[4 * i] < BIAS_SIGMA_INIT * BIAS_SIGMA_INIT) {
+            bias->p[4 * i] += v;
+        }
+    }
+    if (!measure || !(p->bias_sigma_motion > COAHRS_R(0.0))) {
+        return;
+    }
+    {
+        /* VQF's measurement variance for a steady state of bias_sigma_motion² under this growth */
+        const coahrs_real pm = p->bias_sigma_motion * p->bias_sigma_motion;
+        const coahrs_real w = pm * pm / v + pm;
+        coahrs_real e[2], ph[6], s00, s01, s11, det, kg[6], pn[9], b[3];
+        int finite = 1;
+        e[0] = clamp(-rate[0] + rb_lp[0] - (h[0] * bias->gyr[0] + h[1] * bias->gyr[1] + h[2] * bias->gyr[2]),
+                     -BIAS_INNOVATION_CLIP, BIAS_INNOVATION_CLIP);
+        e[1] = clamp(-rate[1] + rb_lp[1] - (h[3] * bias->gyr[0] + h[4] * bias->gyr[1] + h[5] * bias->gyr[2]),
+                     -BIAS_INNOVATION_CLIP, BIAS_INNOVATION_CLIP);
+        for (i = 0; i < 3; ++i) { /* P Hᵀ, 3×2 */
+            for (j = 0; j < 2; ++j) {
+                ph[2 * i + j] = bias->p[3 * i] * h[3 * j] + bias->p[3 * i + 1] * h[3 * j + 1] +
+                                bias->p[3 * i + 2] * h[3 * j + 2];
+            }
+        }
+        /* S = H P Hᵀ + w I, 2×2 */
+        s00 = h[0] * ph[0] + h[1] * ph[2] + h[2] * ph[4] + w;
+        s01 = h[0] * ph[1] + h[1] * ph[3] + h[2] * ph[5];
+        s11 = h[3] * ph[1] + h[4] * ph[3] + h[5] * ph[5] + w;
+        det = s00 * s11 - s01 * s01;
+        if (!(det > COAHRS_R(0.0)) || !(det <= COAHRS_REAL_MAX)) {
+            return;
+        }
+        for (i = 0; i < 3; ++i) { /* K = P Hᵀ S⁻¹, 3×2 */
+            kg[2 * i] = (ph[2 * i] * s11 - ph[2 * i + 1] * s01) / det;
+            kg[2 * i + 1] = (ph[2 * i + 1] * s00 - ph[2 * i] * s01) / det;
+        }
+        for (i = 0; i < 3; ++i) { /* P − K (H P) = P − K (P Hᵀ)ᵀ */
+            for (j = 0; j < 3; ++j) {
+                pn[3 * i + j] = bias->p[3 * i + j] - (kg[2 * i] * ph[2 * j] + kg[2 * i + 1] * ph[2 * j + 1]);
+            }
+        }
+        for (i = 0; i < 3; ++i) {
+            b[i] = clamp(bias->gyr[i] + kg[2 * i] * e[0] + kg[2 * i + 1] * e[1], -p->bias_max, p->bias_max);
+            finite = finite && b[i] - b[i] == COAHRS_R(0.0);
+        }
+        for (i = 0; i < 9; ++i) {
+            finite = finite && pn[i] - pn[i] == COAHRS_R(0.0);
+        }
+        if (!finite) {
+            return; /* a non-finite step changes nothing */
+        }
+        for (i = 0; i < 3; ++i) {
+            bias->gyr[i] = b[i];
+        }
+        for (i = 0; i < 9; ++i) {
+            bias->p[i] = pn[i];
+        }
+    }
 }
 
 void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real rate_lp[3], coahrs_real k) {

@@ -382,6 +382,14 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
     }
     if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
         coahrs_real z_b[3];
+        if (obs->params.bias_sigma_motion > COAHRS_R(0.0) && obs->params.acc_filter_tau > COAHRS_R(0.0)) {
+            /* the inclination part is the Kalman filter's (bias_filter_step; it models the accelerometer
+             * filter, so without one it is this integral's); the heading's stays here */
+            incl_ok = 0;
+            if (!head_trusted) {
+                return;
+            }
+        }
         earth_z_in_body(q, z_b);
         /* Until the first rest the bias is learned from the heading with at least
          * warmup_bias_gain_head: the vertical bias is seen only there (the inclination sees it only
@@ -393,6 +401,39 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
         coahrs_bias_learn_in_motion(&s->bias, &obs->params, z_b, e, s->last_error, incl_ok, x->dt_acc, head_trusted,
                                     x->dt_mag, gain_head);
     }
+}
+
+/* Step 8 with the Kalman filter (bias_sigma_motion > 0; bias.h): on every accelerometer sample, its
+ * low-passes run and its variance grows; it measures where the inclination's part of bias_step
+ * would learn (the same tests but the norm's), outside the accelerometer filter's own warm-up (its
+ * output is a running mean then, not the low-pass the filter models). The correction's rate: the rotation from
+ * the predicted attitude q_pred to the corrected q, in the earth frame. */
+static void bias_filter_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real q_pred[4], const coahrs_real q[4],
+                             const coahrs_real e[3], int incl_ok, int at_rest, uint32_t flags) {
+    CoahrsState *s = &obs->state;
+    const CoahrsParams *p = &obs->params;
+    coahrs_real qc[4], d[4], rate[2];
+    int measure = incl_ok && p->bias_in_motion && !at_rest && x->have_gyr && !(flags & COAHRS_FLAG_GYR_SATURATED) &&
+                  !(s->heading_pending && s->mag_monitor.norm_ref > COAHRS_R(0.0)) &&
+                  !coahrs_acc_filter_warming(&s->acc_filter, p->acc_filter_tau) &&
+                  !(s->start_time < p->acc_filter_tau && s->acc_filter.warm_time >= COAHRS_R(1e30));
+    /* (no bias_acc_tol test: the filter models the low-pass that the accelerations go through, and a
+     * norm test blocked the lever-arm swings where the bias matters most: pendulum inclination 2.36°
+     * with it, 1.60° without; BROAD 1.81° and 1.80°) */
+    measure = measure && !(coahrs_vec_norm(x->omega) > p->bias_gyr_max);
+    measure = measure && !(e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.001902650954127234));
+    qc[0] = q_pred[0];
+    qc[1] = -q_pred[1];
+    qc[2] = -q_pred[2];
+    qc[3] = -q_pred[3];
+    coahrs_quat_mul(q, qc, d);
+    if (d[0] < COAHRS_R(0.0)) {
+        d[1] = -d[1];
+        d[2] = -d[2];
+    }
+    rate[0] = COAHRS_R(2.0) * d[1] / x->dt_acc;
+    rate[1] = COAHRS_R(2.0) * d[2] / x->dt_acc;
+    coahrs_bias_filter_step(&s->bias, p, q, s->acc_filter.coef, rate, measure, x->dt_acc);
 }
 
 /* The last step: the heading after a gyro saturation or a start from gravity alone, then q into
@@ -427,6 +468,7 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     ExtHeading head;
     uint32_t flags;
     coahrs_real q[4];
+    coahrs_real q_pred[4];
     coahrs_real e[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)}; /* earth-frame error */
     int incl_ok;
     int at_rest;
@@ -464,6 +506,9 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     }
 
     x.have_gyr = predict_extended(s, &x, dt, q); /* 3. prediction */
+    for (i = 0; i < 4; ++i) {
+        q_pred[i] = q[i];
+    }
     if (!x.have_gyr) {
         flags |= COAHRS_FLAG_BAD_GYR;
     }
@@ -480,6 +525,9 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         if (p->bias_in_motion && !at_rest) {                   /* 8. bias in motion */
             bias_step(obs, &x, q, e, incl_ok, head.trusted, flags);
         }
+    }
+    if (p->bias_sigma_motion > COAHRS_R(0.0) && x.have_acc && p->acc_filter_tau > COAHRS_R(0.0) && s->acc_filter.dt > COAHRS_R(0.0)) {
+        bias_filter_step(obs, &x, q_pred, q, e, incl_ok, at_rest, flags); /* 8. the bias's Kalman filter */
     }
     finish_extended(obs, &x, head.trusted, q, &flags);
     s->last_flags = flags;

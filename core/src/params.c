@@ -51,6 +51,8 @@
 #define COAHRS_BAD_DATA_FIELDS_DEFAULT                                                              \
     COAHRS_R(0.0),               /* gyr_range, rad/s: unknown */                                  \
     COAHRS_R(1.0),               /* max_dt, s */                                                  \
+    COAHRS_R(0.0017453292519943296), /* bias_sigma_motion, rad/s (0.1 deg/s: docs/algorithm.md) */   \
+    COAHRS_R(100.0),             /* bias_forgetting_time, s */                                    \
     COAHRS_R(0.0)                /* init_time, s: off (paper variant; the published behaviour) */
 
 /* Defaults: chosen by bench/tune_defaults.py (one set for all BROAD trials, with the paper's robot
@@ -204,6 +206,8 @@ CoahrsParamCheck coahrs_params_check(const CoahrsParams *p) {
     COAHRS_CHECK("gyr_range", p->gyr_range, 0.0, 1e6);
     COAHRS_CHECK("max_dt", p->max_dt, 0.0, 1e9);
     COAHRS_CHECK("init_time", p->init_time, 0.0, 1e6);
+    COAHRS_CHECK("bias_sigma_motion", p->bias_sigma_motion, 0.0, 1e3);
+    COAHRS_CHECK("bias_forgetting_time", p->bias_forgetting_time, 1e-3, 1e9);
 #undef COAHRS_CHECK
     return c;
 }

@@ -6,6 +6,7 @@
  * never stores a non-finite bias.
  */
 #include <math.h>
+#include <string.h>
 
 #include "check.h"
 #include "coahrs/bias.h"
@@ -77,8 +78,103 @@ static void test_in_motion(void) {
     }
 }
 
+/* The Kalman filter in motion (coahrs_bias_filter_step) against its own measurement model: the
+ * attitude turning about random axes, the correction's rate the one a bias error b − b̂ makes through
+ * the same low-pass (rate = −LP(R (b − b̂)), computed alongside with the filter's own start and
+ * coefficients). It approaches b (the vertical row barely weighed: all three components through
+ * the turning) at its designed pace, never leaves ±bias_max, takes no non-finite step, and without measurements only its
+ * variance grows, to (0.5 °/s)². */
+static void test_filter_in_motion(void) {
+    CoahrsParams p = coahrs_params_extended_default;
+    const coahrs_real truth[3] = {COAHRS_R(0.015), COAHRS_R(-0.01), COAHRS_R(0.02)}; /* rad/s: 0.9, 0.6, 1.1 °/s */
+    coahrs_real coef[5];
+    coahrs_real lp_state[6] = {0, 0, 0, 0, 0, 0};
+    const coahrs_real dt = COAHRS_R(0.01);
+    const coahrs_real nan_rate[2] = {(coahrs_real)NAN, COAHRS_R(0.0)};
+    CoahrsBias b, before;
+    double t;
+    int k, i, started = 0;
+    void coahrs_acc_filter_coeffs(coahrs_real tau, coahrs_real dt_, coahrs_real c[5]);
+    coahrs_acc_filter_coeffs(p.acc_filter_tau, dt, coef);
+    coahrs_bias_reset(&b);
+    for (k = 0; k < 12000; ++k) { /* 120 s */
+        coahrs_real q[4], r[9], d[3], rate[2];
+        t = k * (double)dt;
+        {   /* a smooth tumble */
+            const double a[3] = {sin(0.31 * t) + 0.5 * sin(0.07 * t), cos(0.23 * t), sin(0.17 * t + 1.0)};
+            const double n = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+            const double ang = 0.8 * t;
+            q[0] = (coahrs_real)cos(0.5 * ang);
+            for (i = 0; i < 3; ++i) {
+                q[i + 1] = (coahrs_real)(sin(0.5 * ang) * a[i] / n);
+            }
+        }
+        r[0] = 1 - 2 * (q[2] * q[2] + q[3] * q[3]);
+        r[1] = 2 * (q[1] * q[2] - q[0] * q[3]);
+        r[2] = 2 * (q[1] * q[3] + q[0] * q[2]);
+        r[3] = 2 * (q[1] * q[2] + q[0] * q[3]);
+        r[4] = 1 - 2 * (q[1] * q[1] + q[3] * q[3]);
+        r[5] = 2 * (q[2] * q[3] - q[0] * q[1]);
+        for (i = 0; i < 3; ++i) {
+            d[i] = truth[i] - b.gyr[i];
+        }
+        for (i = 0; i < 2; ++i) { /* −LP(R (b − b̂)) through the same biquad, started steady */
+            const coahrs_real x = r[3 * i] * d[0] + r[3 * i + 1] * d[1] + r[3 * i + 2] * d[2];
+            coahrs_real y;
+            if (!started) {
+                lp_state[2 * i] = x - coef[0] * x;
+                lp_state[2 * i + 1] = coef[2] * x - coef[4] * x;
+            }
+            y = coef[0] * x + lp_state[2 * i];
+            lp_state[2 * i] = coef[1] * x - coef[3] * y + lp_state[2 * i + 1];
+            lp_state[2 * i + 1] = coef[2] * x - coef[4] * y;
+            rate[i] = -y;
+        }
+        started = 1;
+        coahrs_bias_filter_step(&b, &p, q, coef, rate, 1, dt);
+        for (i = 0; i < 3; ++i) {
+            CHECK(fabs((double)b.gyr[i]) <= (double)p.bias_max);
+        }
+        if (k % 1000 == 500) { /* a bad rate changes nothing but the variance's growth */
+            memcpy(&before, &b, sizeof b);
+            coahrs_bias_filter_step(&b, &p, q, coef, nan_rate, 1, dt);
+            for (i = 0; i < 3; ++i) {
+                CHECK(b.gyr[i] == before.gyr[i]);
+            }
+        }
+    }
+    for (i = 0; i < 3; ++i) { /* at VQF's pace (a steady state of 0.1 °/s): within 15 % after 120 s */
+        CHECK_LE(fabs((double)(b.gyr[i] - truth[i])), 0.15 * fabs((double)truth[i]));
+        CHECK((b.gyr[i] > COAHRS_R(0.0)) == (truth[i] > COAHRS_R(0.0)));
+    }
+    /* no measurement: the bias stays, its variance grows up to (0.5 °/s)² and no further */
+    memcpy(&before, &b, sizeof b);
+    for (k = 0; k < 200000; ++k) {
+        const coahrs_real q[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+        const coahrs_real zero[2] = {COAHRS_R(0.0), COAHRS_R(0.0)};
+        coahrs_bias_filter_step(&b, &p, q, coef, zero, 0, COAHRS_R(0.1));
+    }
+    for (i = 0; i < 3; ++i) {
+        CHECK(b.gyr[i] == before.gyr[i]);
+        CHECK(b.p[4 * i] > before.p[4 * i]);
+        CHECK_LE((double)b.p[4 * i], 1.0001 * pow(0.5 * CHECK_DEG, 2) + 1e-12);
+    }
+    /* a bias beyond the bound: the estimate stops at it */
+    p.bias_max = COAHRS_R(0.01);
+    coahrs_bias_reset(&b);
+    for (k = 0; k < 3000; ++k) {
+        const coahrs_real q[4] = {COAHRS_R(0.6), COAHRS_R(0.8), COAHRS_R(0.0), COAHRS_R(0.0)};
+        const coahrs_real rate[2] = {COAHRS_R(-0.05), COAHRS_R(0.05)};
+        coahrs_bias_filter_step(&b, &p, q, coef, rate, 1, dt);
+        for (i = 0; i < 3; ++i) {
+            CHECK(fabs((double)b.gyr[i]) <= (double)p.bias_max);
+        }
+    }
+}
+
 int main(void) {
     test_at_rest();
     test_in_motion();
+    test_filter_in_motion();
     return check_report("test_bias");
 }

@@ -446,12 +446,17 @@ static void test_bias_max(void) {
                       bias[2] / CHECK_DEG);
         } else {
             /* |lp(ω)| = 35 deg/s is no rest; the integral action (on the inclination error only, so
-             * not necessarily on the side of the true bias along the vertical) reaches the bound */
+             * not necessarily on the side of the true bias along the vertical) reaches the bound. With
+             * the acc filter on, the bias is the Kalman filter's (bias_sigma_motion), whose innovations
+             * are clipped to 2 deg/s: with a bias beyond the bound the filtered gravity is meaningless
+             * (below), and only the bound itself is asserted (over, above) */
             CHECK(!saw_rest);
-            CHECK_MSG(fabs((double)b[0]) == (double)p.bias_max || fabs((double)b[1]) == (double)p.bias_max ||
-                          fabs((double)b[2]) == (double)p.bias_max,
-                      "no component at the bound: bias %g %g %g deg/s", (double)b[0] / CHECK_DEG,
-                      (double)b[1] / CHECK_DEG, (double)b[2] / CHECK_DEG);
+            if (mode == 2 || !(p.bias_sigma_motion > COAHRS_R(0.0))) {
+                CHECK_MSG(fabs((double)b[0]) == (double)p.bias_max || fabs((double)b[1]) == (double)p.bias_max ||
+                              fabs((double)b[2]) == (double)p.bias_max,
+                          "no component at the bound: bias %g %g %g deg/s", (double)b[0] / CHECK_DEG,
+                          (double)b[1] / CHECK_DEG, (double)b[2] / CHECK_DEG);
+            }
             if (mode == 2) {
                 /* with the raw accelerometer the inclination loop holds the tilt against the rest */
                 CHECK_LE(incl_w, HUGE_INCL_TOL);

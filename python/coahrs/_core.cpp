@@ -289,6 +289,7 @@ const ScalarField kScalarFields[] = {
     COAHRS_FIELD(gyr_range, Real),         COAHRS_FIELD(max_dt, Real),
     // the paper variant's initialisation phase
     COAHRS_FIELD(init_time, Real),
+    COAHRS_FIELD(bias_sigma_motion, Real), COAHRS_FIELD(bias_forgetting_time, Real),
 };
 #undef COAHRS_FIELD
 
@@ -487,6 +488,10 @@ struct StateVector {
 const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("gyr_bias", bias.gyr, 3),
     COAHRS_STATE_FIELD("bias_rested", bias.rested, 1),
+    COAHRS_STATE_FIELD("bias_p", bias.p, 9),
+    COAHRS_STATE_FIELD("bias_r_lp", bias.r_lp, 12),
+    COAHRS_STATE_FIELD("bias_rb_lp", bias.rb_lp, 4),
+    COAHRS_STATE_FIELD("bias_lp_started", bias.lp_started, 1),
     COAHRS_STATE_FIELD("quat_gyr", acc_filter.quat_gyr, 4),
     COAHRS_STATE_FIELD("acc_lp", acc_filter.z, 9),
     COAHRS_STATE_FIELD("acc_filter_dt", acc_filter.dt, 1),

@@ -92,7 +92,13 @@ _EXTENDED = {
     "rest_filter_tau_s": ("rest_filter_tau", 1.0, "real", "time constant of the rest detector's filters (s)"),
     "bias_rest_tau_s": ("bias_rest_tau", 1.0, "real", "time constant of the bias average at rest (s)"),
     "bias_in_motion": ("bias_in_motion", 1, "switch", "integral action on the observer error in motion"),
-    "bias_gain": ("bias_gain", 1.0, "real", "integral gain of the bias in motion, on the inclination error (1/s^2)"),
+    "bias_gain": ("bias_gain", 1.0, "real", "integral gain of the bias in motion, on the inclination error (1/s^2), "
+                  "where bias_sigma_motion_dps is 0"),
+    "bias_sigma_motion_dps": ("bias_sigma_motion", _DEG, "real",
+                              "error of the bias measured from the inclination corrections in motion (deg/s): the "
+                              "bias in motion as a Kalman filter; 0 = the integral of bias_gain instead"),
+    "bias_forgetting_time_s": ("bias_forgetting_time", 1.0, "real",
+                               "time (s) in which the bias's variance grows by (0.1 deg/s)^2: how fast it may drift"),
     "bias_gain_head": ("bias_gain_head", 1.0, "real",
                        "the same on the heading error, while the field agrees with the reference (1/s^2)"),
     "bias_acc_tol": ("bias_acc_tol", 1.0, "real",

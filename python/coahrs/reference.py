@@ -399,7 +399,7 @@ EXTENDED_PARAM_FIELDS = (
     "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau", "mag_disturbed_gain",
     "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error", "mag_hard_iron_max_residual",
-    "gyr_range", "max_dt", "init_time",
+    "gyr_range", "max_dt", "init_time", "bias_sigma_motion", "bias_forgetting_time",
 )
 _SWITCH_FIELDS = ("mag_inclination_from_data", "acc_rejection", "bias_at_rest", "bias_in_motion", "mag_rejection",
                   "mag_hard_iron_tracking")
@@ -412,7 +412,7 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
-    "gyr_bias": 3, "bias_rested": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
+    "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_lp_started": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
     "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
@@ -501,6 +501,13 @@ def lowpass_gain(dt, tau):
 def rotate_inverse(q, v):
     """``R(q)ᵀ v = q̄ ⊗ [0, v] ⊗ q``: earth axes back to body axes (the C ``rotate_inverse``)."""
     return _rotate(_qconj(q), v)
+
+
+#: The bias filter's start and bounds (bias.c, VQF's values): σ₀ 0.5 °/s, innovations within ±2 °/s,
+#: the variance growing by (0.1 °/s)² per forgetting time.
+_BIAS_SIGMA_INIT = 0.008726646259971648
+_BIAS_INNOVATION_CLIP = 0.03490658503988659
+_BIAS_DRIFT = 0.0017453292519943296
 
 
 def clamp(x, lo, hi):
@@ -727,6 +734,11 @@ class ExtendedReferenceObserver:
         self.last_error = np.zeros(3)
         self.last_flags = 0
         self.gyr_bias = np.zeros(3)
+        # the bias's Kalman filter in motion: covariance, the low-passed R and R b̂ (two states each)
+        self.bias_p = [_BIAS_SIGMA_INIT * _BIAS_SIGMA_INIT if i % 4 == 0 else 0.0 for i in range(9)]
+        self.bias_r_lp = [0.0] * 12
+        self.bias_rb_lp = [0.0] * 4
+        self.bias_lp_started = 0.0
         self.bias_rested = 0.0  # 1 after the first rest: the bias learned, the warm-up gains off
         self.rest_gyr_lp = np.zeros(3)
         self.rest_acc_lp = np.zeros(3)
@@ -1065,6 +1077,74 @@ class ExtendedReferenceObserver:
         b = clamp(self.gyr_bias - e_b, -p["bias_max"], p["bias_max"])
         self.gyr_bias = np.where(np.isfinite(b), b, self.gyr_bias)  # clamp lets NaN through
 
+    def bias_filter_step(self, q, rate, measure, dt):
+        """The bias in motion as a Kalman filter (``coahrs_bias_filter_step``, as VQF's): a bias error
+        turns the attitude at ``R (b − b̂)``, which the accelerometer filter low-passes and the
+        inclination correction undoes, so ``z = −rate + LP(R b̂) ≈ LP(R) b`` measures ``b`` through
+        ``H``, the horizontal rows of ``LP(R)``. Variance: from (0.5 °/s)², growing by (0.1 °/s)²
+        per ``bias_forgetting_time``; measurement error ``bias_sigma_motion`` (VQF's steady-state
+        form); innovations within ±2 °/s."""
+        p = self.p
+        if not (dt > 0.0 and dt <= _REAL_MAX):
+            return
+        c = self.acc_filter_coef
+        r = [1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]), 2.0 * (q[1] * q[2] - q[0] * q[3]), 2.0 * (q[1] * q[3] + q[0] * q[2]),
+             2.0 * (q[1] * q[2] + q[0] * q[3]), 1.0 - 2.0 * (q[1] * q[1] + q[3] * q[3]), 2.0 * (q[2] * q[3] - q[0] * q[1])]
+        b = self.gyr_bias
+        rb = [r[0] * b[0] + r[1] * b[1] + r[2] * b[2], r[3] * b[0] + r[4] * b[1] + r[5] * b[2]]
+
+        def start(s, k, x):
+            s[k] = x - c[0] * x
+            s[k + 1] = c[2] * x - c[4] * x
+
+        def step(s, k, x):
+            y = c[0] * x + s[k]
+            s[k] = c[1] * x - c[3] * y + s[k + 1]
+            s[k + 1] = c[2] * x - c[4] * y
+            return y
+
+        if self.bias_lp_started == 0.0:
+            for i in range(6):
+                start(self.bias_r_lp, 2 * i, r[i])
+            start(self.bias_rb_lp, 0, rb[0])
+            start(self.bias_rb_lp, 2, rb[1])
+            self.bias_lp_started = 1.0
+        h = [step(self.bias_r_lp, 2 * i, r[i]) for i in range(6)]
+        rb_lp = [step(self.bias_rb_lp, 0, rb[0]), step(self.bias_rb_lp, 2, rb[1])]
+        v = _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]
+        for i in range(3):
+            if self.bias_p[4 * i] < _BIAS_SIGMA_INIT * _BIAS_SIGMA_INIT:
+                self.bias_p[4 * i] += v
+        if not measure or not p["bias_sigma_motion"] > 0.0:
+            return
+        pm = p["bias_sigma_motion"] * p["bias_sigma_motion"]
+        w = pm * pm / v + pm
+        e = [clamp(-rate[0] + rb_lp[0] - (h[0] * b[0] + h[1] * b[1] + h[2] * b[2]), -_BIAS_INNOVATION_CLIP,
+                   _BIAS_INNOVATION_CLIP),
+             clamp(-rate[1] + rb_lp[1] - (h[3] * b[0] + h[4] * b[1] + h[5] * b[2]), -_BIAS_INNOVATION_CLIP,
+                   _BIAS_INNOVATION_CLIP)]
+        P = self.bias_p
+        ph = [0.0] * 6  # P Hᵀ, 3×2
+        for i in range(3):
+            for j in range(2):
+                ph[2 * i + j] = P[3 * i] * h[3 * j] + P[3 * i + 1] * h[3 * j + 1] + P[3 * i + 2] * h[3 * j + 2]
+        s00 = h[0] * ph[0] + h[1] * ph[2] + h[2] * ph[4] + w
+        s01 = h[0] * ph[1] + h[1] * ph[3] + h[2] * ph[5]
+        s11 = h[3] * ph[1] + h[4] * ph[3] + h[5] * ph[5] + w
+        det = s00 * s11 - s01 * s01
+        if not (det > 0.0 and det <= _REAL_MAX):
+            return
+        kg = [0.0] * 6
+        for i in range(3):
+            kg[2 * i] = (ph[2 * i] * s11 - ph[2 * i + 1] * s01) / det
+            kg[2 * i + 1] = (ph[2 * i + 1] * s00 - ph[2 * i] * s01) / det
+        pn = [P[3 * i + j] - (kg[2 * i] * ph[2 * j] + kg[2 * i + 1] * ph[2 * j + 1]) for i in range(3) for j in range(3)]
+        nb = [clamp(b[i] + kg[2 * i] * e[0] + kg[2 * i + 1] * e[1], -p["bias_max"], p["bias_max"]) for i in range(3)]
+        if not all(math.isfinite(x) for x in nb + pn):
+            return  # a non-finite step changes nothing
+        self.gyr_bias = np.array(nb)
+        self.bias_p = pn
+
     def track_hard_iron(self, mag, dt):
         """Online hard-iron tracking (``coahrs_hard_iron_update``; docs/algorithm.md, "Online hard-iron
         tracking"): samples on the sphere ``‖m − b‖ = r`` satisfy ``‖m‖² = 2 m·b + c``; exponentially
@@ -1215,10 +1295,12 @@ class ExtendedReferenceObserver:
 
         # Step 3, prediction (eq. 1) with the bias-corrected rate, for the estimate and the frame.
         q = self.quat.copy()
+        omega = np.zeros(3)
         if have_gyr:
             q, omega, have_gyr = self.predict(q, gyr, dt)
         if not have_gyr:
             flags |= FLAG_BAD_GYR
+        q_pred = q.copy()
 
         # Rest detection, and what is learned at rest.
         if have_gyr:
@@ -1308,9 +1390,25 @@ class ExtendedReferenceObserver:
             # And not over the warm-up of an explicit start (its accelerometer has none): the
             # errors of its convergence are its own, not a bias.
             explicit_warming = self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30
+            if p["bias_sigma_motion"] > 0.0 and p["acc_filter_tau"] > 0.0:
+                incl_bias = False  # the inclination part is the Kalman filter's (bias_filter_step)
             if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_bias or head_bias)
                     and not flags & FLAG_GYR_SATURATED and not after_saturation and not explicit_warming):
                 self.bias_in_motion(q, e, dt_acc, dt_mag, incl_bias, head_bias)
+        if p["bias_sigma_motion"] > 0.0 and have_acc and p["acc_filter_tau"] > 0.0 and self.acc_filter_dt > 0.0:
+            # Step 8 with the Kalman filter: on every accelerometer sample; it measures where the
+            # inclination's part would learn (the same tests but the norm's), outside the filter's
+            # warm-up and the warm-up of an explicit start.
+            after_sat = self.heading_pending and self.mag_norm_ref > 0.0
+            measure = (incl_ok and p["bias_in_motion"] and not at_rest and have_gyr
+                       and not flags & FLAG_GYR_SATURATED and not after_sat
+                       and not self.acc_warm_time < p["acc_filter_tau"]
+                       and not (self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30))
+            measure = measure and not (_norm(omega) > p["bias_gyr_max"])
+            measure = measure and not (e[0] * e[0] + e[1] * e[1] > 0.001902650954127234)
+            d = _qmul(q, np.array([q_pred[0], -q_pred[1], -q_pred[2], -q_pred[3]]))
+            d1, d2 = (-d[1], -d[2]) if d[0] < 0.0 else (d[1], d[2])
+            self.bias_filter_step(q, (2.0 * d1 / dt_acc, 2.0 * d2 / dt_acc), measure, dt_acc)
         if flags & FLAG_GYR_SATURATED:
             # A clipped rate turned the prediction by less than the body turned: the heading,
             # which only the slow magnetometer correction brings back, is not known any more.

@@ -4,7 +4,9 @@
  *        "Gyro bias in motion, and the bias bound").
  *
  * Two ways in: at rest, the bias is the low-passed rate (averaged over bias_rest_tau); in motion,
- * integral action on the observer's error. Both keep every component within ±bias_max.
+ * a Kalman filter on the inclination corrections (coahrs_bias_filter_step; or, bias_sigma_motion = 0,
+ * integral action on the observer's error) and integral action on the heading error. Both keep
+ * every component within ±bias_max.
  *
  * Settings (CoahrsParams, params.h): bias_max (rad/s), bias_gain, bias_gain_head (1/s²);
  * bias_rest_tau (s) reaches it as the gain of the average at rest.
@@ -26,7 +28,33 @@ typedef struct {
     coahrs_real gyr[3]; /**< estimated gyroscope bias (rad/s, body axes), subtracted from ω. */
     coahrs_real rested; /**< 1 once a rest was detected since the reset (the bias learned there; the
                              warm-up gains warmup_k_lin_head, warmup_bias_gain_head end), else 0. */
+    /* In motion, the Kalman filter (bias_sigma_motion > 0): */
+    coahrs_real p[9];     /**< covariance of the bias (rad²/s², row-major). */
+    coahrs_real r_lp[12]; /**< the first two rows of the attitude's rotation matrix R (body → earth),
+                               low-passed as the specific force is (the accelerometer filter's
+                               coefficients): two states per entry. */
+    coahrs_real rb_lp[4]; /**< the same of (R b)ₓ, (R b)ᵧ. */
+    coahrs_real lp_started; /**< 1 once those filters are started (at the first accelerometer sample). */
 } CoahrsBias;
+
+/**
+ * @brief In motion, the Kalman filter (as VQF's, Laidig & Seel 2023): one step per accelerometer sample.
+ *
+ * A bias error turns the gyro-integrated attitude at R (b − b̂) in the earth frame; the
+ * accelerometer filter passes that through its low-pass, and the inclination correction undoes
+ * it: the correction's rate c (earth frame, horizontal) is −LP(R (b − b̂)). So
+ * z = −c + LP(R b̂) = LP(R b) ≈ LP(R) b for a bias constant over the filter's time, a measurement
+ * of b through H = the horizontal rows of LP(R) (the inclination does not see the vertical: the
+ * heading's integral does). Its error is bias_sigma_motion; the variance grows by
+ * (0.1 °/s)² per bias_forgetting_time, starts at (0.5 °/s)², and each innovation is clipped to
+ * ±2 °/s (VQF's values; the first corrections after a start are not a bias). 2×2 per sample.
+ *
+ * @param q       the corrected attitude; coef the accelerometer filter's coefficients for dt (s).
+ * @param rate    c: the inclination correction's rate on this sample (rad/s, earth x, y).
+ * @param measure 0: the filters and the variance go on, no measurement (at rest, a gated sample).
+ */
+void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real q[4], const coahrs_real coef[5],
+                             const coahrs_real rate[2], int measure, coahrs_real dt);
 
 /** Zero bias. */
 void coahrs_bias_reset(CoahrsBias *bias);

@@ -102,6 +102,13 @@ typedef struct {
                                         Default 1 s. */
 
     /* ---- Paper variant: an initialisation phase, off by default (the published behaviour). ---- */
+    /* ---- Extended variant: the gyro bias in motion as a Kalman filter (bias.h). ---- */
+    coahrs_real bias_sigma_motion; /**< rad/s, ≥ 0: the error of the bias measured from the inclination corrections
+                                        in motion (VQF's biasSigmaMotion); 0: the integral action of bias_gain
+                                        instead. Default 0.1 °/s. */
+    coahrs_real bias_forgetting_time; /**< s, > 0: the bias's variance grows by (0.1 °/s)² in this time (a slow
+                                        drift; VQF's biasForgettingTime). Default 100 s. */
+
     coahrs_real init_time;         /**< s, ≥ 0: for this long after each initialisation (from data, an explicit
                                         attitude, after a gap) the linear gains are at least 20/s·(1 − t/init_time)
                                         (t since then; as Fusion's ramp), so a start of any error is forgotten
