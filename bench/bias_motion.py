@@ -1,0 +1,113 @@
+"""Gyro bias in motion: continuous motion without rest, a constant bias of random direction and
+size up to 5 °/s plus a slow random walk; every figure next to VQF's of the same run.
+
+    python bench/bias_motion.py [--seeds 8] [--duration 60]
+
+Simulator (:func:`coahrs.sim.random_rotation`, up to 90 °/s, 100 Hz, MTi noise), per seed the same
+motion with the bias and without it (the bias-free run is the floor no bias estimate can beat).
+Printed, median / max over the seeds: the bias error (°/s) after 10, 30 and 60 s (9D); the RMS
+attitude error (9D, total) and inclination error (6D) after 30 s, with the bias and without, and
+their excess over the bias-free run. Then with rest: 5 s still after 20 s of motion, the bias
+error after 3 s at rest. The issue-17 targets: after 30 s within the bias-free error + 0.3° (9D)
+and inclination + 0.2° (6D); bias error <= 0.05 °/s after 60 s (9D); within 0.02 °/s after 3 s
+at rest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+import coahrs
+from coahrs import sim
+from coahrs.metrics import attitude_errors
+
+RATE_HZ = 100.0
+MAX_BIAS_DPS = 5.0
+RANDOM_WALK = 1e-4   # rad/s/√s: a slow drift (temperature)
+
+
+def _bias(rng):
+    d = rng.normal(size=3)
+    return tuple(np.radians(rng.uniform(0.0, MAX_BIAS_DPS)) * d / np.linalg.norm(d))
+
+
+def _vqf(m, sixd=False):
+    from vqf import VQF
+    c = np.ascontiguousarray
+    out = VQF(1.0 / RATE_HZ).updateBatch(c(m.gyr), c(m.acc), None if sixd else c(m.mag))
+    q = coahrs.from_convention(out["quat6D" if sixd else "quat9D"], "vqf", frame="ENU")
+    return q, out["bias"]
+
+
+def _coahrs(m, sixd=False):
+    e = coahrs.estimate(m.gyr, m.acc, None if sixd else m.mag, rate_hz=RATE_HZ, frame="ENU", full_output=True)
+    return e.quat, e.gyr_bias
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--duration", type=float, default=60.0)
+    args = ap.parse_args(argv)
+    t0 = time.time()
+    methods = {"coahrs": _coahrs}
+    try:
+        import vqf  # noqa: F401
+        methods["vqf"] = _vqf
+    except ImportError:
+        print("vqf not installed (pip install vqf): its column is left out", file=sys.stderr)
+    rows = {n: [] for n in methods}
+    rest_rows = {n: [] for n in methods}
+    after = int(30 * RATE_HZ)
+    for seed in range(args.seeds):
+        rng = np.random.default_rng([seed, 17])
+        bias = _bias(rng)
+        traj = sim.random_rotation(args.duration, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=90.0)
+        m = sim.simulate(traj, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK))
+        free = sim.simulate(traj, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=0.0, gyr_bias_rw_rps_per_sqrts=0.0))
+        for n, f in methods.items():
+            q9, b9 = f(m)
+            q6, _ = f(m, sixd=True)
+            f9, _ = f(free)
+            f6, _ = f(free, sixd=True)
+            be = np.degrees(np.linalg.norm(b9 - m.gyr_bias, axis=1))
+            rms = lambda q, r, k: float(np.degrees(np.sqrt(np.mean(getattr(attitude_errors(q, r.quat), k)[after:] ** 2))))
+            t9, t9f = rms(q9, m, "total"), rms(f9, free, "total")
+            i6, i6f = rms(q6, m, "inclination"), rms(f6, free, "inclination")
+            idx = [min(int(s * RATE_HZ), len(be) - 1) for s in (10, 30, 60)]
+            rows[n].append([*be[idx], t9, t9f, t9 - t9f, i6, i6f, i6 - i6f])
+        # with rest: 20 s of motion, then still
+        still = sim.with_rest(sim.random_rotation(20.0, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=90.0),
+                              after_s=10.0)
+        if True:
+            ms = sim.simulate(still, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK))
+            k = int(23 * RATE_HZ)
+            for n, f in methods.items():
+                _, b = f(ms)
+                rest_rows[n].append(float(np.degrees(np.linalg.norm(b[k] - ms.gyr_bias[k]))))
+    names = ["bias err 10 s", "bias err 30 s", "bias err 60 s", "9D RMS", "9D bias-free", "9D excess",
+             "6D incl RMS", "6D incl bias-free", "6D excess"]
+    print(f"Continuous motion ({args.duration:g} s at {RATE_HZ:g} Hz, up to 90 deg/s, MTi noise), bias of random "
+          f"direction up to {MAX_BIAS_DPS:g} deg/s plus a random walk of {RANDOM_WALK:g} rad/s/sqrt(s), "
+          f"{args.seeds} seeds: median / max; RMS after 30 s (deg), bias error (deg/s)")
+    print(f"{'figure':22s} " + " ".join(f"{n:>18s}" for n in methods))
+    for j, name in enumerate(names):
+        cells = []
+        for n in methods:
+            v = np.array([r[j] for r in rows[n]])
+            cells.append(f"{np.median(v):7.3f} / {v.max():7.3f}")
+        print(f"{name:22s} " + " ".join(f"{c:>18s}" for c in cells))
+    if all(rest_rows[n] for n in methods):
+        print(f"{'bias err, 3 s at rest':22s} " + " ".join(
+            f"{np.median(rest_rows[n]):7.3f} / {np.max(rest_rows[n]):7.3f}".rjust(18) for n in methods))
+    print(f"  (targets: 9D excess <= 0.3, 6D excess <= 0.2, bias err 60 s <= 0.05, at rest <= 0.02; "
+          f"{time.time() - t0:.0f} s; coahrs {coahrs.__version__})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
