@@ -43,6 +43,11 @@ def _vqf(m, sixd=False):
     return q, out["bias"]
 
 
+def _rms_after(q, rec, what, after):
+    """RMS (deg) of one attitude error (``total`` or ``inclination``) from sample ``after`` on."""
+    return float(np.degrees(np.sqrt(np.mean(getattr(attitude_errors(q, rec.quat), what)[after:] ** 2))))
+
+
 def _coahrs(m, sixd=False):
     e = coahrs.estimate(m.gyr, m.acc, None if sixd else m.mag, rate_hz=RATE_HZ, frame="ENU", full_output=True)
     return e.quat, e.gyr_bias
@@ -75,20 +80,18 @@ def main(argv=None) -> int:
             f9, _ = f(free)
             f6, _ = f(free, sixd=True)
             be = np.degrees(np.linalg.norm(b9 - m.gyr_bias, axis=1))
-            rms = lambda q, r, k: float(np.degrees(np.sqrt(np.mean(getattr(attitude_errors(q, r.quat), k)[after:] ** 2))))
-            t9, t9f = rms(q9, m, "total"), rms(f9, free, "total")
-            i6, i6f = rms(q6, m, "inclination"), rms(f6, free, "inclination")
+            t9, t9f = _rms_after(q9, m, "total", after), _rms_after(f9, free, "total", after)
+            i6, i6f = _rms_after(q6, m, "inclination", after), _rms_after(f6, free, "inclination", after)
             idx = [min(int(s * RATE_HZ), len(be) - 1) for s in (10, 30, 60)]
             rows[n].append([*be[idx], t9, t9f, t9 - t9f, i6, i6f, i6 - i6f])
         # with rest: 20 s of motion, then still
         still = sim.with_rest(sim.random_rotation(20.0, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=90.0),
                               after_s=10.0)
-        if True:
-            ms = sim.simulate(still, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK))
-            k = int(23 * RATE_HZ)
-            for n, f in methods.items():
-                _, b = f(ms)
-                rest_rows[n].append(float(np.degrees(np.linalg.norm(b[k] - ms.gyr_bias[k]))))
+        ms = sim.simulate(still, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK))
+        k = int(23 * RATE_HZ)   # 3 s into the rest
+        for n, f in methods.items():
+            _, b = f(ms)
+            rest_rows[n].append(float(np.degrees(np.linalg.norm(b[k] - ms.gyr_bias[k]))))
     names = ["bias err 10 s", "bias err 30 s", "bias err 60 s", "9D RMS", "9D bias-free", "9D excess",
              "6D incl RMS", "6D incl bias-free", "6D excess"]
     print(f"Continuous motion ({args.duration:g} s at {RATE_HZ:g} Hz, up to 90 deg/s, MTi noise), bias of random "
@@ -101,9 +104,8 @@ def main(argv=None) -> int:
             v = np.array([r[j] for r in rows[n]])
             cells.append(f"{np.median(v):7.3f} / {v.max():7.3f}")
         print(f"{name:22s} " + " ".join(f"{c:>18s}" for c in cells))
-    if all(rest_rows[n] for n in methods):
-        print(f"{'bias err, 3 s at rest':22s} " + " ".join(
-            f"{np.median(rest_rows[n]):7.3f} / {np.max(rest_rows[n]):7.3f}".rjust(18) for n in methods))
+    print(f"{'bias err, 3 s at rest':22s} " + " ".join(
+        f"{np.median(rest_rows[n]):7.3f} / {np.max(rest_rows[n]):7.3f}".rjust(18) for n in methods))
     print(f"  (targets: 9D excess <= 0.3, 6D excess <= 0.2, bias err 60 s <= 0.05, at rest <= 0.02; "
           f"{time.time() - t0:.0f} s; coahrs {coahrs.__version__})")
     return 0
