@@ -727,9 +727,10 @@ def _average_quat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _negate_rates(state: dict) -> dict:
-    """A saved state for running time backwards: the gyro reads −ω, so its bias is −b."""
+    """A saved state for running time backwards: the gyro reads −ω, so its bias is −b (and the bias
+    filter's low-passed R b̂ is −LP(R b̂))."""
     st = dict(state)
-    for key in ("gyr_bias", "rest_gyr_lp"):
+    for key in ("gyr_bias", "rest_gyr_lp", "bias_rb_lp"):
         st[key] = -np.asarray(st[key], dtype=float)
     return st
 
