@@ -36,7 +36,7 @@ PARAM_KEYS = {
     "bias_gain", "bias_gain_head", "bias_acc_tol", "bias_gyr_max", "bias_max", "warmup_k_lin_head", "warmup_bias_gain_head", "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau",
     "mag_disturbed_gain", "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error",
-    "mag_hard_iron_max_residual", "gyr_range", "max_dt", "init_time", "bias_sigma_motion", "bias_forgetting_time",
+    "mag_hard_iron_max_residual", "gyr_range", "max_dt", "init_time", "bias_sigma_motion", "bias_forgetting_time", "bias_sigma_init",
     "k_sat",
     "k_lin",
     "boundary_layer",

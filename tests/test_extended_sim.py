@@ -136,7 +136,8 @@ LINACC_RMS_MPS2 = 0.25          # |â − a| RMS after 20 s, random rotation + 0
                                 # 0.17, max 0.32 (xfail on the max)
 REST_FLAG_SETTLED = 0.6         # flagged fraction of the rest >= 2.5 s into each pause: measured 0.79
 REST_FLAG_REQ = 0.95            # requirement (xfail)
-REST_FLAG_MOVING = 0.06         # flagged fraction of clear motion (> 5 °/s or > 0.5 m/s²): measured 0.055
+REST_FLAG_MOVING = 0.07         # flagged fraction of clear motion (> 5 °/s or > 0.5 m/s²): measured 0.028-0.066
+                                # (0.026-0.055 when the rate was tested raw, not against the bias estimate)
 
 fast = examples(15)
 seeds = st.integers(0, 2**32 - 1)
@@ -848,7 +849,9 @@ def test_start_in_motion_random_rotations_never_resting():
 
 # Until the first rest (the gyro bias not learned yet) the heading gain is at least
 # warmup_k_lin_head and the heading's bias gain at least warmup_bias_gain_head. Random rotations
-# (never at rest), 60 s, seeds 0-5, mean total error: 5.58 deg with those off, 1.45 with them.
+# (never at rest), 60 s, seeds 0-5, mean total error: 5.58 deg with those off, 1.45 with them
+# (warmup_bias_gain_head 0.01 and a 5° gate on the heading error); 5.00 and 0.90 with 0.03 and the
+# 20° gate.
 
 
 def test_never_resting_recording_learns_the_bias_from_the_heading():
@@ -858,7 +861,7 @@ def test_never_resting_recording_learns_the_bias_from_the_heading():
         for out, kw in ((on, {}), (off, {"warmup_k_lin_head": 0.0, "warmup_bias_gain_head": 0.0})):
             est = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame="ENU", **kw)
             out.append(np.degrees(attitude_errors(est, rec.quat).total).mean())
-    assert np.mean(on) < 2.5
+    assert np.mean(on) < 1.5
     assert np.mean(off) > 4.0  # the scenario does test the warm-up gains
 
 

@@ -24,7 +24,7 @@ DURATION_S = 10.0
 
 FLAG = {name: getattr(_core, "FLAG_" + name) for name in (
     "INITIALISED", "NO_ACC", "NO_MAG", "BAD_GYR", "BAD_DT", "SATURATED", "UNINITIALISED",
-    "REST", "ACC_DISTURBED", "MAG_DISTURBED", "MAG_NEW_FIELD")}
+    "REST", "ACC_DISTURBED", "MAG_DISTURBED", "MAG_NEW_FIELD", "BIAS_CONVERGED")}
 
 
 def c_params(frame, **overrides):
@@ -135,6 +135,15 @@ def hard_iron_recording(frame, seed):
     return sim.add_mag_disturbance(rec, 0.6 * rec.field_norm * d / np.linalg.norm(d), 4.0, DURATION_S, axes="sensor")
 
 
+def consumer_gyro_recording(frame, seed):
+    """A consumer MEMS gyro: a bias of 4 °/s (above rest_gyr_th), 3 s still, then rotation. With the
+    wide prior the rest is found against the bias's margin, the bias is the running mean there, the
+    rest shrinks the filter's variance and the estimate is converged from then on."""
+    d = np.random.default_rng([seed, 4]).standard_normal(3)
+    traj = sim.with_rest(sim.random_rotation(DURATION_S - 3.0, RATE_HZ, frame=frame, seed=seed), before_s=3.0)
+    return sim.simulate(traj, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=tuple(np.radians(4.0) * d / np.linalg.norm(d))))
+
+
 def random_rotation_matrix(rng):
     return quat_to_matrix(quat_normalize(rng.normal(size=4)))
 
@@ -159,6 +168,7 @@ CASES = {
     "initial_quat": (accel_recording, {"acc_filter_tau": 1.0}, []),
     "bad_samples": (bad_samples_recording, {}, ["UNINITIALISED", "BAD_GYR", "NO_ACC", "BAD_DT"]),
     "outages": (outage_recording, {}, ["NO_ACC"]),
+    "consumer_gyro": (consumer_gyro_recording, {"bias_sigma_init": np.radians(2.5)}, ["REST", "BIAS_CONVERGED"]),
     # Magnetometer switches (cases that run with a magnetometer only):
     "mag_disturbance": (mag_disturbed_recording, {}, ["MAG_DISTURBED"]),
     "mag_no_rejection": (mag_disturbed_recording, {"mag_rejection": False}, []),

@@ -75,10 +75,11 @@
     ((uint32_t)(COAHRS_FLAG_INITIALISED | COAHRS_FLAG_NO_ACC | COAHRS_FLAG_NO_MAG | COAHRS_FLAG_BAD_GYR | \
                 COAHRS_FLAG_BAD_DT | COAHRS_FLAG_SATURATED | COAHRS_FLAG_UNINITIALISED | COAHRS_FLAG_REST |   \
                 COAHRS_FLAG_ACC_DISTURBED | COAHRS_FLAG_MAG_DISTURBED | COAHRS_FLAG_MAG_NEW_FIELD |            \
-                COAHRS_FLAG_GYR_SATURATED | COAHRS_FLAG_GAP | COAHRS_FLAG_HEADING_SET))
+                COAHRS_FLAG_GYR_SATURATED | COAHRS_FLAG_GAP | COAHRS_FLAG_HEADING_SET |                       \
+                COAHRS_FLAG_BIAS_CONVERGED))
 #define FZ_EXTENDED_ONLY_FLAGS                                                                      \
     ((uint32_t)(COAHRS_FLAG_REST | COAHRS_FLAG_ACC_DISTURBED | COAHRS_FLAG_MAG_DISTURBED |             \
-                COAHRS_FLAG_MAG_NEW_FIELD))
+                COAHRS_FLAG_MAG_NEW_FIELD | COAHRS_FLAG_BIAS_CONVERGED))
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
@@ -275,6 +276,7 @@ static const FzField fz_fields[] = {
     FZ_R(init_time, 0.0, 1e4),
     FZ_R(bias_sigma_motion, 0.0, 1e3),
     FZ_R(bias_forgetting_time, 1e-3, 1e9),
+    FZ_R(bias_sigma_init, 1e-9, 100.0),
     /* Append new fields here (not in struct order): a field's index is its selector, and the
      * committed corpus and regression inputs select fields by index. */
 };
@@ -706,6 +708,10 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
     }
     FZ_REQUIRE(f == s->last_flags, k);
     FZ_REQUIRE(f == d.flags, k);
+    /* converged: said only where the bias's state says so (a rest not long ago, or a small variance) */
+    if (f & COAHRS_FLAG_BIAS_CONVERGED) {
+        FZ_REQUIRE(coahrs_bias_converged(&s->bias, &obs->params), k);
+    }
     FZ_REQUIRE(s->initialised == 0 || s->initialised == 1, k);
     FZ_REQUIRE(s->heading_pending == 0 || s->heading_pending == 1, k);
     if (f & COAHRS_FLAG_HEADING_SET) {

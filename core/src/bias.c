@@ -6,20 +6,21 @@
 
 #include "steps.h"
 
-/* The filter's start and bounds (VQF's): σ₀ 0.5 °/s, innovations within ±2 °/s, the variance
- * growing by (0.1 °/s)² per bias_forgetting_time. */
-#define BIAS_SIGMA_INIT COAHRS_R(0.008726646259971648)
-#define BIAS_INNOVATION_CLIP COAHRS_R(0.03490658503988659)
+/* The variance grows by (0.1 °/s)² per bias_forgetting_time (VQF's); a rest measures the bias
+ * for a steady state of (0.2 °/s)² (bias.h); the estimate counts as converged within 0.2 °/s. */
 #define BIAS_DRIFT COAHRS_R(0.0017453292519943296)
+#define BIAS_SIGMA_REST COAHRS_R(0.003490658503988659)
+#define BIAS_SIGMA_CONVERGED COAHRS_R(0.003490658503988659)
 
-void coahrs_bias_reset(CoahrsBias *bias) {
+void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p) {
+    const coahrs_real s0 = p->bias_sigma_init;
     int i;
     bias->gyr[0] = COAHRS_R(0.0);
     bias->gyr[1] = COAHRS_R(0.0);
     bias->gyr[2] = COAHRS_R(0.0);
     bias->rested = COAHRS_R(0.0);
     for (i = 0; i < 9; ++i) {
-        bias->p[i] = i % 4 == 0 ? BIAS_SIGMA_INIT * BIAS_SIGMA_INIT : COAHRS_R(0.0);
+        bias->p[i] = i % 4 == 0 ? s0 * s0 : COAHRS_R(0.0);
     }
     for (i = 0; i < 12; ++i) {
         bias->r_lp[i] = COAHRS_R(0.0);
@@ -28,20 +29,28 @@ void coahrs_bias_reset(CoahrsBias *bias) {
         bias->rb_lp[i] = COAHRS_R(0.0);
     }
     bias->lp_started = COAHRS_R(0.0);
+    bias->rest_age = COAHRS_R(1e30);
 }
 
-/* One step of the second-order low-pass (transposed direct form II, coef = [b0, b1, b2, a1, a2]),
- * and its start steady at x. */
+int coahrs_bias_converged(const CoahrsBias *bias, const CoahrsParams *p) {
+    const coahrs_real s2 = BIAS_SIGMA_CONVERGED * BIAS_SIGMA_CONVERGED;
+    return bias->rest_age <= p->bias_forgetting_time ||
+           (p->bias_sigma_motion > COAHRS_R(0.0) && bias->p[0] <= s2 && bias->p[4] <= s2 && bias->p[8] <= s2);
+}
+
+/* The VQF form of a measurement variance for a steady state of sigma² under the variance's
+ * growth v per step: w = σ⁴ / v + σ². */
+static coahrs_real steady_variance(coahrs_real sigma, coahrs_real v) {
+    const coahrs_real s2 = sigma * sigma;
+    return s2 * s2 / v + s2;
+}
+
+/* One step of the second-order low-pass (transposed direct form II, coef = [b0, b1, b2, a1, a2]). */
 static coahrs_real lowpass_step(const coahrs_real c[5], coahrs_real s[2], coahrs_real x) {
     const coahrs_real y = c[0] * x + s[0];
     s[0] = c[1] * x - c[3] * y + s[1];
     s[1] = c[2] * x - c[4] * y;
     return y;
-}
-
-static void lowpass_start(const coahrs_real c[5], coahrs_real s[2], coahrs_real x) {
-    s[0] = x - c[0] * x;
-    s[1] = c[2] * x - c[4] * x;
 }
 
 void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real q[4], const coahrs_real coef[5],
@@ -61,12 +70,13 @@ void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coah
     r[5] = COAHRS_R(2.0) * (q[2] * q[3] - q[0] * q[1]);
     rb[0] = r[0] * bias->gyr[0] + r[1] * bias->gyr[1] + r[2] * bias->gyr[2];
     rb[1] = r[3] * bias->gyr[0] + r[4] * bias->gyr[1] + r[5] * bias->gyr[2];
-    if (bias->lp_started == COAHRS_R(0.0)) {
-        for (i = 0; i < 6; ++i) {
-            lowpass_start(coef, bias->r_lp + 2 * i, r[i]);
+    if (bias->lp_started == COAHRS_R(0.0)) { /* from zero (bias.h) */
+        for (i = 0; i < 12; ++i) {
+            bias->r_lp[i] = COAHRS_R(0.0);
         }
-        lowpass_start(coef, bias->rb_lp, rb[0]);
-        lowpass_start(coef, bias->rb_lp + 2, rb[1]);
+        for (i = 0; i < 4; ++i) {
+            bias->rb_lp[i] = COAHRS_R(0.0);
+        }
         bias->lp_started = COAHRS_R(1.0);
     }
     for (i = 0; i < 6; ++i) {
@@ -76,24 +86,25 @@ void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coah
     rb_lp[1] = lowpass_step(coef, bias->rb_lp + 2, rb[1]);
     /* the variance grows (up to its start), measured or not */
     v = BIAS_DRIFT * BIAS_DRIFT * dt / p->bias_forgetting_time;
-    for (i = 0; i < 3; ++i) {
-        if (bias->p[4 * i] < BIAS_SIGMA_INIT * BIAS_SIGMA_INIT) {
-            bias->p[4 * i] += v;
+    {
+        const coahrs_real s0 = p->bias_sigma_init;
+        for (i = 0; i < 3; ++i) {
+            if (bias->p[4 * i] < s0 * s0) {
+                bias->p[4 * i] += v;
+            }
         }
     }
     if (!measure || !(p->bias_sigma_motion > COAHRS_R(0.0))) {
         return;
     }
     {
-        /* VQF's measurement variance for a steady state of bias_sigma_motion² under this growth */
-        const coahrs_real pm = p->bias_sigma_motion * p->bias_sigma_motion;
-        const coahrs_real w = pm * pm / v + pm;
+        const coahrs_real w = steady_variance(p->bias_sigma_motion, v);
         coahrs_real e[2], ph[6], s00, s01, s11, det, kg[6], pn[9], b[3];
         int finite = 1;
         e[0] = clamp(-rate[0] + rb_lp[0] - (h[0] * bias->gyr[0] + h[1] * bias->gyr[1] + h[2] * bias->gyr[2]),
-                     -BIAS_INNOVATION_CLIP, BIAS_INNOVATION_CLIP);
+                     -p->bias_max, p->bias_max);
         e[1] = clamp(-rate[1] + rb_lp[1] - (h[3] * bias->gyr[0] + h[4] * bias->gyr[1] + h[5] * bias->gyr[2]),
-                     -BIAS_INNOVATION_CLIP, BIAS_INNOVATION_CLIP);
+                     -p->bias_max, p->bias_max);
         for (i = 0; i < 3; ++i) { /* P Hᵀ, 3×2 */
             for (j = 0; j < 2; ++j) {
                 ph[2 * i + j] = bias->p[3 * i] * h[3 * j] + bias->p[3 * i + 1] * h[3 * j + 1] +
@@ -136,9 +147,54 @@ void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coah
     }
 }
 
-void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real rate_lp[3], coahrs_real k) {
+/* P ← P − P (P + w I)⁻¹ P: the rest's direct measurement of b, for the variance (bias.h). S = P + w I
+ * is symmetric and positive definite; its inverse by cofactors. A non-finite result changes nothing. */
+static void rest_variance_step(CoahrsBias *bias, coahrs_real w) {
+    const coahrs_real *P = bias->p;
+    coahrs_real s[9], c[9], det, kp[9], pn[9];
+    int i, j, finite = 1;
+    for (i = 0; i < 9; ++i) {
+        s[i] = i % 4 == 0 ? P[i] + w : P[i];
+    }
+    c[0] = s[4] * s[8] - s[5] * s[7];
+    c[1] = s[2] * s[7] - s[1] * s[8];
+    c[2] = s[1] * s[5] - s[2] * s[4];
+    c[3] = s[5] * s[6] - s[3] * s[8];
+    c[4] = s[0] * s[8] - s[2] * s[6];
+    c[5] = s[2] * s[3] - s[0] * s[5];
+    c[6] = s[3] * s[7] - s[4] * s[6];
+    c[7] = s[1] * s[6] - s[0] * s[7];
+    c[8] = s[0] * s[4] - s[1] * s[3];
+    det = s[0] * c[0] + s[1] * c[3] + s[2] * c[6];
+    if (!(det > COAHRS_R(0.0)) || !(det <= COAHRS_REAL_MAX)) {
+        return;
+    }
+    for (i = 0; i < 3; ++i) { /* P S⁻¹ */
+        for (j = 0; j < 3; ++j) {
+            kp[3 * i + j] = (P[3 * i] * c[j] + P[3 * i + 1] * c[3 + j] + P[3 * i + 2] * c[6 + j]) / det;
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            pn[3 * i + j] = P[3 * i + j] - (kp[3 * i] * P[j] + kp[3 * i + 1] * P[3 + j] + kp[3 * i + 2] * P[6 + j]);
+            finite = finite && pn[3 * i + j] - pn[3 * i + j] == COAHRS_R(0.0);
+        }
+    }
+    if (finite) {
+        for (i = 0; i < 9; ++i) {
+            bias->p[i] = pn[i];
+        }
+    }
+}
+
+void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real rate_lp[3], coahrs_real k,
+                               coahrs_real dt) {
     int i;
     for (i = 0; i < 3; ++i) {
         bias->gyr[i] = clamp(bias->gyr[i] + k * (rate_lp[i] - bias->gyr[i]), -p->bias_max, p->bias_max);
+    }
+    bias->rest_age = COAHRS_R(0.0);
+    if (p->bias_sigma_motion > COAHRS_R(0.0) && dt > COAHRS_R(0.0) && dt <= COAHRS_REAL_MAX) {
+        rest_variance_step(bias, steady_variance(BIAS_SIGMA_REST, BIAS_DRIFT * BIAS_DRIFT * dt / p->bias_forgetting_time));
     }
 }

@@ -131,12 +131,29 @@ COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, co
     coahrs_real k_g = COAHRS_R(0.0);
     coahrs_real k_a = COAHRS_R(0.0);
     coahrs_real k;
+    coahrs_real margin = COAHRS_R(0.0);
     if (x->have_gyr) {
         k_g = lowpass_gain_memo(cm, COAHRS_LOWPASS_REST_FILTER, dt);
         /* dt_acc is dt whenever the accelerometer kept pace: one gain then serves both. */
         k_a = x->dt_acc == dt ? k_g : lowpass_gain(x->dt_acc, p->rest_filter_tau);
     }
-    if (!coahrs_rest_update(&s->rest, p, x->have_gyr ? x->gyr : NULL, x->have_acc ? x->acc : NULL, k_g, k_a, dt)) {
+    if (p->bias_sigma_motion > COAHRS_R(0.0) && p->bias_in_motion && s->bias.rested == COAHRS_R(0.0)) {
+        /* Until the first rest, how far the bias may be off: two of the filter's standard
+         * deviations, at most bias_max (without the filter in motion its variance only grows: no
+         * margin then). After it the bias is known: a margin there only let slow motion pass for
+         * rest (a robot simulation's motion flagged 0.0545 → 0.0655). The limit: before the first
+         * rest, a steady turn about the vertical below rest_gyr_th + margin with a quiet
+         * accelerometer counts as rest (docs/algorithm.md) */
+        const coahrs_real *v = s->bias.p;
+        const coahrs_real m = v[0] > v[4] ? (v[0] > v[8] ? v[0] : v[8]) : (v[4] > v[8] ? v[4] : v[8]);
+        margin = COAHRS_R(2.0) * COAHRS_SQRT(m);
+        margin = margin < p->bias_max ? margin : p->bias_max;
+    }
+    if (!coahrs_rest_update(&s->rest, p, x->have_gyr ? x->gyr : NULL, x->have_acc ? x->acc : NULL, k_g, k_a, dt,
+                            s->bias.gyr, margin)) {
+        if (s->bias.rest_age < COAHRS_R(1e30) && dt > COAHRS_R(0.0) && dt <= COAHRS_REAL_MAX) {
+            s->bias.rest_age += dt;
+        }
         return 0;
     }
     k = lowpass_gain_memo(cm, COAHRS_LOWPASS_BIAS_REST, dt);
@@ -145,7 +162,10 @@ COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, co
         coahrs_rest_learn_gravity(&s->rest, x->acc_norm, x->dt_acc == dt ? k : lowpass_gain(x->dt_acc, p->bias_rest_tau));
     }
     if (p->bias_at_rest && !(flags & COAHRS_FLAG_GYR_SATURATED)) {
-        coahrs_bias_learn_at_rest(&s->bias, p, s->rest.gyr_lp, k);
+        /* The bias: the running mean from the rest's start, until bias_rest_tau's average weighs
+         * more (a rest of 3 s after motion left a third of a 4 °/s bias with the average alone) */
+        const coahrs_real k_mean = dt / (s->rest.time - p->rest_min_time + dt);
+        coahrs_bias_learn_at_rest(&s->bias, p, s->rest.gyr_lp, k_mean > k ? k_mean : k, dt);
     }
     return 1;
 }
@@ -375,9 +395,12 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
     if (incl_ok && e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.001902650954127234)) {
         incl_ok = 0;
     }
-    /* Nor the heading part from a heading error over 5°, for the same reason (an explicit start
-     * 147° off learned 0.8 °/s from it, and lost its heading by 5° before the first rest) */
-    if (head_trusted && e[2] * e[2] > COAHRS_R(0.001902650954127234)) {
+    /* Nor the heading part from a heading error over 20°, for the same reason (an explicit start
+     * 147° off learned 0.8 °/s from it, and lost its heading by 5° before the first rest). Not 5°
+     * as the inclination's: until the first rest the heading gain warmup_k_lin_head (0.3 /s)
+     * leaves a vertical bias of b at b / 0.3 s, up to 16.7° at bias_max, and a gate below that
+     * kept such a bias from ever being learned (2.4 of 2.7 °/s left after a minute) */
+    if (head_trusted && e[2] * e[2] > COAHRS_R(0.030153689607045803)) {
         head_trusted = 0;
     }
     if (x->have_gyr && (incl_ok || head_trusted) && !(flags & COAHRS_FLAG_GYR_SATURATED) && !after_saturation) {
@@ -528,6 +551,9 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     }
     if (p->bias_sigma_motion > COAHRS_R(0.0) && x.have_acc && p->acc_filter_tau > COAHRS_R(0.0) && s->acc_filter.dt > COAHRS_R(0.0)) {
         bias_filter_step(obs, &x, q_pred, q, e, incl_ok, at_rest, flags); /* 8. the bias's Kalman filter */
+    }
+    if (coahrs_bias_converged(&s->bias, p)) {
+        flags |= COAHRS_FLAG_BIAS_CONVERGED;
     }
     finish_extended(obs, &x, head.trusted, q, &flags);
     s->last_flags = flags;

@@ -109,7 +109,7 @@ int coahrs_observer_reset(CoahrsObserver *obs, const coahrs_real *quat0) {
     /* An explicit attitude is a start: in 9D its heading is replaced by the first field used, then
      * by their running mean, as after a start from data (the clock counts the fields used) */
     s->start_time = quat0 != NULL ? COAHRS_R(0.0) : COAHRS_R(1e30);
-    coahrs_bias_reset(&s->bias);
+    coahrs_bias_reset(&s->bias, &obs->params);
     coahrs_acc_filter_reset(&s->acc_filter, q);
     coahrs_rest_reset(&s->rest);
     coahrs_mag_monitor_reset(&s->mag_monitor, obs->params.mag_inclination);

@@ -33,7 +33,7 @@
     COAHRS_R(6.0),               /* bias_gyr_max, rad/s (docs/algorithm.md) */                     \
     COAHRS_R(0.08726646259971647), /* bias_max, rad/s (5 deg/s: docs/algorithm.md) */                \
     COAHRS_R(0.3),               /* warmup_k_lin_head, 1/s (until the first rest: docs/algorithm.md) */ \
-    COAHRS_R(0.01),              /* warmup_bias_gain_head, 1/s² (the same) */                       \
+    COAHRS_R(0.03),              /* warmup_bias_gain_head, 1/s² (the same) */                       \
     1,                           /* mag_rejection */                                               \
     COAHRS_R(0.2527), /* mag_norm_tol */                                                \
     COAHRS_R(0.4270820679630124), /* mag_dip_tol, rad (24.47 deg) */                                    \
@@ -53,6 +53,7 @@
     COAHRS_R(1.0),               /* max_dt, s */                                                  \
     COAHRS_R(0.0017453292519943296), /* bias_sigma_motion, rad/s (0.1 deg/s: docs/algorithm.md) */   \
     COAHRS_R(100.0),             /* bias_forgetting_time, s */                                    \
+    COAHRS_R(0.008726646259971648), /* bias_sigma_init, rad/s (0.5 deg/s: docs/algorithm.md) */      \
     COAHRS_R(0.0)                /* init_time, s: off (paper variant; the published behaviour) */
 
 /* Defaults: chosen by bench/tune_defaults.py (one set for all BROAD trials, with the paper's robot
@@ -208,6 +209,7 @@ CoahrsParamCheck coahrs_params_check(const CoahrsParams *p) {
     COAHRS_CHECK("init_time", p->init_time, 0.0, 1e6);
     COAHRS_CHECK("bias_sigma_motion", p->bias_sigma_motion, 0.0, 1e3);
     COAHRS_CHECK("bias_forgetting_time", p->bias_forgetting_time, 1e-3, 1e9);
+    COAHRS_CHECK("bias_sigma_init", p->bias_sigma_init, 1e-9, 100.0);
 #undef COAHRS_CHECK
     return c;
 }

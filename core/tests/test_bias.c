@@ -1,6 +1,7 @@
 /**
  * Unit tests of the gyro bias estimate (bias.h) on its own, both precisions: the average at rest
- * converges to the low-passed rate and stays within ±bias_max; the integral action in motion
+ * converges to the low-passed rate and stays within ±bias_max, and a rest shrinks the filter's
+ * variance and makes the estimate converged for bias_forgetting_time; the integral action in motion
  * steps against the error with the gains of docs/algorithm.md (2·bias_gain·Δt on the inclination,
  * 2·bias_gain_head·Δt on the heading, only while the field is trusted), not after an outage, and
  * never stores a non-finite bias.
@@ -18,19 +19,47 @@ static void test_at_rest(void) {
     const coahrs_real k = COAHRS_R(0.01);
     CoahrsBias b;
     int i;
-    coahrs_bias_reset(&b);
+    const coahrs_real dt = COAHRS_R(0.01);
+    coahrs_real p0;
+    coahrs_bias_reset(&b, &p);
     CHECK(b.gyr[0] == COAHRS_R(0.0) && b.gyr[1] == COAHRS_R(0.0) && b.gyr[2] == COAHRS_R(0.0));
-    coahrs_bias_learn_at_rest(&b, &p, rate, k);
+    /* the filter starts at σ₀ = bias_sigma_init, not converged */
+    CHECK_NEAR(b.p[0], (double)p.bias_sigma_init * (double)p.bias_sigma_init, CHECK_TOL(1e-15, 1e-9));
+    CHECK(b.p[1] == COAHRS_R(0.0) && b.p[8] == b.p[0]);
+    CHECK(!coahrs_bias_converged(&b, &p));
+    p0 = b.p[0];
+    coahrs_bias_learn_at_rest(&b, &p, rate, k, dt);
     CHECK_NEAR(b.gyr[0], 0.01 * 0.01, 1e-9); /* first step: k·rate */
+    /* a rest measures the bias for the variance: it shrinks, stays symmetric, and the estimate is
+     * converged from then on */
+    CHECK(b.p[0] < p0 && b.p[0] > COAHRS_R(0.0));
+    CHECK(b.p[1] == b.p[3] && b.p[2] == b.p[6] && b.p[5] == b.p[7]);
+    CHECK(coahrs_bias_converged(&b, &p) && b.rest_age == COAHRS_R(0.0));
     for (i = 1; i < 3000; ++i) {
-        coahrs_bias_learn_at_rest(&b, &p, rate, k);
+        coahrs_bias_learn_at_rest(&b, &p, rate, k, dt);
+    }
+    /* 30 s at rest: towards the rest's steady state of (0.2 °/s)², from above */
+    CHECK(b.p[0] < p0 && (double)b.p[0] > pow(0.2 * CHECK_DEG, 2));
+    /* converged until bias_forgetting_time after the rest */
+    b.rest_age = p.bias_forgetting_time;
+    CHECK(coahrs_bias_converged(&b, &p));
+    b.rest_age = COAHRS_R(1.01) * p.bias_forgetting_time;
+    CHECK(!coahrs_bias_converged(&b, &p));
+    /* or by the filter's own variance, on every axis */
+    b.p[0] = b.p[4] = b.p[8] = (coahrs_real)pow(0.19 * CHECK_DEG, 2);
+    CHECK(coahrs_bias_converged(&b, &p));
+    b.p[4] = (coahrs_real)pow(0.21 * CHECK_DEG, 2);
+    CHECK(!coahrs_bias_converged(&b, &p));
+    coahrs_bias_reset(&b, &p);
+    for (i = 0; i < 3000; ++i) {
+        coahrs_bias_learn_at_rest(&b, &p, rate, k, dt);
     }
     /* (1 − k)^3000 ≈ 8e-14 */
     for (i = 0; i < 3; ++i) {
         CHECK_NEAR(b.gyr[i], rate[i], CHECK_TOL(1e-12, 1e-7));
     }
     for (i = 0; i < 3000; ++i) {
-        coahrs_bias_learn_at_rest(&b, &p, fast, k);
+        coahrs_bias_learn_at_rest(&b, &p, fast, k, dt);
     }
     CHECK(b.gyr[0] == p.bias_max);
     CHECK(b.gyr[1] == -p.bias_max);
@@ -44,18 +73,18 @@ static void test_in_motion(void) {
     const coahrs_real dt = COAHRS_R(0.01);
     CoahrsBias b;
     /* inclination and trusted heading: each axis with its own gain, against the error */
-    coahrs_bias_reset(&b);
+    coahrs_bias_reset(&b, &p);
     coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, dt, 1, dt, p.bias_gain_head);
     CHECK_NEAR(b.gyr[0], -2.0 * (double)p.bias_gain * 0.01 * 1e-4, CHECK_TOL(1e-15, 1e-9));
     CHECK_NEAR(b.gyr[1], 2.0 * (double)p.bias_gain * 0.01 * 2e-4, CHECK_TOL(1e-15, 1e-9));
     CHECK_NEAR(b.gyr[2], -2.0 * (double)p.bias_gain_head * 0.01 * 3e-4, CHECK_TOL(1e-15, 1e-11));
     /* a field not trusted: the vertical part does not move (the inclination cannot see it here) */
-    coahrs_bias_reset(&b);
+    coahrs_bias_reset(&b, &p);
     coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, dt, 0, dt, p.bias_gain_head);
     CHECK(b.gyr[0] < COAHRS_R(0.0) && b.gyr[1] > COAHRS_R(0.0));
     CHECK_NEAR(b.gyr[2], 0.0, CHECK_TOL(1e-18, 1e-12));
     /* after an outage (an interval over 0.2 s) no step at all */
-    coahrs_bias_reset(&b);
+    coahrs_bias_reset(&b, &p);
     coahrs_bias_learn_in_motion(&b, &p, z_b, e, e, 1, COAHRS_R(0.5), 1, COAHRS_R(0.5), p.bias_gain_head);
     CHECK(b.gyr[0] == COAHRS_R(0.0) && b.gyr[1] == COAHRS_R(0.0) && b.gyr[2] == COAHRS_R(0.0));
     /* a non-finite step is not stored */
@@ -69,7 +98,7 @@ static void test_in_motion(void) {
     {
         const coahrs_real big[3] = {COAHRS_R(0.1), COAHRS_R(0.1), COAHRS_R(0.1)};
         int i;
-        coahrs_bias_reset(&b);
+        coahrs_bias_reset(&b, &p);
         for (i = 0; i < 1000; ++i) {
             coahrs_bias_learn_in_motion(&b, &p, z_b, big, big, 1, dt, 1, dt, p.bias_gain_head);
         }
@@ -81,9 +110,9 @@ static void test_in_motion(void) {
 /* The Kalman filter in motion (coahrs_bias_filter_step) against its own measurement model: the
  * attitude turning about random axes, the correction's rate the one a bias error b − b̂ makes through
  * the same low-pass (rate = −LP(R (b − b̂)), computed alongside with the filter's own start and
- * coefficients). It approaches b (the vertical row barely weighed: all three components through
- * the turning) at its designed pace, never leaves ±bias_max, takes no non-finite step, and without measurements only its
- * variance grows, to (0.5 °/s)². */
+ * coefficients, both from zero as the drift acts from the start). It approaches b (all three
+ * components through the turning) at its designed pace, never leaves ±bias_max, takes no
+ * non-finite step, and without measurements only its variance grows, to σ₀² = bias_sigma_init². */
 static void test_filter_in_motion(void) {
     CoahrsParams p = coahrs_params_extended_default;
     const coahrs_real truth[3] = {COAHRS_R(0.015), COAHRS_R(-0.01), COAHRS_R(0.02)}; /* rad/s: 0.9, 0.6, 1.1 °/s */
@@ -93,10 +122,10 @@ static void test_filter_in_motion(void) {
     const coahrs_real nan_rate[2] = {(coahrs_real)NAN, COAHRS_R(0.0)};
     CoahrsBias b, before;
     double t;
-    int k, i, started = 0;
+    int k, i;
     void coahrs_acc_filter_coeffs(coahrs_real tau, coahrs_real dt_, coahrs_real c[5]);
     coahrs_acc_filter_coeffs(p.acc_filter_tau, dt, coef);
-    coahrs_bias_reset(&b);
+    coahrs_bias_reset(&b, &p);
     for (k = 0; k < 12000; ++k) { /* 120 s */
         coahrs_real q[4], r[9], d[3], rate[2];
         t = k * (double)dt;
@@ -118,19 +147,14 @@ static void test_filter_in_motion(void) {
         for (i = 0; i < 3; ++i) {
             d[i] = truth[i] - b.gyr[i];
         }
-        for (i = 0; i < 2; ++i) { /* −LP(R (b − b̂)) through the same biquad, started steady */
+        for (i = 0; i < 2; ++i) { /* −LP(R (b − b̂)) through the same biquad, from zero */
             const coahrs_real x = r[3 * i] * d[0] + r[3 * i + 1] * d[1] + r[3 * i + 2] * d[2];
             coahrs_real y;
-            if (!started) {
-                lp_state[2 * i] = x - coef[0] * x;
-                lp_state[2 * i + 1] = coef[2] * x - coef[4] * x;
-            }
             y = coef[0] * x + lp_state[2 * i];
             lp_state[2 * i] = coef[1] * x - coef[3] * y + lp_state[2 * i + 1];
             lp_state[2 * i + 1] = coef[2] * x - coef[4] * y;
             rate[i] = -y;
         }
-        started = 1;
         coahrs_bias_filter_step(&b, &p, q, coef, rate, 1, dt);
         for (i = 0; i < 3; ++i) {
             CHECK(fabs((double)b.gyr[i]) <= (double)p.bias_max);
@@ -147,7 +171,7 @@ static void test_filter_in_motion(void) {
         CHECK_LE(fabs((double)(b.gyr[i] - truth[i])), 0.15 * fabs((double)truth[i]));
         CHECK((b.gyr[i] > COAHRS_R(0.0)) == (truth[i] > COAHRS_R(0.0)));
     }
-    /* no measurement: the bias stays, its variance grows up to (0.5 °/s)² and no further */
+    /* no measurement: the bias stays, its variance grows up to σ₀² and no further */
     memcpy(&before, &b, sizeof b);
     for (k = 0; k < 200000; ++k) {
         const coahrs_real q[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
@@ -157,11 +181,11 @@ static void test_filter_in_motion(void) {
     for (i = 0; i < 3; ++i) {
         CHECK(b.gyr[i] == before.gyr[i]);
         CHECK(b.p[4 * i] > before.p[4 * i]);
-        CHECK_LE((double)b.p[4 * i], 1.0001 * pow(0.5 * CHECK_DEG, 2) + 1e-12);
+        CHECK_LE((double)b.p[4 * i], 1.0001 * (double)p.bias_sigma_init * (double)p.bias_sigma_init + 1e-12);
     }
     /* a bias beyond the bound: the estimate stops at it */
     p.bias_max = COAHRS_R(0.01);
-    coahrs_bias_reset(&b);
+    coahrs_bias_reset(&b, &p);
     for (k = 0; k < 3000; ++k) {
         const coahrs_real q[4] = {COAHRS_R(0.6), COAHRS_R(0.8), COAHRS_R(0.0), COAHRS_R(0.0)};
         const coahrs_real rate[2] = {COAHRS_R(-0.05), COAHRS_R(0.05)};

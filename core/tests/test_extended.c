@@ -793,6 +793,7 @@ static void test_mag_never_tilts(void) {
         size_t k;
         int i;
         double d_w = 0.0;
+        double head_at_end_of_disturbance = 0.0;
         if (no_sat) {
             /* The direct path only: no switching term on the inclination, and no bias integral:
              * its heading part lets the heading error tilt the estimate once the body turns, and
@@ -860,6 +861,9 @@ static void test_mag_never_tilts(void) {
             if (!(d <= d_w)) {
                 d_w = d;
             }
+            if (k == 1599) {
+                head_at_end_of_disturbance = check_quat_angle_between(qa, qb);
+            }
         }
         CHECK_LE(d_w, tol);
         if (d_w > worst[no_sat][moving]) {
@@ -879,15 +883,16 @@ static void test_mag_never_tilts(void) {
                     worst_head_err[moving] = fabs(head - fabs(phi));
                 }
             } else if (kind != 1) {
-                /* a disturbance ended 14 s ago: it moved the heading (mag_disturbed_gain > 0). Checked
-                 * in the moving cases: in the static ones the rest average (bias_rest_tau 3 s) has
-                 * taken it back below 1e-3° by then (3e-3° with 6.107 s), within the float build's
-                 * rounding of two 60-s runs (±2e-3°) */
+                /* the disturbance moved the heading while it lasted (mag_disturbed_gain > 0). Checked
+                 * at its end, in the moving cases: in the static ones the rest average has taken it
+                 * back below 1e-3° by then, within the float build's rounding of two runs (±2e-3°);
+                 * 14 s later, with the bias learned at the first rest, the heading correction has
+                 * taken it back in the moving ones too (3e-4°) */
                 if (moving) {
-                    CHECK(head > CHECK_TOL(1e-3, 5e-4) * CHECK_DEG);
+                    CHECK(head_at_end_of_disturbance > CHECK_TOL(1e-3, 5e-4) * CHECK_DEG);
                 }
-                if (head < min_head) {
-                    min_head = head;
+                if (head_at_end_of_disturbance < min_head) {
+                    min_head = head_at_end_of_disturbance;
                 }
             }
         }
@@ -896,7 +901,7 @@ static void test_mag_never_tilts(void) {
     printf("  mag never tilts (32 cases): inclination difference, defaults: static %.4f deg (bound %.3g), moving "
            "%.4f deg (bound %.3g);\n    k_sat[0..1] = 0: static %.3g rad, moving %.3g rad (bound %.0e); heading "
            "difference - field turn: static %.3f deg (bound %.2g), moving %.3f deg (bound %.2g); heading moved by a "
-           "past disturbance >= %.3f deg\n",
+           "disturbance at its end >= %.3f deg\n",
            worst[0][0] / CHECK_DEG, TILT_TOL_STATIC / CHECK_DEG, worst[0][1] / CHECK_DEG, TILT_TOL_MOVING / CHECK_DEG,
            worst[1][0], worst[1][1], (double)TILT_TOL_NO_SAT, worst_head_err[0] / CHECK_DEG,
            HEAD_TOL_STATIC / CHECK_DEG, worst_head_err[1] / CHECK_DEG, HEAD_TOL_MOVING / CHECK_DEG,
@@ -1235,7 +1240,11 @@ static void test_paper_unaffected(void) {
         SAME_AS_RESET(sa, rest);
         SAME_AS_RESET(sa, mag_monitor);
         SAME_AS_RESET(sa, hard_iron);
-        SAME_AS_RESET(sb, bias);
+        {   /* (the bias filter's start depends on bias_max, which pe sets) */
+            CoahrsBias rb;
+            coahrs_bias_reset(&rb, &pe);
+            CHECK(memcmp(&sb.bias, &rb, sizeof rb) == 0);
+        }
         SAME_AS_RESET(sb, rest);
         SAME_AS_RESET(sb, mag_monitor);
 #undef SAME_AS_RESET

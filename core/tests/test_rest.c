@@ -29,6 +29,10 @@ static void sample(CheckRng *r, const double w[3], double gyr_sigma, double acc_
     }
 }
 
+/* The bias estimate and its margin passed to the detector (rest.h): zero, unless a test sets them. */
+static coahrs_real g_bias[3] = {0, 0, 0};
+static coahrs_real g_margin = 0;
+
 /* Runs n samples; returns the index of the first sample at rest (−1: none) and the last verdict. */
 static long run(CoahrsRest *rest, const CoahrsParams *p, CheckRng *r, long n, const double w[3], double gyr_sigma,
                 double acc_sigma, int *last) {
@@ -40,7 +44,7 @@ static long run(CoahrsRest *rest, const CoahrsParams *p, CheckRng *r, long n, co
         coahrs_real gyr[3];
         coahrs_real acc[3];
         sample(r, w, gyr_sigma, acc_sigma, gyr, acc);
-        *last = coahrs_rest_update(rest, p, gyr, acc, k, k, (coahrs_real)DT);
+        *last = coahrs_rest_update(rest, p, gyr, acc, k, k, (coahrs_real)DT, g_bias, g_margin);
         if (*last && first < 0) {
             first = i;
         }
@@ -103,7 +107,7 @@ static void test_not_rest_in_motion(void) {
     start(&rest, still);
     (void)run(&rest, &p, &r, 400, still, 0.05 * CHECK_DEG, 0.01, &last);
     CHECK(last == 1);
-    CHECK(coahrs_rest_update(&rest, &p, NULL, NULL, gain(&p), gain(&p), (coahrs_real)DT) == 0);
+    CHECK(coahrs_rest_update(&rest, &p, NULL, NULL, gain(&p), gain(&p), (coahrs_real)DT, g_bias, g_margin) == 0);
     CHECK(rest.time == COAHRS_R(0.0));
 }
 
@@ -126,7 +130,7 @@ static void test_overflow_keeps_filters(void) {
     (void)run(&rest, &p, &r, 300, still, 0.05 * CHECK_DEG, 0.01, &last);
     before = rest;
     /* (the verdict is then that of the filters as they were: the sample is as if not seen) */
-    (void)coahrs_rest_update(&rest, &p, gyr, acc, gain(&p), gain(&p), (coahrs_real)DT);
+    (void)coahrs_rest_update(&rest, &p, gyr, acc, gain(&p), gain(&p), (coahrs_real)DT, g_bias, g_margin);
     CHECK(check_all_finite(rest.gyr_lp, 3) && check_all_finite(rest.dev, 2));
     CHECK(memcmp(rest.gyr_lp, before.gyr_lp, sizeof rest.gyr_lp) == 0);
     CHECK(memcmp(rest.acc_lp, before.acc_lp, sizeof rest.acc_lp) == 0);
@@ -148,8 +152,41 @@ static void test_learn_gravity(void) {
     CHECK_NEAR(rest.acc_norm_ref, 9.81, CHECK_TOL(1e-9, 1e-4)); /* float: steps below half an ulp stop it */
 }
 
+/* A gyro bias above rest_gyr_th (a consumer gyro's 4 °/s): no rest by the rate alone; with the
+ * bias's margin, rest while the rate is within rest_gyr_th + margin of the estimate; a steady turn
+ * that far from the estimate is still motion. */
+static void test_rest_relative_to_bias(void) {
+    const CoahrsParams p = coahrs_params_extended_default;
+    const double w[3] = {4.0 * CHECK_DEG, 0.0, 0.0};
+    const long n_min = (long)ceil((double)p.rest_min_time / DT);
+    CheckRng r = check_rng(4);
+    CoahrsRest rest;
+    int last;
+    start(&rest, w);
+    CHECK_EQ_INT(run(&rest, &p, &r, 3 * n_min, w, 0.05 * CHECK_DEG, 0.01, &last), -1);
+    /* the bias not learned yet (0), but known to be within 3 °/s of it: 4 < 2 + 3 */
+    g_margin = (coahrs_real)(3.0 * CHECK_DEG);
+    start(&rest, w);
+    CHECK(run(&rest, &p, &r, 3 * n_min, w, 0.05 * CHECK_DEG, 0.01, &last) >= 0);
+    CHECK(last == 1);
+    /* learned: 3.9 °/s, a small margin */
+    g_bias[0] = (coahrs_real)(3.9 * CHECK_DEG);
+    g_margin = (coahrs_real)(0.1 * CHECK_DEG);
+    start(&rest, w);
+    CHECK(run(&rest, &p, &r, 3 * n_min, w, 0.05 * CHECK_DEG, 0.01, &last) >= 0);
+    /* a steady turn of 7 °/s about that axis is 3.1 °/s off the estimate: not rest */
+    {
+        const double turn[3] = {7.0 * CHECK_DEG, 0.0, 0.0};
+        start(&rest, turn);
+        CHECK_EQ_INT(run(&rest, &p, &r, 3 * n_min, turn, 0.05 * CHECK_DEG, 0.01, &last), -1);
+    }
+    g_bias[0] = 0;
+    g_margin = 0;
+}
+
 int main(void) {
     test_rest_after_min_time();
+    test_rest_relative_to_bias();
     test_not_rest_in_motion();
     test_overflow_keeps_filters();
     test_learn_gravity();

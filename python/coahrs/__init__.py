@@ -54,6 +54,7 @@ FLAG_MAG_NEW_FIELD = _core.FLAG_MAG_NEW_FIELD
 FLAG_GYR_SATURATED = _core.FLAG_GYR_SATURATED
 FLAG_GAP = _core.FLAG_GAP
 FLAG_HEADING_SET = _core.FLAG_HEADING_SET
+FLAG_BIAS_CONVERGED = _core.FLAG_BIAS_CONVERGED
 
 __version__ = "0.1.0"
 
@@ -101,6 +102,7 @@ __all__ = [
     "FLAG_GYR_SATURATED",
     "FLAG_GAP",
     "FLAG_HEADING_SET",
+    "FLAG_BIAS_CONVERGED",
     "Estimate",
     "linear_acceleration",
     "static_acceleration",

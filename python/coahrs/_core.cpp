@@ -289,7 +289,7 @@ const ScalarField kScalarFields[] = {
     COAHRS_FIELD(gyr_range, Real),         COAHRS_FIELD(max_dt, Real),
     // the paper variant's initialisation phase
     COAHRS_FIELD(init_time, Real),
-    COAHRS_FIELD(bias_sigma_motion, Real), COAHRS_FIELD(bias_forgetting_time, Real),
+    COAHRS_FIELD(bias_sigma_motion, Real), COAHRS_FIELD(bias_forgetting_time, Real), COAHRS_FIELD(bias_sigma_init, Real),
 };
 #undef COAHRS_FIELD
 
@@ -492,6 +492,7 @@ const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("bias_r_lp", bias.r_lp, 12),
     COAHRS_STATE_FIELD("bias_rb_lp", bias.rb_lp, 4),
     COAHRS_STATE_FIELD("bias_lp_started", bias.lp_started, 1),
+    COAHRS_STATE_FIELD("bias_rest_age", bias.rest_age, 1),
     COAHRS_STATE_FIELD("quat_gyr", acc_filter.quat_gyr, 4),
     COAHRS_STATE_FIELD("acc_lp", acc_filter.z, 9),
     COAHRS_STATE_FIELD("acc_filter_dt", acc_filter.dt, 1),
@@ -731,6 +732,7 @@ NB_MODULE(_core, m) {
     m.attr("FLAG_GYR_SATURATED") = static_cast<uint32_t>(COAHRS_FLAG_GYR_SATURATED);
     m.attr("FLAG_GAP") = static_cast<uint32_t>(COAHRS_FLAG_GAP);
     m.attr("FLAG_HEADING_SET") = static_cast<uint32_t>(COAHRS_FLAG_HEADING_SET);
+    m.attr("FLAG_BIAS_CONVERGED") = static_cast<uint32_t>(COAHRS_FLAG_BIAS_CONVERGED);
     m.attr("VARIANT_PAPER") = static_cast<int>(COAHRS_VARIANT_PAPER);
     m.attr("VARIANT_EXTENDED") = static_cast<int>(COAHRS_VARIANT_EXTENDED);
     m.attr("FRAME_NED") = static_cast<int>(COAHRS_FRAME_NED);

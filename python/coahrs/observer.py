@@ -99,6 +99,10 @@ _EXTENDED = {
                               "bias in motion as a Kalman filter; 0 = the integral of bias_gain instead"),
     "bias_forgetting_time_s": ("bias_forgetting_time", 1.0, "real",
                                "time (s) in which the bias's variance grows by (0.1 deg/s)^2: how fast it may drift"),
+    "bias_sigma_init_dps": ("bias_sigma_init", _DEG, "real",
+                            "the gyro bias's standard deviation at the start (deg/s), the Kalman filter's prior: "
+                            "0.5 for a calibrated sensor; about half the datasheet's zero-rate offset for a "
+                            "consumer MEMS gyro (2.5 for +-5 deg/s)"),
     "bias_gain_head": ("bias_gain_head", 1.0, "real",
                        "the same on the heading error, while the field agrees with the reference (1/s^2)"),
     "bias_acc_tol": ("bias_acc_tol", 1.0, "real",

@@ -54,9 +54,10 @@ DEFAULT_CHUNK_SAMPLES = 1_000_000
 #: unusable samples, a saturated sensor, a gap or a bad time step.
 FAULT_FLAGS = ("NO_ACC", "NO_MAG", "BAD_GYR", "BAD_DT", "GYR_SATURATED", "GAP", "UNINITIALISED")
 #: Flag bits of the observer's normal operation: (re)initialisation, the sliding-mode term
-#: inside its saturation, rest, a disturbance rejected, a new field adopted, the heading set.
+#: inside its saturation, rest, a disturbance rejected, a new field adopted, the heading set, the
+#: gyro bias converged.
 STATE_FLAGS = ("INITIALISED", "SATURATED", "REST", "ACC_DISTURBED", "MAG_DISTURBED", "MAG_NEW_FIELD",
-               "HEADING_SET")
+               "HEADING_SET", "BIAS_CONVERGED")
 
 
 def _dba(est, kind):

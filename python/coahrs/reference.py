@@ -72,6 +72,7 @@ FLAG_MAG_NEW_FIELD = 1 << 10
 FLAG_GYR_SATURATED = 1 << 11
 FLAG_GAP = 1 << 12
 FLAG_HEADING_SET = 1 << 13
+FLAG_BIAS_CONVERGED = 1 << 14
 
 #: Sine of the angle below which two directions count as parallel (the C core's COAHRS_PARALLEL_TOL).
 PARALLEL_TOL = 1e-6
@@ -399,7 +400,7 @@ EXTENDED_PARAM_FIELDS = (
     "mag_rejection", "mag_norm_tol", "mag_dip_tol", "mag_ref_tau", "mag_disturbed_gain",
     "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error", "mag_hard_iron_max_residual",
-    "gyr_range", "max_dt", "init_time", "bias_sigma_motion", "bias_forgetting_time",
+    "gyr_range", "max_dt", "init_time", "bias_sigma_motion", "bias_forgetting_time", "bias_sigma_init",
 )
 _SWITCH_FIELDS = ("mag_inclination_from_data", "acc_rejection", "bias_at_rest", "bias_in_motion", "mag_rejection",
                   "mag_hard_iron_tracking")
@@ -412,7 +413,7 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
-    "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_lp_started": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
+    "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_lp_started": 1, "bias_rest_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
     "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
@@ -503,11 +504,18 @@ def rotate_inverse(q, v):
     return _rotate(_qconj(q), v)
 
 
-#: The bias filter's start and bounds (bias.c, VQF's values): σ₀ 0.5 °/s, innovations within ±2 °/s,
-#: the variance growing by (0.1 °/s)² per forgetting time.
-_BIAS_SIGMA_INIT = 0.008726646259971648
-_BIAS_INNOVATION_CLIP = 0.03490658503988659
+#: The bias filter (bias.c): its variance grows by (0.1 °/s)² per forgetting time (VQF's); a rest
+#: measures the bias for a steady state of (0.2 °/s)²; converged within 0.2 °/s. Its start σ₀ is
+#: bias_sigma_init and its innovations are clipped to ±bias_max.
 _BIAS_DRIFT = 0.0017453292519943296
+_BIAS_SIGMA_REST = 0.003490658503988659
+_BIAS_SIGMA_CONVERGED = 0.003490658503988659
+
+
+def _steady_variance(sigma, v):
+    """VQF's measurement variance for a steady state of ``sigma²`` under a growth ``v`` per step."""
+    s2 = sigma * sigma
+    return s2 * s2 / v + s2
 
 
 def clamp(x, lo, hi):
@@ -735,7 +743,9 @@ class ExtendedReferenceObserver:
         self.last_flags = 0
         self.gyr_bias = np.zeros(3)
         # the bias's Kalman filter in motion: covariance, the low-passed R and R b̂ (two states each)
-        self.bias_p = [_BIAS_SIGMA_INIT * _BIAS_SIGMA_INIT if i % 4 == 0 else 0.0 for i in range(9)]
+        s0 = self.p["bias_sigma_init"]
+        self.bias_p = [s0 * s0 if i % 4 == 0 else 0.0 for i in range(9)]
+        self.bias_rest_age = 1e30  # since the bias was last averaged at a rest (s)
         self.bias_r_lp = [0.0] * 12
         self.bias_rb_lp = [0.0] * 4
         self.bias_lp_started = 0.0
@@ -899,8 +909,21 @@ class ExtendedReferenceObserver:
             # A reading so large that its square overflows: not rest; the filters keep their values.
             self.rest_gyr_lp, self.rest_acc_lp, self.rest_dev = saved
         th_a = p["rest_acc_th"] * self.acc_norm_ref
-        if (finite and self.rest_dev[0] < p["rest_gyr_th"] ** 2 and _norm(self.rest_gyr_lp) < p["rest_gyr_th"]
-                and self.rest_dev[1] < th_a * th_a):
+        # Or within rest_gyr_th + margin of the bias estimate (a consumer gyro's bias above
+        # rest_gyr_th), the margin until the first rest two of the filter's standard deviations (at
+        # most bias_max), 0 after it.
+        margin = 0.0
+        if p["bias_sigma_motion"] > 0.0 and p["bias_in_motion"] and self.bias_rested == 0.0:
+            v = self.bias_p
+            m = (v[0] if v[0] > v[8] else v[8]) if v[0] > v[4] else (v[4] if v[4] > v[8] else v[8])
+            margin = 2.0 * math.sqrt(m)
+            margin = margin if margin < p["bias_max"] else p["bias_max"]
+        small = _norm(self.rest_gyr_lp) < p["rest_gyr_th"]
+        if not small:
+            th_b = p["rest_gyr_th"] + margin
+            d = self.rest_gyr_lp - self.gyr_bias
+            small = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < th_b * th_b
+        if finite and self.rest_dev[0] < p["rest_gyr_th"] ** 2 and small and self.rest_dev[1] < th_a * th_a:
             self.rest_time += dt
         else:
             self.rest_time = 0.0
@@ -915,9 +938,45 @@ class ExtendedReferenceObserver:
         if acc_norm is not None:
             self.acc_norm_ref += lowpass_gain(dt_acc, p["bias_rest_tau"]) * (acc_norm - self.acc_norm_ref)
         if p["bias_at_rest"] and not gyr_saturated:
+            # the running mean from the rest's start, until bias_rest_tau's average weighs more
             k = lowpass_gain(dt, p["bias_rest_tau"])
+            k_mean = dt / (self.rest_time - p["rest_min_time"] + dt)
+            if k_mean > k:
+                k = k_mean
             self.gyr_bias = clamp(self.gyr_bias + k * (self.rest_gyr_lp - self.gyr_bias), -p["bias_max"],
                                   p["bias_max"])
+            self.bias_rest_age = 0.0
+            if p["bias_sigma_motion"] > 0.0 and dt > 0.0 and dt <= _REAL_MAX:
+                self.rest_variance_step(_steady_variance(_BIAS_SIGMA_REST,
+                                                         _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]))
+
+    def rest_variance_step(self, w):
+        """``P ← P − P (P + w I)⁻¹ P``: a rest measures the bias directly, for the filter's variance
+        (``rest_variance_step`` of bias.c, the inverse by cofactors); a non-finite result changes
+        nothing."""
+        P = self.bias_p
+        s = [P[i] + w if i % 4 == 0 else P[i] for i in range(9)]
+        c = [s[4] * s[8] - s[5] * s[7], s[2] * s[7] - s[1] * s[8], s[1] * s[5] - s[2] * s[4],
+             s[5] * s[6] - s[3] * s[8], s[0] * s[8] - s[2] * s[6], s[2] * s[3] - s[0] * s[5],
+             s[3] * s[7] - s[4] * s[6], s[1] * s[6] - s[0] * s[7], s[0] * s[4] - s[1] * s[3]]
+        det = s[0] * c[0] + s[1] * c[3] + s[2] * c[6]
+        if not (det > 0.0 and det <= _REAL_MAX):
+            return
+        kp = [(P[3 * i] * c[j] + P[3 * i + 1] * c[3 + j] + P[3 * i + 2] * c[6 + j]) / det
+              for i in range(3) for j in range(3)]
+        pn = [P[3 * i + j] - (kp[3 * i] * P[j] + kp[3 * i + 1] * P[3 + j] + kp[3 * i + 2] * P[6 + j])
+              for i in range(3) for j in range(3)]
+        if all(math.isfinite(x) for x in pn):
+            self.bias_p = pn
+
+    def bias_converged(self):
+        """``coahrs_bias_converged``: averaged at a rest less than ``bias_forgetting_time`` ago, or the
+        filter's σ at most 0.2 °/s on every body axis (``FLAG_BIAS_CONVERGED``)."""
+        p = self.p
+        s2 = _BIAS_SIGMA_CONVERGED * _BIAS_SIGMA_CONVERGED
+        P = self.bias_p
+        return self.bias_rest_age <= p["bias_forgetting_time"] or (
+            p["bias_sigma_motion"] > 0.0 and P[0] <= s2 and P[4] <= s2 and P[8] <= s2)
 
     def acc_disturbed(self, acc_norm, omega, have_gyr):
         """Accelerometer rejection (``acc_rejection``): ``| ‖a‖/‖g‖ − 1 | > acc_rejection_norm`` or
@@ -1081,9 +1140,10 @@ class ExtendedReferenceObserver:
         """The bias in motion as a Kalman filter (``coahrs_bias_filter_step``, as VQF's): a bias error
         turns the attitude at ``R (b − b̂)``, which the accelerometer filter low-passes and the
         inclination correction undoes, so ``z = −rate + LP(R b̂) ≈ LP(R) b`` measures ``b`` through
-        ``H``, the horizontal rows of ``LP(R)``. Variance: from (0.5 °/s)², growing by (0.1 °/s)²
-        per ``bias_forgetting_time``; measurement error ``bias_sigma_motion`` (VQF's steady-state
-        form); innovations within ±2 °/s."""
+        ``H``, the horizontal rows of ``LP(R)`` (the low-passes from zero: the drift acts from the
+        start). Variance: from σ₀² = ``bias_sigma_init``², growing by (0.1 °/s)² per
+        ``bias_forgetting_time``; measurement error ``bias_sigma_motion`` (VQF's steady-state form);
+        innovations within ±``bias_max``."""
         p = self.p
         if not (dt > 0.0 and dt <= _REAL_MAX):
             return
@@ -1093,36 +1153,29 @@ class ExtendedReferenceObserver:
         b = self.gyr_bias
         rb = [r[0] * b[0] + r[1] * b[1] + r[2] * b[2], r[3] * b[0] + r[4] * b[1] + r[5] * b[2]]
 
-        def start(s, k, x):
-            s[k] = x - c[0] * x
-            s[k + 1] = c[2] * x - c[4] * x
-
         def step(s, k, x):
             y = c[0] * x + s[k]
             s[k] = c[1] * x - c[3] * y + s[k + 1]
             s[k + 1] = c[2] * x - c[4] * y
             return y
 
-        if self.bias_lp_started == 0.0:
-            for i in range(6):
-                start(self.bias_r_lp, 2 * i, r[i])
-            start(self.bias_rb_lp, 0, rb[0])
-            start(self.bias_rb_lp, 2, rb[1])
+        if self.bias_lp_started == 0.0:  # from zero
+            self.bias_r_lp = [0.0] * 12
+            self.bias_rb_lp = [0.0] * 4
             self.bias_lp_started = 1.0
         h = [step(self.bias_r_lp, 2 * i, r[i]) for i in range(6)]
         rb_lp = [step(self.bias_rb_lp, 0, rb[0]), step(self.bias_rb_lp, 2, rb[1])]
         v = _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]
+        s0 = p["bias_sigma_init"]
         for i in range(3):
-            if self.bias_p[4 * i] < _BIAS_SIGMA_INIT * _BIAS_SIGMA_INIT:
+            if self.bias_p[4 * i] < s0 * s0:
                 self.bias_p[4 * i] += v
         if not measure or not p["bias_sigma_motion"] > 0.0:
             return
-        pm = p["bias_sigma_motion"] * p["bias_sigma_motion"]
-        w = pm * pm / v + pm
-        e = [clamp(-rate[0] + rb_lp[0] - (h[0] * b[0] + h[1] * b[1] + h[2] * b[2]), -_BIAS_INNOVATION_CLIP,
-                   _BIAS_INNOVATION_CLIP),
-             clamp(-rate[1] + rb_lp[1] - (h[3] * b[0] + h[4] * b[1] + h[5] * b[2]), -_BIAS_INNOVATION_CLIP,
-                   _BIAS_INNOVATION_CLIP)]
+        w = _steady_variance(p["bias_sigma_motion"], v)
+        bmax = p["bias_max"]
+        e = [clamp(-rate[0] + rb_lp[0] - (h[0] * b[0] + h[1] * b[1] + h[2] * b[2]), -bmax, bmax),
+             clamp(-rate[1] + rb_lp[1] - (h[3] * b[0] + h[4] * b[1] + h[5] * b[2]), -bmax, bmax)]
         P = self.bias_p
         ph = [0.0] * 6  # P Hᵀ, 3×2
         for i in range(3):
@@ -1312,6 +1365,8 @@ class ExtendedReferenceObserver:
             flags |= FLAG_REST
             self.bias_rested = 1.0  # the bias is learned: the warm-up gains end
             self.learn_at_rest(acc_norm if have_acc else None, dt, dt_acc, bool(flags & FLAG_GYR_SATURATED))
+        elif self.bias_rest_age < 1e30 and dt <= _REAL_MAX:
+            self.bias_rest_age += dt
 
         # Inclination: the LMA on the accelerometer alone (rejected, filtered).
         incl_ok = have_acc
@@ -1384,9 +1439,10 @@ class ExtendedReferenceObserver:
             # Nor from an inclination error over 5° (a half-angle component of sin 2.5°): a wrong
             # attitude, not a bias, which would wind the integral up towards bias_max.
             incl_bias = incl_bias and not (e[0] * e[0] + e[1] * e[1] > 0.001902650954127234)
-            # Nor the heading part from a heading error over 5°, for the same reason (a start far
-            # off learned 0.8 °/s from it).
-            head_bias = head_trusted and not (e[2] * e[2] > 0.001902650954127234)
+            # Nor the heading part from a heading error over 20°, for the same reason (a start far
+            # off learned 0.8 °/s from it); not 5°: the warm-up's heading gain leaves a vertical
+            # bias b at b / 0.3 s, up to 16.7° at bias_max.
+            head_bias = head_trusted and not (e[2] * e[2] > 0.030153689607045803)
             # And not over the warm-up of an explicit start (its accelerometer has none): the
             # errors of its convergence are its own, not a bias.
             explicit_warming = self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30
@@ -1409,6 +1465,8 @@ class ExtendedReferenceObserver:
             d = _qmul(q, np.array([q_pred[0], -q_pred[1], -q_pred[2], -q_pred[3]]))
             d1, d2 = (-d[1], -d[2]) if d[0] < 0.0 else (d[1], d[2])
             self.bias_filter_step(q, (2.0 * d1 / dt_acc, 2.0 * d2 / dt_acc), measure, dt_acc)
+        if self.bias_converged():
+            flags |= FLAG_BIAS_CONVERGED
         if flags & FLAG_GYR_SATURATED:
             # A clipped rate turned the prediction by less than the body turned: the heading,
             # which only the slow magnetometer correction brings back, is not known any more.

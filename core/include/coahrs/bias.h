@@ -3,13 +3,14 @@
  * @brief Gyroscope bias estimate of the extended variant (docs/algorithm.md, "Gyro bias at rest",
  *        "Gyro bias in motion, and the bias bound").
  *
- * Two ways in: at rest, the bias is the low-passed rate (averaged over bias_rest_tau); in motion,
- * a Kalman filter on the inclination corrections (coahrs_bias_filter_step; or, bias_sigma_motion = 0,
- * integral action on the observer's error) and integral action on the heading error. Both keep
- * every component within ±bias_max.
+ * Two ways in: at rest, the bias is the low-passed rate (its running mean from the rest's start,
+ * then averaged over bias_rest_tau); in motion, a Kalman filter on the inclination corrections
+ * (coahrs_bias_filter_step; or, bias_sigma_motion = 0, integral action on the observer's error)
+ * and integral action on the heading error. Both keep every component within ±bias_max.
  *
- * Settings (CoahrsParams, params.h): bias_max (rad/s), bias_gain, bias_gain_head (1/s²);
- * bias_rest_tau (s) reaches it as the gain of the average at rest.
+ * Settings (CoahrsParams, params.h): bias_max (rad/s), bias_gain, bias_gain_head (1/s²),
+ * bias_sigma_motion (rad/s), bias_forgetting_time (s); bias_rest_tau (s) reaches it as the gain of
+ * the average at rest.
  */
 #ifndef COAHRS_BIAS_H
 #define COAHRS_BIAS_H
@@ -35,7 +36,16 @@ typedef struct {
                                coefficients): two states per entry. */
     coahrs_real rb_lp[4]; /**< the same of (R b)ₓ, (R b)ᵧ. */
     coahrs_real lp_started; /**< 1 once those filters are started (at the first accelerometer sample). */
+    coahrs_real rest_age;   /**< time since the bias was last averaged at a rest (s; 1e30: never since the
+                                 reset): the estimate counts as converged for bias_forgetting_time after. */
 } CoahrsBias;
+
+/**
+ * @brief 1 when the bias is known within about 0.2 °/s on every axis (COAHRS_FLAG_BIAS_CONVERGED):
+ *        averaged at a rest less than bias_forgetting_time ago, or the Kalman filter's standard
+ *        deviation (√ of P's diagonal) at most 0.2 °/s on all three body axes.
+ */
+int coahrs_bias_converged(const CoahrsBias *bias, const CoahrsParams *p);
 
 /**
  * @brief In motion, the Kalman filter (as VQF's, Laidig & Seel 2023): one step per accelerometer sample.
@@ -45,9 +55,12 @@ typedef struct {
  * it: the correction's rate c (earth frame, horizontal) is −LP(R (b − b̂)). So
  * z = −c + LP(R b̂) = LP(R b) ≈ LP(R) b for a bias constant over the filter's time, a measurement
  * of b through H = the horizontal rows of LP(R) (the inclination does not see the vertical: the
- * heading's integral does). Its error is bias_sigma_motion; the variance grows by
- * (0.1 °/s)² per bias_forgetting_time, starts at (0.5 °/s)², and each innovation is clipped to
- * ±2 °/s (VQF's values; the first corrections after a start are not a bias). 2×2 per sample.
+ * heading's integral does). The low-passes start at zero, not steady: the drift acts from the
+ * accelerometer filter's start, so H grows over its time constant and the first measurements
+ * count for little (started steady, they counted in full while the filter showed only part of the
+ * drift: the filter believed a third of a 4.5 °/s bias for 10 s). Its error is bias_sigma_motion;
+ * the variance grows by (0.1 °/s)² per bias_forgetting_time (VQF's), starts at σ₀² =
+ * bias_sigma_init², and each innovation is clipped to ±bias_max (no bias is larger). 2×2 per sample.
  *
  * @param q       the corrected attitude; coef the accelerometer filter's coefficients for dt (s).
  * @param rate    c: the inclination correction's rate on this sample (rad/s, earth x, y).
@@ -56,14 +69,21 @@ typedef struct {
 void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real q[4], const coahrs_real coef[5],
                              const coahrs_real rate[2], int measure, coahrs_real dt);
 
-/** Zero bias. */
-void coahrs_bias_reset(CoahrsBias *bias);
+/** Zero bias, the filter's variance at σ₀². */
+void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p);
 
 /**
  * @brief At rest: b ← clamp(b + k (ω_lp − b), ±bias_max), the rest detector's low-passed rate
- *        ω_lp (rad/s) averaged with gain k = 1 − exp(−Δt/bias_rest_tau).
+ *        ω_lp (rad/s) averaged with gain k (the caller's: the running mean's from the rest's start,
+ *        at least 1 − exp(−Δt/bias_rest_tau)).
+ *
+ * With the Kalman filter on (bias_sigma_motion > 0), the rest also measures b directly for its
+ * variance: P ← P − P (P + w I)⁻¹ P, w of VQF's form for a steady state of (0.2 °/s)² (VQF's
+ * 0.03 °/s left the filter so sure after a rest that it no longer followed BROAD's bias in motion:
+ * 1.85° instead of 1.82°, 7 of 10 trials better than VQF instead of 9). dt: the step (s).
  */
-void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real rate_lp[3], coahrs_real k);
+void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real rate_lp[3], coahrs_real k,
+                               coahrs_real dt);
 
 /**
  * @brief In motion: one step of the integral action on the observer's error.

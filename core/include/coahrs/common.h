@@ -87,9 +87,12 @@ enum {
                                                unreliable; no gyro bias is learned from this sample. */
     COAHRS_FLAG_GAP = 1u << 12,           /**< dt above max_dt: not integrated; the attitude is initialised
                                                again from this sample (or the next usable one). */
-    COAHRS_FLAG_HEADING_SET = 1u << 13    /**< the heading was set from the field on this sample: the first
+    COAHRS_FLAG_HEADING_SET = 1u << 13,   /**< the heading was set from the field on this sample: the first
                                                usable one after a start from gravity alone (extended: also
                                                the first trusted one after a gyro saturation). */
+    COAHRS_FLAG_BIAS_CONVERGED = 1u << 14 /**< extended: the gyro bias is known within about 0.2 °/s
+                                               (coahrs_bias_converged: a rest less than
+                                               bias_forgetting_time ago, or the filter's σ on every axis). */
 };
 
 /** Algorithm variant run by the observer. */

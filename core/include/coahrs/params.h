@@ -108,6 +108,10 @@ typedef struct {
                                         instead. Default 0.1 °/s. */
     coahrs_real bias_forgetting_time; /**< s, > 0: the bias's variance grows by (0.1 °/s)² in this time (a slow
                                         drift; VQF's biasForgettingTime). Default 100 s. */
+    coahrs_real bias_sigma_init;   /**< rad/s, > 0: the bias's standard deviation at the start, the filter's prior
+                                        (VQF's biasSigmaInit). Default 0.5 °/s (VQF's: the recordings of BROAD and
+                                        OpenAXES do best with it); for a consumer MEMS gyro whose zero-rate offset is
+                                        specified at ±5 °/s, about half of that (docs/algorithm.md). */
 
     coahrs_real init_time;         /**< s, ≥ 0: for this long after each initialisation (from data, an explicit
                                         attitude, after a gap) the linear gains are at least 20/s·(1 − t/init_time)

@@ -97,15 +97,25 @@ static inline int coahrs_rest_filters_(CoahrsRest *rest, const coahrs_real gyr[3
  * @param k_g, k_a gains 1 − exp(−Δt/rest_filter_tau) of the rate's and the accelerometer's
  *            filters (Δt and Δt_a: the time since each sensor's previous sample).
  * @param dt  the gyro's time step (s): how much longer rest has lasted.
+ * @param bias, margin the gyro bias estimate (rad/s; NULL: none) and how far it may be off (rad/s,
+ *            ≥ 0): the low-passed rate is small when it is within rest_gyr_th of zero, or within
+ *            rest_gyr_th + margin of the bias (a consumer gyro's bias of 3 °/s is above
+ *            rest_gyr_th: without the second test such a sensor never rests).
  * @return 1 at rest: the conditions hold on this sample and have held for rest_min_time.
  */
 static inline int coahrs_rest_update(CoahrsRest *rest, const CoahrsParams *p, const coahrs_real *gyr,
-                                     const coahrs_real *acc, coahrs_real k_g, coahrs_real k_a, coahrs_real dt) {
+                                     const coahrs_real *acc, coahrs_real k_g, coahrs_real k_a, coahrs_real dt,
+                                     const coahrs_real bias[3], coahrs_real margin) {
     if (gyr != NULL) {
         const int finite = coahrs_rest_filters_(rest, gyr, acc, k_g, k_a);
         const coahrs_real th_a = p->rest_acc_th * rest->acc_norm_ref;
-        if (finite && rest->dev[0] < p->rest_gyr_th * p->rest_gyr_th &&
-            coahrs_vec_dot(rest->gyr_lp, rest->gyr_lp) < p->rest_gyr_th * p->rest_gyr_th &&
+        const coahrs_real th_b = p->rest_gyr_th + margin;
+        int small = coahrs_vec_dot(rest->gyr_lp, rest->gyr_lp) < p->rest_gyr_th * p->rest_gyr_th;
+        if (!small && bias != NULL) {
+            const coahrs_real d[3] = {rest->gyr_lp[0] - bias[0], rest->gyr_lp[1] - bias[1], rest->gyr_lp[2] - bias[2]};
+            small = coahrs_vec_dot(d, d) < th_b * th_b;
+        }
+        if (finite && rest->dev[0] < p->rest_gyr_th * p->rest_gyr_th && small &&
             rest->dev[1] < th_a * th_a) {
             rest->time += dt;
         } else {
