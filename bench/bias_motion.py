@@ -5,12 +5,17 @@ size up to 5 °/s plus a slow random walk; every figure next to VQF's of the sam
 
 Simulator (:func:`coahrs.sim.random_rotation`, up to 90 °/s, 100 Hz, MTi noise), per seed the same
 motion with the bias and without it (the bias-free run is the floor no bias estimate can beat).
+Two coahrs columns: the defaults (the bias filter's prior ``bias_sigma_init_dps`` 0.5 °/s, VQF's,
+for a calibrated sensor) and the prior for a gyro of this bias's size (``bias_sigma_init_dps=2.5``,
+half the ±5 °/s bound).
 Printed, median / max over the seeds: the bias error (°/s) after 10, 30 and 60 s (9D); the RMS
 attitude error (9D, total) and inclination error (6D) after 30 s, with the bias and without, and
 their excess over the bias-free run. Then with rest: 5 s still after 20 s of motion, the bias
 error after 3 s at rest. The issue-17 targets: after 30 s within the bias-free error + 0.3° (9D)
 and inclination + 0.2° (6D); bias error <= 0.05 °/s after 60 s (9D); within 0.02 °/s after 3 s
-at rest.
+at rest. Next to the last: its floor, the mean rate over those 3 s of rest with its start known
+(MTi noise of 0.05 °/s/√Hz leaves about 0.03 °/s per axis after 3 s, 0.05 °/s in norm: the
+target is below it).
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from coahrs.metrics import attitude_errors
 RATE_HZ = 100.0
 MAX_BIAS_DPS = 5.0
 RANDOM_WALK = 1e-4   # rad/s/√s: a slow drift (temperature)
+CONSUMER_SIGMA_INIT_DPS = 2.5  # half the bias bound: the prior for a gyro specified at ±5 °/s
 
 
 def _bias(rng):
@@ -48,9 +54,14 @@ def _rms_after(q, rec, what, after):
     return float(np.degrees(np.sqrt(np.mean(getattr(attitude_errors(q, rec.quat), what)[after:] ** 2))))
 
 
-def _coahrs(m, sixd=False):
-    e = coahrs.estimate(m.gyr, m.acc, None if sixd else m.mag, rate_hz=RATE_HZ, frame="ENU", full_output=True)
+def _coahrs(m, sixd=False, **kw):
+    e = coahrs.estimate(m.gyr, m.acc, None if sixd else m.mag, rate_hz=RATE_HZ, frame="ENU", full_output=True, **kw)
     return e.quat, e.gyr_bias
+
+
+def _coahrs_consumer(m, sixd=False):
+    """The prior for a consumer MEMS gyro (zero-rate offset specified at ±5 °/s): σ₀ = 2.5 °/s."""
+    return _coahrs(m, sixd, bias_sigma_init_dps=CONSUMER_SIGMA_INIT_DPS)
 
 
 def main(argv=None) -> int:
@@ -59,7 +70,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=60.0)
     args = ap.parse_args(argv)
     t0 = time.time()
-    methods = {"coahrs": _coahrs}
+    methods = {"coahrs": _coahrs, "coahrs s0=2.5": _coahrs_consumer}
     try:
         import vqf  # noqa: F401
         methods["vqf"] = _vqf
@@ -67,6 +78,7 @@ def main(argv=None) -> int:
         print("vqf not installed (pip install vqf): its column is left out", file=sys.stderr)
     rows = {n: [] for n in methods}
     rest_rows = {n: [] for n in methods}
+    floor_rows = []
     after = int(30 * RATE_HZ)
     for seed in range(args.seeds):
         rng = np.random.default_rng([seed, 17])
@@ -88,10 +100,12 @@ def main(argv=None) -> int:
         still = sim.with_rest(sim.random_rotation(20.0, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=90.0),
                               after_s=10.0)
         ms = sim.simulate(still, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK))
-        k = int(23 * RATE_HZ)   # 3 s into the rest
+        k0, k = int(20.1 * RATE_HZ), int(23 * RATE_HZ)   # the rest's start (the last rate before it left out), 3 s in
         for n, f in methods.items():
             _, b = f(ms)
             rest_rows[n].append(float(np.degrees(np.linalg.norm(b[k] - ms.gyr_bias[k]))))
+        # the floor: the mean rate over those 3 s, knowing when the rest began (no estimator does better)
+        floor_rows.append(float(np.degrees(np.linalg.norm(ms.gyr[k0:k].mean(axis=0) - ms.gyr_bias[k]))))
     names = ["bias err 10 s", "bias err 30 s", "bias err 60 s", "9D RMS", "9D bias-free", "9D excess",
              "6D incl RMS", "6D incl bias-free", "6D excess"]
     print(f"Continuous motion ({args.duration:g} s at {RATE_HZ:g} Hz, up to 90 deg/s, MTi noise), bias of random "
@@ -106,6 +120,8 @@ def main(argv=None) -> int:
         print(f"{name:22s} " + " ".join(f"{c:>18s}" for c in cells))
     print(f"{'bias err, 3 s at rest':22s} " + " ".join(
         f"{np.median(rest_rows[n]):7.3f} / {np.max(rest_rows[n]):7.3f}".rjust(18) for n in methods))
+    print(f"{'  floor: mean of 3 s':22s} " + f"{np.median(floor_rows):7.3f} / {np.max(floor_rows):7.3f}".rjust(18)
+          + "   (the rate's mean over those 3 s of rest: the gyro noise's limit)")
     print(f"  (targets: 9D excess <= 0.3, 6D excess <= 0.2, bias err 60 s <= 0.05, at rest <= 0.02; "
           f"{time.time() - t0:.0f} s; coahrs {coahrs.__version__})")
     return 0
