@@ -196,7 +196,7 @@ def test_a_hinge_whose_axes_the_movement_does_not_determine_is_warned_about():
 
 def test_estimate_axes_is_refused_where_it_cannot_work():
     with pytest.raises(ValueError, match="estimate_axes"):
-        joint_params("2dof", estimate_axes=1)
+        joint_params("ball", estimate_axes=1)
     q = np.tile([1.0, 0.0, 0.0, 0.0], (10, 1))
     with pytest.raises(ValueError, match="heading_offsets does not see"):
         heading_offsets(q, q, params=joint_params("hinge", estimate_axes=1), dt_s=0.01)

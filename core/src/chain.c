@@ -61,6 +61,29 @@ void coahrs_chain_reset(CoahrsChain *chain) {
     }
 }
 
+int coahrs_chain_set_joint_axes(CoahrsChain *chain, int sensor, const coahrs_real parent_axis[3],
+                                const coahrs_real child_axis[3], coahrs_real axis_angle) {
+    if (chain == NULL) {
+        return COAHRS_ERR_NULL;
+    }
+    if (sensor < 0 || sensor >= chain->n_sensors || chain->parent[sensor] < 0
+        || chain->joint[sensor].params.type == COAHRS_JOINT_BALL) {
+        return COAHRS_ERR_ARGUMENT;
+    }
+    return coahrs_joint_heading_set_axes(&chain->joint[sensor], parent_axis, child_axis, axis_angle);
+}
+
+int coahrs_chain_set_joint_delta(CoahrsChain *chain, int sensor, coahrs_real delta, coahrs_real sigma) {
+    if (chain == NULL) {
+        return COAHRS_ERR_NULL;
+    }
+    if (sensor < 0 || sensor >= chain->n_sensors || chain->parent[sensor] < 0
+        || chain->joint[sensor].params.type == COAHRS_JOINT_BALL) {
+        return COAHRS_ERR_ARGUMENT;
+    }
+    return coahrs_joint_heading_set_delta(&chain->joint[sensor], delta, sigma);
+}
+
 static int field_trusted(const CoahrsChain *chain, int i, const coahrs_real *mag) {
     return mag != NULL && (chain->sensor_flags[i] & field_untrusted) == 0 && !chain->sensor[i].state.heading_pending;
 }
@@ -94,13 +117,13 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
          * agree (as two fields do), until the constraint or the fields say otherwise */
         parent_delta = chain->parent[p] < 0 ? COAHRS_R(0.0) : chain->joint[p].state.delta;
         axes_flags = 0;
-        if (chain->joint[i].params.estimate_axes) {
+        if (chain->joint[i].params.estimate_axes && chain->joint[i].params.type == COAHRS_JOINT_HINGE) {
             const uint32_t f = coahrs_hinge_axes_update(&chain->axes[i], gyr + 3 * p, gyr + 3 * i, dt);
             /* rates no hinge explains: the joint is not one, whether its axes were trusted before or not */
             axes_flags = (f & COAHRS_HINGE_AXES_MISMATCH) ? COAHRS_JOINT_FLAG_MISMATCH : 0u;
             if ((f & COAHRS_HINGE_AXES_READY) && ((f & COAHRS_HINGE_AXES_SOLVED) || !chain->joint[i].state.axes_known)) {
                 (void)coahrs_joint_heading_set_axes(&chain->joint[i], chain->axes[i].state.parent_axis,
-                                                    chain->axes[i].state.child_axis);
+                                                    chain->axes[i].state.child_axis, chain->joint[i].params.axis_angle);
             }
         }
         if (!chain->joint[i].state.initialised) {

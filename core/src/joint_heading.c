@@ -104,9 +104,9 @@ static CoahrsParamCheck check_ranges(const CoahrsJointParams *p) {
     if (type < (int)COAHRS_JOINT_HINGE || type > (int)COAHRS_JOINT_BALL) {
         return check_fail("type", 0.0, 2.0, (double)type);
     }
-    /* the axes of a 2-DoF joint are not estimated on the fly (docs/body.md): only a hinge's */
-    if (p->estimate_axes != 0 && (p->estimate_axes != 1 || type != (int)COAHRS_JOINT_HINGE)) {
-        return check_fail("estimate_axes", 0.0, type == (int)COAHRS_JOINT_HINGE ? 1.0 : 0.0, (double)p->estimate_axes);
+    /* a ball joint has no axes to estimate */
+    if (p->estimate_axes != 0 && (p->estimate_axes != 1 || type == (int)COAHRS_JOINT_BALL)) {
+        return check_fail("estimate_axes", 0.0, type == (int)COAHRS_JOINT_BALL ? 0.0 : 1.0, (double)p->estimate_axes);
     }
     for (k = 0; k < 2; ++k) {
         const coahrs_real *a = k == 0 ? p->parent_axis : p->child_axis;
@@ -173,17 +173,22 @@ void coahrs_joint_heading_reset(CoahrsJointHeading *jh) {
         s->parent_axis[i] = jh->coeffs.parent_axis[i];
         s->child_axis[i] = jh->coeffs.child_axis[i];
     }
+    s->cos_angle = jh->coeffs.cos_angle;
+    s->angle = jh->coeffs.angle;
     s->axes_known = jh->params.estimate_axes ? 0 : 1;
     s->initialised = 0;
     s->acquired = 0;
 }
 
 int coahrs_joint_heading_set_axes(CoahrsJointHeading *jh, const coahrs_real parent_axis[3],
-                                  const coahrs_real child_axis[3]) {
+                                  const coahrs_real child_axis[3], coahrs_real axis_angle) {
     coahrs_real u[2][3];
     int k, i;
     if (jh == NULL || parent_axis == NULL || child_axis == NULL) {
         return COAHRS_ERR_NULL;
+    }
+    if (jh->params.type == COAHRS_JOINT_2DOF && !(axis_angle >= COAHRS_R(0.0) && axis_angle <= JH_PI)) {
+        return COAHRS_ERR_ARGUMENT;
     }
     for (k = 0; k < 2; ++k) {
         const coahrs_real *a = k == 0 ? parent_axis : child_axis;
@@ -201,7 +206,32 @@ int coahrs_joint_heading_set_axes(CoahrsJointHeading *jh, const coahrs_real pare
         jh->state.parent_axis[i] = u[0][i];
         jh->state.child_axis[i] = u[1][i];
     }
+    if (jh->params.type == COAHRS_JOINT_2DOF) {
+        jh->state.cos_angle = COAHRS_COS(axis_angle);
+        jh->state.angle = COAHRS_ACOS(jh->state.cos_angle);
+    }
     jh->state.axes_known = 1;
+    return COAHRS_OK;
+}
+
+int coahrs_joint_heading_set_delta(CoahrsJointHeading *jh, coahrs_real delta, coahrs_real sigma) {
+    CoahrsJointState *s;
+    if (jh == NULL) {
+        return COAHRS_ERR_NULL;
+    }
+    if (!(delta - delta == COAHRS_R(0.0)) || !(sigma > COAHRS_R(0.0) && sigma <= COAHRS_REAL_MAX)) {
+        return COAHRS_ERR_ARGUMENT;
+    }
+    s = &jh->state;
+    s->delta = wrap(delta);
+    s->rate = COAHRS_R(0.0);
+    s->p00 = sigma * sigma;
+    s->p01 = COAHRS_R(0.0);
+    s->p11 = jh->params.initial_rate_sigma * jh->params.initial_rate_sigma;
+    s->residual = COAHRS_R(0.0); /* what was low-passed before belonged to another δ */
+    s->settled_time = COAHRS_R(0.0);
+    s->initialised = 1;
+    s->acquired = 1;
     return COAHRS_OK;
 }
 
@@ -355,7 +385,7 @@ static uint32_t two_dof(CoahrsJointHeading *jh, const coahrs_real a[3], const co
      * needs no re-basing as δ moves) */
     const coahrs_real al = a[0] * b0[0] + a[1] * b0[1];
     const coahrs_real be = a[1] * b0[0] - a[0] * b0[1];
-    const coahrs_real g = a[2] * b0[2] - jh->coeffs.cos_angle;
+    const coahrs_real g = a[2] * b0[2] - s->cos_angle;
     const coahrs_real lam = COAHRS_EXP(-dt / p->acquire_tau);
     coahrs_real *m = s->cost;
     uint32_t flags = 0;
@@ -466,7 +496,7 @@ uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q
             (void)b;
             dot = dot > COAHRS_R(1.0) ? COAHRS_R(1.0) : (dot < COAHRS_R(-1.0) ? COAHRS_R(-1.0) : dot);
             if (p->type == COAHRS_JOINT_2DOF) {
-                r = COAHRS_FABS(COAHRS_ACOS(dot) - jh->coeffs.angle);
+                r = COAHRS_FABS(COAHRS_ACOS(dot) - s->angle);
             } else {
                 /* a hinge: what no δ can fix, the two ends' elevations apart (so the fields' pull on δ,
                  * which turns the horizontal parts, does not show here) */

@@ -286,10 +286,10 @@ static void test_chain_estimates_the_axes(void) {
         const coahrs_real zero[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
         const coahrs_real bad[3] = {(coahrs_real)NAN, COAHRS_R(1.0), COAHRS_R(0.0)};
         const coahrs_real z[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(2.0)};
-        CHECK_EQ_INT(coahrs_joint_heading_set_axes(&chain.joint[1], zero, z), COAHRS_ERR_ARGUMENT);
-        CHECK_EQ_INT(coahrs_joint_heading_set_axes(&chain.joint[1], z, bad), COAHRS_ERR_ARGUMENT);
-        CHECK_EQ_INT(coahrs_joint_heading_set_axes(NULL, z, z), COAHRS_ERR_NULL);
-        CHECK_EQ_INT(coahrs_joint_heading_set_axes(&chain.joint[1], z, z), COAHRS_OK);
+        CHECK_EQ_INT(coahrs_joint_heading_set_axes(&chain.joint[1], zero, z, COAHRS_R(0.0)), COAHRS_ERR_ARGUMENT);
+        CHECK_EQ_INT(coahrs_joint_heading_set_axes(&chain.joint[1], z, bad, COAHRS_R(0.0)), COAHRS_ERR_ARGUMENT);
+        CHECK_EQ_INT(coahrs_joint_heading_set_axes(NULL, z, z, COAHRS_R(0.0)), COAHRS_ERR_NULL);
+        CHECK_EQ_INT(coahrs_joint_heading_set_axes(&chain.joint[1], z, z, COAHRS_R(0.0)), COAHRS_OK);
         CHECK(chain.joint[1].state.child_axis[2] == COAHRS_R(1.0));
     }
     coahrs_chain_reset(&chain);

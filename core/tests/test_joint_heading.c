@@ -408,6 +408,90 @@ static void test_two_dof(void) {
     printf("  2-DoF: worst |delta - delta0| after 20 s %.3g rad\n", worst);
 }
 
+/* A 2-DoF joint with estimate_axes: nothing measured until the caller sets the axes; from then on
+ * as a joint given those axes from the start would (the same δ to 1e-2), the angle γ set with them
+ * in use (a wrong γ shows in the residual), bad angles refused with nothing changed. */
+static void test_two_dof_axes_set_by_caller(void) {
+    CheckRng rng = check_rng(0x4a05);
+    int n;
+    for (n = 0; n < 10; ++n) {
+        const TwoDof c = two_dof_case(&rng);
+        CoahrsJointParams p = two_dof_params(&c);
+        const coahrs_real bad_angles[4] = {COAHRS_R(-0.1), COAHRS_R(3.2), (coahrs_real)NAN, (coahrs_real)INFINITY};
+        coahrs_real j1[3], j2[3];
+        int wrong, i, b;
+        for (i = 0; i < 3; ++i) {
+            j1[i] = (coahrs_real)c.j1[i];
+            j2[i] = (coahrs_real)c.j2[i];
+        }
+        p.estimate_axes = 1;
+        p.parent_axis[0] = COAHRS_R(1.0); /* ignored: not the joint's */
+        p.parent_axis[1] = COAHRS_R(0.0);
+        p.parent_axis[2] = COAHRS_R(0.0);
+        for (wrong = 0; wrong < 2; ++wrong) {
+            CoahrsJointHeading jh, before;
+            Walk walk = walk_start(&rng);
+            Seen seen = {0, 0, 0, 0, 0};
+            long k;
+            check_context("2-DoF axes set by the caller, case %d, %s angle", n, wrong ? "wrong" : "true");
+            memset(&jh, 0, sizeof jh); /* the padding too: the state is compared with memcmp below */
+            CHECK_EQ_INT(coahrs_joint_heading_init(&jh, &p), COAHRS_OK);
+            for (k = 0; k < 3000; ++k) {
+                double qc[4];
+                uint32_t f;
+                walk_step(&walk);
+                two_dof_child(&c, walk.q, (double)k * DT, qc);
+                if (k == 500) {
+                    for (b = 0; b < 4; ++b) {
+                        memcpy(&before, &jh, sizeof jh);
+                        CHECK_EQ_INT(coahrs_joint_heading_set_axes(&jh, j1, j2, bad_angles[b]), COAHRS_ERR_ARGUMENT);
+                        CHECK(memcmp(&before.state, &jh.state, sizeof jh.state) == 0);
+                    }
+                    CHECK_EQ_INT(coahrs_joint_heading_set_axes(&jh, j1, j2,
+                                                                (coahrs_real)(0.5 * CHECK_PI + (wrong ? 0.2 : 0.0))),
+                                 COAHRS_OK);
+                    if (!wrong) {
+                        /* δ from outside (a fit's heading offset): acquired at once; bad values refused */
+                        const coahrs_real bad[4][2] = {{(coahrs_real)NAN, COAHRS_R(0.1)}, {COAHRS_R(0.0), COAHRS_R(0.0)},
+                                                       {COAHRS_R(0.0), COAHRS_R(-1.0)}, {COAHRS_R(0.0), (coahrs_real)INFINITY}};
+                        for (b = 0; b < 4; ++b) {
+                            memcpy(&before, &jh, sizeof jh);
+                            CHECK_EQ_INT(coahrs_joint_heading_set_delta(&jh, bad[b][0], bad[b][1]), COAHRS_ERR_ARGUMENT);
+                            CHECK(memcmp(&before.state, &jh.state, sizeof jh.state) == 0);
+                        }
+                        CHECK_EQ_INT(coahrs_joint_heading_set_delta(NULL, COAHRS_R(0.0), COAHRS_R(0.1)), COAHRS_ERR_NULL);
+                        CHECK_EQ_INT(coahrs_joint_heading_set_delta(&jh, (coahrs_real)(c.delta0 + 0.05), COAHRS_R(0.1)),
+                                     COAHRS_OK);
+                    }
+                }
+                f = update_d(&jh, walk.q, qc);
+                if (k == 500 && !wrong) {
+                    CHECK(f & COAHRS_JOINT_FLAG_ACQUIRED);
+                    CHECK_LE(fabs(wrap_d((double)jh.state.delta - c.delta0)), 0.06);
+                }
+                if (k < 500) {
+                    CHECK(!(f & (COAHRS_JOINT_FLAG_ACQUIRED | COAHRS_JOINT_FLAG_CONSTRAINED | COAHRS_JOINT_FLAG_AXES_ESTIMATED)));
+                } else {
+                    CHECK(f & COAHRS_JOINT_FLAG_AXES_ESTIMATED);
+                }
+                seen_add(&seen, f);
+            }
+            if (!wrong) {
+                const CoahrsJointDiagnostics d = coahrs_joint_heading_diagnostics(&jh);
+                CHECK_LE(fabs(wrap_d((double)d.delta - c.delta0)), 1e-2);
+                CHECK(!(seen.last & COAHRS_JOINT_FLAG_MISMATCH));
+                CHECK_LE(d.residual, 1e-2);
+            } else {
+                /* γ 0.2 rad off: no δ meets it, and the residual says so (measured 0.09-0.22 rad at the
+                 * end; flagged on some samples of every case, not always on the last: a jump restarts
+                 * the settling time) */
+                CHECK((double)jh.state.residual > 0.05);
+                CHECK(seen.mismatch > 0);
+            }
+        }
+    }
+    check_context("");
+}
 
 /* ---------------------------------------------------------------------------------------------
  * Ball joint
@@ -766,7 +850,7 @@ static void test_params_check(void) {
             p = coahrs_joint_params_default;
             p.type = (CoahrsJointType)k;
             p.estimate_axes = t;
-            if (t == 0 || (t == 1 && k == (int)COAHRS_JOINT_HINGE)) { /* a hinge's axes only */
+            if (t == 0 || (t == 1 && k != (int)COAHRS_JOINT_BALL)) { /* a hinge's or a 2-DoF joint's */
                 expect_accepted(&p);
             } else {
                 expect_refused(&p, "estimate_axes");
@@ -935,6 +1019,49 @@ static void test_chain_init(void) {
     jp[2] = coahrs_joint_params_default;
     jp[0].residual_tau = COAHRS_R(-1.0);
     CHECK_EQ_INT(coahrs_chain_init(&chain, 4, parent, NULL, jp), COAHRS_OK);
+    /* coahrs_chain_set_joint_axes: a hinge's or a 2-DoF joint's axes (and γ) from the next step;
+     * refused for a root, a ball joint, a sensor out of range, a bad angle, with nothing changed */
+    {
+        CoahrsJointParams cp[CH_N];
+        const coahrs_real x[3] = {COAHRS_R(2.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+        const coahrs_real y[3] = {COAHRS_R(0.0), COAHRS_R(1.0), COAHRS_R(0.0)};
+        static CoahrsChain before;
+        int s;
+        chain_joint_params(cp, 0x4a77);
+        cp[2].estimate_axes = 1;
+        CHECK_EQ_INT(chain_init_clean(&chain, cp), COAHRS_OK);
+        CHECK_EQ_INT(chain.joint[2].state.axes_known, 0);
+        before = chain;
+        for (s = -1; s <= CH_N; ++s) {
+            if (s == 1 || s == 2) {
+                continue;
+            }
+            CHECK_EQ_INT(coahrs_chain_set_joint_axes(&chain, s, x, y, COAHRS_R(1.0)), COAHRS_ERR_ARGUMENT);
+        }
+        CHECK_EQ_INT(coahrs_chain_set_joint_axes(&chain, 2, x, y, COAHRS_R(-1.0)), COAHRS_ERR_ARGUMENT);
+        CHECK_EQ_INT(coahrs_chain_set_joint_axes(NULL, 2, x, y, COAHRS_R(1.0)), COAHRS_ERR_NULL);
+        CHECK(memcmp(&before, &chain, sizeof chain) == 0);
+        CHECK_EQ_INT(coahrs_chain_set_joint_axes(&chain, 2, x, y, COAHRS_R(1.0)), COAHRS_OK);
+        CHECK_EQ_INT(chain.joint[2].state.axes_known, 1);
+        CHECK_NEAR(chain.joint[2].state.parent_axis[0], 1.0, 1e-6);
+        CHECK_NEAR(chain.joint[2].state.cos_angle, cos(1.0), 1e-6);
+        CHECK_EQ_INT(coahrs_chain_set_joint_axes(&chain, 1, y, y, COAHRS_R(-1.0)), COAHRS_OK); /* a hinge: no γ */
+        CHECK_NEAR(chain.joint[1].state.child_axis[1], 1.0, 1e-6);
+        /* coahrs_chain_set_joint_delta: the same joints, the same refusals */
+        before = chain;
+        for (s = -1; s <= CH_N; ++s) {
+            if (s == 1 || s == 2) {
+                continue;
+            }
+            CHECK_EQ_INT(coahrs_chain_set_joint_delta(&chain, s, COAHRS_R(0.5), COAHRS_R(0.1)), COAHRS_ERR_ARGUMENT);
+        }
+        CHECK_EQ_INT(coahrs_chain_set_joint_delta(&chain, 2, COAHRS_R(0.5), COAHRS_R(0.0)), COAHRS_ERR_ARGUMENT);
+        CHECK_EQ_INT(coahrs_chain_set_joint_delta(NULL, 2, COAHRS_R(0.5), COAHRS_R(0.1)), COAHRS_ERR_NULL);
+        CHECK(memcmp(&before, &chain, sizeof chain) == 0);
+        CHECK_EQ_INT(coahrs_chain_set_joint_delta(&chain, 2, COAHRS_R(0.5), COAHRS_R(0.1)), COAHRS_OK);
+        CHECK_NEAR(chain.joint[2].state.delta, 0.5, 1e-6);
+        CHECK_EQ_INT(chain.joint[2].state.acquired, 1);
+    }
     /* a bad sensor parameter set */
     sp.k_sat[0] = (coahrs_real)NAN;
     CHECK_EQ_INT(coahrs_params_check(&sp).status, COAHRS_ERR_PARAM);
@@ -1085,6 +1212,7 @@ int main(void) {
     test_hinge_random_motion();
     test_hinge_tilted();
     test_two_dof();
+    test_two_dof_axes_set_by_caller();
     test_ball();
     test_state_copy_and_reset();
     test_bad_inputs();

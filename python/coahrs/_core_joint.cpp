@@ -141,7 +141,7 @@ nb::dict joint_params_to_dict(const CoahrsJointParams &p) {
 #define JS(f) {#f, offsetof(CoahrsJointState, f)}
 const Scalar kStateScalars[] = {
     JS(delta), JS(rate), JS(p00), JS(p01), JS(p11), JS(cost_weight), JS(acquire_elapsed), JS(residual),
-    JS(sign_evidence), JS(sign_weight), JS(child_sign), JS(settled_time),
+    JS(sign_evidence), JS(sign_weight), JS(child_sign), JS(settled_time), JS(cos_angle), JS(angle),
 };
 #undef JS
 
@@ -360,14 +360,15 @@ void bind_joint(nb::module_ &m) {
     nb::class_<PyJointHeading>(m, "JointHeading", "The heading offset through one joint (C CoahrsJointHeading).")
         .def(
             "set_axes",
-            [](PyJointHeading &self, std::array<double, 3> jp, std::array<double, 3> jc) {
+            [](PyJointHeading &self, std::array<double, 3> jp, std::array<double, 3> jc, double axis_angle) {
                 const real a[3] = {static_cast<real>(jp[0]), static_cast<real>(jp[1]), static_cast<real>(jp[2])};
                 const real b[3] = {static_cast<real>(jc[0]), static_cast<real>(jc[1]), static_cast<real>(jc[2])};
-                if (coahrs_joint_heading_set_axes(&self.jh, a, b) != COAHRS_OK) {
-                    value_error("parent_axis and child_axis must be finite and not zero");
+                if (coahrs_joint_heading_set_axes(&self.jh, a, b, static_cast<real>(axis_angle)) != COAHRS_OK) {
+                    value_error("parent_axis and child_axis must be finite and not zero, and a 2-DoF joint's "
+                                "axis_angle (rad) within [0, pi]");
                 }
             },
-            "parent_axis"_a, "child_axis"_a)
+            "parent_axis"_a, "child_axis"_a, "axis_angle"_a = 1.5707963267948966)
         .def(
             "__init__",
             [](PyJointHeading *self, nb::handle params) {
@@ -435,6 +436,29 @@ void bind_joint(nb::module_ &m) {
             },
             "parent"_a, "sensor_params"_a.none(), "joint_params"_a)
         .def("reset", [](PyChain &self) { coahrs_chain_reset(&self.chain); })
+        .def(
+            "set_joint_axes",
+            [](PyChain &self, int sensor, std::array<double, 3> jp, std::array<double, 3> jc, double axis_angle) {
+                const real a[3] = {static_cast<real>(jp[0]), static_cast<real>(jp[1]), static_cast<real>(jp[2])};
+                const real b[3] = {static_cast<real>(jc[0]), static_cast<real>(jc[1]), static_cast<real>(jc[2])};
+                if (coahrs_chain_set_joint_axes(&self.chain, sensor, a, b, static_cast<real>(axis_angle)) != COAHRS_OK) {
+                    value_error("sensor " + std::to_string(sensor) + " has no hinge or 2-DoF joint to its parent, or "
+                                "the axes are zero or not finite, or the 2-DoF axis_angle (rad) is outside [0, pi]");
+                }
+            },
+            "sensor"_a, "parent_axis"_a, "child_axis"_a, "axis_angle"_a,
+            "The axes of the joint to `sensor`'s parent from the next step on (coahrs_chain_set_joint_axes).")
+        .def(
+            "set_joint_delta",
+            [](PyChain &self, int sensor, double delta, double sigma) {
+                if (coahrs_chain_set_joint_delta(&self.chain, sensor, static_cast<real>(delta), static_cast<real>(sigma)) !=
+                    COAHRS_OK) {
+                    value_error("sensor " + std::to_string(sensor) + " has no hinge or 2-DoF joint to its parent, or "
+                                "delta is not finite, or sigma is not a positive finite number (rad)");
+                }
+            },
+            "sensor"_a, "delta"_a, "sigma"_a,
+            "The joint's heading offset delta (rad) from outside, acquired now with standard deviation sigma (rad).")
         .def(
             "joint_axes",
             [](PyChain &self) {

@@ -92,9 +92,10 @@ JOINT_HEADING_DEFAULTS = {
     "residual_limit": math.radians(4.0),
     # A hinge whose axis is within asin(√min_weight) ≈ 1.8° of vertical measures nothing.
     "min_weight": 1e-3,
-    # estimate_axes (a hinge only): the axes come from the two gyroscopes on the fly
-    # (reference_hinge_axes.py; the chain feeds them, or set_axes); nothing is measured before the
-    # first. axes_window_tau and axes_ready_sigma are that estimator's window_tau and ready_sigma.
+    # estimate_axes (a hinge or a 2-DoF joint): a hinge's axes come from the two gyroscopes on the
+    # fly (reference_hinge_axes.py; the chain feeds them, or set_axes), a 2-DoF joint's from the
+    # caller (set_axes, ReferenceChain.set_joint_axes); nothing is measured before the first.
+    # axes_window_tau and axes_ready_sigma are the hinge estimator's window_tau and ready_sigma.
     "estimate_axes": 0,
     "axes_window_tau": 60.0,
     "axes_ready_sigma": math.radians(1.0),
@@ -103,7 +104,7 @@ JOINT_HEADING_DEFAULTS = {
 #: The state, in the C struct's order (all floats but the last three, which are counts/ints).
 JOINT_HEADING_STATE_FIELDS = ("delta", "rate", "p00", "p01", "p11", "cost", "cost_weight", "acquire_elapsed",
                               "residual", "sign_evidence", "sign_weight", "child_sign", "settled_time", "parent_axis",
-                              "child_axis", "axes_known", "initialised", "acquired")
+                              "child_axis", "cos_angle", "angle", "axes_known", "initialised", "acquired")
 
 _SIGN_MIN_TILT2 = 0.003
 _GRID = 72  # the 2-DoF cost is searched every 5 degrees, then refined by Newton steps
@@ -151,12 +152,12 @@ class ReferenceJointHeading:
         self.joint_type = joint_type
         self.p = dict(JOINT_HEADING_DEFAULTS)
         self.p.update(params or {})
-        if self.p["estimate_axes"] and joint_type != "hinge":
-            raise ValueError(f"estimate_axes is for a hinge only, got joint_type={joint_type!r}")
+        if self.p["estimate_axes"] and joint_type == "ball":
+            raise ValueError("estimate_axes is for a hinge or a 2-DoF joint, got joint_type='ball'")
         self.given_parent_axis = tuple(float(v) / math.sqrt(sum(u * u for u in parent_axis)) for v in parent_axis)
         self.given_child_axis = tuple(float(v) / math.sqrt(sum(u * u for u in child_axis)) for v in child_axis)
-        self.cos_angle = math.cos(axis_angle)
-        self.angle = math.acos(self.cos_angle)
+        self.given_cos_angle = math.cos(axis_angle)
+        self.given_angle = math.acos(self.given_cos_angle)
         self.reset()
 
     def reset(self):
@@ -175,6 +176,8 @@ class ReferenceJointHeading:
         self.settled_time = 0.0      # since δ was acquired, jumped or its sign turned (s)
         self.parent_axis = self.given_parent_axis  # the axes in use (estimate_axes: the last ones set)
         self.child_axis = self.given_child_axis
+        self.cos_angle = self.given_cos_angle    # γ in use (2-DoF; estimate_axes: the last one set)
+        self.angle = self.given_angle
         self.axes_known = 0 if self.p["estimate_axes"] else 1
         self.initialised = 0
         self.acquired = 0
@@ -407,8 +410,11 @@ class ReferenceJointHeading:
                 a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
                 a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0])
 
-    def set_axes(self, parent_axis, child_axis):
-        """The axes to use from now on (estimate_axes): δ, the sign evidence and the child's sign kept."""
+    def set_axes(self, parent_axis, child_axis, axis_angle=math.pi / 2):
+        """The axes to use from now on (estimate_axes), and a 2-DoF joint's γ between them (rad;
+        ignored for a hinge): δ, the sign evidence and the child's sign kept."""
+        if self.joint_type == "2dof" and not (0.0 <= axis_angle <= math.pi):
+            raise ValueError(f"axis_angle must be within [0, pi] rad, got {axis_angle!r}")
         u = []
         for a in (parent_axis, child_axis):
             n2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
@@ -417,7 +423,24 @@ class ReferenceJointHeading:
             n = math.sqrt(n2)
             u.append(tuple(float(v) / n for v in a))
         self.parent_axis, self.child_axis = u
+        if self.joint_type == "2dof":
+            self.cos_angle = math.cos(axis_angle)
+            self.angle = math.acos(self.cos_angle)
         self.axes_known = 1
+
+    def set_delta(self, delta, sigma):
+        """δ from outside, acquired now with standard deviation ``sigma`` (rad)."""
+        if not math.isfinite(delta) or not (sigma > 0.0 and math.isfinite(sigma)):
+            raise ValueError(f"delta must be finite and sigma positive, got {delta!r}, {sigma!r}")
+        self.delta = _wrap(delta)
+        self.rate = 0.0
+        self.p00 = sigma * sigma
+        self.p01 = 0.0
+        self.p11 = self.p["initial_rate_sigma"] ** 2
+        self.residual = 0.0
+        self.settled_time = 0.0
+        self.initialised = 1
+        self.acquired = 1
 
     @property
     def delta_sigma(self):
@@ -440,7 +463,8 @@ class ReferenceChain:
     each its own :class:`coahrs.reference.ExtendedReferenceObserver`, each joint a
     :class:`ReferenceJointHeading` (``joints[i]``: ``(joint_type, parent_axis, child_axis,
     axis_angle)`` or None for a ball joint; ignored for roots; a hinge with axes None has them
-    estimated on the fly from the two gyroscopes, :class:`ReferenceHingeAxes`).
+    estimated on the fly from the two gyroscopes, :class:`ReferenceHingeAxes`; a 2-DoF joint with
+    axes None measures nothing until :meth:`set_joint_axes`).
 
     Per step: every observer, then in tree order each joint from the parent's attitude in the
     chain's heading; a joint nothing has measured yet takes its parent's offset (the two own
@@ -481,7 +505,7 @@ class ReferenceChain:
             jh = self.joints[i]
             parent_delta = 0.0 if self.parents[p] < 0 else self.joints[p].delta
             axes_flags = 0
-            if jh.p["estimate_axes"]:
+            if jh.p["estimate_axes"] and jh.joint_type == "hinge":
                 f = self.axes[i].update(gyr[p], gyr[i], dt)
                 # rates no hinge explains: the joint is not one, whether its axes were trusted before or not
                 axes_flags = FLAG_MISMATCH if f & AXES_MISMATCH else 0
@@ -496,4 +520,17 @@ class ReferenceChain:
                 self.joint_flags[i] = 0
             self.joint_flags[i] |= axes_flags
             self.quat[i] = jh.apply(q)
+
+    def set_joint_axes(self, sensor, parent_axis, child_axis, axis_angle):
+        """The axes (and a 2-DoF joint's γ, rad) of the joint to ``sensor``'s parent from the next
+        step on (``coahrs_chain_set_joint_axes``)."""
+        if not (0 <= sensor < len(self.parents)) or self.parents[sensor] < 0 or self.joints[sensor].joint_type == "ball":
+            raise ValueError(f"sensor {sensor} has no hinge or 2-DoF joint to its parent")
+        self.joints[sensor].set_axes(parent_axis, child_axis, axis_angle)
+
+    def set_joint_delta(self, sensor, delta, sigma):
+        """δ of the joint to ``sensor``'s parent from outside (``coahrs_chain_set_joint_delta``)."""
+        if not (0 <= sensor < len(self.parents)) or self.parents[sensor] < 0 or self.joints[sensor].joint_type == "ball":
+            raise ValueError(f"sensor {sensor} has no hinge or 2-DoF joint to its parent")
+        self.joints[sensor].set_delta(delta, sigma)
 

@@ -13,7 +13,9 @@
  * COAHRS_FLAG_NO_MAG, heading known): the constraint decides elsewhere, and holds the offset
  * where the joint constrains nothing (a ball joint, a 2-DoF joint at rest).
  * A hinge with estimate_axes has its axes estimated from the two gyroscopes (hinge_axes.h); the
- * joint uses the latest trusted ones, and measures nothing before the first.
+ * joint uses the latest trusted ones, and measures nothing before the first. A 2-DoF joint with
+ * estimate_axes measures nothing until the caller sets its axes (coahrs_chain_set_joint_axes: their
+ * fit needs the orientations over tens of seconds, more than a microcontroller's chain keeps).
  *
  * No heap: the chain holds COAHRS_CHAIN_MAX_SENSORS observers (define it before including this
  * header, the same for the library and its users, to change it).
@@ -60,6 +62,22 @@ int coahrs_chain_init(CoahrsChain *chain, int n_sensors, const int *parent, cons
 
 /** Reset every observer and joint (parameters kept). */
 void coahrs_chain_reset(CoahrsChain *chain);
+
+/**
+ * @brief The axes (and a 2-DoF joint's angle γ between them, rad) of the joint parent[sensor] →
+ *        sensor from the next step on (coahrs_joint_heading_set_axes): for a 2-DoF joint with
+ *        estimate_axes, whose axes the caller fits; allowed for any hinge or 2-DoF joint.
+ * @return COAHRS_OK, COAHRS_ERR_NULL, COAHRS_ERR_ARGUMENT (no such joint, a root, a ball joint, or
+ *         axes / angle refused by coahrs_joint_heading_set_axes; nothing changed).
+ */
+int coahrs_chain_set_joint_axes(CoahrsChain *chain, int sensor, const coahrs_real parent_axis[3],
+                                const coahrs_real child_axis[3], coahrs_real axis_angle);
+
+/** δ of the joint parent[sensor] → sensor from outside (coahrs_joint_heading_set_delta), in the
+ * chain's heading: the parent's δ plus the offset from the child's own heading to the parent's.
+ * @return COAHRS_OK, COAHRS_ERR_NULL or COAHRS_ERR_ARGUMENT (no such joint, a root, a ball joint, or
+ *         values refused by coahrs_joint_heading_set_delta; nothing changed). */
+int coahrs_chain_set_joint_delta(CoahrsChain *chain, int sensor, coahrs_real delta, coahrs_real sigma);
 
 /**
  * @brief One time step of every sensor.

@@ -77,10 +77,13 @@ typedef struct {
     coahrs_real residual_tau;          /**< low-pass of the residual (s, > 0). 1 s. */
     coahrs_real residual_limit;        /**< residual above which COAHRS_JOINT_FLAG_MISMATCH (rad, > 0). 4°. */
     coahrs_real min_weight;            /**< a hinge sample weighs |a_h||b_h|; below this it measures nothing ([0, 1)). 1e-3. */
-    int estimate_axes;                 /**< 1: a hinge's axes are not known but estimated on the fly (hinge_axes.h; the
-                                            chain does it from the two gyroscopes, or call coahrs_joint_heading_set_axes);
-                                            parent_axis and child_axis are ignored, and nothing is measured until the
-                                            first axes are set. 0 (default): the axes given. */
+    int estimate_axes;                 /**< 1: the axes are not known but estimated as the data come: a hinge's on the fly
+                                            (hinge_axes.h; the chain does it from the two gyroscopes), a 2-DoF joint's by
+                                            the caller (its fit needs the two orientations over a window, which the core
+                                            does not keep: coahrs_chain_set_joint_axes or coahrs_joint_heading_set_axes;
+                                            coahrs.body does it in Python). parent_axis, child_axis and axis_angle are
+                                            ignored, and nothing is measured until the first axes are set. 0 (default):
+                                            the axes given. Not for a ball joint. */
     coahrs_real axes_window_tau;       /**< estimate_axes: the estimator's window_tau (s, > 0). 60 s. */
     coahrs_real axes_ready_sigma;      /**< estimate_axes: axes used once their standard deviation is below (rad, > 0). 1°. */
 } CoahrsJointParams;
@@ -109,6 +112,8 @@ typedef struct {
                                       residual says MISMATCH only once it has settled, 3 residual_tau on. */
     coahrs_real parent_axis[3];  /**< unit j_p in use: the given one, or the last one set (estimate_axes). */
     coahrs_real child_axis[3];   /**< unit j_c in use (before child_sign). */
+    coahrs_real cos_angle;       /**< cos γ in use (2-DoF): the given one, or the last one set (estimate_axes). */
+    coahrs_real angle;           /**< γ in use as acos(cos γ), as the residual compares it (rad). */
     int axes_known;              /**< 1 once the axes are in use (at once unless estimate_axes). */
     int initialised;             /**< 1 once δ has a value from data. */
     int acquired;                /**< 1 once δ is known (COAHRS_JOINT_FLAG_ACQUIRED). */
@@ -153,11 +158,21 @@ void coahrs_joint_heading_reset(CoahrsJointHeading *jh);
 uint32_t coahrs_joint_heading_update(CoahrsJointHeading *jh, const coahrs_real q_parent[4],
                                      const coahrs_real q_child[4], coahrs_real dt, const coahrs_real *delta_target);
 
-/** The axes to use from now on (estimate_axes; any length > 0, in the two sensors' axes): δ, its
- * sign evidence and the child's sign are kept, so axes that move a little move δ a little.
- * @return COAHRS_OK, COAHRS_ERR_NULL or COAHRS_ERR_ARGUMENT (an axis of zero length or not finite). */
+/** The axes to use from now on (estimate_axes; any length > 0, in the two sensors' axes), and a
+ * 2-DoF joint's angle γ between them (rad, [0, π]; ignored for a hinge): δ, its sign evidence and
+ * the child's sign are kept, so axes that move a little move δ a little.
+ * @return COAHRS_OK, COAHRS_ERR_NULL or COAHRS_ERR_ARGUMENT (an axis of zero length or not finite, a
+ *         2-DoF joint's axis_angle outside [0, π] or not finite; nothing changed). */
 int coahrs_joint_heading_set_axes(CoahrsJointHeading *jh, const coahrs_real parent_axis[3],
-                                  const coahrs_real child_axis[3]);
+                                  const coahrs_real child_axis[3], coahrs_real axis_angle);
+
+/** δ from outside, acquired now (rad) with standard deviation sigma (rad, > 0): a 2-DoF fit over a
+ * window estimates the heading offset together with the axes (coahrs.body.ChainAxesObserver), so the
+ * joint need not gather its own acquisition window first. δ̇ restarts at 0 with its prior; the
+ * joint's own acquisition stays on and jumps where its window's minimum is clearly elsewhere.
+ * @return COAHRS_OK, COAHRS_ERR_NULL or COAHRS_ERR_ARGUMENT (delta not finite, sigma not > 0 and
+ *         finite; nothing changed). */
+int coahrs_joint_heading_set_delta(CoahrsJointHeading *jh, coahrs_real delta, coahrs_real sigma);
 
 /** out = R_z(δ) ⊗ q_child: the child's attitude in the parent's heading. out may alias q_child. */
 void coahrs_joint_heading_apply(const CoahrsJointHeading *jh, const coahrs_real q_child[4], coahrs_real out[4]);
