@@ -78,7 +78,7 @@ def test_timestamps_and_a_timing_in_the_tuples(knee):
     (None, None, {"rate_hz": 100.0, "joint": "ball"}, ["joint must be None, 'hinge' or '2dof'", "'ball'"]),
     (None, None, {"rate_hz": 100.0, "joint": "hinge", "variant": "offline"}, ["joint='hinge' without axes",
                                                                              "give axes="]),
-    (None, None, {"rate_hz": 100.0, "joint": "2dof"}, ["joint='2dof' without axes", "give axes="]),
+    (None, None, {"rate_hz": 100.0, "joint": "2dof", "variant": "offline"}, ["joint='2dof' without axes", "give axes="]),
     (None, None, {"rate_hz": 100.0, "joint": "hinge", "axes": (1.0, 2.0)}, ["parent_axis must be 3"]),
     (None, None, {"rate_hz": 100.0, "joint": "hinge", "axes": "z"}, ["axes must be (parent_axis, child_axis)"]),
     (None, None, {"rate_hz": 100.0, "joint": None, "axes": ((0, 0, 1), (0, 0, 1))}, ["not to joint=None"]),

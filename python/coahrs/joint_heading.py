@@ -28,10 +28,11 @@ from .observer import core_params, time_steps
 from .quaternion import quat_mul
 
 __all__ = ["JOINT_TYPES", "FLAG_ACQUIRED", "FLAG_MISMATCH", "FLAG_AXES_ESTIMATED", "JointOffsets", "ChainEstimate", "ChainObserver", "joint_params", "heading_offsets",
-           "apply_heading", "estimate_chain"]
+           "apply_heading", "estimate_chain", "chain_inputs"]
 
 #: The joint types, in the core's order.
 JOINT_TYPES = ("hinge", "2dof", "ball")
+_TWO_DOF = JOINT_TYPES.index("2dof")
 
 FLAG_ACQUIRED = core.JOINT_FLAG_ACQUIRED
 FLAG_MISMATCH = core.JOINT_FLAG_MISMATCH
@@ -65,11 +66,14 @@ def joint_params(joint, parent_axis=(0.0, 0.0, 1.0), child_axis=(0.0, 0.0, 1.0),
         The constant angle between a 2-DoF joint's two axes (90 for the usual perpendicular ones).
     **params
         Any other field of ``CoahrsJointParams`` (``coahrs._core.default_joint_params()``), in SI
-        units (angles in rad, times in s). ``estimate_axes=1`` (a hinge only): the axes are not
-        known but estimated on the fly from the two gyroscopes (``core/include/coahrs/hinge_axes.h``,
-        Seel 2012 without a buffer; ``parent_axis``/``child_axis`` ignored): the joint measures
-        nothing until they are trusted (``axes_ready_sigma``, default 1°), within 1–3 s of
-        varied movement. It needs both gyroscopes: :func:`estimate_chain`, :class:`ChainObserver`.
+        units (angles in rad, times in s). ``estimate_axes=1``: the axes are not known
+        (``parent_axis``, ``child_axis`` and ``axis_angle_deg`` ignored) and the joint measures
+        nothing until they are. A hinge's are estimated on the fly from the two gyroscopes
+        (``core/include/coahrs/hinge_axes.h``, Seel 2012 without a buffer) and used once trusted
+        (``axes_ready_sigma``, default 1°), within 1–3 s of varied movement; it needs both
+        gyroscopes: :func:`estimate_chain`, :class:`ChainObserver`. A 2-DoF joint's are set by
+        the caller (:meth:`ChainObserver.set_joint_axes`), as
+        :class:`coahrs.body.ChainAxesObserver` does from a fit on the last 30 s.
     """
     if joint not in JOINT_TYPES:
         raise ValueError(f"joint must be one of {', '.join(map(repr, JOINT_TYPES))}, got joint={joint!r}")
@@ -269,6 +273,21 @@ class ChainObserver:
         """Each joint's axes now, as :attr:`ChainEstimate.axes` (None for roots and before an estimate)."""
         return _joint_axes(self._core, self._parents)[0]
 
+    def set_joint_axes(self, sensor, parent_axis, child_axis, axis_angle_deg=90.0) -> None:
+        """The axes of the joint to sensor ``sensor``'s parent (in the two sensors' axes), and a
+        2-DoF joint's angle between them (deg; ignored for a hinge), from the next step on; δ is
+        kept (``coahrs_chain_set_joint_axes``). A ValueError for a root, a ball joint, axes of
+        zero length or not finite, or an angle outside [0, 180]."""
+        self._core.set_joint_axes(int(sensor), _axis("parent_axis", parent_axis), _axis("child_axis", child_axis),
+                                  float(np.deg2rad(axis_angle_deg)))
+
+    def set_joint_delta(self, sensor, delta_rad, sigma_deg) -> None:
+        """The heading offset δ (rad, in the chain's heading: the parent's δ plus the child's own
+        heading's offset from the parent's) of the joint to sensor ``sensor``'s parent, acquired
+        now with standard deviation ``sigma_deg`` (``coahrs_chain_set_joint_delta``): for an
+        estimate from outside, such as a 2-DoF axes fit's heading offset."""
+        self._core.set_joint_delta(int(sensor), float(delta_rad), float(np.deg2rad(sigma_deg)))
+
     def update(self, gyr, acc, mag=None, dt_s=None) -> np.ndarray:
         """One step: ``gyr``, ``acc`` (and ``mag``) shaped ``(S, 3)``; returns the ``(S, 4)``
         attitudes in the chain's heading."""
@@ -308,6 +327,21 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
         Each sensor's observer, as for :class:`coahrs.Observer` (``"extended"`` or ``"paper"``).
     """
     parents, jp = _chain_layout(parents, joints, len(sensors))
+    if any(j["type"] == _TWO_DOF and j.get("estimate_axes") for p, j in zip(parents, jp) if p >= 0):
+        raise ValueError("a 2-DoF joint with estimate_axes measures nothing until its axes are set, which one "
+                         "call cannot do: use coahrs.body.estimate_chain_fitting_axes (the axes fitted on the fly) "
+                         "or give the axes")
+    gyr, acc, mag, dt = chain_inputs(sensors, rate_hz=rate_hz, timestamps_s=timestamps_s)
+    chain = core.Chain(parents, core_params(frame, variant, **params), jp)
+    q, d, jf, sf, r, sg = chain.update_batch(gyr, acc, mag, np.ascontiguousarray(dt))
+    axes, sigma = _joint_axes(chain, parents)
+    return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg), axes, sigma)
+
+
+def chain_inputs(sensors, *, rate_hz=None, timestamps_s=None):
+    """``(gyr, acc, mag, dt)`` of a chain: the sensors' ``(gyr, acc, mag_or_None)`` stacked
+    ``(N, S, 3)`` (mag None for a 6D chain) and the ``(N,)`` time steps of ``rate_hz`` or
+    ``timestamps_s`` (exactly one)."""
     gyr = np.ascontiguousarray(np.stack([np.asarray(x[0], dtype=np.float64) for x in sensors], axis=1))
     acc = np.ascontiguousarray(np.stack([np.asarray(x[1], dtype=np.float64) for x in sensors], axis=1))
     mags = [x[2] if len(x) > 2 else None for x in sensors]
@@ -322,10 +356,7 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
         dt = np.full(n, 1.0 / positive("rate_hz", rate_hz))
     else:
         dt = time_steps(np.asarray(timestamps_s, dtype=np.float64))
-    chain = core.Chain(parents, core_params(frame, variant, **params), jp)
-    q, d, jf, sf, r, sg = chain.update_batch(gyr, acc, mag, np.ascontiguousarray(dt))
-    axes, sigma = _joint_axes(chain, parents)
-    return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg), axes, sigma)
+    return gyr, acc, mag, np.ascontiguousarray(dt)
 
 
 def _joint_axes(chain, parents):

@@ -22,15 +22,16 @@ from typing import Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
-from ..joint_heading import JointOffsets, apply_heading, estimate_chain, heading_offsets, joint_params
+from ..joint_heading import JointOffsets, apply_heading, heading_offsets, joint_params
 from ..observer import time_steps
 from ..quaternion import quat_conj, quat_rotate
 from .alignment import CalibrationError, SegmentAlignment
 from .joint_axes import hinge_axes_seel2012
 from .model import BodyModel
 from .two_dof_axes import two_dof_axes_laidig2022
+from .two_dof_online import estimate_chain_fitting_axes
 
-__all__ = ["CONSTRAINTS", "CONSTRAINED_TYPES", "AXES_WINDOW_S", "estimate_joint_axes", "joint_constraints",
+__all__ = ["CONSTRAINTS", "CONSTRAINED_TYPES", "AXES_WINDOW_S", "axes_advice", "estimate_joint_axes", "joint_constraints",
            "chain_layout", "constrained_orientations"]
 
 #: Values of ``constraint`` for :func:`coahrs.body.estimate_joints`.
@@ -72,6 +73,15 @@ def _from_alignments(joint, alignments):
 AXES_WINDOW_S = 30.0
 #: and on at most this many windows spread over the recording, the best fit kept.
 AXES_WINDOWS = 8
+
+
+def axes_advice(joint_type: str) -> str:
+    """How the axes of a joint of this type, estimated as the recording goes, come to be determined."""
+    if joint_type == "hinge":
+        return ("estimated from the two gyroscopes as the recording goes, they need a few seconds of the joint "
+                "moving together with turns of the whole limb")
+    return ("fitted on the last 30 s as the recording goes, they need the joint moved about both of its axes, "
+            "independently and widely, for 10-30 s")
 
 
 def estimate_joint_axes(joint_type, gyr_parent, gyr_child, quat_parent, quat_child, *, dt_s, heading_offset=True):
@@ -125,11 +135,11 @@ def joint_constraints(model: BodyModel, alignments: Mapping, session=None, senso
     """Each joint's heading constraint (:func:`coahrs.joint_heading.joint_params`), or None where
     the joint constrains no heading (a ball joint) or its axes cannot be had.
 
-    Axes come from the segments' alignments where those fix them. Otherwise a hinge's are
-    estimated on the fly from the two gyroscopes when ``causal`` (``estimate_axes``: in the C
-    chain, from nothing but the samples so far) or without ``session`` (a stream), and from the
-    whole recording (Seel 2012) when not causal; a 2-DoF joint's from the recording (Laidig 2022
-    on windows), so not in a stream. ``sensor_quat`` are the sensors' own orientations (for a
+    Axes come from the segments' alignments where those fix them. Otherwise they are estimated
+    from nothing but the samples so far when ``causal`` or without ``session`` (a stream;
+    ``estimate_axes``): a hinge's in the C chain from the two gyroscopes, a 2-DoF joint's by
+    :class:`coahrs.body.ChainAxesObserver` (Laidig 2022 on the last 30 s); and from the whole
+    recording when not causal (Seel 2012; Laidig 2022 on windows). ``sensor_quat`` are the sensors' own orientations (for a
     2-DoF joint), ``timing`` the session's ``{"rate_hz": …}`` or ``{"timestamps_s": …}``;
     ``settings`` other ``CoahrsJointParams`` fields for every joint."""
     if session is not None:
@@ -142,8 +152,9 @@ def joint_constraints(model: BodyModel, alignments: Mapping, session=None, senso
             out[j.name] = None
             continue
         found = _from_alignments(j, alignments)
-        if found is None and j.type == "hinge" and (causal or session is None):
-            out[j.name] = joint_params("hinge", **dict(settings or {}, estimate_axes=1))
+        if found is None and (causal or session is None):
+            # from the samples so far: a hinge's in the C chain, a 2-DoF joint's by ChainAxesObserver
+            out[j.name] = joint_params(j.type, **dict(settings or {}, estimate_axes=1))
             continue
         if found is None and session is not None:
             found = _from_rates(j, model, session, sensor_quat, dt, sixd)
@@ -191,8 +202,8 @@ def constrained_orientations(model: BodyModel, session, constraints: Mapping, se
                 offsets[model.parent_joint(order[i]).name] = res
             out[s] = apply_heading(sensor_quat[s], delta[s])
         return out, offsets
-    chain = estimate_chain([session.inputs(s) for s in sensors], parents, joints, variant=variant, frame=frame,
-                           **timing, **params)
+    chain = estimate_chain_fitting_axes([session.inputs(s) for s in sensors], parents, joints, variant=variant,
+                                        frame=frame, **timing, **params)
     out = {s: chain.quat[:, i] for i, s in enumerate(sensors)}
     for i, s in enumerate(sensors):
         if parents[i] >= 0 and joints[i] is not None:

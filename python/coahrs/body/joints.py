@@ -23,7 +23,7 @@ from ..observer import estimate
 from ..quaternion import quat_conj, quat_mul
 from .alignment import SegmentAlignment
 from .calibrate import calibrate_segments
-from .joint_constraints import CONSTRAINTS, constrained_orientations, joint_constraints
+from .joint_constraints import CONSTRAINTS, axes_advice, constrained_orientations, joint_constraints
 from .model import BodyModel
 from .session import Session
 
@@ -236,11 +236,11 @@ def estimate_joints(model: BodyModel, session: Session, *, calibration="auto", m
                                                             variant=variant, frame=frame, **params)
             for name, off in offsets.items():
                 if constraints[name].get("estimate_axes") and not np.any(off.flags & FLAG_AXES_ESTIMATED):
-                    warnings.warn(f"joint {name!r}: the movement did not determine its hinge axis (estimated from "
-                                  f"the two gyroscopes as the recording goes; the segments' alignments leave it "
-                                  f"open), so its heading was not constrained: move the joint together with turns "
-                                  f"of the whole limb for a few seconds, or calibrate the segments so that their "
-                                  f"alignments fix the axis", stacklevel=2)
+                    jt = model.joint(name).type
+                    warnings.warn(f"joint {name!r}: the movement did not determine its {jt} axes (the segments' "
+                                  f"alignments leave them open; {axes_advice(jt)}), so its heading was not "
+                                  f"constrained: move it so, or calibrate the segments so that their alignments "
+                                  f"fix the axes", stacklevel=2)
                 share = float(np.mean(off.mismatch))
                 if share > MISMATCH_WARN:
                     j = model.joint(name)

@@ -21,11 +21,12 @@ import numpy as np
 from dataclasses import dataclass
 
 from ..arguments import describe
-from ..joint_heading import JointOffsets, apply_heading, estimate_chain, heading_offsets, joint_params
+from ..joint_heading import JointOffsets, apply_heading, heading_offsets, joint_params
 from ..observer import estimate, time_steps
 from ..quaternion import quat_conj, quat_mul
 from .alignment import CalibrationError
-from .joint_constraints import estimate_joint_axes
+from .joint_constraints import axes_advice, estimate_joint_axes
+from .two_dof_online import estimate_chain_fitting_axes
 
 __all__ = ["JOINTS", "RelativeOrientation", "relative_orientation", "sensor_inputs"]
 
@@ -126,9 +127,10 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         two fields pull only where both are undisturbed and the constraint wins where excited.
     axes : (parent_axis, child_axis), optional
         The joint's axis (hinge) or its first and second axes (2-DoF) in the parent and child
-        sensor's axes; default: estimated from the data (Seel 2012 for a hinge: on the fly in
-        the C chain for the causal variants, from the whole recording for ``"offline"``; Laidig
-        2022 on the recording for a 2-DoF joint).
+        sensor's axes; default: estimated from the data (Seel 2012 for a hinge, Laidig 2022 for
+        a 2-DoF joint): for the causal variants on the fly, from the samples so far (a hinge's in
+        the C chain, a 2-DoF joint's on the last 30 s by :class:`coahrs.body.ChainAxesObserver`,
+        the first fit after 10 s); for ``"offline"`` from the whole recording.
     axis_angle_deg : float, optional
         The constant angle between a 2-DoF joint's axes (default: 90, or the estimate's).
     full_output : bool
@@ -195,12 +197,13 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
     # rest on (the more accurate orientations; a hinge's come from the gyroscopes alone). The
     # causal variants run the two sensors in the C chain below and need neither.
     q_parent = q_child = None
-    if variant == "offline" or (axes is None and joint == "2dof"):
+    if variant == "offline":
         q_parent = estimate(gp, ap, mp, variant="offline", **kw, **params)
         q_child = estimate(gc, ac, mc, variant="offline", **kw, **params)
     settings = dict(joint_settings or {})
-    if axes is None and joint == "hinge" and variant != "offline":
-        # causal: a hinge's axes on the fly in the C chain, from the samples so far only
+    if axes is None and variant != "offline":
+        # causal: the axes on the fly from the samples so far only (a hinge's in the C chain, a
+        # 2-DoF joint's fitted on the last 30 s, coahrs.body.ChainAxesObserver)
         pa, ca, angle = (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), 90.0
         settings["estimate_axes"] = 1
     elif axes is None:
@@ -218,15 +221,15 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         q_child = apply_heading(q_child, offsets.delta_rad)
     else:
         # causal: the C chain of the two sensors, as a microcontroller runs it
-        chain = estimate_chain([(gp, ap, mp), (gc, ac, mc)], [-1, 0], [None, jp], variant=variant, **kw, **params)
+        chain = estimate_chain_fitting_axes([(gp, ap, mp), (gc, ac, mc)], [-1, 0], [None, jp], variant=variant, **kw,
+                                            **params)
         q_parent, q_child = chain.quat[:, 0], chain.quat[:, 1]
         # the axes in use at the end (estimated ones: the last trusted; NaN where none ever was)
         pa, ca = chain.axes[1] if chain.axes[1] is not None else (np.full(3, np.nan), np.full(3, np.nan))
         if chain.axes[1] is None:
-            warnings.warn(f"joint={joint!r}: the movement did not determine the hinge's axes (they are estimated "
-                          f"from the two gyroscopes as the recording goes, and need a few seconds of the joint "
-                          f"moving together with turns of the whole limb), so its heading was not constrained; "
-                          f"give axes=(parent_axis, child_axis)", stacklevel=2)
+            what = "hinge" if joint == "hinge" else "2-DoF joint"
+            warnings.warn(f"joint={joint!r}: the movement did not determine the {what}'s axes ({axes_advice(joint)}), "
+                          f"so its heading was not constrained; give axes=(parent_axis, child_axis)", stacklevel=2)
         offsets = JointOffsets(chain.delta_rad[:, 1], chain.delta_sigma_deg[:, 1], chain.residual_deg[:, 1],
                                chain.joint_flags[:, 1])
     rel = quat_mul(quat_conj(q_parent), q_child)

@@ -115,7 +115,7 @@ def _rz(delta):
 def two_dof_axes_laidig2022(gyr_parent, gyr_child, quat_parent, quat_child, *, heading_offset=True,
                             parent_hint=None, child_hint=None, robust=True, min_excitation=0.04,
                             max_residual_tilt_deg=15.0, max_axis_std_deg=3.0, strict=True,
-                            iterations=25) -> TwoDofAxes:
+                            iterations=25, start=None) -> TwoDofAxes:
     """The two axes of a 2-DoF joint in the sensors' axes (Laidig, Weygers, Seel 2022); see
     :mod:`coahrs.body.two_dof_axes`.
 
@@ -142,6 +142,10 @@ def two_dof_axes_laidig2022(gyr_parent, gyr_child, quat_parent, quat_child, *, h
         Raise a :class:`coahrs.body.alignment.CalibrationError` listing the problems (default);
         False: return them in :attr:`TwoDofAxes.problems`.
     iterations : int
+    start : (parent_axis, child_axis, heading_offset_deg, axes_angle_deg), optional
+        An estimate to refine instead of searching the grid of starting points: a fit on a window
+        that overlaps this one (:class:`coahrs.body.ChainAxesObserver` follows the axes so, for a
+        fraction of the search's cost); the axes' signs come from it unless hints are given.
 
     Returns
     -------
@@ -194,14 +198,19 @@ def two_dof_axes_laidig2022(gyr_parent, gyr_child, quat_parent, quat_child, *, h
 
     # The starting points are screened on every few samples, the best few refined there, the best
     # of those on all the samples.
-    every = max(n // 400, 1)
-    coarse = residual_of(*(np.ascontiguousarray(a[::every]) for a in (r1, r2, w1e, w2e)))
-    deltas = np.deg2rad([0.0, 90.0, 180.0, 270.0]) if heading_offset else [0.0]
-    screened = sorted((levenberg_marquardt(coarse, update, (a, b, float(d), 0.5 * np.pi), iterations=3)
-                       for a in _STARTS for b in _STARTS for d in deltas), key=lambda r: r[1])
-    refined = min((levenberg_marquardt(coarse, update, r[0], iterations=10) for r in screened[:4]),
-                  key=lambda r: r[1])
-    x, _, weights, e, jac = levenberg_marquardt(residual_of(r1, r2, w1e, w2e), update, refined[0], robust=robust,
+    if start is None:
+        every = max(n // 400, 1)
+        coarse = residual_of(*(np.ascontiguousarray(a[::every]) for a in (r1, r2, w1e, w2e)))
+        deltas = np.deg2rad([0.0, 90.0, 180.0, 270.0]) if heading_offset else [0.0]
+        screened = sorted((levenberg_marquardt(coarse, update, (a, b, float(d), 0.5 * np.pi), iterations=3)
+                           for a in _STARTS for b in _STARTS for d in deltas), key=lambda r: r[1])
+        x0 = min((levenberg_marquardt(coarse, update, r[0], iterations=10) for r in screened[:4]),
+                 key=lambda r: r[1])[0]
+    else:
+        x0 = (as_unit3("start[0]", start[0]), as_unit3("start[1]", start[1]),
+              float(np.deg2rad(start[2])) if heading_offset else 0.0, float(np.deg2rad(start[3])))
+        hints = [h if h is not None else a for h, a in zip(hints, x0[:2])]
+    x, _, weights, e, jac = levenberg_marquardt(residual_of(r1, r2, w1e, w2e), update, x0, robust=robust,
                                                 iterations=iterations)
     j1, j2, delta, gamma = x
 

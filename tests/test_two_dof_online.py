@@ -1,0 +1,223 @@
+"""A 2-DoF joint's axes on the fly (issue 16): the C chain's joint with ``estimate_axes`` measures
+nothing until its axes are set (``coahrs_chain_set_joint_axes``, its twin bit for bit), and
+:class:`coahrs.body.ChainAxesObserver` sets them from a Laidig 2022 fit on the last 30 s of the
+samples so far: causal, the same streamed in chunks as in one call, resumed from a saved state bit
+for bit, used by the causal ``relative_orientation(joint="2dof")`` and by a stream of a body model
+whose alignments leave the elbow's axes open."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import coahrs
+from coahrs import _core as core
+from coahrs import sim
+from coahrs.body import ChainAxesObserver, estimate_chain_fitting_axes
+from coahrs.joint_heading import ChainObserver, estimate_chain, joint_params
+from coahrs.quaternion import quat_conj, quat_mul
+
+ROOT = Path(__file__).resolve().parents[1]
+RATE = 100.0
+SENSOR = sim.SensorModel(gyr_bias_rps=np.deg2rad(0.5))
+
+
+def _bench_cases():
+    # the benchmark's elbow: both axes moved independently and widely (the simulator's own
+    # movements leave the second axis undetermined), one scenario for the bench and the tests
+    spec = importlib.util.spec_from_file_location("joint_heading_cases", ROOT / "bench" / "joint_heading_cases.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("joint_heading_cases", mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+JHC = _bench_cases()
+
+
+def _elbow(seed, seconds):
+    recs, j1, j2, mountings, angles = JHC.elbow_session(seed, seconds, SENSOR)
+    return [(r.gyr, r.acc, None) for r in recs], (j1, j2), mountings, angles
+
+
+def _angle_deg(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.degrees(np.arccos(min(1.0, abs(a @ b) / np.linalg.norm(a) / np.linalg.norm(b)))))
+
+
+def _joint_angle_error_deg(rel, mountings, angles):
+    q_seg = quat_mul(quat_mul(mountings[0], rel), quat_conj(mountings[1]))
+    return (JHC.ELBOW.angles(q_seg) - angles + 180.0) % 360.0 - 180.0
+
+
+OPEN_2DOF = joint_params("2dof", estimate_axes=1)
+
+
+# ----------------------------------------------------------------------------------------------
+# The core: axes set by the caller
+# ----------------------------------------------------------------------------------------------
+
+def test_the_chain_with_2dof_axes_set_by_the_caller_equals_its_twin():
+    from coahrs.observer import core_params
+    from coahrs.reference_joint import ReferenceChain
+    ins, (j1, j2), _, _ = _elbow(0, 8.0)
+    obs = ChainObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    ref = ReferenceChain([-1, 0], core_params("ENU", "extended"), [None, ("2dof", None, None, math.pi / 2)])
+    set_at, gamma = 300, math.radians(88.0)
+    for t in range(len(ins[0][0])):
+        if t == set_at:
+            obs.set_joint_axes(1, j1, j2, math.degrees(gamma))
+            ref.set_joint_axes(1, tuple(j1 / np.linalg.norm(j1)), tuple(j2 / np.linalg.norm(j2)), gamma)
+            obs.set_joint_delta(1, 0.3, 5.0)
+            ref.set_joint_delta(1, 0.3, math.radians(5.0))
+        q = obs.update([s[0][t] for s in ins], [s[1][t] for s in ins])
+        ref.update([s[0][t] for s in ins], [s[1][t] for s in ins], None, 1 / RATE)
+        assert np.max(np.abs(np.array(ref.quat) - q)) <= 1e-10, t
+        assert int(ref.joint_flags[1]) == int(obs.joint_flags[1]), t
+        if t < set_at:   # nothing measured before the axes
+            assert not obs.joint_flags[1] & (core.JOINT_FLAG_CONSTRAINED | core.JOINT_FLAG_AXES_ESTIMATED)
+    assert obs.joint_flags[1] & core.JOINT_FLAG_ACQUIRED and obs.joint_flags[1] & core.JOINT_FLAG_AXES_ESTIMATED
+
+
+def test_set_joint_axes_is_refused_where_there_is_no_such_joint():
+    obs = ChainObserver([-1, 0, 0], [None, OPEN_2DOF, None], RATE)
+    for sensor in (0, 2, 3, -1):       # the root, a ball joint, out of range
+        with pytest.raises(ValueError, match="no hinge or 2-DoF joint"):
+            obs.set_joint_axes(sensor, (1, 0, 0), (0, 1, 0))
+    with pytest.raises(ValueError, match="child_axis must be 3 finite numbers"):
+        obs.set_joint_axes(1, (1, 0, 0), (0, 0, 0))
+    with pytest.raises(ValueError, match="outside"):
+        obs.set_joint_axes(1, (1, 0, 0), (0, 1, 0), axis_angle_deg=190.0)
+    with pytest.raises(ValueError, match="sigma is not a positive"):
+        obs.set_joint_delta(1, 0.0, 0.0)
+    with pytest.raises(ValueError, match="no hinge or 2-DoF joint"):
+        obs.set_joint_delta(2, 0.0, 1.0)
+    with pytest.raises(ValueError, match="estimate_axes"):
+        joint_params("ball", estimate_axes=1)
+    g = np.zeros((10, 3))
+    a = np.tile([0.0, 0.0, 9.81], (10, 1))
+    with pytest.raises(ValueError, match="estimate_chain_fitting_axes"):
+        estimate_chain([(g, a, None), (g, a, None)], [-1, 0], [None, OPEN_2DOF], rate_hz=RATE)
+
+
+# ----------------------------------------------------------------------------------------------
+# ChainAxesObserver: the fit on the fly
+# ----------------------------------------------------------------------------------------------
+
+# Measured (elbow, 6D, 0.5 °/s bias, seeds 0-3, 60 s): axes first set, and the heading acquired
+# from the fit's offset, at 2.0-4.0 s; joint-angle RMS after 10 s 0.3-1.2°; at the end both axes
+# within 1.1°, their fit's standard deviation 0.1-0.2°.
+FIRST_AXES_S = 4.5
+RMS_AFTER_10S_DEG = 1.5
+AXES_END_DEG = 2.0
+
+
+@pytest.fixture(scope="module")
+def elbows():
+    out = []
+    for seed in range(3):
+        ins, truth, mountings, angles = _elbow(seed, 60.0)
+        est = estimate_chain_fitting_axes(ins, [-1, 0], [None, OPEN_2DOF], rate_hz=RATE, frame="ENU")
+        out.append((ins, truth, mountings, angles, est))
+    return out
+
+
+def test_the_axes_are_fitted_within_seconds_and_hold_the_joint(elbows):
+    t = np.arange(len(elbows[0][3])) / RATE
+    for ins, (j1, j2), mountings, angles, est in elbows:
+        flags = est.joint_flags[:, 1]
+        first = np.argmax(flags & core.JOINT_FLAG_AXES_ESTIMATED != 0) / RATE
+        assert 2.0 <= first <= FIRST_AXES_S
+        rel = quat_mul(quat_conj(est.quat[:, 0]), est.quat[:, 1])
+        err = _joint_angle_error_deg(rel, mountings, angles)
+        assert np.sqrt(np.mean(err[t > 10.0] ** 2, axis=0)).max() < RMS_AFTER_10S_DEG
+        assert _angle_deg(est.axes[1][0], j1) < AXES_END_DEG and _angle_deg(est.axes[1][1], j2) < AXES_END_DEG
+        assert np.isfinite(est.axes_sigma_deg[1]) and est.axes_sigma_deg[1] < 1.0
+        assert not np.any(est.mismatch[t > 10.0, 1])
+
+
+def test_streaming_in_chunks_and_resuming_a_saved_state_equal_one_call(elbows):
+    ins, _, _, _, whole = elbows[0]
+    gyr = np.stack([s[0] for s in ins], axis=1)
+    acc = np.stack([s[1] for s in ins], axis=1)
+    obs = ChainAxesObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    rng = np.random.default_rng(5)
+    cuts = np.unique(np.concatenate([[0, len(gyr)], rng.integers(1, len(gyr), 40), [199, 200, 201, 399, 400]]))
+    parts, saved, resume_at = [], None, int(cuts[len(cuts) // 2])
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        if a == resume_at:
+            saved = obs.state
+        parts.append(obs.process(gyr[a:b], acc[a:b]).quat)
+    np.testing.assert_array_equal(np.concatenate(parts), whole.quat)
+    fresh = ChainAxesObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    fresh.state = saved
+    np.testing.assert_array_equal(fresh.process(gyr[resume_at:], acc[resume_at:]).quat, whole.quat[resume_at:])
+    one = ChainAxesObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    for k in range(450):                        # one step at a time, across the first fits
+        np.testing.assert_array_equal(one.update(gyr[k], acc[k]), whole.quat[k])
+    with pytest.raises(ValueError, match="ChainAxesObserver.state"):
+        fresh.state = {"chain": saved["chain"]}
+
+
+def test_relative_orientation_fits_2dof_axes_causally(elbows):
+    ins, (j1, j2), mountings, angles, est = elbows[1]
+    whole = coahrs.relative_orientation(ins[0], ins[1], rate_hz=RATE, joint="2dof", frame="ENU", full_output=True)
+    np.testing.assert_array_equal(whole.quat, quat_mul(quat_conj(est.quat[:, 0]), est.quat[:, 1]))
+    k = int(20 * RATE)
+    part = coahrs.relative_orientation(*[(g[:k], a[:k], None) for g, a, _ in ins], rate_hz=RATE, joint="2dof",
+                                       frame="ENU")
+    assert np.array_equal(part, whole.quat[:k])      # the first 20 s do not depend on what follows
+    assert _angle_deg(whole.parent_axis, j1) < AXES_END_DEG and _angle_deg(whole.child_axis, j2) < AXES_END_DEG
+
+
+def test_a_movement_that_never_determines_the_axes_is_warned_about_and_searched_seldom(monkeypatch):
+    from coahrs.body import two_dof_online
+    calls = []
+    fit = two_dof_online.two_dof_axes_laidig2022
+    monkeypatch.setattr(two_dof_online, "two_dof_axes_laidig2022", lambda *a, **k: calls.append(1) or fit(*a, **k))
+    n = int(120 * RATE)
+    rng = np.random.default_rng(1)
+    # the two sensors turn as one (the joint never moves): no axes can be told
+    gyr = np.cumsum(rng.normal(0, 0.02, (n, 3)), axis=0) % 1.0
+    acc = np.tile([0.0, 0.0, 9.81], (n, 1))
+    with pytest.warns(UserWarning, match="did not determine the 2-DoF joint's axes"):
+        out = coahrs.relative_orientation((gyr, acc, None), (gyr, acc, None), rate_hz=RATE, joint="2dof",
+                                          full_output=True)
+    assert np.all(np.isnan(out.parent_axis)) and np.all(np.isfinite(out.quat))
+    # searched at 2, 4, 8, 16, 32 s of data, then every 30 s: 7 searches in 120 s, not 60
+    assert len(calls) == 7
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")             # with axes given: no warning
+        coahrs.relative_orientation((gyr, acc, None), (gyr, acc, None), rate_hz=RATE, joint="2dof",
+                                    axes=((0, 0, 1), (1, 0, 0)))
+
+
+def test_a_stream_of_a_model_whose_alignments_leave_the_elbow_axes_open_fits_them():
+    from coahrs.body import JointsObserver, SegmentAlignment, estimate_joints, load_model, session_from_recordings
+    from coahrs.io import Recording
+    model = load_model(ROOT / "examples" / "models" / "arm.toml")
+    j = model.joint("elbow")
+    ins, _, mountings, angles = _elbow(2, 40.0)
+    sensors = {model.segment(j.parent).sensor: ins[0], model.segment(j.child).sensor: ins[1]}
+    t = np.arange(len(angles)) / RATE
+    session = session_from_recordings({s: Recording(gyr=v[0], acc=v[1], mag=None, t_s=t, rate_hz=RATE)
+                                       for s, v in sensors.items()})
+    # an alignment that fixes only each segment's long axis (Y) leaves both elbow axes open
+    segs = {model.segment(j.parent).sensor: (model.segment(j.parent).name, mountings[0]),
+            model.segment(j.child).sensor: (model.segment(j.child).name, mountings[1])}
+    open_ = {name: SegmentAlignment(m, "pose", s, name, free_axis=np.array([0.0, 1, 0])) for s, (name, m) in segs.items()}
+    res = estimate_joints(model, session, alignments=open_, frame="ENU")
+    assert res.constraints["elbow"]["estimate_axes"] == 1
+    err = (res.angles_deg["elbow"] - angles + 180) % 360 - 180
+    assert np.sqrt(np.mean(err[t > 10] ** 2, axis=0)).max() < RMS_AFTER_10S_DEG
+    obs = JointsObserver(model, open_, frame="ENU")        # no recording: the same on the fly
+    dt = np.diff(session.t_s, prepend=session.t_s[0] - 1 / RATE)
+    streamed = np.array([obs.update({s: tuple(None if v is None else v[i] for v in session.inputs(s))
+                                     for s in model.sensors}, dt_s=dt[i])["elbow"] for i in range(700)])
+    np.testing.assert_array_equal(streamed, res.angles_deg["elbow"][:700])
