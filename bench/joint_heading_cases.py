@@ -4,8 +4,9 @@
   sensor (random direction): a hinge (knee) and a 2-DoF joint (elbow) without magnetometer, and the
   hinge with magnetometers and a 60-s field disturbance at the child sensor. Joint-angle RMS error
   after 5 s, and over the first and the last minute (drift), per method: coahrs with the joint's
-  constraint (``relative_orientation(joint=...)``, axes estimated from the recording; online and
-  offline), and each sensor alone by coahrs and by VQF (online, offline).
+  constraint (``relative_orientation(joint=...)``; online, the axes on the fly from the samples so
+  far, and offline, the axes from the whole recording), and each sensor alone by coahrs and by VQF
+  (online, offline).
 - ``mismatch_table``: a ball joint (ankle) declared a hinge: when the constraint's residual first
   flags it, and how often it flags a true hinge (false alarms).
 - ``openaxes_constrained``: OpenAXES, 6D, the hinge constraint against each sensor alone.
@@ -107,7 +108,8 @@ def heading_table(estimators, duration_s=600.0, seeds=range(4), ring=None) -> No
           f"{BIAS_DPS:g} deg/s per sensor; joint-angle RMS error (deg) after {SKIP_S:g} s (mean of the angles; "
           f"max over seeds in brackets) / first minute / last minute, mean over {len(seeds)} seeds; 'joint' "
           f"methods: coahrs.relative_orientation(joint=...), axes estimated unless given (causal: on the fly from the "
-          f"gyroscopes for a hinge; offline and 2-DoF: from the recording)")
+          f"samples so far, a hinge's from the gyroscopes, a 2-DoF joint's fitted on the last 30 s; offline: from the "
+          f"whole recording)")
     print(f"{'case':30s} {'method':22s} {'RMS':>14s} {'first min':>10s} {'last min':>10s}")
     sensor = sim.SensorModel(gyr_bias_rps=np.deg2rad(BIAS_DPS))
     for label, make, given in HEADING_CASES:
