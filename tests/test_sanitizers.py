@@ -27,10 +27,11 @@ ROOT = Path(__file__).resolve().parents[1]
 # valgrind's exit status when memcheck found an error (any non-zero status fails; this one tells a
 # memcheck finding from a failing unit test, which exits 1).
 MEMCHECK_EXIT = 97
-# The joint heading in one precision only: its code is the same in both, and under valgrind each
-# build takes about 20 s of a suite that must stay under 10 minutes (ASan/UBSan runs both).
-UNIT_TESTS = [f"test_{name}_{precision}" for name in ("quaternion", "lma", "observer", "extended")
-              for precision in ("double", "float")] + ["test_joint_heading_double"]
+# In double precision only: the code is the same source in both (COAHRS_USE_FLOAT changes the
+# type and two thresholds of quaternion.h; no buffer, size or allocation depends on it), and under
+# valgrind the float builds took 60 s of a suite that must stay under 10 minutes; ASan/UBSan run
+# both precisions.
+UNIT_TESTS = [f"test_{name}_double" for name in ("quaternion", "lma", "observer", "extended", "joint_heading")]
 
 
 def _tools():
