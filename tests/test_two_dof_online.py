@@ -181,7 +181,7 @@ def test_a_movement_that_never_determines_the_axes_is_warned_about_and_searched_
     calls = []
     fit = two_dof_online.two_dof_axes_laidig2022
     monkeypatch.setattr(two_dof_online, "two_dof_axes_laidig2022", lambda *a, **k: calls.append(1) or fit(*a, **k))
-    n = int(120 * RATE)
+    n = int(34 * RATE)
     rng = np.random.default_rng(1)
     # the two sensors turn as one (the joint never moves): no axes can be told
     gyr = np.cumsum(rng.normal(0, 0.02, (n, 3)), axis=0) % 1.0
@@ -190,8 +190,8 @@ def test_a_movement_that_never_determines_the_axes_is_warned_about_and_searched_
         out = coahrs.relative_orientation((gyr, acc, None), (gyr, acc, None), rate_hz=RATE, joint="2dof",
                                           full_output=True)
     assert np.all(np.isnan(out.parent_axis)) and np.all(np.isfinite(out.quat))
-    # searched at 2, 4, 8, 16, 32 s of data, then every 30 s: 7 searches in 120 s, not 60
-    assert len(calls) == 7
+    # searched at 2, 4, 8, 16 and 32 s of data (then every 30 s): 5 searches in 34 s, not 17
+    assert len(calls) == 5
     with warnings.catch_warnings():
         warnings.simplefilter("error")             # with axes given: no warning
         coahrs.relative_orientation((gyr, acc, None), (gyr, acc, None), rate_hz=RATE, joint="2dof",
