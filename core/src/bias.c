@@ -28,14 +28,18 @@ void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p) {
     for (i = 0; i < 4; ++i) {
         bias->rb_lp[i] = COAHRS_R(0.0);
     }
-    bias->lp_started = COAHRS_R(0.0);
     bias->rest_age = COAHRS_R(1e30);
 }
 
+coahrs_real coahrs_bias_variance_max(const CoahrsBias *bias) {
+    const coahrs_real *v = bias->p;
+    return v[0] > v[4] ? (v[0] > v[8] ? v[0] : v[8]) : (v[4] > v[8] ? v[4] : v[8]);
+}
+
 int coahrs_bias_converged(const CoahrsBias *bias, const CoahrsParams *p) {
-    const coahrs_real s2 = BIAS_SIGMA_CONVERGED * BIAS_SIGMA_CONVERGED;
     return bias->rest_age <= p->bias_forgetting_time ||
-           (p->bias_sigma_motion > COAHRS_R(0.0) && bias->p[0] <= s2 && bias->p[4] <= s2 && bias->p[8] <= s2);
+           (p->bias_sigma_motion > COAHRS_R(0.0) &&
+            coahrs_bias_variance_max(bias) <= BIAS_SIGMA_CONVERGED * BIAS_SIGMA_CONVERGED);
 }
 
 /* The VQF form of a measurement variance for a steady state of sigma² under the variance's
@@ -70,15 +74,6 @@ void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coah
     r[5] = COAHRS_R(2.0) * (q[2] * q[3] - q[0] * q[1]);
     rb[0] = r[0] * bias->gyr[0] + r[1] * bias->gyr[1] + r[2] * bias->gyr[2];
     rb[1] = r[3] * bias->gyr[0] + r[4] * bias->gyr[1] + r[5] * bias->gyr[2];
-    if (bias->lp_started == COAHRS_R(0.0)) { /* from zero (bias.h) */
-        for (i = 0; i < 12; ++i) {
-            bias->r_lp[i] = COAHRS_R(0.0);
-        }
-        for (i = 0; i < 4; ++i) {
-            bias->rb_lp[i] = COAHRS_R(0.0);
-        }
-        bias->lp_started = COAHRS_R(1.0);
-    }
     for (i = 0; i < 6; ++i) {
         h[i] = lowpass_step(coef, bias->r_lp + 2 * i, r[i]);
     }

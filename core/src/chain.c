@@ -61,27 +61,32 @@ void coahrs_chain_reset(CoahrsChain *chain) {
     }
 }
 
+/* The joint parent[sensor] → sensor where it is a hinge or a 2-DoF joint, else NULL. */
+static CoahrsJointHeading *settable_joint(CoahrsChain *chain, int sensor) {
+    if (sensor < 0 || sensor >= chain->n_sensors || chain->parent[sensor] < 0
+        || chain->joint[sensor].params.type == COAHRS_JOINT_BALL) {
+        return NULL;
+    }
+    return &chain->joint[sensor];
+}
+
 int coahrs_chain_set_joint_axes(CoahrsChain *chain, int sensor, const coahrs_real parent_axis[3],
                                 const coahrs_real child_axis[3], coahrs_real axis_angle) {
+    CoahrsJointHeading *jh;
     if (chain == NULL) {
         return COAHRS_ERR_NULL;
     }
-    if (sensor < 0 || sensor >= chain->n_sensors || chain->parent[sensor] < 0
-        || chain->joint[sensor].params.type == COAHRS_JOINT_BALL) {
-        return COAHRS_ERR_ARGUMENT;
-    }
-    return coahrs_joint_heading_set_axes(&chain->joint[sensor], parent_axis, child_axis, axis_angle);
+    jh = settable_joint(chain, sensor);
+    return jh == NULL ? COAHRS_ERR_ARGUMENT : coahrs_joint_heading_set_axes(jh, parent_axis, child_axis, axis_angle);
 }
 
 int coahrs_chain_set_joint_delta(CoahrsChain *chain, int sensor, coahrs_real delta, coahrs_real sigma) {
+    CoahrsJointHeading *jh;
     if (chain == NULL) {
         return COAHRS_ERR_NULL;
     }
-    if (sensor < 0 || sensor >= chain->n_sensors || chain->parent[sensor] < 0
-        || chain->joint[sensor].params.type == COAHRS_JOINT_BALL) {
-        return COAHRS_ERR_ARGUMENT;
-    }
-    return coahrs_joint_heading_set_delta(&chain->joint[sensor], delta, sigma);
+    jh = settable_joint(chain, sensor);
+    return jh == NULL ? COAHRS_ERR_ARGUMENT : coahrs_joint_heading_set_delta(jh, delta, sigma);
 }
 
 static int field_trusted(const CoahrsChain *chain, int i, const coahrs_real *mag) {

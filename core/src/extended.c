@@ -144,9 +144,7 @@ COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, co
          * rest (a robot simulation's motion flagged 0.0545 → 0.0655). The limit: before the first
          * rest, a steady turn about the vertical below rest_gyr_th + margin with a quiet
          * accelerometer counts as rest (docs/algorithm.md) */
-        const coahrs_real *v = s->bias.p;
-        const coahrs_real m = v[0] > v[4] ? (v[0] > v[8] ? v[0] : v[8]) : (v[4] > v[8] ? v[4] : v[8]);
-        margin = COAHRS_R(2.0) * COAHRS_SQRT(m);
+        margin = COAHRS_R(2.0) * COAHRS_SQRT(coahrs_bias_variance_max(&s->bias));
         margin = margin < p->bias_max ? margin : p->bias_max;
     }
     if (!coahrs_rest_update(&s->rest, p, x->have_gyr ? x->gyr : NULL, x->have_acc ? x->acc : NULL, k_g, k_a, dt,

@@ -214,24 +214,29 @@ int coahrs_joint_heading_set_axes(CoahrsJointHeading *jh, const coahrs_real pare
     return COAHRS_OK;
 }
 
+/* δ known now (the 2-DoF window's minimum, or a caller's estimate): δ̇ restarts at 0 with its prior;
+ * the residual low-passed before belonged to another δ, and the settling starts again. */
+static void acquire_at(CoahrsJointHeading *jh, coahrs_real delta, coahrs_real variance) {
+    CoahrsJointState *s = &jh->state;
+    s->delta = delta;
+    s->rate = COAHRS_R(0.0);
+    s->p00 = variance;
+    s->p01 = COAHRS_R(0.0);
+    s->p11 = jh->params.initial_rate_sigma * jh->params.initial_rate_sigma;
+    s->residual = COAHRS_R(0.0);
+    s->settled_time = COAHRS_R(0.0);
+    s->initialised = 1;
+    s->acquired = 1;
+}
+
 int coahrs_joint_heading_set_delta(CoahrsJointHeading *jh, coahrs_real delta, coahrs_real sigma) {
-    CoahrsJointState *s;
     if (jh == NULL) {
         return COAHRS_ERR_NULL;
     }
     if (!(delta - delta == COAHRS_R(0.0)) || !(sigma > COAHRS_R(0.0) && sigma <= COAHRS_REAL_MAX)) {
         return COAHRS_ERR_ARGUMENT;
     }
-    s = &jh->state;
-    s->delta = wrap(delta);
-    s->rate = COAHRS_R(0.0);
-    s->p00 = sigma * sigma;
-    s->p01 = COAHRS_R(0.0);
-    s->p11 = jh->params.initial_rate_sigma * jh->params.initial_rate_sigma;
-    s->residual = COAHRS_R(0.0); /* what was low-passed before belonged to another δ */
-    s->settled_time = COAHRS_R(0.0);
-    s->initialised = 1;
-    s->acquired = 1;
+    acquire_at(jh, wrap(delta), sigma * sigma);
     return COAHRS_OK;
 }
 
@@ -404,13 +409,7 @@ static uint32_t two_dof(CoahrsJointHeading *jh, const coahrs_real a[3], const co
         d = global_minimum(m, &best, &other);
         if (other > COAHRS_R(0.0) && best < p->acquire_ratio * other) {
             if (!s->acquired || COAHRS_FABS(wrap(d - s->delta)) > p->acquire_min_step) {
-                s->delta = d;
-                s->rate = COAHRS_R(0.0);
-                s->p00 = p->constraint_sigma * p->constraint_sigma;
-                s->p01 = COAHRS_R(0.0);
-                s->p11 = p->initial_rate_sigma * p->initial_rate_sigma;
-                s->residual = COAHRS_R(0.0); /* what was low-passed before belonged to another δ */
-                s->settled_time = COAHRS_R(0.0);
+                acquire_at(jh, d, p->constraint_sigma * p->constraint_sigma);
                 flags |= COAHRS_JOINT_FLAG_JUMPED;
             }
             s->acquired = 1;

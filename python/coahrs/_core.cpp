@@ -491,7 +491,6 @@ const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("bias_p", bias.p, 9),
     COAHRS_STATE_FIELD("bias_r_lp", bias.r_lp, 12),
     COAHRS_STATE_FIELD("bias_rb_lp", bias.rb_lp, 4),
-    COAHRS_STATE_FIELD("bias_lp_started", bias.lp_started, 1),
     COAHRS_STATE_FIELD("bias_rest_age", bias.rest_age, 1),
     COAHRS_STATE_FIELD("quat_gyr", acc_filter.quat_gyr, 4),
     COAHRS_STATE_FIELD("acc_lp", acc_filter.z, 9),

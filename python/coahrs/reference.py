@@ -413,7 +413,7 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
-    "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_lp_started": 1, "bias_rest_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
+    "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_rest_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
     "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
@@ -742,13 +742,13 @@ class ExtendedReferenceObserver:
         self.last_error = np.zeros(3)
         self.last_flags = 0
         self.gyr_bias = np.zeros(3)
-        # the bias's Kalman filter in motion: covariance, the low-passed R and R b̂ (two states each)
+        # the bias's Kalman filter in motion: covariance, the low-passed R and R b̂ (two states each,
+        # from zero)
         s0 = self.p["bias_sigma_init"]
         self.bias_p = [s0 * s0 if i % 4 == 0 else 0.0 for i in range(9)]
         self.bias_rest_age = 1e30  # since the bias was last averaged at a rest (s)
         self.bias_r_lp = [0.0] * 12
         self.bias_rb_lp = [0.0] * 4
-        self.bias_lp_started = 0.0
         self.bias_rested = 0.0  # 1 after the first rest: the bias learned, the warm-up gains off
         self.rest_gyr_lp = np.zeros(3)
         self.rest_acc_lp = np.zeros(3)
@@ -914,9 +914,7 @@ class ExtendedReferenceObserver:
         # most bias_max), 0 after it.
         margin = 0.0
         if p["bias_sigma_motion"] > 0.0 and p["bias_in_motion"] and self.bias_rested == 0.0:
-            v = self.bias_p
-            m = (v[0] if v[0] > v[8] else v[8]) if v[0] > v[4] else (v[4] if v[4] > v[8] else v[8])
-            margin = 2.0 * math.sqrt(m)
+            margin = 2.0 * math.sqrt(self.bias_variance_max())
             margin = margin if margin < p["bias_max"] else p["bias_max"]
         small = _norm(self.rest_gyr_lp) < p["rest_gyr_th"]
         if not small:
@@ -969,14 +967,17 @@ class ExtendedReferenceObserver:
         if all(math.isfinite(x) for x in pn):
             self.bias_p = pn
 
+    def bias_variance_max(self):
+        """``coahrs_bias_variance_max``: the largest of the filter's variances on the body axes."""
+        v = self.bias_p
+        return (v[0] if v[0] > v[8] else v[8]) if v[0] > v[4] else (v[4] if v[4] > v[8] else v[8])
+
     def bias_converged(self):
         """``coahrs_bias_converged``: averaged at a rest less than ``bias_forgetting_time`` ago, or the
         filter's σ at most 0.2 °/s on every body axis (``FLAG_BIAS_CONVERGED``)."""
         p = self.p
-        s2 = _BIAS_SIGMA_CONVERGED * _BIAS_SIGMA_CONVERGED
-        P = self.bias_p
         return self.bias_rest_age <= p["bias_forgetting_time"] or (
-            p["bias_sigma_motion"] > 0.0 and P[0] <= s2 and P[4] <= s2 and P[8] <= s2)
+            p["bias_sigma_motion"] > 0.0 and self.bias_variance_max() <= _BIAS_SIGMA_CONVERGED * _BIAS_SIGMA_CONVERGED)
 
     def acc_disturbed(self, acc_norm, omega, have_gyr):
         """Accelerometer rejection (``acc_rejection``): ``| ‖a‖/‖g‖ − 1 | > acc_rejection_norm`` or
@@ -1159,10 +1160,6 @@ class ExtendedReferenceObserver:
             s[k + 1] = c[2] * x - c[4] * y
             return y
 
-        if self.bias_lp_started == 0.0:  # from zero
-            self.bias_r_lp = [0.0] * 12
-            self.bias_rb_lp = [0.0] * 4
-            self.bias_lp_started = 1.0
         h = [step(self.bias_r_lp, 2 * i, r[i]) for i in range(6)]
         rb_lp = [step(self.bias_rb_lp, 0, rb[0]), step(self.bias_rb_lp, 2, rb[1])]
         v = _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]

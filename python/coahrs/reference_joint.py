@@ -382,13 +382,7 @@ class ReferenceJointHeading:
             d, best, other = self._global_minimum()
             if other > 0.0 and best < p["acquire_ratio"] * other:
                 if not self.acquired or abs(_wrap(d - self.delta)) > p["acquire_min_step"]:
-                    self.delta = d
-                    self.rate = 0.0
-                    self.p00 = p["constraint_sigma"] ** 2
-                    self.p01 = 0.0
-                    self.p11 = p["initial_rate_sigma"] ** 2
-                    self.residual = 0.0  # what was low-passed before belonged to another δ
-                    self.settled_time = 0.0
+                    self._acquire_at(d, p["constraint_sigma"] ** 2)
                     flags |= FLAG_JUMPED
                 self.acquired = 1
                 self.initialised = 1
@@ -432,9 +426,13 @@ class ReferenceJointHeading:
         """δ from outside, acquired now with standard deviation ``sigma`` (rad)."""
         if not math.isfinite(delta) or not (sigma > 0.0 and math.isfinite(sigma)):
             raise ValueError(f"delta must be finite and sigma positive, got {delta!r}, {sigma!r}")
-        self.delta = _wrap(delta)
+        self._acquire_at(_wrap(delta), sigma * sigma)
+
+    def _acquire_at(self, delta, variance):
+        """δ known now (``acquire_at``): δ̇ restarts with its prior, the residual and settling anew."""
+        self.delta = delta
         self.rate = 0.0
-        self.p00 = sigma * sigma
+        self.p00 = variance
         self.p01 = 0.0
         self.p11 = self.p["initial_rate_sigma"] ** 2
         self.residual = 0.0
@@ -524,13 +522,15 @@ class ReferenceChain:
     def set_joint_axes(self, sensor, parent_axis, child_axis, axis_angle):
         """The axes (and a 2-DoF joint's γ, rad) of the joint to ``sensor``'s parent from the next
         step on (``coahrs_chain_set_joint_axes``)."""
-        if not (0 <= sensor < len(self.parents)) or self.parents[sensor] < 0 or self.joints[sensor].joint_type == "ball":
-            raise ValueError(f"sensor {sensor} has no hinge or 2-DoF joint to its parent")
-        self.joints[sensor].set_axes(parent_axis, child_axis, axis_angle)
+        self._settable_joint(sensor).set_axes(parent_axis, child_axis, axis_angle)
 
     def set_joint_delta(self, sensor, delta, sigma):
         """δ of the joint to ``sensor``'s parent from outside (``coahrs_chain_set_joint_delta``)."""
+        self._settable_joint(sensor).set_delta(delta, sigma)
+
+    def _settable_joint(self, sensor):
+        """The joint to ``sensor``'s parent where it is a hinge or a 2-DoF joint (``settable_joint``)."""
         if not (0 <= sensor < len(self.parents)) or self.parents[sensor] < 0 or self.joints[sensor].joint_type == "ball":
             raise ValueError(f"sensor {sensor} has no hinge or 2-DoF joint to its parent")
-        self.joints[sensor].set_delta(delta, sigma)
+        return self.joints[sensor]
 

@@ -34,11 +34,13 @@ typedef struct {
     coahrs_real r_lp[12]; /**< the first two rows of the attitude's rotation matrix R (body → earth),
                                low-passed as the specific force is (the accelerometer filter's
                                coefficients): two states per entry. */
-    coahrs_real rb_lp[4]; /**< the same of (R b)ₓ, (R b)ᵧ. */
-    coahrs_real lp_started; /**< 1 once those filters are started (at the first accelerometer sample). */
+    coahrs_real rb_lp[4]; /**< the same of (R b)ₓ, (R b)ᵧ; both start from zero at the reset (below). */
     coahrs_real rest_age;   /**< time since the bias was last averaged at a rest (s; 1e30: never since the
                                  reset): the estimate counts as converged for bias_forgetting_time after. */
 } CoahrsBias;
+
+/** The largest of the Kalman filter's variances on the three body axes (rad²/s²). */
+coahrs_real coahrs_bias_variance_max(const CoahrsBias *bias);
 
 /**
  * @brief 1 when the bias is known within about 0.2 °/s on every axis (COAHRS_FLAG_BIAS_CONVERGED):
