@@ -28,7 +28,7 @@ from .observer import core_params, time_steps
 from .quaternion import quat_mul
 
 __all__ = ["JOINT_TYPES", "FLAG_ACQUIRED", "FLAG_MISMATCH", "FLAG_AXES_ESTIMATED", "JointOffsets", "ChainEstimate", "ChainObserver", "joint_params", "heading_offsets",
-           "apply_heading", "estimate_chain", "chain_inputs"]
+           "apply_heading", "estimate_chain", "chain_inputs", "axes_set_by_caller"]
 
 #: The joint types, in the core's order.
 JOINT_TYPES = ("hinge", "2dof", "ball")
@@ -327,15 +327,23 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
         Each sensor's observer, as for :class:`coahrs.Observer` (``"extended"`` or ``"paper"``).
     """
     parents, jp = _chain_layout(parents, joints, len(sensors))
-    if any(j["type"] == _TWO_DOF and j.get("estimate_axes") for p, j in zip(parents, jp) if p >= 0):
+    if axes_set_by_caller(parents, jp):
         raise ValueError("a 2-DoF joint with estimate_axes measures nothing until its axes are set, which one "
                          "call cannot do: use coahrs.body.estimate_chain_fitting_axes (the axes fitted on the fly) "
                          "or give the axes")
     gyr, acc, mag, dt = chain_inputs(sensors, rate_hz=rate_hz, timestamps_s=timestamps_s)
     chain = core.Chain(parents, core_params(frame, variant, **params), jp)
-    q, d, jf, sf, r, sg = chain.update_batch(gyr, acc, mag, np.ascontiguousarray(dt))
+    q, d, jf, sf, r, sg = chain.update_batch(gyr, acc, mag, dt)
     axes, sigma = _joint_axes(chain, parents)
     return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg), axes, sigma)
+
+
+def axes_set_by_caller(parents, joints) -> list:
+    """The sensors whose joint to their parent is a 2-DoF joint with ``estimate_axes``: its axes
+    are set by the caller (:meth:`ChainObserver.set_joint_axes`), as
+    :class:`coahrs.body.ChainAxesObserver` does."""
+    return [i for i, (p, j) in enumerate(zip(parents, joints))
+            if p >= 0 and j is not None and j.get("type") == _TWO_DOF and j.get("estimate_axes")]
 
 
 def chain_inputs(sensors, *, rate_hz=None, timestamps_s=None):

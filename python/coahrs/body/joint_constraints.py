@@ -31,8 +31,8 @@ from .model import BodyModel
 from .two_dof_axes import two_dof_axes_laidig2022
 from .two_dof_online import estimate_chain_fitting_axes
 
-__all__ = ["CONSTRAINTS", "CONSTRAINED_TYPES", "AXES_WINDOW_S", "axes_advice", "estimate_joint_axes", "joint_constraints",
-           "chain_layout", "constrained_orientations"]
+__all__ = ["CONSTRAINTS", "CONSTRAINED_TYPES", "AXES_WINDOW_S", "axes_advice", "estimate_joint_axes",
+           "joint_constraints", "chain_layout", "constrained_orientations"]
 
 #: Values of ``constraint`` for :func:`coahrs.body.estimate_joints`.
 CONSTRAINTS = ("auto", None)
@@ -139,9 +139,9 @@ def joint_constraints(model: BodyModel, alignments: Mapping, session=None, senso
     from nothing but the samples so far when ``causal`` or without ``session`` (a stream;
     ``estimate_axes``): a hinge's in the C chain from the two gyroscopes, a 2-DoF joint's by
     :class:`coahrs.body.ChainAxesObserver` (Laidig 2022 on the last 30 s); and from the whole
-    recording when not causal (Seel 2012; Laidig 2022 on windows). ``sensor_quat`` are the sensors' own orientations (for a
-    2-DoF joint), ``timing`` the session's ``{"rate_hz": …}`` or ``{"timestamps_s": …}``;
-    ``settings`` other ``CoahrsJointParams`` fields for every joint."""
+    recording when not causal (Seel 2012; Laidig 2022 on windows). ``sensor_quat`` are the
+    sensors' own orientations (for a 2-DoF joint), ``timing`` the session's ``{"rate_hz": …}``
+    or ``{"timestamps_s": …}``; ``settings`` other ``CoahrsJointParams`` fields for every joint."""
     if session is not None:
         n = len(session)
         dt = _time_steps(timing, n)

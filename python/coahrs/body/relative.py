@@ -130,7 +130,7 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         sensor's axes; default: estimated from the data (Seel 2012 for a hinge, Laidig 2022 for
         a 2-DoF joint): for the causal variants on the fly, from the samples so far (a hinge's in
         the C chain, a 2-DoF joint's on the last 30 s by :class:`coahrs.body.ChainAxesObserver`,
-        the first fit after 10 s); for ``"offline"`` from the whole recording.
+        the first fit after 2 s of data); for ``"offline"`` from the whole recording.
     axis_angle_deg : float, optional
         The constant angle between a 2-DoF joint's axes (default: 90, or the estimate's).
     full_output : bool

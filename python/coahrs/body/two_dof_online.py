@@ -26,14 +26,13 @@ from typing import List
 
 import numpy as np
 
-from ..joint_heading import JOINT_TYPES, ChainEstimate, ChainObserver, apply_heading, chain_inputs, estimate_chain
+from ..joint_heading import (ChainEstimate, ChainObserver, apply_heading, axes_set_by_caller, chain_inputs,
+                             estimate_chain)
 from .alignment import CalibrationError
 from .two_dof_axes import two_dof_axes_laidig2022
 
-__all__ = ["ChainAxesObserver", "estimate_chain_fitting_axes", "chain_estimates_axes", "FIT_WINDOW_S", "FIT_RATE_HZ",
+__all__ = ["ChainAxesObserver", "estimate_chain_fitting_axes", "FIT_WINDOW_S", "FIT_RATE_HZ",
            "FIT_MIN_S", "FIT_PERIOD_S", "DELTA_SIGMA_DEG"]
-
-_TWO_DOF = JOINT_TYPES.index("2dof")
 
 #: The fit's window (s): the heading offset between two 6D orientations is taken as constant over
 #: it, which holds for tens of seconds (the batch fit's windows, joint_constraints.AXES_WINDOW_S).
@@ -147,7 +146,7 @@ class ChainAxesObserver:
     def __init__(self, parents, joints, rate_hz=None, *, frame="NED", variant="extended", **params):
         self._chain = ChainObserver(parents, joints, rate_hz, frame=frame, variant=variant, **params)
         self._dt = None if rate_hz is None else 1.0 / float(rate_hz)
-        self._fits: List[_Fit] = [_Fit(p, i) for i, (p, j) in enumerate(zip(parents, joints)) if _fitted_here(p, j)]
+        self._fits: List[_Fit] = [_Fit(int(parents[i]), i) for i in axes_set_by_caller(parents, joints)]
 
     def process(self, gyr, acc, mag=None, *, dt_s=None) -> ChainEstimate:
         """A block of steps, continuing from the current state (as ``ChainObserver.process``)."""
@@ -256,21 +255,12 @@ def _concatenate(parts: List[ChainEstimate]) -> ChainEstimate:
     return ChainEstimate(**cat, axes=parts[-1].axes, axes_sigma_deg=parts[-1].axes_sigma_deg)
 
 
-def _fitted_here(parent: int, joint) -> bool:
-    return parent >= 0 and joint is not None and joint.get("type") == _TWO_DOF and bool(joint.get("estimate_axes"))
-
-
-def chain_estimates_axes(parents, joints) -> bool:
-    """Whether a chain of these joints has a 2-DoF joint whose axes :class:`ChainAxesObserver` fits."""
-    return any(_fitted_here(p, j) for p, j in zip(parents, joints))
-
-
 def estimate_chain_fitting_axes(sensors, parents, joints, *, rate_hz=None, timestamps_s=None, frame="NED",
                                 variant="extended", **params) -> ChainEstimate:
     """:func:`coahrs.joint_heading.estimate_chain` in one call, with the axes of 2-DoF joints given
     ``estimate_axes=1`` fitted on the fly (:class:`ChainAxesObserver`: the same as streaming the
     recording through it, bit for bit). Arguments as for ``estimate_chain``."""
-    if not chain_estimates_axes(parents, joints):
+    if not axes_set_by_caller(parents, joints):
         return estimate_chain(sensors, parents, joints, rate_hz=rate_hz, timestamps_s=timestamps_s, frame=frame,
                               variant=variant, **params)
     gyr, acc, mag, dt = chain_inputs(sensors, rate_hz=rate_hz, timestamps_s=timestamps_s)
