@@ -55,7 +55,8 @@ assert {"malloc", "free", "printf", "fprintf", "puts", "sprintf", "snprintf"} <=
 INIT_ONLY_DOUBLE = {"coahrs_params_check", "rotation_defect", "check_range", "coahrs_observer_set_params",
                     "coahrs_observer_init", "coahrs_joint_params_check", "check_ranges", "in_range", "check_fail",
                     "coahrs_joint_heading_init", "coahrs_chain_init", "coahrs_hinge_axes_params_check",
-                    "coahrs_hinge_axes_init"}
+                    "coahrs_hinge_axes_init", "coahrs_two_dof_axes_params_check", "coahrs_two_dof_axes_init",
+                    "coahrs_check_ranges"}
 FLOAT_LIBM = {"sqrtf", "sinf", "cosf", "tanf", "asinf", "acosf", "atanf", "atan2f", "expf", "logf", "powf",
               "fabsf", "floorf", "ceilf", "fmodf", "hypotf"}
 LIBC_MEM = {"memcpy", "memset", "memmove"}

@@ -41,35 +41,25 @@ const CoahrsHingeAxesParams coahrs_hinge_axes_params_default = {
 };
 
 CoahrsParamCheck coahrs_hinge_axes_params_check(const CoahrsHingeAxesParams *p) {
-    CoahrsParamCheck c = {COAHRS_OK, NULL, 0.0, 0.0, 0.0};
-    size_t i;
     if (p == NULL) {
-        c.status = COAHRS_ERR_NULL;
-        c.name = "params";
+        CoahrsParamCheck c = {COAHRS_ERR_NULL, "params", 0.0, 0.0, 0.0};
         return c;
     }
     {
         const double inf = (double)COAHRS_REAL_MAX;
-        const struct { const char *name; coahrs_real v; double hi; } r[] = {
-            {"window_tau", p->window_tau, inf},         {"solve_period", p->solve_period, inf},
-            {"min_time", p->min_time, inf},             {"ready_sigma", p->ready_sigma, inf},
-            {"corr_time", p->corr_time, inf},           {"rate_floor", p->rate_floor, inf},
-            {"mismatch_ratio", p->mismatch_ratio, inf}, {"mismatch_time", p->mismatch_time, inf},
-            {"ambiguity_ratio", p->ambiguity_ratio, 1.0},
+        const CoahrsParamRange r[] = {
+            {"window_tau", (double)p->window_tau, 0.0, inf, 1},
+            {"solve_period", (double)p->solve_period, 0.0, inf, 1},
+            {"min_time", (double)p->min_time, 0.0, inf, 1},
+            {"ready_sigma", (double)p->ready_sigma, 0.0, inf, 1},
+            {"corr_time", (double)p->corr_time, 0.0, inf, 1},
+            {"rate_floor", (double)p->rate_floor, 0.0, inf, 1},
+            {"mismatch_ratio", (double)p->mismatch_ratio, 0.0, inf, 1},
+            {"mismatch_time", (double)p->mismatch_time, 0.0, inf, 1},
+            {"ambiguity_ratio", (double)p->ambiguity_ratio, 0.0, 1.0, 1},
         };
-        for (i = 0; i < sizeof r / sizeof r[0]; ++i) {
-            const double d = (double)r[i].v;
-            if (!(d > 0.0) || d > r[i].hi) {
-                c.status = COAHRS_ERR_PARAM;
-                c.name = r[i].name;
-                c.min = 0.0;
-                c.max = r[i].hi;
-                c.value = d;
-                return c;
-            }
-        }
+        return coahrs_check_ranges(r, sizeof r / sizeof r[0]);
     }
-    return c;
 }
 
 int coahrs_hinge_axes_init(CoahrsHingeAxes *ha, const CoahrsHingeAxesParams *params) {

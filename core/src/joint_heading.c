@@ -50,14 +50,6 @@ static CoahrsParamCheck check_fail(const char *name, double min, double max, dou
     return c;
 }
 
-static int in_range(coahrs_real v, double lo, double hi, int open_lo) {
-    double d = (double)v;
-    if (!(d == d) || d > hi) {
-        return 0;
-    }
-    return open_lo ? d > lo : d >= lo;
-}
-
 static CoahrsParamCheck check_ranges(const CoahrsJointParams *p);
 
 CoahrsParamCheck coahrs_joint_params_check(const CoahrsJointParams *p) {
@@ -70,31 +62,29 @@ CoahrsParamCheck coahrs_joint_params_check(const CoahrsJointParams *p) {
 }
 
 static CoahrsParamCheck check_ranges(const CoahrsJointParams *p) {
-    CoahrsParamCheck ok = {COAHRS_OK, NULL, 0.0, 0.0, 0.0};
     const double inf = (double)COAHRS_REAL_MAX;
     const double pi = (double)JH_PI; /* π in the build's precision: (float)π is allowed as π */
-    const struct { const char *name; coahrs_real v; double lo, hi; int open_lo; } r[] = {
-        {"axis_angle", p->axis_angle, 0.0, pi, 0},
-        {"constraint_sigma", p->constraint_sigma, 0.0, inf, 1},
-        {"constraint_corr_time", p->constraint_corr_time, 0.0, inf, 1},
-        {"heading_noise", p->heading_noise, 0.0, inf, 0},
-        {"rate_noise", p->rate_noise, 0.0, inf, 0},
-        {"rate_max", p->rate_max, 0.0, inf, 0},
-        {"initial_rate_sigma", p->initial_rate_sigma, 0.0, inf, 0},
-        {"acquire_tau", p->acquire_tau, 0.0, inf, 1},
-        {"acquire_min_time", p->acquire_min_time, 0.0, inf, 1},
-        {"acquire_period", p->acquire_period, 0.0, inf, 1},
-        {"acquire_ratio", p->acquire_ratio, 0.0, 1.0, 1},
-        {"acquire_min_step", p->acquire_min_step, 0.0, pi, 0},
-        {"mag_sigma", p->mag_sigma, 0.0, inf, 1},
-        {"mag_corr_time", p->mag_corr_time, 0.0, inf, 1},
-        {"residual_tau", p->residual_tau, 0.0, inf, 1},
-        {"residual_limit", p->residual_limit, 0.0, inf, 1},
-        {"min_weight", p->min_weight, 0.0, 0.999999, 0},
-        {"axes_window_tau", p->axes_window_tau, 0.0, inf, 1},
-        {"axes_ready_sigma", p->axes_ready_sigma, 0.0, inf, 1},
+    const CoahrsParamRange r[] = {
+        {"axis_angle", (double)p->axis_angle, 0.0, pi, 0},
+        {"constraint_sigma", (double)p->constraint_sigma, 0.0, inf, 1},
+        {"constraint_corr_time", (double)p->constraint_corr_time, 0.0, inf, 1},
+        {"heading_noise", (double)p->heading_noise, 0.0, inf, 0},
+        {"rate_noise", (double)p->rate_noise, 0.0, inf, 0},
+        {"rate_max", (double)p->rate_max, 0.0, inf, 0},
+        {"initial_rate_sigma", (double)p->initial_rate_sigma, 0.0, inf, 0},
+        {"acquire_tau", (double)p->acquire_tau, 0.0, inf, 1},
+        {"acquire_min_time", (double)p->acquire_min_time, 0.0, inf, 1},
+        {"acquire_period", (double)p->acquire_period, 0.0, inf, 1},
+        {"acquire_ratio", (double)p->acquire_ratio, 0.0, 1.0, 1},
+        {"acquire_min_step", (double)p->acquire_min_step, 0.0, pi, 0},
+        {"mag_sigma", (double)p->mag_sigma, 0.0, inf, 1},
+        {"mag_corr_time", (double)p->mag_corr_time, 0.0, inf, 1},
+        {"residual_tau", (double)p->residual_tau, 0.0, inf, 1},
+        {"residual_limit", (double)p->residual_limit, 0.0, inf, 1},
+        {"min_weight", (double)p->min_weight, 0.0, 0.999999, 0},
+        {"axes_window_tau", (double)p->axes_window_tau, 0.0, inf, 1},
+        {"axes_ready_sigma", (double)p->axes_ready_sigma, 0.0, inf, 1},
     };
-    size_t i;
     int k, type;
     if (p == NULL) {
         return check_fail("params", 0.0, 0.0, 0.0);
@@ -115,12 +105,7 @@ static CoahrsParamCheck check_ranges(const CoahrsJointParams *p) {
             return check_fail(k == 0 ? "parent_axis" : "child_axis", 0.0, inf, (double)n2);
         }
     }
-    for (i = 0; i < sizeof r / sizeof r[0]; ++i) {
-        if (!in_range(r[i].v, r[i].lo, r[i].hi, r[i].open_lo)) {
-            return check_fail(r[i].name, r[i].lo, r[i].hi, (double)r[i].v);
-        }
-    }
-    return ok;
+    return coahrs_check_ranges(r, sizeof r / sizeof r[0]);
 }
 
 static coahrs_real wrap(coahrs_real x) {

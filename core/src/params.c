@@ -109,6 +109,24 @@ static CoahrsParamCheck check_range(const char *name, double value, double lo, d
     return c;
 }
 
+CoahrsParamCheck coahrs_check_ranges(const CoahrsParamRange *r, size_t n) {
+    CoahrsParamCheck c = {COAHRS_OK, NULL, 0.0, 0.0, 0.0};
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        const double v = r[i].value;
+        /* written so that NaN fails too */
+        if (!(v <= r[i].hi && (r[i].open_lo ? v > r[i].lo : v >= r[i].lo))) {
+            c.status = COAHRS_ERR_PARAM;
+            c.name = r[i].name;
+            c.min = r[i].lo;
+            c.max = r[i].hi;
+            c.value = v;
+            return c;
+        }
+    }
+    return c;
+}
+
 /* Largest |MᵀM − I| entry plus |det M − 1|: zero for a proper rotation. */
 static double rotation_defect(const coahrs_real mr[9]) {
     double m[9];

@@ -130,6 +130,18 @@ typedef struct {
     double value;                  /**< the offending value. */
 } CoahrsParamCheck;
 
+/** One parameter's allowed range for coahrs_check_ranges: lo < value ≤ hi (open_lo) or lo ≤ value ≤ hi. */
+typedef struct {
+    const char *name;
+    double value;
+    double lo, hi;
+    int open_lo;
+} CoahrsParamRange;
+
+/** The first of n ranges that fails (COAHRS_ERR_PARAM with its name, range and value; NaN fails),
+ *  else COAHRS_OK: the range check of the joint and axes estimators' parameter sets. */
+CoahrsParamCheck coahrs_check_ranges(const CoahrsParamRange *ranges, size_t n);
+
 /** Default parameters (NED, paper variant, gains chosen by bench/tune_defaults.py, see docs/algorithm.md). */
 extern const CoahrsParams coahrs_params_default;
 
