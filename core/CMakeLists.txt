@@ -97,7 +97,7 @@ endforeach()
 
 if(COAHRS_BUILD_TESTS)
   enable_testing()
-  set(COAHRS_TESTS quaternion lma observer extended rest bias acc_filter mag_monitor hard_iron joint_heading hinge_axes)
+  set(COAHRS_TESTS quaternion lma observer extended rest bias acc_filter mag_monitor hard_iron joint_heading hinge_axes two_dof_axes)
   foreach(_name IN LISTS COAHRS_TESTS)
     foreach(_precision IN ITEMS double float)
       set(_exe test_${_name}_${_precision})

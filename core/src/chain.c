@@ -149,10 +149,56 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
     return all;
 }
 
+uint32_t coahrs_chain_update_fitting(CoahrsChain *chain, CoahrsTwoDofAxes *fits, int n_fits, const coahrs_real *gyr,
+                                     const coahrs_real *acc, const coahrs_real *mag, coahrs_real dt) {
+    const uint32_t all = coahrs_chain_update(chain, gyr, acc, mag, dt);
+    int k;
+    if (chain == NULL || gyr == NULL || acc == NULL || fits == NULL) {
+        return all;
+    }
+    for (k = 0; k < n_fits; ++k) {
+        CoahrsTwoDofAxes *fa = &fits[k];
+        const int i = fa->sensor;
+        int p;
+        coahrs_real qp[4], qc[4];
+        if (settable_joint(chain, i) == NULL || chain->joint[i].params.type != COAHRS_JOINT_2DOF) {
+            continue;
+        }
+        p = chain->parent[i];
+        /* the fit wants each sensor's own attitude: the chain's heading taken off again */
+        coahrs_observer_get_quat(&chain->sensor[p], qp);
+        coahrs_observer_get_quat(&chain->sensor[i], qc);
+        if (coahrs_two_dof_axes_update(fa, gyr + 3 * p, gyr + 3 * i, qp, qc, dt) & COAHRS_TWO_DOF_DUE) {
+            const uint32_t r = coahrs_two_dof_axes_solve(fa, mag == NULL, NULL);
+            const CoahrsTwoDofFit *f = &fa->state.fit;
+            if (r & COAHRS_TWO_DOF_ACCEPTED) {
+                (void)coahrs_chain_set_joint_axes(chain, i, f->parent_axis, f->child_axis, f->axes_angle);
+                if ((r & COAHRS_TWO_DOF_FIRST) && mag == NULL) {
+                    /* 6D: the fit's offset between the two own headings is δ at once, on top of the
+                     * parent's; the joint need not gather its own acquisition window first */
+                    const coahrs_real parent_delta = chain->parent[p] < 0 ? COAHRS_R(0.0) : chain->joint[p].state.delta;
+                    (void)coahrs_chain_set_joint_delta(chain, i, parent_delta + f->heading_offset,
+                                                       fa->params.delta_sigma);
+                }
+            }
+        }
+    }
+    return all;
+}
+
 int coahrs_chain_update_batch(CoahrsChain *chain, const coahrs_real *gyr, const coahrs_real *acc,
                               const coahrs_real *mag, const coahrs_real *dt, coahrs_real dt_fixed, size_t n,
                               coahrs_real *quat_out, coahrs_real *delta_out, uint32_t *joint_flags_out,
                               uint32_t *sensor_flags_out, coahrs_real *residual_out, coahrs_real *sigma_out) {
+    return coahrs_chain_update_batch_fitting(chain, NULL, 0, gyr, acc, mag, dt, dt_fixed, n, quat_out, delta_out,
+                                             joint_flags_out, sensor_flags_out, residual_out, sigma_out);
+}
+
+int coahrs_chain_update_batch_fitting(CoahrsChain *chain, CoahrsTwoDofAxes *fits, int n_fits, const coahrs_real *gyr,
+                                      const coahrs_real *acc, const coahrs_real *mag, const coahrs_real *dt,
+                                      coahrs_real dt_fixed, size_t n, coahrs_real *quat_out, coahrs_real *delta_out,
+                                      uint32_t *joint_flags_out, uint32_t *sensor_flags_out, coahrs_real *residual_out,
+                                      coahrs_real *sigma_out) {
     size_t t;
     int i, k;
     size_t s;
@@ -161,8 +207,8 @@ int coahrs_chain_update_batch(CoahrsChain *chain, const coahrs_real *gyr, const 
     }
     s = (size_t)chain->n_sensors;
     for (t = 0; t < n; ++t) {
-        (void)coahrs_chain_update(chain, gyr + 3 * s * t, acc + 3 * s * t, mag != NULL ? mag + 3 * s * t : NULL,
-                                  dt != NULL ? dt[t] : dt_fixed);
+        (void)coahrs_chain_update_fitting(chain, fits, n_fits, gyr + 3 * s * t, acc + 3 * s * t,
+                                          mag != NULL ? mag + 3 * s * t : NULL, dt != NULL ? dt[t] : dt_fixed);
         for (i = 0; i < chain->n_sensors; ++i) {
             const size_t j = s * t + (size_t)i;
             if (quat_out != NULL) {

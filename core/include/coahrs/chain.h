@@ -14,8 +14,9 @@
  * where the joint constrains nothing (a ball joint, a 2-DoF joint at rest).
  * A hinge with estimate_axes has its axes estimated from the two gyroscopes (hinge_axes.h); the
  * joint uses the latest trusted ones, and measures nothing before the first. A 2-DoF joint with
- * estimate_axes measures nothing until the caller sets its axes (coahrs_chain_set_joint_axes: their
- * fit needs the orientations over tens of seconds, more than a microcontroller's chain keeps).
+ * estimate_axes measures nothing until its axes are set: coahrs_chain_set_joint_axes, or a
+ * CoahrsTwoDofAxes fit per such joint passed to coahrs_chain_update_fitting (its window of tens of
+ * seconds is kept outside the chain, so that a chain without 2-DoF joints does not carry it).
  *
  * No heap: the chain holds COAHRS_CHAIN_MAX_SENSORS observers (define it before including this
  * header, the same for the library and its users, to change it).
@@ -26,6 +27,7 @@
 #include "coahrs/hinge_axes.h"
 #include "coahrs/joint_heading.h"
 #include "coahrs/observer.h"
+#include "coahrs/two_dof_axes.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -90,6 +92,18 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
                              const coahrs_real *mag, coahrs_real dt);
 
 /**
+ * @brief One time step of every sensor (coahrs_chain_update), then of each 2-DoF axes fit:
+ *        fits[k] keeps the sample's rates and own attitudes of the joint parent[s] → s,
+ *        s = fits[k].sensor, and when a fit is due solves (heading offset with mag == NULL); an
+ *        accepted fit's axes and γ go to the joint from the next step on, and in 6D the first
+ *        one's heading offset becomes its δ (with fits[k].params.delta_sigma).
+ * @param fits n_fits fits (may be NULL with n_fits 0); a fit whose sensor is no 2-DoF joint of the chain is skipped.
+ * @return as coahrs_chain_update.
+ */
+uint32_t coahrs_chain_update_fitting(CoahrsChain *chain, CoahrsTwoDofAxes *fits, int n_fits, const coahrs_real *gyr,
+                                     const coahrs_real *acc, const coahrs_real *mag, coahrs_real dt);
+
+/**
  * @brief n time steps (the same as n calls of coahrs_chain_update).
  * @param gyr, acc n×n_sensors×3; mag the same or NULL; dt n steps or NULL for dt_fixed.
  * @param quat_out  n×n_sensors×4 attitudes in the chain's heading (may be NULL).
@@ -103,6 +117,13 @@ int coahrs_chain_update_batch(CoahrsChain *chain, const coahrs_real *gyr, const 
                               const coahrs_real *mag, const coahrs_real *dt, coahrs_real dt_fixed, size_t n,
                               coahrs_real *quat_out, coahrs_real *delta_out, uint32_t *joint_flags_out,
                               uint32_t *sensor_flags_out, coahrs_real *residual_out, coahrs_real *sigma_out);
+
+/** n time steps of coahrs_chain_update_fitting; the other arguments as coahrs_chain_update_batch. */
+int coahrs_chain_update_batch_fitting(CoahrsChain *chain, CoahrsTwoDofAxes *fits, int n_fits, const coahrs_real *gyr,
+                                      const coahrs_real *acc, const coahrs_real *mag, const coahrs_real *dt,
+                                      coahrs_real dt_fixed, size_t n, coahrs_real *quat_out, coahrs_real *delta_out,
+                                      uint32_t *joint_flags_out, uint32_t *sensor_flags_out, coahrs_real *residual_out,
+                                      coahrs_real *sigma_out);
 
 #ifdef __cplusplus
 }

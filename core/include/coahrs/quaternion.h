@@ -212,6 +212,20 @@ static inline void coahrs_quat_from_rotvec(const coahrs_real rv[3], coahrs_real 
     q[3] = k * rv[2];
 }
 
+/** Row-major rotation matrix R(q) (sensor → earth) of a unit quaternion q. */
+static inline void coahrs_quat_to_matrix(const coahrs_real q[4], coahrs_real m[9]) {
+    const coahrs_real w = q[0], x = q[1], y = q[2], z = q[3];
+    m[0] = COAHRS_R(1.0) - COAHRS_R(2.0) * (y * y + z * z);
+    m[1] = COAHRS_R(2.0) * (x * y - w * z);
+    m[2] = COAHRS_R(2.0) * (x * z + w * y);
+    m[3] = COAHRS_R(2.0) * (x * y + w * z);
+    m[4] = COAHRS_R(1.0) - COAHRS_R(2.0) * (x * x + z * z);
+    m[5] = COAHRS_R(2.0) * (y * z - w * x);
+    m[6] = COAHRS_R(2.0) * (x * z - w * y);
+    m[7] = COAHRS_R(2.0) * (y * z + w * x);
+    m[8] = COAHRS_R(1.0) - COAHRS_R(2.0) * (x * x + y * y);
+}
+
 /** Unit quaternion (w ≥ 0) of a row-major rotation matrix (Shepperd's method: largest pivot). */
 static inline void coahrs_quat_from_matrix(const coahrs_real m[9], coahrs_real q[4]) {
     const coahrs_real tr = m[0] + m[4] + m[8];
