@@ -225,9 +225,32 @@ struct PyJointHeading {
     CoahrsJointHeading jh;
 };
 
+// The chain and a 2-DoF axes fit for each 2-DoF joint with estimate_axes (coahrs_chain_update_fitting).
 struct PyChain {
     CoahrsChain chain;
+    std::vector<CoahrsTwoDofAxes> fits;
 };
+
+// A fit's result as a dict (angles in rad; the core's "no estimate" REAL_MAX as inf).
+nb::dict fit_to_dict(const CoahrsTwoDofFit &f) {
+    auto big = [](real v) { return v >= COAHRS_REAL_MAX ? INFINITY : static_cast<double>(v); };
+    nb::dict d;
+    d["parent_axis"] = nb::make_tuple(static_cast<double>(f.parent_axis[0]), static_cast<double>(f.parent_axis[1]),
+                                      static_cast<double>(f.parent_axis[2]));
+    d["child_axis"] = nb::make_tuple(static_cast<double>(f.child_axis[0]), static_cast<double>(f.child_axis[1]),
+                                     static_cast<double>(f.child_axis[2]));
+    d["heading_offset"] = static_cast<double>(f.heading_offset);
+    d["axes_angle"] = static_cast<double>(f.axes_angle);
+    d["orientation_residual_rms"] = static_cast<double>(f.orientation_residual_rms);
+    d["rate_residual_rms"] = static_cast<double>(f.rate_residual_rms);
+    d["excitation"] = static_cast<double>(f.excitation);
+    d["residual_axis_tilt"] = big(f.residual_axis_tilt);
+    d["axis_std_parent"] = big(f.axis_std_parent);
+    d["axis_std_child"] = big(f.axis_std_child);
+    d["samples_used"] = f.samples_used;
+    d["problems"] = f.problems;
+    return d;
+}
 
 struct PyHingeAxes {
     CoahrsHingeAxes ha;
@@ -354,6 +377,47 @@ void bind_joint(nb::module_ &m) {
             "N samples of both gyroscopes (N, 3) rad/s and dt (N,) s. Returns (parent_axis (N, 3), child_axis (N, 3), "
             "sigma (N,) rad, fit_residual (N,), flags (N,) uint32) after each sample.");
     m.attr("CHAIN_MAX_SENSORS") = static_cast<int>(COAHRS_CHAIN_MAX_SENSORS);
+    m.attr("TWO_DOF_MAX_ROWS") = static_cast<int>(COAHRS_TWO_DOF_MAX_ROWS);
+    m.def("default_two_dof_axes_params", []() {
+        const CoahrsTwoDofAxesParams &p = coahrs_two_dof_axes_params_default;
+        nb::dict d;
+        d["window_s"] = static_cast<double>(p.window_s);
+        d["rate_hz"] = static_cast<double>(p.rate_hz);
+        d["first_fit_s"] = static_cast<double>(p.first_fit_s);
+        d["fit_period_s"] = static_cast<double>(p.fit_period_s);
+        d["min_excitation"] = static_cast<double>(p.min_excitation);
+        d["max_residual_tilt"] = static_cast<double>(p.max_residual_tilt);
+        d["max_axis_std"] = static_cast<double>(p.max_axis_std);
+        d["iterations"] = p.iterations;
+        d["delta_sigma"] = static_cast<double>(p.delta_sigma);
+        return d;
+    }, "The default 2-DoF axes fit parameters (coahrs_two_dof_axes_params_default) as a dict.");
+    m.def(
+        "two_dof_axes_fit",
+        [](RealIn rows, bool heading_offset, std::optional<std::array<double, 8>> start) {
+            const size_t n = rows.ndim() == 2 ? rows.shape(0) : 0;
+            need_shape(rows, "rows", n, COAHRS_TWO_DOF_COLUMNS);
+            CoahrsTwoDofFit from{}, out{};
+            if (start) {
+                for (size_t k = 0; k < 3; ++k) {
+                    from.parent_axis[k] = static_cast<real>((*start)[k]);
+                    from.child_axis[k] = static_cast<real>((*start)[3 + k]);
+                }
+                from.heading_offset = static_cast<real>((*start)[6]);
+                from.axes_angle = static_cast<real>((*start)[7]);
+            }
+            std::vector<real> scratch(2 * n + 2);
+            {
+                nb::gil_scoped_release release;
+                (void)coahrs_two_dof_axes_fit(nullptr, rows.data(), n, heading_offset ? 1 : 0, start ? &from : nullptr,
+                                              scratch.data(), &out);
+            }
+            return fit_to_dict(out);
+        },
+        "rows"_a, "heading_offset"_a, "start"_a.none() = nb::none(),
+        "The 2-DoF joint's axes fitted on rows (N, 14): gyr_parent, gyr_child (rad/s), quat_parent, quat_child; "
+        "start: (parent_axis 3, child_axis 3, heading_offset rad, axes_angle rad) or None (the grid). A dict of "
+        "the result (coahrs_two_dof_axes_fit; angles in rad, problems as COAHRS_TWO_DOF_* bits).");
     m.def("default_joint_params", []() { return joint_params_to_dict(coahrs_joint_params_default); },
           "The default joint parameters (coahrs_joint_params_default) as a dict.");
 
@@ -413,7 +477,8 @@ void bind_joint(nb::module_ &m) {
     nb::class_<PyChain>(m, "Chain", "Sensors on a tree of joints, one step for all (C CoahrsChain).")
         .def(
             "__init__",
-            [](PyChain *self, std::vector<int> parent, nb::handle sensor_params, nb::list joint_params) {
+            [](PyChain *self, std::vector<int> parent, nb::handle sensor_params, nb::list joint_params,
+               bool fit_two_dof_axes) {
                 const int n = static_cast<int>(parent.size());
                 if (n < 1 || n > COAHRS_CHAIN_MAX_SENSORS) {
                     value_error("a chain has 1 to " + std::to_string(COAHRS_CHAIN_MAX_SENSORS) + " sensors, got " +
@@ -433,9 +498,25 @@ void bind_joint(nb::module_ &m) {
                     value_error("coahrs_chain_init failed with status " + std::to_string(rc) +
                                 " (parent indices must be -1 or below their own index)");
                 }
+                for (int i = 0; i < n; ++i) {
+                    if (fit_two_dof_axes && parent[static_cast<size_t>(i)] >= 0 &&
+                        jp[static_cast<size_t>(i)].type == COAHRS_JOINT_2DOF &&
+                        jp[static_cast<size_t>(i)].estimate_axes) {
+                        self->fits.emplace_back();
+                        (void)coahrs_two_dof_axes_init(&self->fits.back(), nullptr, i);
+                    }
+                }
             },
-            "parent"_a, "sensor_params"_a.none(), "joint_params"_a)
-        .def("reset", [](PyChain &self) { coahrs_chain_reset(&self.chain); })
+            "parent"_a, "sensor_params"_a.none(), "joint_params"_a, "fit_two_dof_axes"_a = true,
+            "fit_two_dof_axes: each 2-DoF joint with estimate_axes gets a CoahrsTwoDofAxes fit "
+            "(coahrs_chain_update_fitting); False: its axes only from set_joint_axes.")
+        .def("reset",
+             [](PyChain &self) {
+                 coahrs_chain_reset(&self.chain);
+                 for (CoahrsTwoDofAxes &f : self.fits) {
+                     coahrs_two_dof_axes_reset(&f);
+                 }
+             })
         .def(
             "set_joint_axes",
             [](PyChain &self, int sensor, std::array<double, 3> jp, std::array<double, 3> jc, double axis_angle) {
@@ -474,6 +555,15 @@ void bind_joint(nb::module_ &m) {
                     d["estimated_parent_axis"] = vec3(a.state.parent_axis);
                     d["estimated_child_axis"] = vec3(a.state.child_axis);
                     d["sigma"] = static_cast<double>(a.state.sigma);
+                    for (const CoahrsTwoDofAxes &f : self.fits) {
+                        if (f.sensor == i) {
+                            // a 2-DoF fit's: the larger axis standard deviation of the fit in use
+                            const real sp = f.state.fit.axis_std_parent, sc = f.state.fit.axis_std_child;
+                            d["sigma"] = f.state.have_fit ? static_cast<double>(sp > sc ? sp : sc) : INFINITY;
+                            d["fit"] = f.state.have_fit ? nb::object(fit_to_dict(f.state.fit)) : nb::none();
+                            d["fits_refused"] = f.state.refused;
+                        }
+                    }
                     d["fit_residual"] = static_cast<double>(a.state.fit_residual);
                     d["ambiguity"] = static_cast<double>(a.state.ambiguity);
                     out.append(d);
@@ -488,17 +578,26 @@ void bind_joint(nb::module_ &m) {
                 for (int i = 0; i < self.chain.n_sensors; ++i) {
                     joints.append(state_to_dict(self.chain.joint[i].state));
                 }
-                // the whole object as bytes: observers' states included, restored exactly
-                return nb::make_tuple(nb::bytes(reinterpret_cast<const char *>(&self.chain), sizeof(CoahrsChain)),
-                                      joints);
+                // the whole object as bytes: observers' states and the 2-DoF fits' windows included,
+                // restored exactly
+                std::string blob(reinterpret_cast<const char *>(&self.chain), sizeof(CoahrsChain));
+                for (const CoahrsTwoDofAxes &f : self.fits) {
+                    blob.append(reinterpret_cast<const char *>(&f.state), sizeof(CoahrsTwoDofAxesState));
+                }
+                return nb::make_tuple(nb::bytes(blob.data(), blob.size()), joints);
             })
         .def(
             "set_state",
             [](PyChain &self, nb::bytes blob) {
-                if (blob.size() != sizeof(CoahrsChain)) {
-                    value_error("a chain state of another build");
+                if (blob.size() != sizeof(CoahrsChain) + self.fits.size() * sizeof(CoahrsTwoDofAxesState)) {
+                    value_error("a chain state of another chain or build");
                 }
                 std::memcpy(&self.chain, blob.c_str(), sizeof(CoahrsChain));
+                size_t at = sizeof(CoahrsChain);
+                for (CoahrsTwoDofAxes &f : self.fits) {
+                    std::memcpy(&f.state, blob.c_str() + at, sizeof(CoahrsTwoDofAxesState));
+                    at += sizeof(CoahrsTwoDofAxesState);
+                }
             },
             "state"_a)
         .def(
@@ -521,9 +620,10 @@ void bind_joint(nb::module_ &m) {
                 FlagOut jf = owned<uint32_t>({n, s}), sf = owned<uint32_t>({n, s});
                 {
                     nb::gil_scoped_release release;
-                    (void)coahrs_chain_update_batch(&self.chain, gyr.data(), acc.data(), mag ? mag->data() : nullptr,
-                                                    dt.data(), COAHRS_R(0.0), n, q.data(), d.data(), jf.data(),
-                                                    sf.data(), r.data(), sg.data());
+                    (void)coahrs_chain_update_batch_fitting(
+                        &self.chain, self.fits.data(), static_cast<int>(self.fits.size()), gyr.data(), acc.data(),
+                        mag ? mag->data() : nullptr, dt.data(), COAHRS_R(0.0), n, q.data(), d.data(), jf.data(),
+                        sf.data(), r.data(), sg.data());
                 }
                 return nb::make_tuple(q, d, jf, sf, r, sg);
             },

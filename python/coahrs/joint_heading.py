@@ -28,11 +28,10 @@ from .observer import core_params, time_steps
 from .quaternion import quat_mul
 
 __all__ = ["JOINT_TYPES", "FLAG_ACQUIRED", "FLAG_MISMATCH", "FLAG_AXES_ESTIMATED", "JointOffsets", "ChainEstimate", "ChainObserver", "joint_params", "heading_offsets",
-           "apply_heading", "estimate_chain", "chain_inputs", "axes_set_by_caller"]
+           "apply_heading", "estimate_chain", "chain_inputs"]
 
 #: The joint types, in the core's order.
 JOINT_TYPES = ("hinge", "2dof", "ball")
-_TWO_DOF = JOINT_TYPES.index("2dof")
 
 FLAG_ACQUIRED = core.JOINT_FLAG_ACQUIRED
 FLAG_MISMATCH = core.JOINT_FLAG_MISMATCH
@@ -71,9 +70,10 @@ def joint_params(joint, parent_axis=(0.0, 0.0, 1.0), child_axis=(0.0, 0.0, 1.0),
         nothing until they are. A hinge's are estimated on the fly from the two gyroscopes
         (``core/include/coahrs/hinge_axes.h``, Seel 2012 without a buffer) and used once trusted
         (``axes_ready_sigma``, default 1°), within 1–3 s of varied movement; it needs both
-        gyroscopes: :func:`estimate_chain`, :class:`ChainObserver`. A 2-DoF joint's are set by
-        the caller (:meth:`ChainObserver.set_joint_axes`), as
-        :class:`coahrs.body.ChainAxesObserver` does from a fit on the last 30 s.
+        gyroscopes: :func:`estimate_chain`, :class:`ChainObserver`. A 2-DoF joint's are fitted in
+        the chain too, on the last 30 s of both sensors' rates and own attitudes
+        (``core/include/coahrs/two_dof_axes.h``, Laidig 2022; the first fit at 2 s of data,
+        then every 10 s), or set by the caller (:meth:`ChainObserver.set_joint_axes`).
     """
     if joint not in JOINT_TYPES:
         raise ValueError(f"joint must be one of {', '.join(map(repr, JOINT_TYPES))}, got joint={joint!r}")
@@ -327,23 +327,11 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
         Each sensor's observer, as for :class:`coahrs.Observer` (``"extended"`` or ``"paper"``).
     """
     parents, jp = _chain_layout(parents, joints, len(sensors))
-    if axes_set_by_caller(parents, jp):
-        raise ValueError("a 2-DoF joint with estimate_axes measures nothing until its axes are set, which one "
-                         "call cannot do: use coahrs.body.estimate_chain_fitting_axes (the axes fitted on the fly) "
-                         "or give the axes")
     gyr, acc, mag, dt = chain_inputs(sensors, rate_hz=rate_hz, timestamps_s=timestamps_s)
     chain = core.Chain(parents, core_params(frame, variant, **params), jp)
     q, d, jf, sf, r, sg = chain.update_batch(gyr, acc, mag, dt)
     axes, sigma = _joint_axes(chain, parents)
     return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg), axes, sigma)
-
-
-def axes_set_by_caller(parents, joints) -> list:
-    """The sensors whose joint to their parent is a 2-DoF joint with ``estimate_axes``: its axes
-    are set by the caller (:meth:`ChainObserver.set_joint_axes`), as
-    :class:`coahrs.body.ChainAxesObserver` does."""
-    return [i for i, (p, j) in enumerate(zip(parents, joints))
-            if p >= 0 and j is not None and j.get("type") == _TWO_DOF and j.get("estimate_axes")]
 
 
 def chain_inputs(sensors, *, rate_hz=None, timestamps_s=None):

@@ -519,6 +519,25 @@ class ReferenceChain:
             self.joint_flags[i] |= axes_flags
             self.quat[i] = jh.apply(q)
 
+    def update_fitting(self, fits, gyr, acc, mag, dt):
+        """One step, then each 2-DoF axes fit (``coahrs_chain_update_fitting``): ``fits`` are
+        :class:`coahrs.reference_two_dof_axes.ReferenceTwoDofAxes`."""
+        self.update(gyr, acc, mag, dt)
+        for fa in fits:
+            i = fa.sensor
+            if not (0 <= i < len(self.parents)) or self.parents[i] < 0 or self.joints[i].joint_type != "2dof":
+                continue
+            p = self.parents[i]
+            # the fit wants each sensor's own attitude: the chain's heading taken off again
+            if fa.update(gyr[p], gyr[i], self.sensors[p].quat, self.sensors[i].quat, dt) & 2:   # DUE
+                r = fa.solve(mag is None)
+                if r & 4:   # ACCEPTED
+                    pa, ca, offset, angle = fa.fit[:4]
+                    self.set_joint_axes(i, tuple(pa), tuple(ca), angle)
+                    if r & 8 and mag is None:   # FIRST, 6D: the fit's offset is δ at once
+                        parent_delta = 0.0 if self.parents[p] < 0 else self.joints[p].delta
+                        self.set_joint_delta(i, parent_delta + offset, fa.p["delta_sigma"])
+
     def set_joint_axes(self, sensor, parent_axis, child_axis, axis_angle):
         """The axes (and a 2-DoF joint's γ, rad) of the joint to ``sensor``'s parent from the next
         step on (``coahrs_chain_set_joint_axes``)."""

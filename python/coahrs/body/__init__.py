@@ -51,7 +51,6 @@ from .session import Session, SessionError, read_sensors, session_from_recording
 from .session_observer import SessionObserver
 from .joint_axes import HingeAxes, hinge_axes_seel2012
 from .two_dof_axes import TwoDofAxes, two_dof_axes_laidig2022
-from .two_dof_online import ChainAxesObserver, estimate_chain_fitting_axes
 from .static_pose import POSES, find_still, pose_orientation, static_pose_alignment, vertical_alignment
 from .calibrate import CALIBRATIONS, POSE_NAMES, CalibrationChoiceError, calibrate_segments
 from .joints import JointsResult, estimate_joints, model_joint_angles
@@ -93,8 +92,6 @@ __all__ = [
     "session_from_recordings",
     "sensor_prefixes",
     "SessionObserver",
-    "ChainAxesObserver",
-    "estimate_chain_fitting_axes",
     "CalibrationError",
     "SegmentAlignment",
     "alignment_given",

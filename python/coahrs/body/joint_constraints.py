@@ -22,14 +22,13 @@ from typing import Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
-from ..joint_heading import JointOffsets, apply_heading, heading_offsets, joint_params
+from ..joint_heading import JointOffsets, apply_heading, estimate_chain, heading_offsets, joint_params
 from ..observer import time_steps
 from ..quaternion import quat_conj, quat_rotate
 from .alignment import CalibrationError, SegmentAlignment
 from .joint_axes import hinge_axes_seel2012
 from .model import BodyModel
 from .two_dof_axes import two_dof_axes_laidig2022
-from .two_dof_online import estimate_chain_fitting_axes
 
 __all__ = ["CONSTRAINTS", "CONSTRAINED_TYPES", "AXES_WINDOW_S", "axes_advice", "estimate_joint_axes",
            "joint_constraints", "chain_layout", "constrained_orientations"]
@@ -138,7 +137,7 @@ def joint_constraints(model: BodyModel, alignments: Mapping, session=None, senso
     Axes come from the segments' alignments where those fix them. Otherwise they are estimated
     from nothing but the samples so far when ``causal`` or without ``session`` (a stream;
     ``estimate_axes``): a hinge's in the C chain from the two gyroscopes, a 2-DoF joint's by
-    :class:`coahrs.body.ChainAxesObserver` (Laidig 2022 on the last 30 s); and from the whole
+    Laidig 2022 on the last 30 s, in the C chain too; and from the whole
     recording when not causal (Seel 2012; Laidig 2022 on windows). ``sensor_quat`` are the
     sensors' own orientations (for a 2-DoF joint), ``timing`` the session's ``{"rate_hz": …}``
     or ``{"timestamps_s": …}``; ``settings`` other ``CoahrsJointParams`` fields for every joint."""
@@ -153,7 +152,7 @@ def joint_constraints(model: BodyModel, alignments: Mapping, session=None, senso
             continue
         found = _from_alignments(j, alignments)
         if found is None and (causal or session is None):
-            # from the samples so far: a hinge's in the C chain, a 2-DoF joint's by ChainAxesObserver
+            # from the samples so far: a hinge's in the C chain, a 2-DoF joint's from a fit on the last 30 s
             out[j.name] = joint_params(j.type, **dict(settings or {}, estimate_axes=1))
             continue
         if found is None and session is not None:
@@ -202,8 +201,8 @@ def constrained_orientations(model: BodyModel, session, constraints: Mapping, se
                 offsets[model.parent_joint(order[i]).name] = res
             out[s] = apply_heading(sensor_quat[s], delta[s])
         return out, offsets
-    chain = estimate_chain_fitting_axes([session.inputs(s) for s in sensors], parents, joints, variant=variant,
-                                        frame=frame, **timing, **params)
+    chain = estimate_chain([session.inputs(s) for s in sensors], parents, joints, variant=variant, frame=frame,
+                           **timing, **params)
     out = {s: chain.quat[:, i] for i, s in enumerate(sensors)}
     for i, s in enumerate(sensors):
         if parents[i] >= 0 and joints[i] is not None:

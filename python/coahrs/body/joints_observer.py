@@ -18,7 +18,7 @@ from .joint_constraints import chain_layout, joint_constraints
 from .joints import check_alignments, model_joint_angles
 from .model import BodyModel
 from .session_observer import SessionObserver
-from .two_dof_online import ChainAxesObserver
+from ..joint_heading import ChainObserver
 
 __all__ = ["JointsObserver"]
 
@@ -38,8 +38,8 @@ class JointsObserver:
         that ``estimate_joints`` bit for bit), ``"auto"`` (the default: the hinge and 2-DoF joints
         whose axes the alignments fix, and every other one with its axes estimated on the fly,
         ``estimate_axes``: a hinge's from the two gyroscopes in the C chain, a 2-DoF joint's from
-        the last 30 s, :class:`coahrs.body.ChainAxesObserver`) or None (every sensor alone). With
-        any constraint the sensors run as one C chain (:class:`coahrs.body.ChainAxesObserver`).
+        the last 30 s, in the chain too) or None (every sensor alone). With any constraint the
+        sensors run as one C chain (:class:`coahrs.joint_heading.ChainObserver`).
     frame, variant, **params
         As for :class:`coahrs.Observer`, the same for every sensor (a variant that streams:
         ``"extended"`` or ``"paper"``).
@@ -67,7 +67,7 @@ class JointsObserver:
         self._chain = None
         if any(v is not None for v in self.constraints.values()):
             self._order, parents, joints = chain_layout(model, self.constraints)
-            self._chain = ChainAxesObserver(parents, joints, rate_hz, frame=frame, variant=variant, **params)
+            self._chain = ChainObserver(parents, joints, rate_hz, frame=frame, variant=variant, **params)
         self._sensors = SessionObserver(model.sensors, rate_hz, frame=frame, variant=variant, **params)
 
     @property

@@ -21,12 +21,11 @@ import numpy as np
 from dataclasses import dataclass
 
 from ..arguments import describe
-from ..joint_heading import JointOffsets, apply_heading, heading_offsets, joint_params
+from ..joint_heading import JointOffsets, apply_heading, estimate_chain, heading_offsets, joint_params
 from ..observer import estimate, time_steps
 from ..quaternion import quat_conj, quat_mul
 from .alignment import CalibrationError
 from .joint_constraints import axes_advice, estimate_joint_axes
-from .two_dof_online import estimate_chain_fitting_axes
 
 __all__ = ["JOINTS", "RelativeOrientation", "relative_orientation", "sensor_inputs"]
 
@@ -129,8 +128,8 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         The joint's axis (hinge) or its first and second axes (2-DoF) in the parent and child
         sensor's axes; default: estimated from the data (Seel 2012 for a hinge, Laidig 2022 for
         a 2-DoF joint): for the causal variants on the fly, from the samples so far (a hinge's in
-        the C chain, a 2-DoF joint's on the last 30 s by :class:`coahrs.body.ChainAxesObserver`,
-        the first fit after 2 s of data); for ``"offline"`` from the whole recording.
+        the C chain, a 2-DoF joint's fitted on the last 30 s in the chain too, the first fit
+        after 2 s of data); for ``"offline"`` from the whole recording.
     axis_angle_deg : float, optional
         The constant angle between a 2-DoF joint's axes (default: 90, or the estimate's).
     full_output : bool
@@ -203,7 +202,7 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
     settings = dict(joint_settings or {})
     if axes is None and variant != "offline":
         # causal: the axes on the fly from the samples so far only (a hinge's in the C chain, a
-        # 2-DoF joint's fitted on the last 30 s, coahrs.body.ChainAxesObserver)
+        # 2-DoF joint's fitted on the last 30 s in the chain too, core/src/two_dof_axes.c)
         pa, ca, angle = (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), 90.0
         settings["estimate_axes"] = 1
     elif axes is None:
@@ -221,8 +220,7 @@ def relative_orientation(parent, child, *, rate_hz=None, timestamps_s=None, join
         q_child = apply_heading(q_child, offsets.delta_rad)
     else:
         # causal: the C chain of the two sensors, as a microcontroller runs it
-        chain = estimate_chain_fitting_axes([(gp, ap, mp), (gc, ac, mc)], [-1, 0], [None, jp], variant=variant, **kw,
-                                            **params)
+        chain = estimate_chain([(gp, ap, mp), (gc, ac, mc)], [-1, 0], [None, jp], variant=variant, **kw, **params)
         q_parent, q_child = chain.quat[:, 0], chain.quat[:, 1]
         # the axes in use at the end (estimated ones: the last trusted; NaN where none ever was)
         pa, ca = chain.axes[1] if chain.axes[1] is not None else (np.full(3, np.nan), np.full(3, np.nan))

@@ -144,7 +144,7 @@ def two_dof_axes_laidig2022(gyr_parent, gyr_child, quat_parent, quat_child, *, h
     iterations : int
     start : (parent_axis, child_axis, heading_offset_deg, axes_angle_deg), optional
         An estimate to refine instead of searching the grid of starting points: a fit on a window
-        that overlaps this one (:class:`coahrs.body.ChainAxesObserver` follows the axes so, for a
+        that overlaps this one (the C chain's fit, ``core/src/two_dof_axes.c``, follows the axes so, for a
         fraction of the search's cost); the axes' signs come from it unless hints are given.
 
     Returns

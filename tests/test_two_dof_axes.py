@@ -1,9 +1,11 @@
-"""A 2-DoF joint's axes on the fly (issue 16): the C chain's joint with ``estimate_axes`` measures
-nothing until its axes are set (``coahrs_chain_set_joint_axes``, its twin bit for bit), and
-:class:`coahrs.body.ChainAxesObserver` sets them from a Laidig 2022 fit on the last 30 s of the
-samples so far: causal, the same streamed in chunks as in one call, resumed from a saved state bit
-for bit, used by the causal ``relative_orientation(joint="2dof")`` and by a stream of a body model
-whose alignments leave the elbow's axes open."""
+"""A 2-DoF joint's axes on the fly (issue 16), in the C core: ``core/src/two_dof_axes.c`` fits them
+(Laidig 2022) on the last 30 s of the two sensors' rates and own attitudes, and the chain
+(``coahrs_chain_update_fitting``) hands the accepted fits to the joint, which measures nothing
+before. Tested here: the C fit against its NumPy twin (``two_dof_axes_laidig2022``) within the
+solver's tolerance, the chain fitting as it goes against its twin (``ReferenceChain`` with
+``ReferenceTwoDofAxes``) within 1e-10; causal, the same streamed in chunks as in one call, resumed
+from a saved state bit for bit, used by the causal ``relative_orientation(joint="2dof")`` and by a
+stream of a body model whose alignments leave the elbow's axes open."""
 
 from __future__ import annotations
 
@@ -19,8 +21,11 @@ import pytest
 import coahrs
 from coahrs import _core as core
 from coahrs import sim
-from coahrs.body import ChainAxesObserver, estimate_chain_fitting_axes
+from coahrs.body.two_dof_axes import two_dof_axes_laidig2022
 from coahrs.joint_heading import ChainObserver, estimate_chain, joint_params
+from coahrs.observer import core_params
+from coahrs.reference_joint import ReferenceChain
+from coahrs.reference_two_dof_axes import ReferenceTwoDofAxes
 from coahrs.quaternion import quat_conj, quat_mul
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,25 +69,27 @@ OPEN_2DOF = joint_params("2dof", estimate_axes=1)
 # ----------------------------------------------------------------------------------------------
 
 def test_the_chain_with_2dof_axes_set_by_the_caller_equals_its_twin():
-    from coahrs.observer import core_params
-    from coahrs.reference_joint import ReferenceChain
     ins, (j1, j2), _, _ = _elbow(0, 8.0)
-    obs = ChainObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    # the C chain without its own fit (coahrs_chain_update): the axes come from the caller only
+    chain = core.Chain([-1, 0], core_params("ENU", "extended"), [joint_params("ball"), OPEN_2DOF],
+                       fit_two_dof_axes=False)
     ref = ReferenceChain([-1, 0], core_params("ENU", "extended"), [None, ("2dof", None, None, math.pi / 2)])
     set_at, gamma = 300, math.radians(88.0)
     for t in range(len(ins[0][0])):
         if t == set_at:
-            obs.set_joint_axes(1, j1, j2, math.degrees(gamma))
+            chain.set_joint_axes(1, list(j1), list(j2), gamma)
             ref.set_joint_axes(1, tuple(j1 / np.linalg.norm(j1)), tuple(j2 / np.linalg.norm(j2)), gamma)
-            obs.set_joint_delta(1, 0.3, 5.0)
+            chain.set_joint_delta(1, 0.3, math.radians(5.0))
             ref.set_joint_delta(1, 0.3, math.radians(5.0))
-        q = obs.update([s[0][t] for s in ins], [s[1][t] for s in ins])
-        ref.update([s[0][t] for s in ins], [s[1][t] for s in ins], None, 1 / RATE)
-        assert np.max(np.abs(np.array(ref.quat) - q)) <= 1e-10, t
-        assert int(ref.joint_flags[1]) == int(obs.joint_flags[1]), t
+        g = np.ascontiguousarray([[s[0][t] for s in ins]])
+        a = np.ascontiguousarray([[s[1][t] for s in ins]])
+        q, _, jf, _, _, _ = chain.update_batch(g, a, None, np.full(1, 1 / RATE))
+        ref.update(g[0], a[0], None, 1 / RATE)
+        assert np.max(np.abs(np.array(ref.quat) - q[0])) <= 1e-10, t
+        assert int(ref.joint_flags[1]) == int(jf[0, 1]), t
         if t < set_at:   # nothing measured before the axes
-            assert not obs.joint_flags[1] & (core.JOINT_FLAG_CONSTRAINED | core.JOINT_FLAG_AXES_ESTIMATED)
-    assert obs.joint_flags[1] & core.JOINT_FLAG_ACQUIRED and obs.joint_flags[1] & core.JOINT_FLAG_AXES_ESTIMATED
+            assert not jf[0, 1] & (core.JOINT_FLAG_CONSTRAINED | core.JOINT_FLAG_AXES_ESTIMATED)
+    assert jf[0, 1] & core.JOINT_FLAG_ACQUIRED and jf[0, 1] & core.JOINT_FLAG_AXES_ESTIMATED
 
 
 def test_set_joint_axes_is_refused_where_there_is_no_such_joint():
@@ -100,14 +107,80 @@ def test_set_joint_axes_is_refused_where_there_is_no_such_joint():
         obs.set_joint_delta(2, 0.0, 1.0)
     with pytest.raises(ValueError, match="estimate_axes"):
         joint_params("ball", estimate_axes=1)
-    g = np.zeros((10, 3))
-    a = np.tile([0.0, 0.0, 9.81], (10, 1))
-    with pytest.raises(ValueError, match="estimate_chain_fitting_axes"):
-        estimate_chain([(g, a, None), (g, a, None)], [-1, 0], [None, OPEN_2DOF], rate_hz=RATE)
 
 
 # ----------------------------------------------------------------------------------------------
-# ChainAxesObserver: the fit on the fly
+# The C fit and its NumPy twin
+# ----------------------------------------------------------------------------------------------
+
+# The fit's own tolerance: Levenberg–Marquardt stops at a step below 1e-10 (or after 25
+# iterations), so two implementations that round differently agree to about that; measured on
+# accepted fits of these windows 1e-12–3e-10 rad. (A fit the movement leaves undetermined, which
+# is refused, need not converge in 25 iterations, and there the two paths part: 6D attitudes fitted
+# with δ = 0, seeds 1 and 3, differed by up to 1e-2 with the same verdict.)
+FIT_TWIN_TOL = 1e-9
+
+
+def _window(seed, seconds):
+    """An elbow's rows (25 Hz) of rates and own 6D attitudes, as the chain's window holds them."""
+    recs, _, _, _, _ = JHC.elbow_session(seed, seconds, SENSOR)
+    q = [coahrs.estimate(r.gyr, r.acc, None, rate_hz=RATE, frame="ENU") for r in recs]
+    return np.ascontiguousarray(np.column_stack([recs[0].gyr[::4], recs[1].gyr[::4], q[0][::4], q[1][::4]]))
+
+
+@pytest.mark.parametrize("seed, heading_offset", [(0, True), (1, True), (2, False)])
+def test_the_c_fit_equals_its_numpy_twin(seed, heading_offset):
+    rows = _window(seed, 20.0)
+    py = two_dof_axes_laidig2022(rows[:, 0:3], rows[:, 3:6], rows[:, 6:10], rows[:, 10:14],
+                                 heading_offset=heading_offset, strict=False)
+    c = core.two_dof_axes_fit(rows, heading_offset)
+    q = py.quality
+    assert c["problems"] == 0 and not py.problems
+    np.testing.assert_allclose(c["parent_axis"], py.parent_axis, rtol=0, atol=FIT_TWIN_TOL)
+    np.testing.assert_allclose(c["child_axis"], py.child_axis, rtol=0, atol=FIT_TWIN_TOL)
+    assert abs(c["axes_angle"] - math.radians(q["axes_angle_deg"])) < FIT_TWIN_TOL
+    assert abs(c["heading_offset"] - math.radians(q["heading_offset_deg"])) < FIT_TWIN_TOL
+    for key in ("excitation", "orientation_residual_rms", "rate_residual_rms"):
+        want = q[key] if key == "excitation" else math.radians(q[key + ("_deg" if "orient" in key else "_dps")])
+        assert abs(c[key] - want) < FIT_TWIN_TOL, key
+    assert abs(c["axis_std_parent"] - math.radians(q["axis_std_deg_parent"])) < FIT_TWIN_TOL
+    assert c["samples_used"] == q["samples_used"] == len(rows)
+    # from a start (the next fit of the window): the same refinement
+    start = (py.parent_axis, py.child_axis, py.heading_offset_deg, q["axes_angle_deg"])
+    py2 = two_dof_axes_laidig2022(rows[:, 0:3], rows[:, 3:6], rows[:, 6:10], rows[:, 10:14],
+                                  heading_offset=heading_offset, strict=False, start=start)
+    c2 = core.two_dof_axes_fit(rows, heading_offset, tuple(py.parent_axis) + tuple(py.child_axis) +
+                               (math.radians(py.heading_offset_deg), math.radians(q["axes_angle_deg"])))
+    np.testing.assert_allclose(c2["parent_axis"], py2.parent_axis, rtol=0, atol=10 * FIT_TWIN_TOL)
+    np.testing.assert_allclose(c2["child_axis"], py2.child_axis, rtol=0, atol=10 * FIT_TWIN_TOL)
+
+
+def test_the_float_fit_agrees_with_the_double_one():
+    from coahrs import _core_f as core_f
+    rows = _window(2, 20.0)
+    d = core.two_dof_axes_fit(rows, True)
+    f = core_f.two_dof_axes_fit(rows.astype(np.float32), True)
+    assert d["problems"] == f["problems"] == 0
+    assert _angle_deg(d["parent_axis"], f["parent_axis"]) < 0.2 and _angle_deg(d["child_axis"], f["child_axis"]) < 0.2
+    assert abs(math.degrees(d["heading_offset"] - f["heading_offset"])) < 0.2
+
+
+def test_a_chain_fitting_its_2dof_axes_equals_its_twin():
+    ins, _, _, _ = _elbow(0, 14.0)
+    obs = ChainObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    ref = ReferenceChain([-1, 0], core_params("ENU", "extended"), [None, ("2dof", None, None, math.pi / 2)])
+    fits = [ReferenceTwoDofAxes(1)]
+    for t in range(len(ins[0][0])):
+        g, a = [s[0][t] for s in ins], [s[1][t] for s in ins]
+        q = obs.update(g, a)
+        ref.update_fitting(fits, g, a, None, 1 / RATE)
+        assert np.max(np.abs(np.array(ref.quat) - q)) <= 1e-10, t
+        assert int(ref.joint_flags[1]) == int(obs.joint_flags[1]), t
+    assert fits[0].fit is not None and obs.joint_flags[1] & core.JOINT_FLAG_AXES_ESTIMATED
+
+
+# ----------------------------------------------------------------------------------------------
+# The chain: the fit on the fly
 # ----------------------------------------------------------------------------------------------
 
 # Measured (elbow, 6D, 0.5 °/s bias, seeds 0-3, 60 s): axes first set, and the heading acquired
@@ -123,7 +196,7 @@ def elbows():
     out = []
     for seed in range(3):
         ins, truth, mountings, angles = _elbow(seed, 60.0)
-        est = estimate_chain_fitting_axes(ins, [-1, 0], [None, OPEN_2DOF], rate_hz=RATE, frame="ENU")
+        est = estimate_chain(ins, [-1, 0], [None, OPEN_2DOF], rate_hz=RATE, frame="ENU")
         out.append((ins, truth, mountings, angles, est))
     return out
 
@@ -146,7 +219,7 @@ def test_streaming_in_chunks_and_resuming_a_saved_state_equal_one_call(elbows):
     ins, _, _, _, whole = elbows[0]
     gyr = np.stack([s[0] for s in ins], axis=1)
     acc = np.stack([s[1] for s in ins], axis=1)
-    obs = ChainAxesObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    obs = ChainObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
     rng = np.random.default_rng(5)
     cuts = np.unique(np.concatenate([[0, len(gyr)], rng.integers(1, len(gyr), 40), [199, 200, 201, 399, 400]]))
     parts, saved, resume_at = [], None, int(cuts[len(cuts) // 2])
@@ -155,14 +228,14 @@ def test_streaming_in_chunks_and_resuming_a_saved_state_equal_one_call(elbows):
             saved = obs.state
         parts.append(obs.process(gyr[a:b], acc[a:b]).quat)
     np.testing.assert_array_equal(np.concatenate(parts), whole.quat)
-    fresh = ChainAxesObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    fresh = ChainObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
     fresh.state = saved
     np.testing.assert_array_equal(fresh.process(gyr[resume_at:], acc[resume_at:]).quat, whole.quat[resume_at:])
-    one = ChainAxesObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
+    one = ChainObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
     for k in range(450):                        # one step at a time, across the first fits
         np.testing.assert_array_equal(one.update(gyr[k], acc[k]), whole.quat[k])
-    with pytest.raises(ValueError, match="ChainAxesObserver.state"):
-        fresh.state = {"chain": saved["chain"]}
+    with pytest.raises(ValueError, match="another chain"):
+        fresh.state = ChainObserver([-1, 0], [None, None], RATE).state    # no fit's window in it
 
 
 def test_relative_orientation_fits_2dof_axes_causally(elbows):
@@ -176,11 +249,7 @@ def test_relative_orientation_fits_2dof_axes_causally(elbows):
     assert _angle_deg(whole.parent_axis, j1) < AXES_END_DEG and _angle_deg(whole.child_axis, j2) < AXES_END_DEG
 
 
-def test_a_movement_that_never_determines_the_axes_is_warned_about_and_searched_seldom(monkeypatch):
-    from coahrs.body import two_dof_online
-    calls = []
-    fit = two_dof_online.two_dof_axes_laidig2022
-    monkeypatch.setattr(two_dof_online, "two_dof_axes_laidig2022", lambda *a, **k: calls.append(1) or fit(*a, **k))
+def test_a_movement_that_never_determines_the_axes_is_warned_about_and_searched_seldom():
     n = int(34 * RATE)
     rng = np.random.default_rng(1)
     # the two sensors turn as one (the joint never moves): no axes can be told
@@ -191,7 +260,11 @@ def test_a_movement_that_never_determines_the_axes_is_warned_about_and_searched_
                                           full_output=True)
     assert np.all(np.isnan(out.parent_axis)) and np.all(np.isfinite(out.quat))
     # searched at 2, 4, 8, 16 and 32 s of data (then every 30 s): 5 searches in 34 s, not 17
-    assert len(calls) == 5
+    chain = core.Chain([-1, 0], core_params("NED", "extended"), [joint_params("ball"), OPEN_2DOF])
+    g2 = np.ascontiguousarray(np.stack([gyr, gyr], axis=1))
+    chain.update_batch(g2, np.ascontiguousarray(np.stack([acc, acc], axis=1)), None, np.full(n, 1 / RATE))
+    joint = chain.joint_axes()[1]
+    assert joint["fits_refused"] == 5 and joint["fit"] is None and joint["sigma"] == math.inf
     with warnings.catch_warnings():
         warnings.simplefilter("error")             # with axes given: no warning
         coahrs.relative_orientation((gyr, acc, None), (gyr, acc, None), rate_hz=RATE, joint="2dof",
