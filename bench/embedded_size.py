@@ -47,11 +47,13 @@ LINK_LIBS = ["-lm"]
 HOST_FLAGS = ["-std=c99", "-O2"]
 
 STRUCTS = ("CoahrsObserver", "CoahrsParams", "CoahrsCoeffs", "CoahrsState",
-           "CoahrsJointHeading", "CoahrsJointParams", "CoahrsJointState", "CoahrsChain")
-# The one-call-per-sample entry points whose stack is reported.
-STACK_ROOTS = ("coahrs_observer_update", "coahrs_chain_update")
+           "CoahrsJointHeading", "CoahrsJointParams", "CoahrsJointState", "CoahrsChain",
+           "CoahrsTwoDofAxes", "CoahrsTwoDofAxesState")
+# The one-call-per-sample entry points whose stack is reported (coahrs_chain_update_fitting: a
+# chain's step with its 2-DoF axes fits, the fit itself included on the samples where one is due).
+STACK_ROOTS = ("coahrs_observer_update", "coahrs_chain_update", "coahrs_chain_update_fitting")
 
-# chain.h includes observer.h and joint_heading.h.
+# chain.h includes observer.h, joint_heading.h and two_dof_axes.h.
 SIZES_C = "#include \"coahrs/chain.h\"\n" + "".join(
     f"char coahrs_sizeof_{name}[sizeof({name})];\n" for name in STRUCTS) + \
     "char coahrs_chain_max_sensors[COAHRS_CHAIN_MAX_SENSORS];\n"
@@ -372,7 +374,10 @@ def render(r):
         f"`CoahrsChain`'s size is for `COAHRS_CHAIN_MAX_SENSORS` = {n_max} (chain.h; define it before",
         "including the header, the same for the library and its users) and scales with it: every",
         "sensor slot holds a `CoahrsObserver`, a `CoahrsJointHeading`, its parent index, its attitude",
-        "and two flag words, used or not.",
+        "and two flag words, used or not. A `CoahrsTwoDofAxes` (one per 2-DoF joint whose axes are",
+        "fitted on the fly, kept outside the chain, `coahrs_chain_update_fitting`) is nearly all its",
+        "window: `COAHRS_TWO_DOF_MAX_ROWS` rows of 14 numbers (750: 30 s at 25 Hz; two_dof_axes.h) and",
+        "twice as many numbers of scratch; its stack is that of a fit, on the samples where one is due.",
         "",
         "## Stack",
         "",
