@@ -28,6 +28,11 @@
 #define TD_STARTS 4
 #define TD_OFFSETS 4
 #define TD_MIN_ROWS 10
+/* Levenberg–Marquardt stops at a step below TD_TOL (rad; the screening and refinement), the final
+ * (robust) fit below TD_FINAL_TOL, well below any figure it reports, so that this and the twin,
+ * rounding differently, end within about that (the twin's FINAL_TOL). */
+#define TD_TOL COAHRS_R(1e-10)
+#define TD_FINAL_TOL COAHRS_R(1e-13)
 static const coahrs_real td_starts[TD_STARTS][3] = {
     {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0)},
     {COAHRS_R(0.0), COAHRS_R(1.0), COAHRS_R(0.0)},
@@ -477,6 +482,11 @@ static coahrs_real levenberg_marquardt(const Rows *rs, Axes *x, int size, int ro
             lam *= COAHRS_R(10.0);
         }
         if (!(cost_new <= cost)) {
+            if (robust && it == 0) {
+                /* the unweighted start is its own minimum: on to the weights, damping afresh */
+                lam = COAHRS_R(1e-6);
+                continue;
+            }
             break;
         }
         *x = x_new;
@@ -486,7 +496,9 @@ static coahrs_real levenberg_marquardt(const Rows *rs, Axes *x, int size, int ro
         for (k = 0; k < size; ++k) {
             norm2 += step[k] * step[k];
         }
-        if (COAHRS_SQRT(norm2) < COAHRS_R(1e-10)) {
+        /* robust: not before the weights have been applied once (as the twin: from a start at the
+         * unweighted minimum the first step is tiny, and a rounding of it would decide) */
+        if (COAHRS_SQRT(norm2) < (robust ? TD_FINAL_TOL : TD_TOL) && !(robust && it == 0)) {
             break;
         }
     }

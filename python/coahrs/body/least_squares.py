@@ -95,10 +95,17 @@ def levenberg_marquardt(residuals, update, x, *, robust=False, iterations=50, to
                 break
             lam *= 10.0
         if not cost_new <= cost:
+            if robust and it == 0:
+                # the unweighted start is its own minimum: on to the weights, damping afresh
+                lam = 1e-6
+                continue
             break
         x, e, jac, cost = x_new, e_new, jac_new, cost_new
         lam = max(lam / 10.0, 1e-9)
-        if np.linalg.norm(step) < tol:
+        # robust: not before the weights have been applied once (the first iteration is unweighted,
+        # and from a start at the unweighted minimum its step is tiny; stopping there would leave
+        # the fit unweighted or not by a rounding of that step)
+        if np.linalg.norm(step) < tol and not (robust and it == 0):
             break
     return x, cost, weights, e, jac
 

@@ -63,6 +63,10 @@ __all__ = ["TwoDofAxes", "two_dof_axes_laidig2022"]
 _LAIDIG_2022 = ("Laidig, Weygers, Seel 2022, Self-calibrating magnetometer-free inertial motion tracking of "
                 "2-DoF joints, Sensors 22:9850 (orientation and angular-rate constraints)")
 
+#: The final fit stops at a step below this (rad): well below any figure the fit reports, so that
+#: its C twin (core/src/two_dof_axes.c), rounding differently, ends within about the same.
+FINAL_TOL = 1e-13
+
 _STARTS = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [1.0, 1.0, 1.0]])
 _STARTS = _STARTS / np.linalg.norm(_STARTS, axis=1, keepdims=True)
 
@@ -211,7 +215,7 @@ def two_dof_axes_laidig2022(gyr_parent, gyr_child, quat_parent, quat_child, *, h
               float(np.deg2rad(start[2])) if heading_offset else 0.0, float(np.deg2rad(start[3])))
         hints = [h if h is not None else a for h, a in zip(hints, x0[:2])]
     x, _, weights, e, jac = levenberg_marquardt(residual_of(r1, r2, w1e, w2e), update, x0, robust=robust,
-                                                iterations=iterations)
+                                                iterations=iterations, tol=FINAL_TOL)
     j1, j2, delta, gamma = x
 
     lam_min, std1, std2 = axes_uncertainty(e, jac, weights)
