@@ -166,6 +166,8 @@ def test_the_float_fit_agrees_with_the_double_one():
 
 
 def test_a_chain_fitting_its_2dof_axes_equals_its_twin():
+    # within 1e-10 until the first fit, then within the fits' own agreement (FIT_TWIN_TOL: two
+    # Levenberg-Marquardt runs that round differently; measured 2.2e-10 on this elbow)
     ins, _, _, _ = _elbow(0, 14.0)
     obs = ChainObserver([-1, 0], [None, OPEN_2DOF], RATE, frame="ENU")
     ref = ReferenceChain([-1, 0], core_params("ENU", "extended"), [None, ("2dof", None, None, math.pi / 2)])
@@ -174,7 +176,8 @@ def test_a_chain_fitting_its_2dof_axes_equals_its_twin():
         g, a = [s[0][t] for s in ins], [s[1][t] for s in ins]
         q = obs.update(g, a)
         ref.update_fitting(fits, g, a, None, 1 / RATE)
-        assert np.max(np.abs(np.array(ref.quat) - q)) <= 1e-10, t
+        tol = 1e-10 if fits[0].fit is None else FIT_TWIN_TOL
+        assert np.max(np.abs(np.array(ref.quat) - q)) <= tol, t
         assert int(ref.joint_flags[1]) == int(obs.joint_flags[1]), t
     assert fits[0].fit is not None and obs.joint_flags[1] & core.JOINT_FLAG_AXES_ESTIMATED
 
@@ -294,3 +297,44 @@ def test_a_stream_of_a_model_whose_alignments_leave_the_elbow_axes_open_fits_the
     streamed = np.array([obs.update({s: tuple(None if v is None else v[i] for v in session.inputs(s))
                                      for s in model.sensors}, dt_s=dt[i])["elbow"] for i in range(700)])
     np.testing.assert_array_equal(streamed, res.angles_deg["elbow"][:700])
+
+
+@pytest.mark.parametrize("kind", ["nan", "gap", "saturated"])
+def test_a_fault_at_one_sensor_costs_the_fitted_joint_no_more_than_a_given_one(kind, elbows):
+    # a NaN burst or a saturated gyroscope (its range known) at the child for 0.5 s, or a 2-s gap
+    # of the one clock, at 12 s (after the first fit): everything stays finite, the joint restarts
+    # its offset and the fit its window (coahrs_joint_heading_restart, coahrs_two_dof_axes_restart),
+    # and from 20 s after the fault the joint angle is within 1.5° of the same chain's with the true
+    # axes given (the fit on the fly adds nothing to the fault's cost); after the gap, within 1° of
+    # the clean run. What a gyroscope outage or saturation in motion leaves, 4-6° on two of three
+    # seeds with the axes given, is the child's own observer recovering (its inclination still
+    # 1.5-2.4° off 20 s later; measured seeds 0-2), not the chain's.
+    ins, (j1, j2), mountings, angles, clean = elbows[0]
+    gyr = [s[0].copy() for s in ins]
+    acc = [s[1] for s in ins]
+    t = np.arange(len(angles)) / RATE
+    start, stop = int(12 * RATE), int(12.5 * RATE)
+    kw = {}
+    if kind == "nan":
+        gyr[1][start:stop] = np.nan
+    elif kind == "saturated":
+        gyr[1][start:stop] = np.deg2rad(2000.0)
+        kw = {"gyr_range_dps": 1000.0}
+    else:
+        t[start:] += 2.0
+    late = np.arange(len(t)) >= stop + int(20 * RATE)
+
+    def run(joint):
+        out = estimate_chain([(g, a, None) for g, a in zip(gyr, acc)], [-1, 0], [None, joint], timestamps_s=t,
+                             frame="ENU", **kw)
+        assert np.all(np.isfinite(out.quat)) and np.all(np.isfinite(out.delta_rad))
+        return out
+
+    def rms(est):
+        err = _joint_angle_error_deg(quat_mul(quat_conj(est.quat[:, 0]), est.quat[:, 1]), mountings, angles)
+        return np.sqrt(np.mean(err[late] ** 2, axis=0)).max()
+    fitted = run(OPEN_2DOF)
+    assert rms(fitted) < rms(run(joint_params("2dof", j1, j2))) + 1.5
+    if kind == "gap":
+        assert rms(fitted) < rms(clean) + 1.0
+    assert fitted.axes[1] is not None and np.all(fitted.joint_flags[late, 1] & core.JOINT_FLAG_ACQUIRED)

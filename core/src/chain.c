@@ -2,6 +2,10 @@
 #include "coahrs/chain.h"
 
 static const uint32_t field_untrusted = COAHRS_FLAG_NO_MAG | COAHRS_FLAG_MAG_DISTURBED | COAHRS_FLAG_UNINITIALISED;
+/* A sensor's own attitude did not follow its motion on this sample: the heading it shares with
+ * its neighbour's may have jumped (coahrs_two_dof_axes_restart). */
+static const uint32_t attitude_fault = COAHRS_FLAG_BAD_GYR | COAHRS_FLAG_BAD_DT | COAHRS_FLAG_GYR_SATURATED |
+                                       COAHRS_FLAG_GAP | COAHRS_FLAG_INITIALISED | COAHRS_FLAG_UNINITIALISED;
 
 int coahrs_chain_init(CoahrsChain *chain, int n_sensors, const int *parent, const CoahrsParams *sensor_params,
                       const CoahrsJointParams *joint_params) {
@@ -131,6 +135,10 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
                                                     chain->axes[i].state.child_axis, chain->joint[i].params.axis_angle);
             }
         }
+        if ((chain->sensor_flags[i] | chain->sensor_flags[p]) & attitude_fault) {
+            /* the two own headings' relation may have jumped: δ is found again */
+            coahrs_joint_heading_restart(&chain->joint[i]);
+        }
         if (!chain->joint[i].state.initialised) {
             chain->joint[i].state.delta = parent_delta;
         }
@@ -165,6 +173,10 @@ uint32_t coahrs_chain_update_fitting(CoahrsChain *chain, CoahrsTwoDofAxes *fits,
             continue;
         }
         p = chain->parent[i];
+        if ((chain->sensor_flags[p] | chain->sensor_flags[i]) & attitude_fault) {
+            coahrs_two_dof_axes_restart(fa);
+            continue;
+        }
         /* the fit wants each sensor's own attitude: the chain's heading taken off again */
         coahrs_observer_get_quat(&chain->sensor[p], qp);
         coahrs_observer_get_quat(&chain->sensor[i], qc);

@@ -136,7 +136,7 @@ int coahrs_joint_heading_init(CoahrsJointHeading *jh, const CoahrsJointParams *p
     return COAHRS_OK;
 }
 
-void coahrs_joint_heading_reset(CoahrsJointHeading *jh) {
+void coahrs_joint_heading_restart(CoahrsJointHeading *jh) {
     CoahrsJointState *s = &jh->state;
     int i;
     s->delta = COAHRS_R(0.0);
@@ -150,10 +150,18 @@ void coahrs_joint_heading_reset(CoahrsJointHeading *jh) {
     s->cost_weight = COAHRS_R(0.0);
     s->acquire_elapsed = COAHRS_R(0.0);
     s->residual = COAHRS_R(0.0);
+    s->settled_time = COAHRS_R(0.0);
+    s->initialised = 0;
+    s->acquired = 0;
+}
+
+void coahrs_joint_heading_reset(CoahrsJointHeading *jh) {
+    CoahrsJointState *s = &jh->state;
+    int i;
+    coahrs_joint_heading_restart(jh);
     s->sign_evidence = COAHRS_R(0.0);
     s->sign_weight = COAHRS_R(0.0);
     s->child_sign = COAHRS_R(1.0);
-    s->settled_time = COAHRS_R(0.0);
     for (i = 0; i < 3; ++i) {
         s->parent_axis[i] = jh->coeffs.parent_axis[i];
         s->child_axis[i] = jh->coeffs.child_axis[i];
@@ -161,8 +169,6 @@ void coahrs_joint_heading_reset(CoahrsJointHeading *jh) {
     s->cos_angle = jh->coeffs.cos_angle;
     s->angle = jh->coeffs.angle;
     s->axes_known = jh->params.estimate_axes ? 0 : 1;
-    s->initialised = 0;
-    s->acquired = 0;
 }
 
 int coahrs_joint_heading_set_axes(CoahrsJointHeading *jh, const coahrs_real parent_axis[3],

@@ -95,7 +95,7 @@ int coahrs_two_dof_axes_init(CoahrsTwoDofAxes *ta, const CoahrsTwoDofAxesParams 
     return COAHRS_OK;
 }
 
-void coahrs_two_dof_axes_reset(CoahrsTwoDofAxes *ta) {
+void coahrs_two_dof_axes_restart(CoahrsTwoDofAxes *ta) {
     CoahrsTwoDofAxesState *s = &ta->state;
     int i, k;
     for (i = 0; i < COAHRS_TWO_DOF_MAX_ROWS; ++i) {
@@ -109,6 +109,13 @@ void coahrs_two_dof_axes_reset(CoahrsTwoDofAxes *ta) {
     s->elapsed = COAHRS_R(0.0);
     s->since_fit = COAHRS_R(0.0);
     s->refused = 0;
+    s->pending = 1;
+}
+
+void coahrs_two_dof_axes_reset(CoahrsTwoDofAxes *ta) {
+    CoahrsTwoDofAxesState *s = &ta->state;
+    int k;
+    coahrs_two_dof_axes_restart(ta);
     s->have_fit = 0;
     for (k = 0; k < 3; ++k) {
         s->fit.parent_axis[k] = COAHRS_R(0.0);
@@ -699,6 +706,19 @@ static void fit_rows(const CoahrsTwoDofAxesParams *p, Rows *rs, int heading_offs
     if ((out->axis_std_parent > out->axis_std_child ? out->axis_std_parent : out->axis_std_child) > p->max_axis_std) {
         out->problems |= COAHRS_TWO_DOF_UNCERTAIN;
     }
+    /* NaN passes every comparison above: an overflow must not become an accepted fit */
+    {
+        const coahrs_real all[] = {out->parent_axis[0], out->parent_axis[1], out->parent_axis[2], out->child_axis[0],
+                                   out->child_axis[1], out->child_axis[2], out->axes_angle, out->heading_offset,
+                                   out->excitation, out->orientation_residual_rms, out->rate_residual_rms,
+                                   out->axis_std_parent, out->axis_std_child};
+        size_t i;
+        for (i = 0; i < sizeof all / sizeof all[0]; ++i) {
+            if (!isfinite(all[i]) && all[i] != COAHRS_REAL_MAX) {
+                out->problems |= COAHRS_TWO_DOF_NOT_FINITE;
+            }
+        }
+    }
 }
 
 int coahrs_two_dof_axes_fit(const CoahrsTwoDofAxesParams *params, const coahrs_real *rows, size_t n,
@@ -764,7 +784,7 @@ uint32_t coahrs_two_dof_axes_update(CoahrsTwoDofAxes *ta, const coahrs_real gyr_
     }
     /* until a fit is accepted, at first_fit_s, then at twice the data each time (up to the
      * window), so a movement that never determines the axes costs a search per window */
-    if (s->have_fit) {
+    if (!s->pending) {
         period = ta->params.fit_period_s;
     } else {
         int r;
@@ -786,7 +806,7 @@ uint32_t coahrs_two_dof_axes_solve(CoahrsTwoDofAxes *ta, int heading_offset, Coa
     CoahrsTwoDofAxesState *s = &ta->state;
     CoahrsTwoDofFit fit;
     Rows rs;
-    const int first = !s->have_fit;
+    const int first = s->pending;
     s->since_fit = COAHRS_R(0.0);
     rs.base = &s->rows[0][0];
     rs.capacity = (size_t)ta->capacity;
@@ -804,5 +824,6 @@ uint32_t coahrs_two_dof_axes_solve(CoahrsTwoDofAxes *ta, int heading_offset, Coa
     }
     s->fit = fit;
     s->have_fit = 1;
+    s->pending = 0;
     return COAHRS_TWO_DOF_ACCEPTED | (first ? COAHRS_TWO_DOF_FIRST : 0u);
 }

@@ -6,7 +6,7 @@
  * - a perfect 2-DoF joint, both angles moving independently: the grid's fit finds both axes, γ
  *   and δ to 0.01° (double) / 0.5° (float), problems 0; a fit from that result keeps it;
  * - one angle held (the second axis never turned): COAHRS_TWO_DOF_EXCITATION; the gyroscopes at
- *   zero: NO_MOTION; 5 rows: TOO_FEW;
+ *   zero: NO_MOTION; 5 rows: TOO_FEW; rates near the largest finite value (their sums overflow): NOT_FINITE;
  * - the window's schedule: due at first_fit_s, accepted and FIRST, then due every fit_period_s;
  *   rows beyond the window drop the oldest; a row not finite is not kept; a copy continues bit for
  *   bit;
@@ -198,6 +198,13 @@ static void test_fit_says_what_the_movement_left_open(void) {
     CHECK_EQ_INT(coahrs_two_dof_axes_fit(NULL, rows_buf, 5, 1, NULL, scratch, &fit), COAHRS_OK);
     CHECK_EQ_INT((int)fit.problems, COAHRS_TWO_DOF_TOO_FEW);
     CHECK_EQ_INT(coahrs_two_dof_axes_fit(NULL, NULL, 5, 1, NULL, scratch, &fit), COAHRS_ERR_NULL);
+    for (i = 0; i < 100; ++i) {
+        const double big = CHECK_TOL(1e308, 3e38); /* finite, near the largest: sums of them overflow */
+        rows_buf[COAHRS_TWO_DOF_COLUMNS * i] = (coahrs_real)(i % 2 ? big : -big);
+        rows_buf[COAHRS_TWO_DOF_COLUMNS * i + 4] = (coahrs_real)big;
+    }
+    CHECK_EQ_INT(coahrs_two_dof_axes_fit(NULL, rows_buf, 100, 1, NULL, scratch, &fit), COAHRS_OK);
+    CHECK(fit.problems & COAHRS_TWO_DOF_NOT_FINITE);
     /* rows not finite or with a zero quaternion are left out */
     rows_of(&j, &rng, 500, 0, rows_buf);
     rows_buf[COAHRS_TWO_DOF_COLUMNS * 3 + 1] = (coahrs_real)NAN;

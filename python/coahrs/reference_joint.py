@@ -160,7 +160,9 @@ class ReferenceJointHeading:
         self.given_angle = math.acos(self.given_cos_angle)
         self.reset()
 
-    def reset(self):
+    def restart(self):
+        """A fault at either sensor (``coahrs_joint_heading_restart``): δ, its window and the
+        residual anew; the axes and the hinge's relative axis sign kept."""
         self.delta = 0.0
         self.rate = 0.0
         self.p00 = math.pi * math.pi
@@ -170,17 +172,20 @@ class ReferenceJointHeading:
         self.cost_weight = 0.0       # Σ λ 1: how much the window holds (samples)
         self.acquire_elapsed = 0.0
         self.residual = 0.0
+        self.settled_time = 0.0      # since δ was acquired, jumped or its sign turned (s)
+        self.initialised = 0
+        self.acquired = 0
+
+    def reset(self):
+        self.restart()
         self.sign_evidence = 0.0     # Σ λ a_z b_z of a hinge
         self.sign_weight = 0.0       # Σ λ (a_z² + b_z²) / 2
         self.child_sign = 1.0
-        self.settled_time = 0.0      # since δ was acquired, jumped or its sign turned (s)
         self.parent_axis = self.given_parent_axis  # the axes in use (estimate_axes: the last ones set)
         self.child_axis = self.given_child_axis
         self.cos_angle = self.given_cos_angle    # γ in use (2-DoF; estimate_axes: the last one set)
         self.angle = self.given_angle
         self.axes_known = 0 if self.p["estimate_axes"] else 1
-        self.initialised = 0
-        self.acquired = 0
 
     # -- the Kalman filter of (δ, δ̇) ---------------------------------------------------------
     def _predict(self, dt):
@@ -470,6 +475,8 @@ class ReferenceChain:
     parent's offset is the joint's target."""
 
     _UNTRUSTED = reference.FLAG_NO_MAG | reference.FLAG_MAG_DISTURBED | reference.FLAG_UNINITIALISED
+    _ATTITUDE_FAULT = (reference.FLAG_BAD_GYR | reference.FLAG_BAD_DT | reference.FLAG_GYR_SATURATED | reference.FLAG_GAP
+                       | reference.FLAG_INITIALISED | reference.FLAG_UNINITIALISED)
 
     def __init__(self, parents, sensor_params, joints, joint_params=None):
         self.parents = list(parents)
@@ -509,6 +516,8 @@ class ReferenceChain:
                 axes_flags = FLAG_MISMATCH if f & AXES_MISMATCH else 0
                 if f & READY and (f & SOLVED or not jh.axes_known):
                     jh.set_axes(self.axes[i].parent_axis, self.axes[i].child_axis)
+            if (self.sensor_flags[i] | self.sensor_flags[p]) & self._ATTITUDE_FAULT:
+                jh.restart()   # the two own headings' relation may have jumped: δ is found again
             if not jh.initialised:
                 jh.delta = parent_delta
             if not ((self.sensor_flags[i] | self.sensor_flags[p]) & reference.FLAG_UNINITIALISED):
@@ -528,6 +537,9 @@ class ReferenceChain:
             if not (0 <= i < len(self.parents)) or self.parents[i] < 0 or self.joints[i].joint_type != "2dof":
                 continue
             p = self.parents[i]
+            if (self.sensor_flags[p] | self.sensor_flags[i]) & self._ATTITUDE_FAULT:
+                fa.restart()   # the two own headings' relation may have jumped
+                continue
             # the fit wants each sensor's own attitude: the chain's heading taken off again
             if fa.update(gyr[p], gyr[i], self.sensors[p].quat, self.sensors[i].quat, dt) & 2:   # DUE
                 r = fa.solve(mag is None)

@@ -34,12 +34,17 @@ class ReferenceTwoDofAxes:
         self.reset()
 
     def reset(self):
+        self.restart()
+        self.fit = None             # the latest accepted (parent_axis, child_axis, heading_offset, axes_angle, std)
+
+    def restart(self):
+        """A fault at either sensor: the window emptied, the latest fit kept as the next start."""
         self.rows = []              # the window, oldest first
         self.since_kept = 0.0
         self.elapsed = 0.0
         self.since_fit = 0.0
         self.refused = 0
-        self.fit = None             # the latest accepted (parent_axis, child_axis, heading_offset, axes_angle, std)
+        self.pending = True         # until a fit is accepted
 
     def update(self, gyr_parent, gyr_child, quat_parent, quat_child, dt):
         """One sample (rad/s, own attitudes); returns KEPT | DUE bits."""
@@ -56,8 +61,9 @@ class ReferenceTwoDofAxes:
                     self.rows.pop(0)
                 self.rows.append(row)
                 flags |= KEPT
-        # until a fit is accepted at first_fit_s, then at twice the data each time, then every fit_period_s
-        period = (self.p["fit_period_s"] if self.fit is not None
+        # until a fit is accepted (since the reset or a restart) at first_fit_s, then at twice the
+        # data each time, then every fit_period_s
+        period = (self.p["fit_period_s"] if not self.pending
                   else min(self.p["first_fit_s"] * 2.0 ** max(self.refused - 1, 0), self.p["window_s"]))
         if self.since_fit >= period and self.elapsed >= self.p["first_fit_s"]:
             flags |= DUE
@@ -65,10 +71,10 @@ class ReferenceTwoDofAxes:
 
     def solve(self, heading_offset):
         """Fit on the window; returns ACCEPTED | FIRST bits."""
-        first = self.fit is None
+        first = self.pending
         self.since_fit = 0.0
         r = np.array(self.rows).reshape(-1, 14)
-        start = None if first else (self.fit[0], self.fit[1], math.degrees(self.fit[2]), math.degrees(self.fit[3]))
+        start = None if self.fit is None else (self.fit[0], self.fit[1], math.degrees(self.fit[2]), math.degrees(self.fit[3]))
         try:
             f = two_dof_axes_laidig2022(r[:, 0:3], r[:, 3:6], r[:, 6:10], r[:, 10:14], heading_offset=heading_offset,
                                         strict=False, start=start, min_excitation=self.p["min_excitation"],
@@ -81,6 +87,7 @@ class ReferenceTwoDofAxes:
             self.refused += first
             return 0
         q = f.quality
+        self.pending = False
         self.fit = (np.asarray(f.parent_axis, float), np.asarray(f.child_axis, float),
                     math.radians(q["heading_offset_deg"]), math.radians(q["axes_angle_deg"]),
                     math.radians(max(q["axis_std_deg_parent"], q["axis_std_deg_child"])))

@@ -11,7 +11,9 @@
  * With magnetometers, a joint's offset is pulled towards its parent's (the two fields agree)
  * only on samples where both sensors' fields are trusted (no COAHRS_FLAG_MAG_DISTURBED, no
  * COAHRS_FLAG_NO_MAG, heading known): the constraint decides elsewhere, and holds the offset
- * where the joint constrains nothing (a ball joint, a 2-DoF joint at rest).
+ * where the joint constrains nothing (a ball joint, a 2-DoF joint at rest). A fault at either
+ * sensor of a joint (a gap, a gyroscope not finite or saturated, an attitude initialised again)
+ * restarts its offset (coahrs_joint_heading_restart): the own headings' relation may have jumped.
  * A hinge with estimate_axes has its axes estimated from the two gyroscopes (hinge_axes.h); the
  * joint uses the latest trusted ones, and measures nothing before the first. A 2-DoF joint with
  * estimate_axes measures nothing until its axes are set: coahrs_chain_set_joint_axes, or a
@@ -96,7 +98,9 @@ uint32_t coahrs_chain_update(CoahrsChain *chain, const coahrs_real *gyr, const c
  *        fits[k] keeps the sample's rates and own attitudes of the joint parent[s] → s,
  *        s = fits[k].sensor, and when a fit is due solves (heading offset with mag == NULL); an
  *        accepted fit's axes and γ go to the joint from the next step on, and in 6D the first
- *        one's heading offset becomes its δ (with fits[k].params.delta_sigma).
+ *        one's heading offset becomes its δ (with fits[k].params.delta_sigma). A fault at
+ *        either sensor (a gap, a gyroscope not finite or saturated, an attitude initialised)
+ *        restarts the fit's window (coahrs_two_dof_axes_restart), and its δ is taken again.
  * @param fits n_fits fits (may be NULL with n_fits 0); a fit whose sensor is no 2-DoF joint of the chain is skipped.
  * @return as coahrs_chain_update.
  */

@@ -147,6 +147,11 @@ int coahrs_joint_heading_init(CoahrsJointHeading *jh, const CoahrsJointParams *p
 /** Forget the state (δ unknown). */
 void coahrs_joint_heading_reset(CoahrsJointHeading *jh);
 
+/** A fault at either sensor (its own attitude jumped: a gap, a gyroscope not finite or saturated,
+ * an attitude initialised again): δ, its window and the residual start again as after the reset;
+ * the axes in use and the hinge's relative axis sign, properties of the sensors, are kept. */
+void coahrs_joint_heading_restart(CoahrsJointHeading *jh);
+
 /**
  * @brief One sample.
  * @param q_parent the parent sensor's attitude [w,x,y,z] already in the chain's heading (unit).

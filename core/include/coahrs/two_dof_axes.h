@@ -22,7 +22,10 @@
  * rows: define it before including this header, the same for the library and its users, to
  * change it; 750 rows are 42 KB in float). coahrs_two_dof_axes_update keeps a sample and says when
  * a fit is due: at first_fit_s of data, then at twice the data after each refused fit until one
- * is accepted, then every fit_period_s. coahrs_two_dof_axes_solve fits (a microcontroller may run
+ * is accepted, then every fit_period_s. A fault at either sensor (a gap, a gyroscope not finite or
+ * saturated, an attitude initialised again) breaks the relation between the two own headings that
+ * the window's rows share: coahrs_two_dof_axes_restart empties the window and keeps the axes, and
+ * the schedule starts again (the next accepted fit is FIRST, so that the chain takes its δ). coahrs_two_dof_axes_solve fits (a microcontroller may run
  * it in a low-priority task); coahrs_chain_update_fitting (chain.h) does both in a chain's step.
  */
 #ifndef COAHRS_TWO_DOF_AXES_H
@@ -49,7 +52,7 @@ enum {
     COAHRS_TWO_DOF_KEPT = 1u << 0,     /**< the sample went into the window. */
     COAHRS_TWO_DOF_DUE = 1u << 1,      /**< a fit is due (call coahrs_two_dof_axes_solve). */
     COAHRS_TWO_DOF_ACCEPTED = 1u << 2, /**< the fit determined the axes: state.fit holds it. */
-    COAHRS_TWO_DOF_FIRST = 1u << 3     /**< ... and it is the first one accepted. */
+    COAHRS_TWO_DOF_FIRST = 1u << 3     /**< ... and it is the first one accepted since the reset or a restart. */
 };
 
 /** Why a fit does not determine the axes (CoahrsTwoDofFit.problems). */
@@ -58,7 +61,9 @@ enum {
     COAHRS_TWO_DOF_NO_MOTION = 1u << 1,  /**< the gyroscopes read zero throughout. */
     COAHRS_TWO_DOF_EXCITATION = 1u << 2, /**< excitation < min_excitation: a direction left undetermined. */
     COAHRS_TWO_DOF_LOOSE = 1u << 3,      /**< residual_axis_tilt > max_residual_tilt. */
-    COAHRS_TWO_DOF_UNCERTAIN = 1u << 4   /**< an axis' standard deviation > max_axis_std. */
+    COAHRS_TWO_DOF_UNCERTAIN = 1u << 4,  /**< an axis' standard deviation > max_axis_std. */
+    COAHRS_TWO_DOF_NOT_FINITE = 1u << 5  /**< the fit ran into values not finite (rates or attitudes so large that
+                                              their products overflow). */
 };
 
 /** User parameters (SI units; reasons for the defaults in docs/body.md). */
@@ -103,8 +108,9 @@ typedef struct {
     coahrs_real since_kept;   /**< s since the last row kept. */
     coahrs_real elapsed;      /**< s of data since the reset. */
     coahrs_real since_fit;    /**< s since the last fit. */
-    int refused;              /**< fits refused before the first accepted. */
-    int have_fit;             /**< 1 once a fit is accepted. */
+    int refused;              /**< fits refused since the reset or restart, before one accepted. */
+    int have_fit;             /**< 1 once a fit is accepted (kept by a restart: the axes are the sensors'). */
+    int pending;              /**< 1 from the reset or a restart until a fit is accepted. */
     CoahrsTwoDofFit fit;      /**< the latest accepted fit (valid once have_fit): the next one starts from it. */
 } CoahrsTwoDofAxesState;
 
@@ -129,6 +135,10 @@ int coahrs_two_dof_axes_init(CoahrsTwoDofAxes *ta, const CoahrsTwoDofAxesParams 
 
 /** Forget the window and every fit. */
 void coahrs_two_dof_axes_reset(CoahrsTwoDofAxes *ta);
+
+/** A fault at either sensor: empty the window, keep the latest fit as the next one's start, and
+ * schedule fits as after the reset. */
+void coahrs_two_dof_axes_restart(CoahrsTwoDofAxes *ta);
 
 /**
  * @brief One sample: the two rates (rad/s, each sensor's axes) and own attitudes (sensor → own earth frame).
