@@ -57,7 +57,7 @@ def test_repeated_steps_converge_noisy(frame):
     point (the weighted least-squares attitude), which lies within the noise's reach of the truth."""
     rng = np.random.default_rng(7)
     worst = 0.0
-    for _ in range(100):
+    for _ in range(40):  # 40 random attitudes per frame (100 took 10 s of the suite's budget each)
         q_true = random_quat(rng)
         acc, mag, g, m = measurements(q_true, frame, 65.0, rng, noise=0.005)
         ends = []
