@@ -394,7 +394,7 @@ void bind_joint(nb::module_ &m) {
     }, "The default 2-DoF axes fit parameters (coahrs_two_dof_axes_params_default) as a dict.");
     m.def(
         "two_dof_axes_fit",
-        [](RealIn rows, bool heading_offset, std::optional<std::array<double, 8>> start) {
+        [](RealIn rows, bool heading_offset, std::optional<std::array<double, 8>> start, int iterations) {
             const size_t n = rows.ndim() == 2 ? rows.shape(0) : 0;
             need_shape(rows, "rows", n, COAHRS_TWO_DOF_COLUMNS);
             CoahrsTwoDofFit from{}, out{};
@@ -407,14 +407,19 @@ void bind_joint(nb::module_ &m) {
                 from.axes_angle = static_cast<real>((*start)[7]);
             }
             std::vector<real> scratch(2 * n + 2);
+            CoahrsTwoDofAxesParams p = coahrs_two_dof_axes_params_default;
+            p.iterations = iterations;
+            if (coahrs_two_dof_axes_params_check(&p).status != COAHRS_OK) {
+                value_error("iterations must be in [1, 1000], got " + std::to_string(iterations));
+            }
             {
                 nb::gil_scoped_release release;
-                (void)coahrs_two_dof_axes_fit(nullptr, rows.data(), n, heading_offset ? 1 : 0, start ? &from : nullptr,
+                (void)coahrs_two_dof_axes_fit(&p, rows.data(), n, heading_offset ? 1 : 0, start ? &from : nullptr,
                                               scratch.data(), &out);
             }
             return fit_to_dict(out);
         },
-        "rows"_a, "heading_offset"_a, "start"_a.none() = nb::none(),
+        "rows"_a, "heading_offset"_a, "start"_a.none() = nb::none(), "iterations"_a = 25,
         "The 2-DoF joint's axes fitted on rows (N, 14): gyr_parent, gyr_child (rad/s), quat_parent, quat_child; "
         "start: (parent_axis 3, child_axis 3, heading_offset rad, axes_angle rad) or None (the grid). A dict of "
         "the result (coahrs_two_dof_axes_fit; angles in rad, problems as COAHRS_TWO_DOF_* bits).");
