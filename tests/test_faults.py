@@ -70,14 +70,18 @@ RECOVERY = {  # (variant, fault): (t_incl s, margin_incl deg, t_head s, margin_h
     ("paper", "mag"): (0.0, 1.0, 15.0, 0.5),      # incl 0.57, head 0.23 (before the cap 3.70, 0.61)
     ("paper", "sat"): (15.0, 1.0, 30.0, 1.5),     # incl 0.01, head 0.01 (range above 99 % of the rates)
     ("extended", "gyr"): (45.0, 1.5, 60.0, 6.0),  # incl 0.59, head 1.98 (heading gain 0.026/s: slow,
-                                                  # and a perturbed bias estimate settles slowly)
+                                                  # and a perturbed bias estimate settles slowly);
+                                                  # 2026-12-21 with the levelling after an outage
+                                                  # (relevel_step), 150 trials: 0.99, 1.52 (without
+                                                  # it on the same trials 1.11, 1.45)
     ("extended", "mag"): (0.0, 0.5, 0.0, 2.0),    # incl 0.01, head 1.51 (0.97 at 15 s, 0.34 at 60 s;
                                                   # before the cap 0.27: the heading, still converging
                                                   # from the start at the heading gain's pace, lags the
                                                   # clean run by the correction it missed; the first
                                                   # sample after the outage no longer makes it up)
     ("extended", "sat"): (10.0, 0.5, 10.0, 0.5),  # incl 0.17, head 0.17 (the heading is set again from
-                                                  # the first trusted field after the episode)
+                                                  # the first trusted field after the episode);
+                                                  # 2026-12-21, levelled: 0.02, 0.36
     ("extended", "acc"): (20.0, 1.0, 60.0, 1.0),  # incl 0.03, head 0.51 (before the cap 0.45, 3.10: the
                                                   # first sample after the outage tilted the estimate;
                                                   # tests of their own below: bias step, filter continuity)
@@ -203,6 +207,21 @@ def inject(r, faults):
 # ----------------------------------------------------------------------------------------------
 
 
+def check_levellings(flags, bad):
+    """INITIALISED on the first sample, and after it only where the extended variant levelled
+    itself after a gyroscope outage: on a sample with a usable gyroscope and accelerometer, after
+    a sample without gyroscope and no other INITIALISED between."""
+    init = bits(flags, coahrs.FLAG_INITIALISED)
+    assert init[0]
+    pending = False
+    for k in range(1, len(init)):
+        if init[k]:
+            assert pending and not bad["gyr"][k] and not bad["acc"][k], k
+            pending = False
+        if bad["gyr"][k]:
+            pending = True
+
+
 def check_sensor_faults(rec, variant, dtype, faults):
     r = recording(*rec, FLAG_DUR_S)
     g, a, m, bad, no_mag = inject(r, faults)
@@ -212,7 +231,12 @@ def check_sensor_faults(rec, variant, dtype, faults):
     assert_exact(est.flags, coahrs.FLAG_NO_ACC, bad["acc"], "NO_ACC")
     assert_exact(est.flags, coahrs.FLAG_NO_MAG, no_mag, "NO_MAG")
     assert not np.any(bits(est.flags, coahrs.FLAG_UNINITIALISED | coahrs.FLAG_BAD_DT | coahrs.FLAG_GAP))
-    assert_exact(est.flags, coahrs.FLAG_INITIALISED, np.arange(len(r)) == 0, "INITIALISED")
+    if variant == "extended":
+        # levelled from the accelerometer after a gyroscope outage (relevel_step): INITIALISED
+        # once at most after each, on a sample with both gyroscope and accelerometer
+        check_levellings(est.flags, bad)
+    else:
+        assert_exact(est.flags, coahrs.FLAG_INITIALISED, np.arange(len(r)) == 0, "INITIALISED")
     if variant == "extended":
         # No bias is learned from a sample without gyro; in motion, none from a sample without
         # both accelerometer and magnetometer (the heading error alone feeds the vertical part).
@@ -618,6 +642,39 @@ def test_gap_without_accelerometer_waits_for_one_and_max_dt_zero_disables(varian
                              return_flags=True, max_dt_s=0.0)
     assert not np.any(bits(f0, coahrs.FLAG_GAP)) and bits(f0, coahrs.FLAG_INITIALISED).sum() == 1
     assert_unit(q0, np.float64)
+
+
+@pytest.mark.parametrize("fault", ["nan", "saturated"])
+@pytest.mark.parametrize("sixd", [False, True])
+def test_extended_levels_itself_after_a_gyro_outage_in_motion(fault, sixd):
+    """Found with the 2-DoF chain's fault properties (issue 16): a 0.5-s gyroscope outage (NaN), or
+    its axes pinned at the range, left the extended estimate of moving limbs 25-45° off and still
+    1.5° off 40 s later (the bias filter learned the slow recovery). The mean specific force of the
+    half second after it now levels the estimate (extended.c, relevel_step; INITIALISED on the
+    window's last sample): the inclination is within the clean run's worst + 1° from then."""
+    r = recording("human", 0, "NED", 40.0)
+    g = r.gyr.copy()
+    i0, n = 1000, 50
+    kw = {}
+    if fault == "nan":
+        g[i0:i0 + n] = np.nan
+    else:
+        # every axis pinned at the range (just above the recording's largest rate) for 0.5 s
+        rng = 1.001 * np.abs(r.gyr).max()
+        g[i0:i0 + n] = rng * np.where(g[i0:i0 + n] < 0.0, -1.0, 1.0)
+        kw = {"gyr_range_dps": float(np.degrees(rng))}
+    mag = None if sixd else r.mag
+    est = coahrs.estimate(g, r.acc, mag, rate_hz=RATE, frame="NED", variant="extended", full_output=True, **kw)
+    clean = coahrs.estimate(r.gyr, r.acc, mag, rate_hz=RATE, frame="NED", variant="extended", **kw)
+    init = np.flatnonzero(bits(est.flags, coahrs.FLAG_INITIALISED))
+    # levelled once, on the window's last sample: half a second of samples after the outage
+    assert not np.any(bits(est.flags, coahrs.FLAG_GAP)) and len(init) == 2 and init[0] == 0
+    assert abs(init[1] - (i0 + n + int(0.5 * RATE) - 1)) <= 1
+    incl = np.degrees(attitude_errors(est.quat, r.quat).inclination)
+    incl_clean = np.degrees(attitude_errors(clean, r.quat).inclination)
+    end = init[1] + 1
+    assert incl[i0 + n - 1] > 10.0          # the outage did tilt it
+    assert incl[end:].max() <= incl_clean[int(WARM_S * RATE):].max() + 1.0
 
 
 def test_extended_gap_keeps_the_learned_field():

@@ -300,15 +300,15 @@ def test_a_stream_of_a_model_whose_alignments_leave_the_elbow_axes_open_fits_the
 
 
 @pytest.mark.parametrize("kind", ["nan", "gap", "saturated"])
-def test_a_fault_at_one_sensor_costs_the_fitted_joint_no_more_than_a_given_one(kind, elbows):
+def test_a_fault_at_one_sensor_leaves_the_fitted_joint_as_accurate_as_before(kind, elbows):
     # a NaN burst or a saturated gyroscope (its range known) at the child for 0.5 s, or a 2-s gap
-    # of the one clock, at 12 s (after the first fit): everything stays finite, the joint restarts
-    # its offset and the fit its window (coahrs_joint_heading_restart, coahrs_two_dof_axes_restart),
-    # and from 20 s after the fault the joint angle is within 1.5° of the same chain's with the true
-    # axes given (the fit on the fly adds nothing to the fault's cost); after the gap, within 1° of
-    # the clean run. What a gyroscope outage or saturation in motion leaves, 4-6° on two of three
-    # seeds with the axes given, is the child's own observer recovering (its inclination still
-    # 1.5-2.4° off 20 s later; measured seeds 0-2), not the chain's.
+    # of the one clock, at 12 s (after the first fit): everything stays finite; the child's
+    # observer levels itself half a second after the outage or starts again after the gap
+    # (INITIALISED), the joint restarts its offset and the fit its window there
+    # (coahrs_joint_heading_restart, coahrs_two_dof_axes_restart), and from 20 s after the fault
+    # the joint angle is within 1° of the clean run's and within 1.5° of the same chain's with the
+    # true axes given (seeds 0-2: 0.47-1.36° against 0.53-0.98° clean; before the levelling and
+    # the restarts 1.4-7.1°).
     ins, (j1, j2), mountings, angles, clean = elbows[0]
     gyr = [s[0].copy() for s in ins]
     acc = [s[1] for s in ins]
@@ -335,6 +335,5 @@ def test_a_fault_at_one_sensor_costs_the_fitted_joint_no_more_than_a_given_one(k
         return np.sqrt(np.mean(err[late] ** 2, axis=0)).max()
     fitted = run(OPEN_2DOF)
     assert rms(fitted) < rms(run(joint_params("2dof", j1, j2))) + 1.5
-    if kind == "gap":
-        assert rms(fitted) < rms(clean) + 1.0
+    assert rms(fitted) < rms(clean) + 1.0
     assert fitted.axes[1] is not None and np.all(fitted.joint_flags[late, 1] & core.JOINT_FLAG_ACQUIRED)

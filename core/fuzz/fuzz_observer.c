@@ -36,7 +36,8 @@
  *    until the observer is first initialised it is the reset value [1, 0, 0, 0]; the flags
  *    contain only defined bits (no extended-only bit in the paper variant), agree with
  *    last_flags and the diagnostics, and INITIALISED/UNINITIALISED/BAD_DT/GAP/GYR_SATURATED tell
- *    the truth (a bad dt leaves the attitude unchanged); the bias is finite and within bias_max
+ *    the truth (a bad dt leaves the attitude unchanged; INITIALISED on an initialised extended
+ *    observer only where it levelled itself after a gyroscope outage); the bias is finite and within bias_max
  *    (zero in a run that never used the extended variant); the diagnostics are finite; no member
  *    of the state is NaN (a NaN never goes away);
  *  - coahrs_observer_update_batch / _batch_bias (per chunk: with or without a dt array, mag NULL
@@ -740,7 +741,16 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
             }
         } else {
             FZ_REQUIRE((f & COAHRS_FLAG_UNINITIALISED) == 0, k);
-            FZ_REQUIRE(((f & COAHRS_FLAG_INITIALISED) != 0) == !was_initialised, k);
+            if (!was_initialised) {
+                FZ_REQUIRE((f & COAHRS_FLAG_INITIALISED) != 0, k);
+            } else if (f & COAHRS_FLAG_INITIALISED) {
+                /* the extended variant levelled itself (relevel_step): only after a gyroscope
+                 * outage or saturation that missed over 10° of tilt, on a sample with a usable,
+                 * unsaturated gyroscope and an accelerometer, and the outage is then forgotten */
+                FZ_REQUIRE(extended && (double)before->outage_tilt > 0.17453292519943295, k);
+                FZ_REQUIRE((f & (COAHRS_FLAG_BAD_GYR | COAHRS_FLAG_GYR_SATURATED | COAHRS_FLAG_NO_ACC)) == 0, k);
+                FZ_REQUIRE(s->outage_tilt == 0, k);
+            }
         }
         if (was_initialised) {
             const int bad_dt = !(isfinite(dt) && dt > 0);

@@ -86,6 +86,9 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
         (void)coahrs_attitude_from_vectors(x->f_b, NULL, c->acc_ref, c->mag_ref_fixed, s->quat);
     }
     s->heading_pending = !x->have_mag; /* gravity alone: the heading is arbitrary */
+    s->outage_tilt = COAHRS_R(0.0);
+    s->relevel_time = COAHRS_R(0.0);
+    s->relevel_sum[0] = s->relevel_sum[1] = s->relevel_sum[2] = COAHRS_R(0.0);
     coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, s->quat, x->acc, dt);
     if (again) {
         /* No warm-up after a gap: the bias and the field are learned, and in motion the running
@@ -121,6 +124,98 @@ static int predict_extended(CoahrsState *s, ExtSample *x, coahrs_real dt, coahrs
     coahrs_quat_mul(q, dq, q);
     coahrs_acc_filter_predict(&s->acc_filter, dq);
     return 1;
+}
+
+/* After a gyroscope outage (no usable rate: the attitude is held) or saturation (clipped rates
+ * integrated), the attitude is off by what the gyroscope missed, and the extended variant's gains,
+ * set for accuracy, take tens of seconds to bring it back while the bias filter learns the slow
+ * correction as a bias (simulated elbow, a 0.5-s outage: 25° off, still 1.5° off 40 s later). Where
+ * the tilt missed (the horizontal earth-frame part of the last usable rate, times the outage; or
+ * integrated from clipped rates) exceeds RELEVEL_MIN_ANGLE, the mean specific force of the next
+ * RELEVEL_WINDOW seconds, turned into the earth frame with the estimate, says how far it tilted:
+ * over RELEVEL_TILT the estimate is turned towards up by that tilt, but by no more than
+ * RELEVEL_CAP times the tilt missed (beyond, the mean's tilt is the linear accelerations'), and the
+ * accelerometer filter, whose gyro frame was held too, starts again there, steady at gravity.
+ * Chosen on tests/test_faults.py's random short outages (1-20 samples of human, robot and random
+ * motion, 150 cases, the same as without levelling: inclination excess over the clean run 5 s
+ * after, 90th percentile 0.99° either way, worst 4.4° against 3.8°, 45 s after 0.99° against
+ * 1.11°) and on the elbow's 0.5-s outage (0.3-0.8° from a second after, against 25°): a start from
+ * one sample instead (a gap's) made the short outages worse (1.82° at the 90th percentile; one
+ * sample in linear acceleration can start 47° off), a window of 0.25 s or a levelling over 5° too
+ * (1.55°), an uncapped levelling took 12° of linear acceleration for tilt (worst 8.3°), a cap of
+ * one times the tilt missed left the elbow 15° off (the last rate understates an oscillation's). */
+#define RELEVEL_MIN_ANGLE COAHRS_R(0.17453292519943295)  /* 10° */
+#define RELEVEL_WINDOW COAHRS_R(0.5)                     /* s */
+#define RELEVEL_CAP COAHRS_R(2.0)
+#define RELEVEL_TILT_COS COAHRS_R(0.984807753012208)     /* cos 10° */
+
+/* The part of the rate ω (body axes) that tilts the body: its horizontal component in the earth frame. */
+static coahrs_real tilt_rate(const coahrs_real q[4], const coahrs_real omega[3]) {
+    coahrs_real w_n[3];
+    coahrs_quat_rotate(q, omega, w_n);
+    return COAHRS_SQRT(w_n[0] * w_n[0] + w_n[1] * w_n[1]);
+}
+
+/* Returns 1 where it levelled q (COAHRS_FLAG_INITIALISED: the inclination set from the accelerometer). */
+static int relevel_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt, coahrs_real q[4]) {
+    CoahrsState *s = &obs->state;
+    const coahrs_real *up = obs->coeffs.acc_ref;
+    coahrs_real m[3];
+    int i, levelled = 0;
+    if (x->have_acc) {
+        coahrs_real f_n[3];
+        coahrs_quat_rotate(q, x->f_b, f_n);
+        for (i = 0; i < 3; ++i) {
+            s->relevel_sum[i] += f_n[i] * x->dt_acc;
+        }
+    }
+    s->relevel_time += dt;
+    if (s->relevel_time < RELEVEL_WINDOW || !x->have_acc) {
+        return 0; /* the window ends on a sample with an accelerometer (the filter starts from it) */
+    }
+    if (coahrs_vec_normalize(s->relevel_sum, m) && coahrs_vec_dot(m, up) < RELEVEL_TILT_COS) {
+        /* towards up about m × up (an earth-frame left factor, as the corrections), by the tilt the
+         * mean shows but no more than the outage can have caused: beyond it, the mean's tilt is the
+         * linear accelerations' */
+        coahrs_real axis[3], qc[4], qn[4], angle;
+        const coahrs_real c = coahrs_vec_dot(m, up);
+        angle = COAHRS_ACOS(c < COAHRS_R(-1.0) ? COAHRS_R(-1.0) : c);
+        if (angle > RELEVEL_CAP * s->outage_tilt) {
+            angle = RELEVEL_CAP * s->outage_tilt;
+        }
+        coahrs_vec_cross(m, up, axis);
+        if (!coahrs_vec_normalize(axis, axis)) { /* upside down: about a horizontal axis */
+            axis[0] = up[2] != COAHRS_R(0.0) ? COAHRS_R(1.0) : COAHRS_R(0.0);
+            axis[1] = COAHRS_R(0.0);
+            axis[2] = up[2] != COAHRS_R(0.0) ? COAHRS_R(0.0) : COAHRS_R(1.0);
+        }
+        qc[0] = COAHRS_COS(COAHRS_R(0.5) * angle);
+        for (i = 0; i < 3; ++i) {
+            qc[1 + i] = COAHRS_SIN(COAHRS_R(0.5) * angle) * axis[i];
+        }
+        coahrs_quat_mul(qc, q, qn);
+        if (coahrs_quat_normalize(qn)) {
+            for (i = 0; i < 4; ++i) {
+                q[i] = qn[i];
+            }
+            /* steady at gravity seen from the levelled attitude: this one sample's specific force
+             * would carry its linear acceleration into the filter's memory */
+            coahrs_real g_n[3], g_b[3];
+            for (i = 0; i < 3; ++i) {
+                g_n[i] = up[i] * s->rest.acc_norm_ref;
+            }
+            rotate_inverse(q, g_n, g_b);
+            coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, q, g_b, dt);
+            s->acc_filter.warm_time = COAHRS_R(1e30); /* no warm-up, as after a gap */
+            levelled = 1;
+        }
+    }
+    s->outage_tilt = COAHRS_R(0.0);
+    s->relevel_time = COAHRS_R(0.0);
+    for (i = 0; i < 3; ++i) {
+        s->relevel_sum[i] = COAHRS_R(0.0);
+    }
+    return levelled;
 }
 
 /* Step 4: rest detection; at rest the gyro bias and ‖g‖ are averaged. Returns 1 at rest. */
@@ -527,6 +622,22 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     }
 
     x.have_gyr = predict_extended(s, &x, dt, q); /* 3. prediction */
+    if (!x.have_gyr || (flags & COAHRS_FLAG_GYR_SATURATED)) {
+        /* the rotation this sample missed (or clipped), and the levelling's window after it */
+        if (x.have_gyr) {
+            s->last_tilt_rate = tilt_rate(q, x.omega);
+        }
+        s->outage_tilt += s->last_tilt_rate * dt;
+        s->relevel_time = COAHRS_R(0.0);
+        for (i = 0; i < 3; ++i) {
+            s->relevel_sum[i] = COAHRS_R(0.0);
+        }
+    } else {
+        s->last_tilt_rate = tilt_rate(q, x.omega);
+        if (s->outage_tilt > RELEVEL_MIN_ANGLE && relevel_step(obs, &x, dt, q)) {
+            flags |= COAHRS_FLAG_INITIALISED;
+        }
+    }
     for (i = 0; i < 4; ++i) {
         q_pred[i] = q[i];
     }

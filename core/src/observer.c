@@ -102,6 +102,12 @@ int coahrs_observer_reset(CoahrsObserver *obs, const coahrs_real *quat0) {
         s->last_error[i] = COAHRS_R(0.0);
     }
     s->last_flags = 0;
+    s->last_tilt_rate = COAHRS_R(0.0);
+    s->outage_tilt = COAHRS_R(0.0);
+    s->relevel_time = COAHRS_R(0.0);
+    for (i = 0; i < 3; ++i) {
+        s->relevel_sum[i] = COAHRS_R(0.0);
+    }
     s->acc_elapsed = COAHRS_R(0.0);
     s->mag_elapsed = COAHRS_R(0.0);
     s->acc_interval = COAHRS_R(0.0);

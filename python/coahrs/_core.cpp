@@ -520,6 +520,10 @@ const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("mag_elapsed", mag_elapsed, 1),
     COAHRS_STATE_FIELD("acc_interval", acc_interval, 1),
     COAHRS_STATE_FIELD("mag_interval", mag_interval, 1),
+    COAHRS_STATE_FIELD("last_tilt_rate", last_tilt_rate, 1),
+    COAHRS_STATE_FIELD("outage_tilt", outage_tilt, 1),
+    COAHRS_STATE_FIELD("relevel_time", relevel_time, 1),
+    COAHRS_STATE_FIELD("relevel_sum", relevel_sum, 3),
 };
 #undef COAHRS_STATE_FIELD
 

@@ -418,7 +418,16 @@ EXTENDED_STATE_FIELDS = {
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
     "acc_elapsed": 1, "mag_elapsed": 1, "acc_interval": 1, "mag_interval": 1,
+    "last_tilt_rate": 1, "outage_tilt": 1, "relevel_time": 1, "relevel_sum": 3,
 }
+
+#: The levelling after a gyroscope outage or saturation (``relevel_step`` of core/src/extended.c):
+#: over this missed tilt (rad, 10°) the specific force of the next RELEVEL_WINDOW s (s) is
+#: averaged, and a mean tilted further than the angle of RELEVEL_TILT_COS (10°) levels the estimate.
+RELEVEL_MIN_ANGLE = 0.17453292519943295
+RELEVEL_WINDOW = 0.5
+RELEVEL_CAP = 2.0
+RELEVEL_TILT_COS = 0.984807753012208
 
 
 # Per-sample forms of the 3-vector and quaternion operations of core/include/coahrs/quaternion.h,
@@ -452,6 +461,13 @@ def _rotate(q, v):
     u = q[1:]
     t = 2.0 * _cross(u, v)
     return v + q[0] * t + _cross(u, t)
+
+
+def _tilt_rate(q, omega):
+    """The part of ``omega`` (body axes) that tilts the body: its horizontal earth-frame component
+    (``tilt_rate`` of core/src/extended.c)."""
+    w = _rotate(q, omega)
+    return math.sqrt(w[0] * w[0] + w[1] * w[1])
 
 
 def _norm(v):
@@ -780,6 +796,10 @@ class ExtendedReferenceObserver:
         self.mag_elapsed = 0.0
         self.acc_interval = 0.0
         self.mag_interval = 0.0
+        self.last_tilt_rate = 0.0    # the horizontal earth-frame part of ω − b̂, last usable gyroscope
+        self.outage_tilt = 0.0       # the tilt missed since then (or integrated from clipped rates)
+        self.relevel_time = 0.0      # the levelling's window after it: time averaged so far
+        self.relevel_sum = np.zeros(3)  # Σ R(q) f̂ dt (earth axes)
 
     def get_state(self) -> dict:
         """The state as ``coahrs._core.Observer.get_state()`` returns it (scalars as 1-element arrays)."""
@@ -844,15 +864,10 @@ class ExtendedReferenceObserver:
         else:
             self.quat = attitude_from_vectors(f_b, None, self.acc_ref, self.mag_ref_fixed)
         self.heading_pending = mag is None  # gravity alone: the heading is arbitrary
-        self.quat_gyr = self.quat.copy()
-        a_i = _rotate(self.quat_gyr, acc)
-        if p["acc_filter_tau"] > 0.0:
-            self.acc_filter_dt = dt if dt > 0.0 else 0.01
-            self.acc_filter_coef = butterworth_coeffs(p["acc_filter_tau"], self.acc_filter_dt)
-            self.acc_lp = acc_filter_init(a_i)
-        self.acc_warm_time = dt if dt > 0.0 else 0.01  # the first sample is the first of the means
-        self.acc_warm_n = 1.0
-        self.acc_warm_mean = a_i.copy()
+        self.outage_tilt = 0.0
+        self.relevel_time = 0.0
+        self.relevel_sum = np.zeros(3)
+        self.start_acc_filter(self.quat, acc, dt)
         if again:
             self.acc_warm_time = 1e30  # no warm-up after a gap (as coahrs_update_extended)
         self.start_time = self.acc_warm_time
@@ -864,6 +879,50 @@ class ExtendedReferenceObserver:
         if self.acc_norm_ref <= 0.0:
             self.acc_norm_ref = acc_norm
         self.initialised = True
+
+    def start_acc_filter(self, q, acc, dt):
+        """``coahrs_acc_filter_start``: the gyro frame at ``q``, the filter steady at this sample's
+        specific force there, the warm-up's mean at it (its clock at one step)."""
+        self.quat_gyr = q.copy()
+        a_i = _rotate(self.quat_gyr, acc)
+        self.acc_warm_time = dt if dt > 0.0 else 0.01  # the first sample is the first of the means
+        self.acc_warm_n = 1.0
+        self.acc_warm_mean = a_i.copy()
+        if self.p["acc_filter_tau"] > 0.0:
+            self.acc_filter_dt = dt if dt > 0.0 else 0.01
+            self.acc_filter_coef = butterworth_coeffs(self.p["acc_filter_tau"], self.acc_filter_dt)
+            self.acc_lp = acc_filter_init(a_i)
+
+    def relevel(self, q, acc, f_b, have_acc, dt_acc, dt):
+        """``relevel_step``: the levelling's window after a gyroscope outage or saturation; at its
+        end a mean specific force tilted over 10° from up levels ``q`` by the shortest rotation,
+        and the accelerometer filter starts again there. Returns ``(q, levelled)``."""
+        if have_acc:
+            self.relevel_sum = self.relevel_sum + _rotate(q, f_b) * dt_acc
+        self.relevel_time += dt
+        levelled = False
+        if self.relevel_time < RELEVEL_WINDOW or not have_acc:
+            return q, levelled
+        m = _vec_normalize(self.relevel_sum)
+        up = self.acc_ref
+        if m is not None and float(m @ up) < RELEVEL_TILT_COS:
+            # towards up about m × up, by the mean's tilt but no more than the outage can have caused
+            angle = min(math.acos(max(float(m @ up), -1.0)), RELEVEL_CAP * self.outage_tilt)
+            axis = _vec_normalize(_cross(m, up))
+            if axis is None:  # upside down: about a horizontal axis
+                axis = np.array([1.0, 0.0, 0.0]) if up[2] != 0.0 else np.array([0.0, 0.0, 1.0])
+            qc = np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * axis])
+            qn, ok = _quat_normalize_or_keep(_qmul(qc, q))
+            if ok:
+                q = qn
+                # steady at gravity seen from the levelled attitude (not this sample's specific force)
+                self.start_acc_filter(q, rotate_inverse(q, up * self.acc_norm_ref), dt)
+                self.acc_warm_time = 1e30  # no warm-up, as after a gap
+                levelled = True
+        self.outage_tilt = 0.0
+        self.relevel_time = 0.0
+        self.relevel_sum = np.zeros(3)
+        return q, levelled
 
     def predict(self, q, gyr, dt):
         """Eq. 1 over one sample (zero-order hold) with the bias-corrected rate ``ω = gyr − b``:
@@ -1348,6 +1407,19 @@ class ExtendedReferenceObserver:
         omega = np.zeros(3)
         if have_gyr:
             q, omega, have_gyr = self.predict(q, gyr, dt)
+        if not have_gyr or flags & FLAG_GYR_SATURATED:
+            # the rotation this sample missed (or clipped), and the levelling's window after it
+            if have_gyr:
+                self.last_tilt_rate = _tilt_rate(q, omega)
+            self.outage_tilt += self.last_tilt_rate * dt
+            self.relevel_time = 0.0
+            self.relevel_sum = np.zeros(3)
+        else:
+            self.last_tilt_rate = _tilt_rate(q, omega)
+            if self.outage_tilt > RELEVEL_MIN_ANGLE:
+                q, levelled = self.relevel(q, acc, f_b, have_acc, dt_acc, dt)
+                if levelled:
+                    flags |= FLAG_INITIALISED  # the inclination set from the accelerometer
         if not have_gyr:
             flags |= FLAG_BAD_GYR
         q_pred = q.copy()

@@ -70,7 +70,9 @@ typedef enum {
 
 /** Bits of the per-sample flag word returned by coahrs_observer_update(). */
 enum {
-    COAHRS_FLAG_INITIALISED = 1u << 0, /**< the attitude was (re)initialised from acc/mag on this sample. */
+    COAHRS_FLAG_INITIALISED = 1u << 0, /**< the attitude was (re)initialised from acc/mag on this sample
+                                            (extended: also levelled from the accelerometer after a
+                                            gyroscope outage or saturation). */
     COAHRS_FLAG_NO_ACC = 1u << 1,      /**< accelerometer unusable (zero or non-finite): no correction. */
     COAHRS_FLAG_NO_MAG = 1u << 2,      /**< magnetometer absent or unusable: LMA used gravity only. */
     COAHRS_FLAG_BAD_GYR = 1u << 3,     /**< gyroscope non-finite: no prediction on this sample. */

@@ -74,6 +74,12 @@ typedef struct {
                                         acc_filter_tau, 1e30 after a gap; paper (init_time): of the
                                         accelerometer, the linear gains at least dt/start_time. */
     coahrs_real last_error[3];     /**< q_e vector part of the last corrected sample (diagnostic). */
+    /* extended: levelling after a gyroscope outage or saturation (extended.c, relevel_step) */
+    coahrs_real last_tilt_rate;    /**< the horizontal earth-frame part of ω − b̂, last usable gyroscope sample (rad/s). */
+    coahrs_real outage_tilt;       /**< tilt (rad) missed since then at that rate, or integrated from clipped rates;
+                                        over 10° the next 0.5 s of specific force is averaged to level the estimate. */
+    coahrs_real relevel_time;      /**< time (s) averaged so far. */
+    coahrs_real relevel_sum[3];    /**< Σ R(q) f̂ dt over it (earth axes). */
     uint32_t last_flags;           /**< flags of the last sample (diagnostic). */
 
     /* ---- Extended variant (untouched in paper mode): one struct per extension. ---- */
