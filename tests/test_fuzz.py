@@ -5,9 +5,10 @@ CMake with clang -fsanitize=fuzzer,address,undefined (-DCOAHRS_FUZZ=ON), first o
 inputs once each (the seed corpus core/fuzz/corpus and every past crash in core/fuzz/regressions),
 then fuzzing from those inputs, both harnesses side by side (the machine has two cores):
 
-- by default, deterministically: ``-seed=1 -runs=COAHRS_FUZZ_RUNS`` (default 6 000 inputs each,
-  about a minute on two cores at some 10 ms an input; 10 000 took 97 s of a suite that must stay
-  under 10 minutes), so that the suite's verdict is the same on every run;
+- by default, deterministically: ``-seed=1 -runs=COAHRS_FUZZ_RUNS`` (default 4 000 inputs each,
+  about 40 s on two cores at some 10 ms an input; 10 000 took 97 s and 6 000 58 s of a suite that
+  must stay under 10 minutes: CI91's pytest took 623 s), so that the suite's verdict is the same on
+  every run; the explore profile below is where the fuzzing's breadth is;
 - with ``COAHRS_FUZZ=explore``: libFuzzer's own random seed, for ``COAHRS_FUZZ_SECONDS`` each
   (default 600). Run it before saying an issue is resolved.
 
@@ -41,7 +42,7 @@ def _budget():
     if EXPLORE:
         seconds = max(1, int(os.environ.get("COAHRS_FUZZ_SECONDS", "600")))
         return [f"-max_total_time={seconds}"], seconds + 120, f"explore, {seconds} s"
-    runs = max(1, int(os.environ.get("COAHRS_FUZZ_RUNS", "6000")))
+    runs = max(1, int(os.environ.get("COAHRS_FUZZ_RUNS", "4000")))
     # No time limit: the same inputs on every run, however fast the machine (about 10 ms an input).
     return ["-seed=1", f"-runs={runs}"], 3600, f"seed 1, {runs} runs"
 
