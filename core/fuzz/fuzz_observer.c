@@ -718,7 +718,12 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
     if (f & COAHRS_FLAG_HEADING_SET) {
         /* Only from a heading that was not known, by a usable field, and it is known afterwards. */
         FZ_REQUIRE(before->heading_pending && !s->heading_pending, k);
-        FZ_REQUIRE((f & (COAHRS_FLAG_NO_MAG | COAHRS_FLAG_INITIALISED)) == 0, k);
+        FZ_REQUIRE((f & COAHRS_FLAG_NO_MAG) == 0, k);
+        /* not on an initialisation (which sets the heading itself), but on a levelling after a
+         * gyroscope outage (extended, relevel_step: the inclination only) it may */
+        FZ_REQUIRE((f & COAHRS_FLAG_INITIALISED) == 0 ||
+                       (extended && before->initialised && (double)before->outage_tilt > 0.17453292519943295),
+                   k);
         if (extended) {
             /* there a saturated sample leaves the heading unknown; paper mode sets it regardless */
             FZ_REQUIRE((f & COAHRS_FLAG_GYR_SATURATED) == 0, k);
