@@ -95,14 +95,13 @@ int coahrs_two_dof_axes_init(CoahrsTwoDofAxes *ta, const CoahrsTwoDofAxesParams 
     return COAHRS_OK;
 }
 
+/* A fit before anything is fitted: no axes, the standard deviations unknown (the largest real). */
+static const CoahrsTwoDofFit td_no_fit = {{0, 0, 0}, {0, 0, 0}, 0, 0, 0, 0, 0, 0, COAHRS_REAL_MAX, COAHRS_REAL_MAX, 0, 0};
+
+/* The rows beyond count are never read: a restart, called on every sample of a fault, leaves
+ * them (the reset clears them once, so that the state's bytes are defined). */
 void coahrs_two_dof_axes_restart(CoahrsTwoDofAxes *ta) {
     CoahrsTwoDofAxesState *s = &ta->state;
-    int i, k;
-    for (i = 0; i < COAHRS_TWO_DOF_MAX_ROWS; ++i) {
-        for (k = 0; k < COAHRS_TWO_DOF_COLUMNS; ++k) {
-            s->rows[i][k] = COAHRS_R(0.0);
-        }
-    }
     s->first = 0;
     s->count = 0;
     s->since_kept = COAHRS_R(0.0);
@@ -114,23 +113,15 @@ void coahrs_two_dof_axes_restart(CoahrsTwoDofAxes *ta) {
 
 void coahrs_two_dof_axes_reset(CoahrsTwoDofAxes *ta) {
     CoahrsTwoDofAxesState *s = &ta->state;
-    int k;
+    int i, k;
+    for (i = 0; i < COAHRS_TWO_DOF_MAX_ROWS; ++i) {
+        for (k = 0; k < COAHRS_TWO_DOF_COLUMNS; ++k) {
+            s->rows[i][k] = COAHRS_R(0.0);
+        }
+    }
     coahrs_two_dof_axes_restart(ta);
     s->have_fit = 0;
-    for (k = 0; k < 3; ++k) {
-        s->fit.parent_axis[k] = COAHRS_R(0.0);
-        s->fit.child_axis[k] = COAHRS_R(0.0);
-    }
-    s->fit.heading_offset = COAHRS_R(0.0);
-    s->fit.axes_angle = COAHRS_R(0.0);
-    s->fit.orientation_residual_rms = COAHRS_R(0.0);
-    s->fit.rate_residual_rms = COAHRS_R(0.0);
-    s->fit.excitation = COAHRS_R(0.0);
-    s->fit.residual_axis_tilt = COAHRS_R(0.0);
-    s->fit.axis_std_parent = COAHRS_REAL_MAX;
-    s->fit.axis_std_child = COAHRS_REAL_MAX;
-    s->fit.samples_used = 0;
-    s->fit.problems = 0;
+    s->fit = td_no_fit;
 }
 
 /* ---- the fit ---------------------------------------------------------------------------- */
@@ -303,35 +294,52 @@ static coahrs_real median_even(coahrs_real *v, size_t n) {
     return COAHRS_R(0.5) * (v[n / 2 - 1] + v[n / 2]);
 }
 
-/* Huber's threshold at x: HUBER_K × 1.4826 × the median absolute deviation (0 if that is 0). */
-static coahrs_real huber_threshold(const Rows *rs, const Axes *x, coahrs_real *scratch) {
+/* Huber's weights of the residuals at x, into w (two per usable row, in order): the threshold is
+ * HUBER_K × 1.4826 × the median absolute deviation. Returns 0 where that is 0 (all weights 1: w
+ * is not to be used). The weights stay fixed over an iteration's trial steps, so they are kept
+ * rather than the residuals at x computed again for each. */
+static int huber_weights(const Rows *rs, const Axes *x, coahrs_real *w) {
     const coahrs_real *row;
     size_t m = 0, i;
-    coahrs_real med, scale;
+    coahrs_real med, scale, c;
     FOR_ROWS(rs, row) {
         Frame f;
         frame_of(row, &f);
-        residual(&f, x, rs->w_ref, scratch + m);
+        residual(&f, x, rs->w_ref, w + m);
         m += 2;
     }
     /* numpy's median of [e_ori..., e_rate...]: the order does not matter */
-    med = median_even(scratch, m);
+    med = median_even(w, m);
     /* the reordering above left the same values; their deviations */
     for (i = 0; i < m; ++i) {
-        scratch[i] = COAHRS_FABS(scratch[i] - med);
+        w[i] = COAHRS_FABS(w[i] - med);
     }
-    scale = TD_MAD_SCALE * median_even(scratch, m);
-    return scale > COAHRS_R(0.0) ? TD_HUBER_K * scale : COAHRS_R(0.0);
+    scale = TD_MAD_SCALE * median_even(w, m);
+    if (!(scale > COAHRS_R(0.0))) {
+        return 0;
+    }
+    c = TD_HUBER_K * scale;
+    m = 0;
+    FOR_ROWS(rs, row) {
+        Frame f;
+        coahrs_real e[2];
+        frame_of(row, &f);
+        residual(&f, x, rs->w_ref, e);
+        w[m] = weight(e[0], c);
+        w[m + 1] = weight(e[1], c);
+        m += 2;
+    }
+    return 1;
 }
 
-/* Σ w e², JᵀW J and JᵀW e at x, the weights from the residuals at xw (threshold huber); and, if
- * plain != NULL, the unweighted JᵀJ, and the sums of squares of either residual. */
+/* Σ w e², JᵀW J and JᵀW e at x (w: two per usable row, or NULL: all 1); and, for the final fit's
+ * figures (final), the unweighted JᵀJ and the sums of squares of either residual. */
 typedef struct {
     coahrs_real h[6][6], g[6], plain[6][6], cost, ori2, rate2;
     size_t m;
 } Normal;
 
-static void normal(const Rows *rs, const Axes *x, const Axes *xw, coahrs_real huber, int size, Normal *nr) {
+static void normal(const Rows *rs, const Axes *x, const coahrs_real *w_rows, int size, int final, Normal *nr) {
     Axes xp[12];
     const coahrs_real *row;
     int k, l;
@@ -353,17 +361,12 @@ static void normal(const Rows *rs, const Axes *x, const Axes *xw, coahrs_real hu
     nr->m = 0;
     FOR_ROWS(rs, row) {
         Frame f;
-        coahrs_real e[2], ew[2], w[2], jac[2][6];
+        coahrs_real e[2], w[2], jac[2][6];
         int r;
         frame_of(row, &f);
         residual(&f, x, rs->w_ref, e);
-        if (huber > COAHRS_R(0.0)) {
-            residual(&f, xw, rs->w_ref, ew);
-            w[0] = weight(ew[0], huber);
-            w[1] = weight(ew[1], huber);
-        } else {
-            w[0] = w[1] = COAHRS_R(1.0);
-        }
+        w[0] = w_rows != NULL ? w_rows[nr->m] : COAHRS_R(1.0);
+        w[1] = w_rows != NULL ? w_rows[nr->m + 1] : COAHRS_R(1.0);
         for (k = 0; k < size; ++k) {
             coahrs_real ep[2], em[2];
             residual(&f, &xp[2 * k], rs->w_ref, ep);
@@ -377,31 +380,40 @@ static void normal(const Rows *rs, const Axes *x, const Axes *xw, coahrs_real hu
                 nr->g[k] += jac[r][k] * w[r] * e[r];
                 for (l = 0; l < size; ++l) {
                     nr->h[k][l] += jac[r][k] * w[r] * jac[r][l];
-                    nr->plain[k][l] += jac[r][k] * jac[r][l];
                 }
             }
         }
-        nr->ori2 += e[0] * e[0];
-        nr->rate2 += e[1] * e[1];
+        if (final) {
+            for (r = 0; r < 2; ++r) {
+                for (k = 0; k < size; ++k) {
+                    for (l = 0; l < size; ++l) {
+                        nr->plain[k][l] += jac[r][k] * jac[r][l];
+                    }
+                }
+            }
+            nr->ori2 += e[0] * e[0];
+            nr->rate2 += e[1] * e[1];
+        }
         nr->m += 2;
     }
 }
 
-/* Σ w(e(xw)) e(x)². */
-static coahrs_real cost_at(const Rows *rs, const Axes *x, const Axes *xw, coahrs_real huber) {
+/* Σ w e(x)² (w as for normal). */
+static coahrs_real cost_at(const Rows *rs, const Axes *x, const coahrs_real *w_rows) {
     const coahrs_real *row;
     coahrs_real cost = COAHRS_R(0.0);
+    size_t m = 0;
     FOR_ROWS(rs, row) {
         Frame f;
-        coahrs_real e[2], ew[2];
+        coahrs_real e[2];
         frame_of(row, &f);
         residual(&f, x, rs->w_ref, e);
-        if (huber > COAHRS_R(0.0)) {
-            residual(&f, xw, rs->w_ref, ew);
-            cost += weight(ew[0], huber) * e[0] * e[0] + weight(ew[1], huber) * e[1] * e[1];
+        if (w_rows != NULL) {
+            cost += w_rows[m] * e[0] * e[0] + w_rows[m + 1] * e[1] * e[1];
         } else {
             cost += e[0] * e[0] + e[1] * e[1];
         }
+        m += 2;
     }
     return cost;
 }
@@ -449,24 +461,24 @@ static int solve_small(coahrs_real m[6][6], coahrs_real r[6], int n, coahrs_real
     return 1;
 }
 
-/* Levenberg–Marquardt from x (python least_squares.levenberg_marquardt): the minimiser, its cost,
- * and where the last weights came from (xw, threshold *huber; 0: no weights). */
+/* Levenberg–Marquardt from x (python least_squares.levenberg_marquardt): the minimiser and its
+ * cost; robust: the last iteration's Huber weights are left in scratch where *weighted. */
 static coahrs_real levenberg_marquardt(const Rows *rs, Axes *x, int size, int robust, int iterations,
-                                       coahrs_real *scratch, Axes *xw, coahrs_real *huber) {
+                                       coahrs_real *scratch, int *weighted) {
     coahrs_real lam = COAHRS_R(1e-6);
     coahrs_real cost = COAHRS_R(0.0);
     int it, k, l;
-    *xw = *x;
-    *huber = COAHRS_R(0.0);
+    *weighted = 0;
     for (it = 0; it < iterations; ++it) {
         Normal nr;
         Axes x_new;
         coahrs_real cost_new, step[6], norm2;
+        const coahrs_real *w;
         if (robust && it > 0) {
-            *xw = *x;
-            *huber = huber_threshold(rs, x, scratch);
+            *weighted = huber_weights(rs, x, scratch);
         }
-        normal(rs, x, xw, *huber, size, &nr);
+        w = *weighted ? scratch : NULL;
+        normal(rs, x, w, size, 0, &nr);
         cost = nr.cost;
         for (;;) {
             coahrs_real m[6][6], r[6];
@@ -479,7 +491,7 @@ static coahrs_real levenberg_marquardt(const Rows *rs, Axes *x, int size, int ro
             }
             if (solve_small(m, r, size, step)) {
                 x_new = update(x, step, size);
-                cost_new = cost_at(rs, &x_new, xw, *huber);
+                cost_new = cost_at(rs, &x_new, w);
             } else {
                 cost_new = COAHRS_REAL_MAX;
             }
@@ -602,12 +614,13 @@ static void fit_rows(const CoahrsTwoDofAxesParams *p, Rows *rs, int heading_offs
                      coahrs_real *scratch, CoahrsTwoDofFit *out) {
     const int size = heading_offset ? 6 : 5;
     const coahrs_real *row;
-    coahrs_real sq = COAHRS_R(0.0), huber, lam_min, sigma2;
+    coahrs_real sq = COAHRS_R(0.0), lam_min, sigma2;
     size_t n = 0;
-    Axes x, xw;
+    int weighted;
+    Axes x;
     Normal nr;
     int k;
-    *out = (CoahrsTwoDofFit){{0, 0, 0}, {0, 0, 0}, 0, 0, 0, 0, 0, 0, COAHRS_REAL_MAX, COAHRS_REAL_MAX, 0, 0};
+    *out = td_no_fit;
     rs->every = 1;
     FOR_ROWS(rs, row) {
         Frame f;
@@ -644,7 +657,7 @@ static void fit_rows(const CoahrsTwoDofAxesParams *p, Rows *rs, int heading_offs
                     }
                     cand[c].delta = (coahrs_real)d * (COAHRS_R(0.5) * PI_R);
                     cand[c].gamma = COAHRS_R(0.5) * PI_R;
-                    cost[c] = levenberg_marquardt(rs, &cand[c], size, 0, TD_SCREEN_ITERATIONS, scratch, &xw, &huber);
+                    cost[c] = levenberg_marquardt(rs, &cand[c], size, 0, TD_SCREEN_ITERATIONS, scratch, &weighted);
                     ++c;
                 }
             }
@@ -659,7 +672,7 @@ static void fit_rows(const CoahrsTwoDofAxesParams *p, Rows *rs, int heading_offs
                 }
             }
             taken[pick] = 1;
-            refined = levenberg_marquardt(rs, &cand[pick], size, 0, TD_REFINE_ITERATIONS, scratch, &xw, &huber);
+            refined = levenberg_marquardt(rs, &cand[pick], size, 0, TD_REFINE_ITERATIONS, scratch, &weighted);
             if (best < 0 || refined < best_cost) {
                 best = pick;
                 best_cost = refined;
@@ -675,8 +688,8 @@ static void fit_rows(const CoahrsTwoDofAxesParams *p, Rows *rs, int heading_offs
         x.delta = heading_offset ? start->heading_offset : COAHRS_R(0.0);
         x.gamma = start->axes_angle;
     }
-    (void)levenberg_marquardt(rs, &x, size, 1, p->iterations, scratch, &xw, &huber);
-    normal(rs, &x, &xw, huber, size, &nr);
+    (void)levenberg_marquardt(rs, &x, size, 1, p->iterations, scratch, &weighted);
+    normal(rs, &x, weighted ? scratch : NULL, size, 1, &nr);
     sigma2 = nr.cost / (coahrs_real)(nr.m > (size_t)size + 1 ? nr.m - (size_t)size : 1);
     axes_std(&nr, size, sigma2, &out->axis_std_parent, &out->axis_std_child);
     lam_min = min_eigenvalue(nr.plain, size);
