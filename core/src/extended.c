@@ -42,6 +42,12 @@ static void rotate_inverse(const coahrs_real q[4], const coahrs_real v[3], coahr
     coahrs_quat_rotate(qc, v, r);
 }
 
+/* The levelling's window (relevel_step) starts afresh: nothing averaged. */
+static void relevel_window_clear(CoahrsState *s) {
+    s->relevel_time = COAHRS_R(0.0);
+    s->relevel_sum[0] = s->relevel_sum[1] = s->relevel_sum[2] = COAHRS_R(0.0);
+}
+
 /* Step 1: mounting, then (mag_hard_iron_tracking) the hard-iron fit updated and its adopted offset
  * subtracted from the field, whose direction and usability are then those of the corrected one. */
 static uint32_t read_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3], const coahrs_real acc_s[3],
@@ -87,8 +93,7 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
     }
     s->heading_pending = !x->have_mag; /* gravity alone: the heading is arbitrary */
     s->outage_tilt = COAHRS_R(0.0);
-    s->relevel_time = COAHRS_R(0.0);
-    s->relevel_sum[0] = s->relevel_sum[1] = s->relevel_sum[2] = COAHRS_R(0.0);
+    relevel_window_clear(s);
     coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, s->quat, x->acc, dt);
     if (again) {
         /* No warm-up after a gap: the bias and the field are learned, and in motion the running
@@ -211,10 +216,7 @@ static int relevel_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt,
         }
     }
     s->outage_tilt = COAHRS_R(0.0);
-    s->relevel_time = COAHRS_R(0.0);
-    for (i = 0; i < 3; ++i) {
-        s->relevel_sum[i] = COAHRS_R(0.0);
-    }
+    relevel_window_clear(s);
     return levelled;
 }
 
@@ -628,10 +630,7 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
             s->last_tilt_rate = tilt_rate(q, x.omega);
         }
         s->outage_tilt += s->last_tilt_rate * dt;
-        s->relevel_time = COAHRS_R(0.0);
-        for (i = 0; i < 3; ++i) {
-            s->relevel_sum[i] = COAHRS_R(0.0);
-        }
+        relevel_window_clear(s);
     } else {
         s->last_tilt_rate = tilt_rate(q, x.omega);
         if (s->outage_tilt > RELEVEL_MIN_ANGLE && relevel_step(obs, &x, dt, q)) {

@@ -865,8 +865,7 @@ class ExtendedReferenceObserver:
             self.quat = attitude_from_vectors(f_b, None, self.acc_ref, self.mag_ref_fixed)
         self.heading_pending = mag is None  # gravity alone: the heading is arbitrary
         self.outage_tilt = 0.0
-        self.relevel_time = 0.0
-        self.relevel_sum = np.zeros(3)
+        self.relevel_window_clear()
         self.start_acc_filter(self.quat, acc, dt)
         if again:
             self.acc_warm_time = 1e30  # no warm-up after a gap (as coahrs_update_extended)
@@ -892,6 +891,11 @@ class ExtendedReferenceObserver:
             self.acc_filter_dt = dt if dt > 0.0 else 0.01
             self.acc_filter_coef = butterworth_coeffs(self.p["acc_filter_tau"], self.acc_filter_dt)
             self.acc_lp = acc_filter_init(a_i)
+
+    def relevel_window_clear(self):
+        """``relevel_window_clear``: the levelling's window starts afresh."""
+        self.relevel_time = 0.0
+        self.relevel_sum = np.zeros(3)
 
     def relevel(self, q, acc, f_b, have_acc, dt_acc, dt):
         """``relevel_step``: the levelling's window after a gyroscope outage or saturation; at its
@@ -920,8 +924,7 @@ class ExtendedReferenceObserver:
                 self.acc_warm_time = 1e30  # no warm-up, as after a gap
                 levelled = True
         self.outage_tilt = 0.0
-        self.relevel_time = 0.0
-        self.relevel_sum = np.zeros(3)
+        self.relevel_window_clear()
         return q, levelled
 
     def predict(self, q, gyr, dt):
@@ -1412,8 +1415,7 @@ class ExtendedReferenceObserver:
             if have_gyr:
                 self.last_tilt_rate = _tilt_rate(q, omega)
             self.outage_tilt += self.last_tilt_rate * dt
-            self.relevel_time = 0.0
-            self.relevel_sum = np.zeros(3)
+            self.relevel_window_clear()
         else:
             self.last_tilt_rate = _tilt_rate(q, omega)
             if self.outage_tilt > RELEVEL_MIN_ANGLE:
