@@ -541,12 +541,12 @@ class ReferenceChain:
                 fa.restart()   # the two own headings' relation may have jumped
                 continue
             # the fit wants each sensor's own attitude: the chain's heading taken off again
-            if fa.update(gyr[p], gyr[i], self.sensors[p].quat, self.sensors[i].quat, dt) & 2:   # DUE
+            if fa.update(gyr[p], gyr[i], self.sensors[p].quat, self.sensors[i].quat, dt) & fa.DUE:
                 r = fa.solve(mag is None)
-                if r & 4:   # ACCEPTED
+                if r & fa.ACCEPTED:
                     pa, ca, offset, angle = fa.fit[:4]
                     self.set_joint_axes(i, tuple(pa), tuple(ca), angle)
-                    if r & 8 and mag is None:   # FIRST, 6D: the fit's offset is δ at once
+                    if r & fa.FIRST and mag is None:   # 6D: the fit's offset is δ at once
                         parent_delta = 0.0 if self.parents[p] < 0 else self.joints[p].delta
                         self.set_joint_delta(i, parent_delta + offset, fa.p["delta_sigma"])
 

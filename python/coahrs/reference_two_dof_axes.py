@@ -28,6 +28,8 @@ class ReferenceTwoDofAxes:
     """``CoahrsTwoDofAxes`` for the joint to chain sensor ``sensor``: :meth:`update` per sample,
     :meth:`solve` when it says a fit is due."""
 
+    KEPT, DUE, ACCEPTED, FIRST = KEPT, DUE, ACCEPTED, FIRST   # the flag bits, for callers holding one
+
     def __init__(self, sensor, params=None):
         self.p = dict(DEFAULTS, **dict(params or {}))
         self.sensor = int(sensor)
