@@ -28,7 +28,7 @@ from .observer import core_params, time_steps
 from .quaternion import quat_mul
 
 __all__ = ["JOINT_TYPES", "FLAG_ACQUIRED", "FLAG_MISMATCH", "FLAG_AXES_ESTIMATED", "JointOffsets", "ChainEstimate", "ChainObserver", "joint_params", "heading_offsets",
-           "apply_heading", "estimate_chain", "chain_inputs"]
+           "apply_heading", "estimate_chain"]
 
 #: The joint types, in the core's order.
 JOINT_TYPES = ("hinge", "2dof", "ball")
@@ -327,14 +327,14 @@ def estimate_chain(sensors, parents, joints, *, rate_hz=None, timestamps_s=None,
         Each sensor's observer, as for :class:`coahrs.Observer` (``"extended"`` or ``"paper"``).
     """
     parents, jp = _chain_layout(parents, joints, len(sensors))
-    gyr, acc, mag, dt = chain_inputs(sensors, rate_hz=rate_hz, timestamps_s=timestamps_s)
+    gyr, acc, mag, dt = _chain_inputs(sensors, rate_hz=rate_hz, timestamps_s=timestamps_s)
     chain = core.Chain(parents, core_params(frame, variant, **params), jp)
     q, d, jf, sf, r, sg = chain.update_batch(gyr, acc, mag, dt)
     axes, sigma = _joint_axes(chain, parents)
     return ChainEstimate(q, d, np.rad2deg(r), jf, sf, np.rad2deg(sg), axes, sigma)
 
 
-def chain_inputs(sensors, *, rate_hz=None, timestamps_s=None):
+def _chain_inputs(sensors, *, rate_hz=None, timestamps_s=None):
     """``(gyr, acc, mag, dt)`` of a chain: the sensors' ``(gyr, acc, mag_or_None)`` stacked
     ``(N, S, 3)`` (mag None for a 6D chain) and the ``(N,)`` time steps of ``rate_hz`` or
     ``timestamps_s`` (exactly one)."""
