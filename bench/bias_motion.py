@@ -67,6 +67,9 @@ def _coahrs_consumer(m, sixd=False):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--first-seed", type=int, default=0,
+                    help="seeds first-seed .. first-seed + seeds - 1 (8 gives the held-out half of 16: the "
+                         "defaults were chosen on 0-7)")
     ap.add_argument("--duration", type=float, default=60.0)
     args = ap.parse_args(argv)
     t0 = time.time()
@@ -80,7 +83,7 @@ def main(argv=None) -> int:
     rest_rows = {n: [] for n in methods}
     floor_rows = []
     after = int(30 * RATE_HZ)
-    for seed in range(args.seeds):
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
         rng = np.random.default_rng([seed, 17])
         bias = _bias(rng)
         traj = sim.random_rotation(args.duration, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=90.0)
@@ -110,7 +113,7 @@ def main(argv=None) -> int:
              "6D incl RMS", "6D incl bias-free", "6D excess"]
     print(f"Continuous motion ({args.duration:g} s at {RATE_HZ:g} Hz, up to 90 deg/s, MTi noise), bias of random "
           f"direction up to {MAX_BIAS_DPS:g} deg/s plus a random walk of {RANDOM_WALK:g} rad/s/sqrt(s), "
-          f"{args.seeds} seeds: median / max; RMS after 30 s (deg), bias error (deg/s)")
+          f"{args.seeds} seeds from {args.first_seed}: median / max; RMS after 30 s (deg), bias error (deg/s)")
     print(f"{'figure':22s} " + " ".join(f"{n:>18s}" for n in methods))
     for j, name in enumerate(names):
         cells = []
