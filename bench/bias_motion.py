@@ -1,13 +1,15 @@
 """Gyro bias in motion: continuous motion without rest, a constant bias of random direction and
 size up to 5 °/s plus a slow random walk; every figure next to VQF's of the same run.
 
-    python bench/bias_motion.py [--seeds 8] [--duration 60]
+    python bench/bias_motion.py [--seeds 8] [--first-seed 0] [--duration 60]
 
 Simulator (:func:`coahrs.sim.random_rotation`, up to 90 °/s, 100 Hz, MTi noise), per seed the same
 motion with the bias and without it (the bias-free run is the floor no bias estimate can beat).
 Two coahrs columns: the defaults (the bias filter's prior ``bias_sigma_init_dps`` 0.5 °/s, VQF's,
-for a calibrated sensor) and the prior for a gyro of this bias's size (``bias_sigma_init_dps=2.5``,
-half the ±5 °/s bound).
+for a calibrated sensor, and until the first rest a second filter from the wide prior that takes
+over where the data put the bias outside the first's) and the wide prior given by hand
+(``bias_sigma_init_dps=2.5``, half the ±5 °/s bound). The defaults were chosen on seeds 0-7;
+``--first-seed 8`` gives eight more that no choice was made on.
 Printed, median / max over the seeds: the bias error (°/s) after 10, 30 and 60 s (9D); the RMS
 attitude error (9D, total) and inclination error (6D) after 30 s, with the bias and without, and
 their excess over the bias-free run. Then with rest: 5 s still after 20 s of motion, the bias

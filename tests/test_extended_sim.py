@@ -851,7 +851,7 @@ def test_start_in_motion_random_rotations_never_resting():
 # warmup_k_lin_head and the heading's bias gain at least warmup_bias_gain_head. Random rotations
 # (never at rest), 60 s, seeds 0-5, mean total error: 5.58 deg with those off, 1.45 with them
 # (warmup_bias_gain_head 0.01 and a 5° gate on the heading error); 5.00 and 0.90 with 0.03 and the
-# 20° gate.
+# 20° gate; 3.55 and 0.78 since the wide prior's bias filter (bias.h) learns the larger biases.
 
 
 def test_never_resting_recording_learns_the_bias_from_the_heading():
@@ -862,7 +862,7 @@ def test_never_resting_recording_learns_the_bias_from_the_heading():
             est = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame="ENU", **kw)
             out.append(np.degrees(attitude_errors(est, rec.quat).total).mean())
     assert np.mean(on) < 1.5
-    assert np.mean(off) > 4.0  # the scenario does test the warm-up gains
+    assert np.mean(off) > 3.0  # the scenario does test the warm-up gains
 
 
 def test_warm_up_gains_end_at_the_first_rest():

@@ -83,12 +83,15 @@ def test_paper_variant_never_claims_a_converged_bias():
 
 # ----------------------------------------------------------------------------------------------
 # A consumer gyro: 4 deg/s of bias (eight times the default prior's sigma), in continuous motion and
-# from a start at rest. bias_sigma_init_dps = 2.5 is the documented setting for such a sensor.
+# from a start at rest. bias_sigma_init_dps = 2.5 is the prior for such a sensor; the defaults run
+# a second filter from that wide prior until the first rest and take it over where the two differ
+# by more than the narrow prior's sigma (coahrs_bias_filter_step).
 # ----------------------------------------------------------------------------------------------
 
 CONSUMER_BIAS_DPS = 4.0
-CONSUMER_60S_DPS = 0.2    # |b^ - b| 60 s into continuous motion: measured 0.043-0.116 (defaults: 0.22-0.38)
-CONSUMER_120S_DPS = 0.15  # after 120 s: measured 0.031-0.089 (defaults: 0.09-0.21)
+CONSUMER_60S_DPS = 0.2    # |b^ - b| 60 s into continuous motion: measured 0.043-0.116 (defaults: 0.045-0.118;
+                          # 0.22-0.38 before the wide prior's filter)
+CONSUMER_120S_DPS = 0.15  # after 120 s: measured 0.031-0.079 (defaults: 0.031-0.083; 0.09-0.21 before)
 
 
 @pytest.fixture(scope="module")
@@ -106,28 +109,48 @@ def consumer_in_motion():
     return out
 
 
-def test_consumer_prior_learns_a_large_bias_in_continuous_motion(consumer_in_motion):
+@pytest.mark.parametrize("prior", ["defaults", "consumer"])
+def test_a_large_bias_is_learned_in_continuous_motion(consumer_in_motion, prior):
     for runs in consumer_in_motion:
-        err = runs["consumer"]
+        err = runs[prior]
         assert err[int(60 * RATE)] < CONSUMER_60S_DPS
         assert err[-1] < CONSUMER_120S_DPS
         assert err.max() <= CONSUMER_BIAS_DPS * 1.05  # never worse than no estimate
 
 
-def test_consumer_prior_beats_the_default_prior_on_a_consumer_gyro(consumer_in_motion):
+def test_default_prior_takes_the_wide_prior_over_on_a_consumer_gyro(consumer_in_motion):
+    # The defaults do as well as the consumer prior given by hand (within 10 % at 60 s; the
+    # narrow prior alone left 2-8 times as much).
     for runs in consumer_in_motion:
         i = int(60 * RATE)
-        assert runs["consumer"][i] < 0.6 * runs["defaults"][i]
+        assert runs["defaults"][i] < 1.1 * runs["consumer"][i] + 0.005
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_default_prior_is_kept_for_a_calibrated_gyro(seed):
+    # 0.3 deg/s of bias, a minute of rotation without rest: the two filters stay within the narrow
+    # prior's sigma of each other, so the narrow one (what a calibrated gyro is given) is kept, and
+    # the estimate is the narrow filter's (the wide one's bias is never used).
+    rec = sim.make_recording("random", 60.0, RATE, seed=seed, frame="ENU",
+                             sensor=_constant_bias(_direction(seed, 0.3)))
+    obs = coahrs.Observer(rate_hz=RATE, frame="ENU")
+    obs.process(rec.gyr, rec.acc, rec.mag)
+    state = obs.state
+    assert state["bias_wide"][0] == 1.0
+    assert np.linalg.norm(state["bias_wide_gyr"] - state["gyr_bias"]) <= 0.5 * DEG  # measured 0.02-0.06 deg/s
+    assert np.degrees(np.linalg.norm(obs.gyr_bias - rec.gyr_bias[-1])) < 0.1  # measured 0.017-0.045
+
+
+@pytest.mark.parametrize("prior", ["defaults", "consumer"])
 @pytest.mark.parametrize("seed", range(3))
-def test_consumer_gyro_at_rest_is_detected_relative_to_the_bias(seed):
+def test_consumer_gyro_at_rest_is_detected_relative_to_the_bias(seed, prior):
     # 3.9 deg/s of bias is above rest_gyr_th_dps (2 deg/s) on its own; the detector compares the rate
-    # with the bias estimate plus its uncertainty, so the rest is found and the bias learned there.
+    # with the bias estimate plus its uncertainty (until the first rest the wide prior's too), so
+    # the rest is found and the bias learned there.
     bias = _direction(seed, 3.9)
-    rec, est = _rest_then_motion(seed, 8.0, 5.0, bias, **CONSUMER)
+    rec, est = _rest_then_motion(seed, 8.0, 5.0, bias, **(CONSUMER if prior == "consumer" else {}))
     rest_end = int(8.0 * RATE) - 1
-    assert est.rest[:rest_end].mean() > 0.6             # measured 0.81 (defaults: 0.0-0.10)
-    assert _worst_axis_error_dps(est, rec)[rest_end] < 0.1  # measured 0.01-0.04 (defaults: up to 1.8)
+    assert est.rest[:rest_end].mean() > 0.6             # measured 0.81 either way (the narrow margin alone: 0.0-0.10)
+    assert _worst_axis_error_dps(est, rec)[rest_end] < 0.1  # measured 0.01-0.04 (the narrow margin alone: up to 1.8)
     tot = np.degrees(attitude_errors(est.quat, rec.quat).total)
     assert tot[rest_end:].mean() < 1.0                  # measured 0.13-0.64

@@ -86,3 +86,20 @@ def test_still_needs_a_recording_and_a_still_stretch():
     with pytest.raises(ValueError, match=r"initial_gyr_bias_dps='still': no still stretch of 1 s in the first 10 s "
                                          r"\(the stillest moved .* times as much as allowed"):
         coahrs.estimate(m.gyr, m.acc, m.mag, rate_hz=RATE, initial_gyr_bias_dps="still")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_given_bias_starts_both_bias_filters(seed):
+    # Continuous rotation with a consumer gyro's 3.5 deg/s bias, given exactly: the wide prior's
+    # filter (until the first rest, bias.h) starts there too, so the two agree and the given bias
+    # is kept; had it started at zero, it would have differed by more than the prior's sigma at
+    # once and the filter would have taken its zero over.
+    d = np.random.default_rng([seed, 3]).normal(size=3)
+    bias_dps = 3.5 * d / np.linalg.norm(d)
+    traj = sim.random_rotation(20.0, RATE, frame="ENU", seed=seed, max_rate_dps=90.0)
+    m = sim.simulate(traj, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=tuple(np.deg2rad(bias_dps))))
+    obs = coahrs.Observer(rate_hz=RATE, frame="ENU", initial_gyr_bias_dps=bias_dps)
+    est = obs.process(m.gyr, m.acc, m.mag, full_output=True)
+    err = np.degrees(np.linalg.norm(est.gyr_bias - m.gyr_bias, axis=1))
+    assert err.max() < 0.5  # measured 0.03-0.06 deg/s (3.46-3.50 with the wide filter started at zero)
+    assert obs.state["bias_wide"][0] == 1.0  # never contradicted

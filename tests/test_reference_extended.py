@@ -144,6 +144,14 @@ def consumer_gyro_recording(frame, seed):
     return sim.simulate(traj, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=tuple(np.radians(4.0) * d / np.linalg.norm(d))))
 
 
+def consumer_in_motion_recording(frame, seed):
+    """The same gyro in continuous rotation with the default prior: the wide prior's filter departs
+    from the narrow one's by more than σ₀ within seconds, and the filter takes it over."""
+    d = np.random.default_rng([seed, 5]).standard_normal(3)
+    traj = sim.random_rotation(DURATION_S, RATE_HZ, frame=frame, seed=seed)
+    return sim.simulate(traj, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=tuple(np.radians(4.0) * d / np.linalg.norm(d))))
+
+
 def random_rotation_matrix(rng):
     return quat_to_matrix(quat_normalize(rng.normal(size=4)))
 
@@ -169,6 +177,7 @@ CASES = {
     "bad_samples": (bad_samples_recording, {}, ["UNINITIALISED", "BAD_GYR", "NO_ACC", "BAD_DT"]),
     "outages": (outage_recording, {}, ["NO_ACC"]),
     "consumer_gyro": (consumer_gyro_recording, {"bias_sigma_init": np.radians(2.5)}, ["REST", "BIAS_CONVERGED"]),
+    "consumer_in_motion": (consumer_in_motion_recording, {}, []),
     # Magnetometer switches (cases that run with a magnetometer only):
     "mag_disturbance": (mag_disturbed_recording, {}, ["MAG_DISTURBED"]),
     "mag_no_rejection": (mag_disturbed_recording, {"mag_rejection": False}, []),
@@ -215,6 +224,10 @@ def test_c_core_matches_twin_extended(case, frame, with_mag):
     s_c, s_t = core[3].get_state(), twin[3].get_state()
     if params["mag_hard_iron_tracking"]:
         assert np.linalg.norm(s_c["mag_hard_iron"]) > 0.1 * rec.field_norm, f"{case}: no offset adopted"
+    if case == "consumer_in_motion":
+        assert s_c["bias_wide"][0] == 0.0, f"{case}: the wide prior's filter was not taken over"
+    if case == "defaults":
+        assert s_c["bias_wide"][0] == 0.0 and s_c["bias_rested"][0] == 1.0  # a rest ends the wide filter
     assert s_c.keys() == s_t.keys()
     for key, v in s_c.items():
         if isinstance(v, np.ndarray):

@@ -14,14 +14,18 @@
 
 void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p) {
     const coahrs_real s0 = p->bias_sigma_init;
+    const coahrs_real sw = COAHRS_R(0.5) * p->bias_max;
     int i;
-    bias->gyr[0] = COAHRS_R(0.0);
-    bias->gyr[1] = COAHRS_R(0.0);
-    bias->gyr[2] = COAHRS_R(0.0);
+    for (i = 0; i < 3; ++i) {
+        bias->gyr[i] = COAHRS_R(0.0);
+        bias->wide_gyr[i] = COAHRS_R(0.0);
+    }
     bias->rested = COAHRS_R(0.0);
     for (i = 0; i < 9; ++i) {
         bias->p[i] = i % 4 == 0 ? s0 * s0 : COAHRS_R(0.0);
+        bias->wide_p[i] = i % 4 == 0 ? sw * sw : COAHRS_R(0.0);
     }
+    bias->wide = s0 < sw ? COAHRS_R(1.0) : COAHRS_R(0.0);
     for (i = 0; i < 12; ++i) {
         bias->r_lp[i] = COAHRS_R(0.0);
     }
@@ -31,9 +35,17 @@ void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p) {
     bias->rest_age = COAHRS_R(1e30);
 }
 
-coahrs_real coahrs_bias_variance_max(const CoahrsBias *bias) {
-    const coahrs_real *v = bias->p;
+static coahrs_real diagonal_max(const coahrs_real v[9]) {
     return v[0] > v[4] ? (v[0] > v[8] ? v[0] : v[8]) : (v[4] > v[8] ? v[4] : v[8]);
+}
+
+coahrs_real coahrs_bias_variance_max(const CoahrsBias *bias) {
+    const coahrs_real v = diagonal_max(bias->p);
+    if (bias->wide != COAHRS_R(0.0)) {
+        const coahrs_real vw = diagonal_max(bias->wide_p);
+        return vw > v ? vw : v;
+    }
+    return v;
 }
 
 int coahrs_bias_converged(const CoahrsBias *bias, const CoahrsParams *p) {
@@ -57,11 +69,69 @@ static coahrs_real lowpass_step(const coahrs_real c[5], coahrs_real s[2], coahrs
     return y;
 }
 
+/* One measurement of b through H (2×3): z ≈ H b with error variance w on each row; innovations
+ * clipped to ±bmax, and so is b. 2×2 per call; a non-finite step changes nothing. */
+static void filter_update(coahrs_real b_io[3], coahrs_real P[9], const coahrs_real h[6], const coahrs_real z[2],
+                          coahrs_real w, coahrs_real bmax) {
+    coahrs_real e[2], ph[6], s00, s01, s11, det, kg[6], pn[9], b[3];
+    int i, j, finite = 1;
+    e[0] = clamp(z[0] - (h[0] * b_io[0] + h[1] * b_io[1] + h[2] * b_io[2]), -bmax, bmax);
+    e[1] = clamp(z[1] - (h[3] * b_io[0] + h[4] * b_io[1] + h[5] * b_io[2]), -bmax, bmax);
+    for (i = 0; i < 3; ++i) { /* P Hᵀ, 3×2 */
+        for (j = 0; j < 2; ++j) {
+            ph[2 * i + j] = P[3 * i] * h[3 * j] + P[3 * i + 1] * h[3 * j + 1] + P[3 * i + 2] * h[3 * j + 2];
+        }
+    }
+    /* S = H P Hᵀ + w I, 2×2 */
+    s00 = h[0] * ph[0] + h[1] * ph[2] + h[2] * ph[4] + w;
+    s01 = h[0] * ph[1] + h[1] * ph[3] + h[2] * ph[5];
+    s11 = h[3] * ph[1] + h[4] * ph[3] + h[5] * ph[5] + w;
+    det = s00 * s11 - s01 * s01;
+    if (!(det > COAHRS_R(0.0)) || !(det <= COAHRS_REAL_MAX)) {
+        return;
+    }
+    for (i = 0; i < 3; ++i) { /* K = P Hᵀ S⁻¹, 3×2 */
+        kg[2 * i] = (ph[2 * i] * s11 - ph[2 * i + 1] * s01) / det;
+        kg[2 * i + 1] = (ph[2 * i + 1] * s00 - ph[2 * i] * s01) / det;
+    }
+    for (i = 0; i < 3; ++i) { /* P − K (H P) = P − K (P Hᵀ)ᵀ */
+        for (j = 0; j < 3; ++j) {
+            pn[3 * i + j] = P[3 * i + j] - (kg[2 * i] * ph[2 * j] + kg[2 * i + 1] * ph[2 * j + 1]);
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        b[i] = clamp(b_io[i] + kg[2 * i] * e[0] + kg[2 * i + 1] * e[1], -bmax, bmax);
+        finite = finite && b[i] - b[i] == COAHRS_R(0.0);
+    }
+    for (i = 0; i < 9; ++i) {
+        finite = finite && pn[i] - pn[i] == COAHRS_R(0.0);
+    }
+    if (!finite) {
+        return;
+    }
+    for (i = 0; i < 3; ++i) {
+        b_io[i] = b[i];
+    }
+    for (i = 0; i < 9; ++i) {
+        P[i] = pn[i];
+    }
+}
+
+/* The variance grows by v (up to the prior's s²), measured or not. */
+static void variance_grow(coahrs_real P[9], coahrs_real v, coahrs_real s) {
+    int i;
+    for (i = 0; i < 3; ++i) {
+        if (P[4 * i] < s * s) {
+            P[4 * i] += v;
+        }
+    }
+}
+
 void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real q[4], const coahrs_real coef[5],
                              const coahrs_real rate[2], int measure, coahrs_real dt) {
-    coahrs_real r[6], h[6], rb[2], rb_lp[2];
+    coahrs_real r[6], h[6], rb[2], z[2];
     coahrs_real v;
-    int i, j;
+    int i;
     if (!(dt > COAHRS_R(0.0)) || !(dt <= COAHRS_REAL_MAX)) {
         return;
     }
@@ -77,67 +147,37 @@ void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coah
     for (i = 0; i < 6; ++i) {
         h[i] = lowpass_step(coef, bias->r_lp + 2 * i, r[i]);
     }
-    rb_lp[0] = lowpass_step(coef, bias->rb_lp, rb[0]);
-    rb_lp[1] = lowpass_step(coef, bias->rb_lp + 2, rb[1]);
-    /* the variance grows (up to its start), measured or not */
+    /* z = −c + LP(R b̂) = LP(R b): b̂ the bias the observer used, whichever filter is asked */
+    z[0] = -rate[0] + lowpass_step(coef, bias->rb_lp, rb[0]);
+    z[1] = -rate[1] + lowpass_step(coef, bias->rb_lp + 2, rb[1]);
     v = BIAS_DRIFT * BIAS_DRIFT * dt / p->bias_forgetting_time;
-    {
-        const coahrs_real s0 = p->bias_sigma_init;
-        for (i = 0; i < 3; ++i) {
-            if (bias->p[4 * i] < s0 * s0) {
-                bias->p[4 * i] += v;
-            }
-        }
+    variance_grow(bias->p, v, p->bias_sigma_init);
+    if (bias->wide != COAHRS_R(0.0)) {
+        variance_grow(bias->wide_p, v, COAHRS_R(0.5) * p->bias_max);
     }
     if (!measure || !(p->bias_sigma_motion > COAHRS_R(0.0))) {
         return;
     }
     {
         const coahrs_real w = steady_variance(p->bias_sigma_motion, v);
-        coahrs_real e[2], ph[6], s00, s01, s11, det, kg[6], pn[9], b[3];
-        int finite = 1;
-        e[0] = clamp(-rate[0] + rb_lp[0] - (h[0] * bias->gyr[0] + h[1] * bias->gyr[1] + h[2] * bias->gyr[2]),
-                     -p->bias_max, p->bias_max);
-        e[1] = clamp(-rate[1] + rb_lp[1] - (h[3] * bias->gyr[0] + h[4] * bias->gyr[1] + h[5] * bias->gyr[2]),
-                     -p->bias_max, p->bias_max);
-        for (i = 0; i < 3; ++i) { /* P Hᵀ, 3×2 */
-            for (j = 0; j < 2; ++j) {
-                ph[2 * i + j] = bias->p[3 * i] * h[3 * j] + bias->p[3 * i + 1] * h[3 * j + 1] +
-                                bias->p[3 * i + 2] * h[3 * j + 2];
+        filter_update(bias->gyr, bias->p, h, z, w, p->bias_max);
+        if (bias->wide != COAHRS_R(0.0)) {
+            coahrs_real d2 = COAHRS_R(0.0);
+            const coahrs_real s0 = p->bias_sigma_init;
+            filter_update(bias->wide_gyr, bias->wide_p, h, z, w, p->bias_max);
+            for (i = 0; i < 3; ++i) {
+                d2 += (bias->wide_gyr[i] - bias->gyr[i]) * (bias->wide_gyr[i] - bias->gyr[i]);
             }
-        }
-        /* S = H P Hᵀ + w I, 2×2 */
-        s00 = h[0] * ph[0] + h[1] * ph[2] + h[2] * ph[4] + w;
-        s01 = h[0] * ph[1] + h[1] * ph[3] + h[2] * ph[5];
-        s11 = h[3] * ph[1] + h[4] * ph[3] + h[5] * ph[5] + w;
-        det = s00 * s11 - s01 * s01;
-        if (!(det > COAHRS_R(0.0)) || !(det <= COAHRS_REAL_MAX)) {
-            return;
-        }
-        for (i = 0; i < 3; ++i) { /* K = P Hᵀ S⁻¹, 3×2 */
-            kg[2 * i] = (ph[2 * i] * s11 - ph[2 * i + 1] * s01) / det;
-            kg[2 * i + 1] = (ph[2 * i + 1] * s00 - ph[2 * i] * s01) / det;
-        }
-        for (i = 0; i < 3; ++i) { /* P − K (H P) = P − K (P Hᵀ)ᵀ */
-            for (j = 0; j < 3; ++j) {
-                pn[3 * i + j] = bias->p[3 * i + j] - (kg[2 * i] * ph[2 * j] + kg[2 * i + 1] * ph[2 * j + 1]);
+            if (d2 > s0 * s0) {
+                /* the bias is outside what the prior allows: the wide prior's filter was right */
+                for (i = 0; i < 3; ++i) {
+                    bias->gyr[i] = bias->wide_gyr[i];
+                }
+                for (i = 0; i < 9; ++i) {
+                    bias->p[i] = bias->wide_p[i];
+                }
+                bias->wide = COAHRS_R(0.0);
             }
-        }
-        for (i = 0; i < 3; ++i) {
-            b[i] = clamp(bias->gyr[i] + kg[2 * i] * e[0] + kg[2 * i + 1] * e[1], -p->bias_max, p->bias_max);
-            finite = finite && b[i] - b[i] == COAHRS_R(0.0);
-        }
-        for (i = 0; i < 9; ++i) {
-            finite = finite && pn[i] - pn[i] == COAHRS_R(0.0);
-        }
-        if (!finite) {
-            return; /* a non-finite step changes nothing */
-        }
-        for (i = 0; i < 3; ++i) {
-            bias->gyr[i] = b[i];
-        }
-        for (i = 0; i < 9; ++i) {
-            bias->p[i] = pn[i];
         }
     }
 }
@@ -189,6 +229,7 @@ void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const co
         bias->gyr[i] = clamp(bias->gyr[i] + k * (rate_lp[i] - bias->gyr[i]), -p->bias_max, p->bias_max);
     }
     bias->rest_age = COAHRS_R(0.0);
+    bias->wide = COAHRS_R(0.0); /* the bias measured: the prior no longer matters */
     if (p->bias_sigma_motion > COAHRS_R(0.0) && dt > COAHRS_R(0.0) && dt <= COAHRS_REAL_MAX) {
         rest_variance_step(bias, steady_variance(BIAS_SIGMA_REST, BIAS_DRIFT * BIAS_DRIFT * dt / p->bias_forgetting_time));
     }

@@ -107,36 +107,27 @@ static void test_in_motion(void) {
     }
 }
 
-/* The Kalman filter in motion (coahrs_bias_filter_step) against its own measurement model: the
- * attitude turning about random axes, the correction's rate the one a bias error b − b̂ makes through
- * the same low-pass (rate = −LP(R (b − b̂)), computed alongside with the filter's own start and
- * coefficients, both from zero as the drift acts from the start). It approaches b (all three
- * components through the turning) at its designed pace, never leaves ±bias_max, takes no
- * non-finite step, and without measurements only its variance grows, to σ₀² = bias_sigma_init². */
-static void test_filter_in_motion(void) {
-    CoahrsParams p = coahrs_params_extended_default;
-    const coahrs_real truth[3] = {COAHRS_R(0.015), COAHRS_R(-0.01), COAHRS_R(0.02)}; /* rad/s: 0.9, 0.6, 1.1 °/s */
+/* A smooth tumble for `steps` of 10 ms, the correction's rate the one a bias error b − b̂ makes
+ * through the same low-pass (rate = −LP(R (b − b̂)), computed alongside with the filter's own start
+ * and coefficients, both from zero as the drift acts from the start). On every step the estimate
+ * stays within ±bias_max; every 1000 steps a non-finite rate changes nothing but the variance. */
+static void tumble(CoahrsBias *b, const CoahrsParams *p, const coahrs_real truth[3], int steps) {
     coahrs_real coef[5];
     coahrs_real lp_state[6] = {0, 0, 0, 0, 0, 0};
     const coahrs_real dt = COAHRS_R(0.01);
     const coahrs_real nan_rate[2] = {(coahrs_real)NAN, COAHRS_R(0.0)};
-    CoahrsBias b, before;
-    double t;
+    CoahrsBias before;
     int k, i;
     void coahrs_acc_filter_coeffs(coahrs_real tau, coahrs_real dt_, coahrs_real c[5]);
-    coahrs_acc_filter_coeffs(p.acc_filter_tau, dt, coef);
-    coahrs_bias_reset(&b, &p);
-    for (k = 0; k < 12000; ++k) { /* 120 s */
-        coahrs_real q[4], r[9], d[3], rate[2];
-        t = k * (double)dt;
-        {   /* a smooth tumble */
-            const double a[3] = {sin(0.31 * t) + 0.5 * sin(0.07 * t), cos(0.23 * t), sin(0.17 * t + 1.0)};
-            const double n = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-            const double ang = 0.8 * t;
-            q[0] = (coahrs_real)cos(0.5 * ang);
-            for (i = 0; i < 3; ++i) {
-                q[i + 1] = (coahrs_real)(sin(0.5 * ang) * a[i] / n);
-            }
+    coahrs_acc_filter_coeffs(p->acc_filter_tau, dt, coef);
+    for (k = 0; k < steps; ++k) {
+        const double t = k * (double)dt;
+        const double a[3] = {sin(0.31 * t) + 0.5 * sin(0.07 * t), cos(0.23 * t), sin(0.17 * t + 1.0)};
+        const double n = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        coahrs_real q[4], r[6], d[3], rate[2];
+        q[0] = (coahrs_real)cos(0.4 * t);
+        for (i = 0; i < 3; ++i) {
+            q[i + 1] = (coahrs_real)(sin(0.4 * t) * a[i] / n);
         }
         r[0] = 1 - 2 * (q[2] * q[2] + q[3] * q[3]);
         r[1] = 2 * (q[1] * q[2] - q[0] * q[3]);
@@ -145,28 +136,44 @@ static void test_filter_in_motion(void) {
         r[4] = 1 - 2 * (q[1] * q[1] + q[3] * q[3]);
         r[5] = 2 * (q[2] * q[3] - q[0] * q[1]);
         for (i = 0; i < 3; ++i) {
-            d[i] = truth[i] - b.gyr[i];
+            d[i] = truth[i] - b->gyr[i];
         }
-        for (i = 0; i < 2; ++i) { /* −LP(R (b − b̂)) through the same biquad, from zero */
+        for (i = 0; i < 2; ++i) {
             const coahrs_real x = r[3 * i] * d[0] + r[3 * i + 1] * d[1] + r[3 * i + 2] * d[2];
-            coahrs_real y;
-            y = coef[0] * x + lp_state[2 * i];
+            const coahrs_real y = coef[0] * x + lp_state[2 * i];
             lp_state[2 * i] = coef[1] * x - coef[3] * y + lp_state[2 * i + 1];
             lp_state[2 * i + 1] = coef[2] * x - coef[4] * y;
             rate[i] = -y;
         }
-        coahrs_bias_filter_step(&b, &p, q, coef, rate, 1, dt);
+        coahrs_bias_filter_step(b, p, q, coef, rate, 1, dt);
         for (i = 0; i < 3; ++i) {
-            CHECK(fabs((double)b.gyr[i]) <= (double)p.bias_max);
+            CHECK(fabs((double)b->gyr[i]) <= (double)p->bias_max);
         }
-        if (k % 1000 == 500) { /* a bad rate changes nothing but the variance's growth */
-            memcpy(&before, &b, sizeof b);
-            coahrs_bias_filter_step(&b, &p, q, coef, nan_rate, 1, dt);
+        if (k % 1000 == 500) {
+            memcpy(&before, b, sizeof before);
+            coahrs_bias_filter_step(b, p, q, coef, nan_rate, 1, dt);
             for (i = 0; i < 3; ++i) {
-                CHECK(b.gyr[i] == before.gyr[i]);
+                CHECK(b->gyr[i] == before.gyr[i]);
             }
         }
     }
+}
+
+/* The Kalman filter in motion (coahrs_bias_filter_step) against its own measurement model (tumble):
+ * it approaches b (all three components through the turning) at its designed pace, never leaves
+ * ±bias_max, takes no non-finite step, and without measurements only its variance grows, to
+ * σ₀² = bias_sigma_init². */
+static void test_filter_in_motion(void) {
+    CoahrsParams p = coahrs_params_extended_default;
+    const coahrs_real truth[3] = {COAHRS_R(0.015), COAHRS_R(-0.01), COAHRS_R(0.02)}; /* rad/s: 0.9, 0.6, 1.1 °/s */
+    coahrs_real coef[5];
+    const coahrs_real dt = COAHRS_R(0.01);
+    CoahrsBias b, before;
+    int k, i;
+    void coahrs_acc_filter_coeffs(coahrs_real tau, coahrs_real dt_, coahrs_real c[5]);
+    coahrs_acc_filter_coeffs(p.acc_filter_tau, dt, coef);
+    coahrs_bias_reset(&b, &p);
+    tumble(&b, &p, truth, 12000); /* 120 s */
     for (i = 0; i < 3; ++i) { /* at VQF's pace (a steady state of 0.1 °/s): within 15 % after 120 s */
         CHECK_LE(fabs((double)(b.gyr[i] - truth[i])), 0.15 * fabs((double)truth[i]));
         CHECK((b.gyr[i] > COAHRS_R(0.0)) == (truth[i] > COAHRS_R(0.0)));
@@ -196,8 +203,75 @@ static void test_filter_in_motion(void) {
     }
 }
 
+/* The wide prior's filter (bias_max / 2, until the first rest): on random biases of a calibrated
+ * gyro (within the default prior's σ₀ = 0.5 °/s) it is never taken over and changes nothing, bit
+ * for bit against a filter without it; on a consumer gyro's (3-5 °/s) it is taken over within a
+ * minute and leaves a fifth of the narrow prior's error at most (after 60 s: 0.03-0.05 °/s against
+ * 0.66-0.94 °/s). A rest ends it. */
+static void test_wide_prior(void) {
+    const CoahrsParams p = coahrs_params_extended_default;
+    uint32_t seed = 17u;
+    int trial, i;
+    CHECK(COAHRS_R(2.0) * p.bias_sigma_init < p.bias_max); /* the defaults run it */
+    for (trial = 0; trial < 8; ++trial) {
+        const int consumer = trial % 2;
+        coahrs_real truth[3], norm = COAHRS_R(0.0);
+        CoahrsBias with, without;
+        double err_with = 0.0, err_without = 0.0;
+        for (i = 0; i < 3; ++i) {
+            seed = seed * 1664525u + 1013904223u;
+            truth[i] = (coahrs_real)((double)(seed >> 8) / 16777216.0 - 0.5);
+            norm += truth[i] * truth[i];
+        }
+        seed = seed * 1664525u + 1013904223u;
+        norm = (coahrs_real)((consumer ? 3.0 + 2.0 * (double)(seed >> 8) / 16777216.0
+                                       : 0.5 * (double)(seed >> 8) / 16777216.0) *
+                             0.017453292519943295 / sqrt((double)norm));
+        for (i = 0; i < 3; ++i) {
+            truth[i] *= norm;
+        }
+        coahrs_bias_reset(&with, &p);
+        coahrs_bias_reset(&without, &p);
+        CHECK(with.wide == COAHRS_R(1.0));
+        without.wide = COAHRS_R(0.0);
+        tumble(&with, &p, truth, 6000);
+        tumble(&without, &p, truth, 6000);
+        for (i = 0; i < 3; ++i) {
+            err_with += (double)((with.gyr[i] - truth[i]) * (with.gyr[i] - truth[i]));
+            err_without += (double)((without.gyr[i] - truth[i]) * (without.gyr[i] - truth[i]));
+        }
+        if (consumer) {
+            CHECK(with.wide == COAHRS_R(0.0));
+            CHECK_LE(sqrt(err_with), 0.2 * sqrt(err_without)); /* measured 0.05-0.07 times */
+        } else {
+            CHECK(with.wide == COAHRS_R(1.0));
+            for (i = 0; i < 3; ++i) {
+                CHECK(with.gyr[i] == without.gyr[i]);
+            }
+            for (i = 0; i < 9; ++i) {
+                CHECK(with.p[i] == without.p[i]);
+            }
+        }
+    }
+    { /* a rest ends it: the bias is measured, the prior no longer matters */
+        CoahrsBias b;
+        const coahrs_real rate[3] = {COAHRS_R(0.01), COAHRS_R(0.0), COAHRS_R(0.0)};
+        coahrs_bias_reset(&b, &p);
+        coahrs_bias_learn_at_rest(&b, &p, rate, COAHRS_R(0.1), COAHRS_R(0.01));
+        CHECK(b.wide == COAHRS_R(0.0));
+    }
+    { /* a prior as wide as bias_max / 2: nothing to run */
+        CoahrsParams wide = p;
+        CoahrsBias b;
+        wide.bias_sigma_init = COAHRS_R(0.5) * wide.bias_max;
+        coahrs_bias_reset(&b, &wide);
+        CHECK(b.wide == COAHRS_R(0.0));
+    }
+}
+
 int main(void) {
     test_at_rest();
+    test_wide_prior();
     test_in_motion();
     test_filter_in_motion();
     return check_report("test_bias");

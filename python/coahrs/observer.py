@@ -101,8 +101,10 @@ _EXTENDED = {
                                "time (s) in which the bias's variance grows by (0.1 deg/s)^2: how fast it may drift"),
     "bias_sigma_init_dps": ("bias_sigma_init", _DEG, "real",
                             "the gyro bias's standard deviation at the start (deg/s), the Kalman filter's prior: "
-                            "0.5 for a calibrated sensor; about half the datasheet's zero-rate offset for a "
-                            "consumer MEMS gyro (2.5 for +-5 deg/s)"),
+                            "0.5 for a calibrated sensor; until the first rest a second filter from "
+                            "bias_max_dps / 2 takes over where the data put the bias further than this from "
+                            "the first's, so a consumer MEMS gyro needs no setting (half its datasheet's "
+                            "zero-rate offset, 2.5 for +-5 deg/s, starts there at once)"),
     "bias_gain_head": ("bias_gain_head", 1.0, "real",
                        "the same on the heading error, while the field agrees with the reference (1/s^2)"),
     "bias_acc_tol": ("bias_acc_tol", 1.0, "real",
@@ -557,7 +559,9 @@ class Observer:
         self._initial_quat = _quat0(initial_quat)
         self._core.reset(self._initial_quat)
         if self._initial_bias is not None:
-            self._core.set_state({"gyr_bias": self._initial_bias})
+            # both bias filters start there (the wide prior's too: bias.h), so a given bias is not
+            # taken for a prior that the data contradict
+            self._core.set_state({"gyr_bias": self._initial_bias, "bias_wide_gyr": self._initial_bias})
         self._flags = 0
 
     @property
@@ -731,10 +735,10 @@ def _average_quat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _negate_rates(state: dict) -> dict:
-    """A saved state for running time backwards: the gyro reads −ω, so its bias is −b (and the bias
-    filter's low-passed R b̂ is −LP(R b̂))."""
+    """A saved state for running time backwards: the gyro reads −ω, so its bias is −b (the wide
+    prior's filter's too, and the bias filter's low-passed R b̂ is −LP(R b̂))."""
     st = dict(state)
-    for key in ("gyr_bias", "rest_gyr_lp", "bias_rb_lp"):
+    for key in ("gyr_bias", "bias_wide_gyr", "rest_gyr_lp", "bias_rb_lp"):
         st[key] = -np.asarray(st[key], dtype=float)
     return st
 

@@ -413,7 +413,8 @@ _PARAM_FIELDS = ("frame", "variant", "k_sat", "k_lin", "boundary_layer", "lma_la
 EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
-    "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_rest_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
+    "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_wide_gyr": 3, "bias_wide_p": 9,
+    "bias_wide": 1, "bias_rest_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
     "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
@@ -532,6 +533,40 @@ def _steady_variance(sigma, v):
     """VQF's measurement variance for a steady state of ``sigma²`` under a growth ``v`` per step."""
     s2 = sigma * sigma
     return s2 * s2 / v + s2
+
+
+def _variance_grow(P, v, s):
+    """The bias filter's variance grows by ``v`` per step, up to its prior's ``s²`` (in place)."""
+    for i in range(3):
+        if P[4 * i] < s * s:
+            P[4 * i] += v
+
+
+def _filter_update(b, P, h, z, w, bmax):
+    """One measurement ``z ≈ H b`` (H 2×3 as ``h``, error variance ``w`` per row) of a bias filter
+    (``filter_update`` of bias.c): innovations and ``b`` within ±``bmax``; returns the new ``(b, P)``,
+    the old ones where a step is not finite."""
+    e = [clamp(z[0] - (h[0] * b[0] + h[1] * b[1] + h[2] * b[2]), -bmax, bmax),
+         clamp(z[1] - (h[3] * b[0] + h[4] * b[1] + h[5] * b[2]), -bmax, bmax)]
+    ph = [0.0] * 6  # P Hᵀ, 3×2
+    for i in range(3):
+        for j in range(2):
+            ph[2 * i + j] = P[3 * i] * h[3 * j] + P[3 * i + 1] * h[3 * j + 1] + P[3 * i + 2] * h[3 * j + 2]
+    s00 = h[0] * ph[0] + h[1] * ph[2] + h[2] * ph[4] + w
+    s01 = h[0] * ph[1] + h[1] * ph[3] + h[2] * ph[5]
+    s11 = h[3] * ph[1] + h[4] * ph[3] + h[5] * ph[5] + w
+    det = s00 * s11 - s01 * s01
+    if not (det > 0.0 and det <= _REAL_MAX):
+        return b, P
+    kg = [0.0] * 6
+    for i in range(3):
+        kg[2 * i] = (ph[2 * i] * s11 - ph[2 * i + 1] * s01) / det
+        kg[2 * i + 1] = (ph[2 * i + 1] * s00 - ph[2 * i] * s01) / det
+    pn = [P[3 * i + j] - (kg[2 * i] * ph[2 * j] + kg[2 * i + 1] * ph[2 * j + 1]) for i in range(3) for j in range(3)]
+    nb = [clamp(b[i] + kg[2 * i] * e[0] + kg[2 * i + 1] * e[1], -bmax, bmax) for i in range(3)]
+    if not all(math.isfinite(x) for x in nb + pn):
+        return b, P  # a non-finite step changes nothing
+    return np.array(nb), pn
 
 
 def clamp(x, lo, hi):
@@ -765,6 +800,11 @@ class ExtendedReferenceObserver:
         self.bias_rest_age = 1e30  # since the bias was last averaged at a rest (s)
         self.bias_r_lp = [0.0] * 12
         self.bias_rb_lp = [0.0] * 4
+        # until the first rest, the same filter from the wide prior bias_max / 2 (bias_filter_step)
+        sw = 0.5 * self.p["bias_max"]
+        self.bias_wide_gyr = np.zeros(3)
+        self.bias_wide_p = [sw * sw if i % 4 == 0 else 0.0 for i in range(9)]
+        self.bias_wide = 1.0 if s0 < sw else 0.0
         self.bias_rested = 0.0  # 1 after the first rest: the bias learned, the warm-up gains off
         self.rest_gyr_lp = np.zeros(3)
         self.rest_acc_lp = np.zeros(3)
@@ -1006,6 +1046,7 @@ class ExtendedReferenceObserver:
             self.gyr_bias = clamp(self.gyr_bias + k * (self.rest_gyr_lp - self.gyr_bias), -p["bias_max"],
                                   p["bias_max"])
             self.bias_rest_age = 0.0
+            self.bias_wide = 0.0  # the bias measured: the prior no longer matters
             if p["bias_sigma_motion"] > 0.0 and dt > 0.0 and dt <= _REAL_MAX:
                 self.rest_variance_step(_steady_variance(_BIAS_SIGMA_REST,
                                                          _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]))
@@ -1030,9 +1071,15 @@ class ExtendedReferenceObserver:
             self.bias_p = pn
 
     def bias_variance_max(self):
-        """``coahrs_bias_variance_max``: the largest of the filter's variances on the body axes."""
-        v = self.bias_p
-        return (v[0] if v[0] > v[8] else v[8]) if v[0] > v[4] else (v[4] if v[4] > v[8] else v[8])
+        """``coahrs_bias_variance_max``: the largest of the filter's variances on the body axes (and of
+        the wide prior's filter's while it runs)."""
+        def diagonal_max(v):
+            return (v[0] if v[0] > v[8] else v[8]) if v[0] > v[4] else (v[4] if v[4] > v[8] else v[8])
+        v = diagonal_max(self.bias_p)
+        if self.bias_wide != 0.0:
+            vw = diagonal_max(self.bias_wide_p)
+            return vw if vw > v else v
+        return v
 
     def bias_converged(self):
         """``coahrs_bias_converged``: averaged at a rest less than ``bias_forgetting_time`` ago, or the
@@ -1197,6 +1244,9 @@ class ExtendedReferenceObserver:
         k_h = 2.0 * gain_head * dt_mag if head_trusted and dt_mag <= 0.2 else 0.0
         e_b = rotate_inverse(q, np.array([k_i * e[0], k_i * e[1], k_h * e[2]]))
         b = clamp(self.gyr_bias - e_b, -p["bias_max"], p["bias_max"])
+        if self.bias_wide != 0.0:  # the wide prior's filter gets the same steps
+            self.bias_wide_gyr = np.where(np.isfinite(b), clamp(self.bias_wide_gyr - e_b, -p["bias_max"], p["bias_max"]),
+                                          self.bias_wide_gyr)
         self.gyr_bias = np.where(np.isfinite(b), b, self.gyr_bias)  # clamp lets NaN through
 
     def bias_filter_step(self, q, rate, measure, dt):
@@ -1206,7 +1256,9 @@ class ExtendedReferenceObserver:
         ``H``, the horizontal rows of ``LP(R)`` (the low-passes from zero: the drift acts from the
         start). Variance: from σ₀² = ``bias_sigma_init``², growing by (0.1 °/s)² per
         ``bias_forgetting_time``; measurement error ``bias_sigma_motion`` (VQF's steady-state form);
-        innovations within ±``bias_max``."""
+        innovations within ±``bias_max``. Until the first rest the same filter runs from the wide
+        prior ``bias_max / 2``; where the two biases differ by more than σ₀ the prior was wrong, and
+        the filter takes the wide one's bias and covariance."""
         p = self.p
         if not (dt > 0.0 and dt <= _REAL_MAX):
             return
@@ -1223,39 +1275,24 @@ class ExtendedReferenceObserver:
             return y
 
         h = [step(self.bias_r_lp, 2 * i, r[i]) for i in range(6)]
-        rb_lp = [step(self.bias_rb_lp, 0, rb[0]), step(self.bias_rb_lp, 2, rb[1])]
+        z = [-rate[0] + step(self.bias_rb_lp, 0, rb[0]), -rate[1] + step(self.bias_rb_lp, 2, rb[1])]
         v = _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]
-        s0 = p["bias_sigma_init"]
-        for i in range(3):
-            if self.bias_p[4 * i] < s0 * s0:
-                self.bias_p[4 * i] += v
+        _variance_grow(self.bias_p, v, p["bias_sigma_init"])
+        if self.bias_wide != 0.0:
+            _variance_grow(self.bias_wide_p, v, 0.5 * p["bias_max"])
         if not measure or not p["bias_sigma_motion"] > 0.0:
             return
         w = _steady_variance(p["bias_sigma_motion"], v)
-        bmax = p["bias_max"]
-        e = [clamp(-rate[0] + rb_lp[0] - (h[0] * b[0] + h[1] * b[1] + h[2] * b[2]), -bmax, bmax),
-             clamp(-rate[1] + rb_lp[1] - (h[3] * b[0] + h[4] * b[1] + h[5] * b[2]), -bmax, bmax)]
-        P = self.bias_p
-        ph = [0.0] * 6  # P Hᵀ, 3×2
-        for i in range(3):
-            for j in range(2):
-                ph[2 * i + j] = P[3 * i] * h[3 * j] + P[3 * i + 1] * h[3 * j + 1] + P[3 * i + 2] * h[3 * j + 2]
-        s00 = h[0] * ph[0] + h[1] * ph[2] + h[2] * ph[4] + w
-        s01 = h[0] * ph[1] + h[1] * ph[3] + h[2] * ph[5]
-        s11 = h[3] * ph[1] + h[4] * ph[3] + h[5] * ph[5] + w
-        det = s00 * s11 - s01 * s01
-        if not (det > 0.0 and det <= _REAL_MAX):
-            return
-        kg = [0.0] * 6
-        for i in range(3):
-            kg[2 * i] = (ph[2 * i] * s11 - ph[2 * i + 1] * s01) / det
-            kg[2 * i + 1] = (ph[2 * i + 1] * s00 - ph[2 * i] * s01) / det
-        pn = [P[3 * i + j] - (kg[2 * i] * ph[2 * j] + kg[2 * i + 1] * ph[2 * j + 1]) for i in range(3) for j in range(3)]
-        nb = [clamp(b[i] + kg[2 * i] * e[0] + kg[2 * i + 1] * e[1], -p["bias_max"], p["bias_max"]) for i in range(3)]
-        if not all(math.isfinite(x) for x in nb + pn):
-            return  # a non-finite step changes nothing
-        self.gyr_bias = np.array(nb)
-        self.bias_p = pn
+        self.gyr_bias, self.bias_p = _filter_update(self.gyr_bias, self.bias_p, h, z, w, p["bias_max"])
+        if self.bias_wide != 0.0:
+            self.bias_wide_gyr, self.bias_wide_p = _filter_update(self.bias_wide_gyr, self.bias_wide_p, h, z, w,
+                                                                  p["bias_max"])
+            d = [self.bias_wide_gyr[i] - self.gyr_bias[i] for i in range(3)]
+            s0 = p["bias_sigma_init"]
+            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > s0 * s0:
+                self.gyr_bias = np.array(self.bias_wide_gyr, dtype=float)
+                self.bias_p = list(self.bias_wide_p)
+                self.bias_wide = 0.0
 
     def track_hard_iron(self, mag, dt):
         """Online hard-iron tracking (``coahrs_hard_iron_update``; docs/algorithm.md, "Online hard-iron

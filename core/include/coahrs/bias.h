@@ -35,11 +35,16 @@ typedef struct {
                                low-passed as the specific force is (the accelerometer filter's
                                coefficients): two states per entry. */
     coahrs_real rb_lp[4]; /**< the same of (R b)ₓ, (R b)ᵧ; both start from zero at the reset (below). */
+    /* Until the first rest, the same filter from the wide prior (coahrs_bias_filter_step): */
+    coahrs_real wide_gyr[3]; /**< its bias (rad/s, body axes). */
+    coahrs_real wide_p[9];   /**< its covariance (rad²/s²), from (bias_max / 2)². */
+    coahrs_real wide;        /**< 1 while it runs: bias_sigma_init < bias_max / 2, no rest yet, not adopted. */
     coahrs_real rest_age;   /**< time since the bias was last averaged at a rest (s; 1e30: never since the
                                  reset): the estimate counts as converged for bias_forgetting_time after. */
 } CoahrsBias;
 
-/** The largest of the Kalman filter's variances on the three body axes (rad²/s²). */
+/** The largest of the Kalman filter's variances on the three body axes (rad²/s²); while the wide
+ *  prior's filter runs, of both filters' (the prior is in question until then). */
 coahrs_real coahrs_bias_variance_max(const CoahrsBias *bias);
 
 /**
@@ -63,6 +68,15 @@ int coahrs_bias_converged(const CoahrsBias *bias, const CoahrsParams *p);
  * drift: the filter believed a third of a 4.5 °/s bias for 10 s). Its error is bias_sigma_motion;
  * the variance grows by (0.1 °/s)² per bias_forgetting_time (VQF's), starts at σ₀² =
  * bias_sigma_init², and each innovation is clipped to ±bias_max (no bias is larger). 2×2 per sample.
+ *
+ * The prior is a property of the sensor, and a wrong one is costly either way: σ₀ = 0.5 °/s (VQF's)
+ * for a calibrated gyro pulls a consumer gyro's 4.5 °/s bias towards zero for minutes (0.4 °/s
+ * left after 60 s); a wide prior takes a calibrated gyro's first accelerations for bias (OpenAXES:
+ * docs/algorithm.md). So until the first rest a second filter runs on the same measurements from
+ * the wide prior, σ = bias_max / 2 (a gyro specified at the bound), and where the two biases differ
+ * by more than σ₀ the prior was wrong: this filter takes the wide one's bias and covariance (for
+ * good, until a reset). σ₀ because on the calibrated gyros of OpenAXES the two stay within
+ * 0.41 °/s of each other, and half of it switched there and lost what the narrow prior is for.
  *
  * @param q       the corrected attitude; coef the accelerometer filter's coefficients for dt (s).
  * @param rate    c: the inclination correction's rate on this sample (rad/s, earth x, y).
@@ -130,6 +144,11 @@ static inline void coahrs_bias_learn_in_motion(CoahrsBias *bias, const CoahrsPar
         const coahrs_real b = coahrs_bias_clamp_(bias->gyr[i] - step, p->bias_max);
         if (isfinite(b)) { /* clamp lets NaN through */
             bias->gyr[i] = b;
+            if (bias->wide != COAHRS_R(0.0)) {
+                /* the wide prior's filter gets the same steps (the vertical from the heading), so that
+                 * the two differ by what the prior makes of the inclination only */
+                bias->wide_gyr[i] = coahrs_bias_clamp_(bias->wide_gyr[i] - step, p->bias_max);
+            }
         }
     }
 }

@@ -110,8 +110,10 @@ typedef struct {
                                         drift; VQF's biasForgettingTime). Default 100 s. */
     coahrs_real bias_sigma_init;   /**< rad/s, > 0: the bias's standard deviation at the start, the filter's prior
                                         (VQF's biasSigmaInit). Default 0.5 °/s (VQF's: the recordings of BROAD and
-                                        OpenAXES do best with it); for a consumer MEMS gyro whose zero-rate offset is
-                                        specified at ±5 °/s, about half of that (docs/algorithm.md). */
+                                        OpenAXES do best with it). Below bias_max / 2, a second filter from that wide
+                                        prior runs until the first rest and is taken over where the two differ by
+                                        more than this (bias.h): a consumer MEMS gyro needs no setting; half its
+                                        datasheet's zero-rate offset starts there at once (docs/algorithm.md). */
 
     coahrs_real init_time;         /**< s, ≥ 0: for this long after each initialisation (from data, an explicit
                                         attitude, after a gap) the linear gains are at least 20/s·(1 − t/init_time)
