@@ -189,10 +189,10 @@ static int relevel_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt,
             angle = RELEVEL_CAP * s->outage_tilt;
         }
         coahrs_vec_cross(m, up, axis);
-        if (!coahrs_vec_normalize(axis, axis)) { /* upside down: about a horizontal axis */
-            axis[0] = up[2] != COAHRS_R(0.0) ? COAHRS_R(1.0) : COAHRS_R(0.0);
+        if (!coahrs_vec_normalize(axis, axis)) { /* upside down: about a horizontal axis (up is ±z) */
+            axis[0] = COAHRS_R(1.0);
             axis[1] = COAHRS_R(0.0);
-            axis[2] = up[2] != COAHRS_R(0.0) ? COAHRS_R(0.0) : COAHRS_R(1.0);
+            axis[2] = COAHRS_R(0.0);
         }
         qc[0] = COAHRS_COS(COAHRS_R(0.5) * angle);
         for (i = 0; i < 3; ++i) {
@@ -624,18 +624,15 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     }
 
     x.have_gyr = predict_extended(s, &x, dt, q); /* 3. prediction */
+    if (x.have_gyr) {
+        s->last_tilt_rate = tilt_rate(q, x.omega);
+    }
     if (!x.have_gyr || (flags & COAHRS_FLAG_GYR_SATURATED)) {
         /* the rotation this sample missed (or clipped), and the levelling's window after it */
-        if (x.have_gyr) {
-            s->last_tilt_rate = tilt_rate(q, x.omega);
-        }
         s->outage_tilt += s->last_tilt_rate * dt;
         relevel_window_clear(s);
-    } else {
-        s->last_tilt_rate = tilt_rate(q, x.omega);
-        if (s->outage_tilt > RELEVEL_MIN_ANGLE && relevel_step(obs, &x, dt, q)) {
-            flags |= COAHRS_FLAG_INITIALISED;
-        }
+    } else if (s->outage_tilt > RELEVEL_MIN_ANGLE && relevel_step(obs, &x, dt, q)) {
+        flags |= COAHRS_FLAG_INITIALISED;
     }
     for (i = 0; i < 4; ++i) {
         q_pred[i] = q[i];

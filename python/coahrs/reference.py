@@ -953,8 +953,8 @@ class ExtendedReferenceObserver:
             # towards up about m × up, by the mean's tilt but no more than the outage can have caused
             angle = min(math.acos(max(float(m @ up), -1.0)), RELEVEL_CAP * self.outage_tilt)
             axis = _vec_normalize(_cross(m, up))
-            if axis is None:  # upside down: about a horizontal axis
-                axis = np.array([1.0, 0.0, 0.0]) if up[2] != 0.0 else np.array([0.0, 0.0, 1.0])
+            if axis is None:  # upside down: about a horizontal axis (up is ±z)
+                axis = np.array([1.0, 0.0, 0.0])
             qc = np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * axis])
             qn, ok = _quat_normalize_or_keep(_qmul(qc, q))
             if ok:
@@ -1447,18 +1447,16 @@ class ExtendedReferenceObserver:
         omega = np.zeros(3)
         if have_gyr:
             q, omega, have_gyr = self.predict(q, gyr, dt)
+        if have_gyr:
+            self.last_tilt_rate = _tilt_rate(q, omega)
         if not have_gyr or flags & FLAG_GYR_SATURATED:
             # the rotation this sample missed (or clipped), and the levelling's window after it
-            if have_gyr:
-                self.last_tilt_rate = _tilt_rate(q, omega)
             self.outage_tilt += self.last_tilt_rate * dt
             self.relevel_window_clear()
-        else:
-            self.last_tilt_rate = _tilt_rate(q, omega)
-            if self.outage_tilt > RELEVEL_MIN_ANGLE:
-                q, levelled = self.relevel(q, acc, f_b, have_acc, dt_acc, dt)
-                if levelled:
-                    flags |= FLAG_INITIALISED  # the inclination set from the accelerometer
+        elif self.outage_tilt > RELEVEL_MIN_ANGLE:
+            q, levelled = self.relevel(q, acc, f_b, have_acc, dt_acc, dt)
+            if levelled:
+                flags |= FLAG_INITIALISED  # the inclination set from the accelerometer
         if not have_gyr:
             flags |= FLAG_BAD_GYR
         q_pred = q.copy()
