@@ -12,9 +12,14 @@
 #define BIAS_SIGMA_REST COAHRS_R(0.003490658503988659)
 #define BIAS_SIGMA_CONVERGED COAHRS_R(0.003490658503988659)
 
+/* The wide prior's σ (bias.h): a gyro whose zero-rate offset is specified at the bound. */
+static coahrs_real wide_sigma(const CoahrsParams *p) {
+    return COAHRS_R(0.5) * p->bias_max;
+}
+
 void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p) {
     const coahrs_real s0 = p->bias_sigma_init;
-    const coahrs_real sw = COAHRS_R(0.5) * p->bias_max;
+    const coahrs_real sw = wide_sigma(p);
     int i;
     for (i = 0; i < 3; ++i) {
         bias->gyr[i] = COAHRS_R(0.0);
@@ -153,7 +158,7 @@ void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coah
     v = BIAS_DRIFT * BIAS_DRIFT * dt / p->bias_forgetting_time;
     variance_grow(bias->p, v, p->bias_sigma_init);
     if (bias->wide != COAHRS_R(0.0)) {
-        variance_grow(bias->wide_p, v, COAHRS_R(0.5) * p->bias_max);
+        variance_grow(bias->wide_p, v, wide_sigma(p));
     }
     if (!measure || !(p->bias_sigma_motion > COAHRS_R(0.0))) {
         return;

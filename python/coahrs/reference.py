@@ -535,6 +535,12 @@ def _steady_variance(sigma, v):
     return s2 * s2 / v + s2
 
 
+def _wide_sigma(p):
+    """The bias filter's wide prior (``wide_sigma`` of bias.c): σ = ``bias_max / 2``, a gyro whose
+    zero-rate offset is specified at the bound."""
+    return 0.5 * p["bias_max"]
+
+
 def _variance_grow(P, v, s):
     """The bias filter's variance grows by ``v`` per step, up to its prior's ``s²`` (in place)."""
     for i in range(3):
@@ -801,7 +807,7 @@ class ExtendedReferenceObserver:
         self.bias_r_lp = [0.0] * 12
         self.bias_rb_lp = [0.0] * 4
         # until the first rest, the same filter from the wide prior bias_max / 2 (bias_filter_step)
-        sw = 0.5 * self.p["bias_max"]
+        sw = _wide_sigma(self.p)
         self.bias_wide_gyr = np.zeros(3)
         self.bias_wide_p = [sw * sw if i % 4 == 0 else 0.0 for i in range(9)]
         self.bias_wide = 1.0 if s0 < sw else 0.0
@@ -1279,7 +1285,7 @@ class ExtendedReferenceObserver:
         v = _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]
         _variance_grow(self.bias_p, v, p["bias_sigma_init"])
         if self.bias_wide != 0.0:
-            _variance_grow(self.bias_wide_p, v, 0.5 * p["bias_max"])
+            _variance_grow(self.bias_wide_p, v, _wide_sigma(p))
         if not measure or not p["bias_sigma_motion"] > 0.0:
             return
         w = _steady_variance(p["bias_sigma_motion"], v)
