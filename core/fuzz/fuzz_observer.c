@@ -68,6 +68,8 @@
 #define FZ_PRECISION "double"
 #endif
 
+/* extended.c's RELEVEL_MIN_ANGLE (10°): the outage's missed tilt beyond which it levels itself */
+#define FZ_RELEVEL_MIN_ANGLE 0.17453292519943295
 #define FZ_MAX_SAMPLES 1024
 /* Upper bound of samples × LMA iterations per observer run (keeps one input below ~10 ms). */
 #define FZ_MAX_WORK 8192
@@ -722,7 +724,7 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
         /* not on an initialisation (which sets the heading itself), but on a levelling after a
          * gyroscope outage (extended, relevel_step: the inclination only) it may */
         FZ_REQUIRE((f & COAHRS_FLAG_INITIALISED) == 0 ||
-                       (extended && before->initialised && (double)before->outage_tilt > 0.17453292519943295),
+                       (extended && before->initialised && (double)before->outage_tilt > FZ_RELEVEL_MIN_ANGLE),
                    k);
         if (extended) {
             /* there a saturated sample leaves the heading unknown; paper mode sets it regardless */
@@ -752,7 +754,7 @@ static void fz_check_sample(const CoahrsObserver *obs, const CoahrsState *before
                 /* the extended variant levelled itself (relevel_step): only after a gyroscope
                  * outage or saturation that missed over 10° of tilt, on a sample with a usable,
                  * unsaturated gyroscope and an accelerometer, and the outage is then forgotten */
-                FZ_REQUIRE(extended && (double)before->outage_tilt > 0.17453292519943295, k);
+                FZ_REQUIRE(extended && (double)before->outage_tilt > FZ_RELEVEL_MIN_ANGLE, k);
                 FZ_REQUIRE((f & (COAHRS_FLAG_BAD_GYR | COAHRS_FLAG_GYR_SATURATED | COAHRS_FLAG_NO_ACC)) == 0, k);
                 FZ_REQUIRE(s->outage_tilt == 0, k);
             }
