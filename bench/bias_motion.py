@@ -15,9 +15,12 @@ attitude error (9D, total) and inclination error (6D) after 30 s, with the bias 
 their excess over the bias-free run. Then with rest: 5 s still after 20 s of motion, the bias
 error after 3 s at rest. The issue-17 targets: after 30 s within the bias-free error + 0.3° (9D)
 and inclination + 0.2° (6D); bias error <= 0.05 °/s after 60 s (9D); within 0.02 °/s after 3 s
-at rest. Next to the last: its floor, the mean rate over those 3 s of rest with its start known
+at rest. That last figure twice, with the MTi's gyro noise and with a gyro a fifth as noisy
+(0.01 °/s/√Hz), each next to its floor, the mean rate over those 3 s of rest with its start known
 (MTi noise of 0.05 °/s/√Hz leaves about 0.03 °/s per axis after 3 s, 0.05 °/s in norm: the
-target is below it).
+target is below it; at 0.01 °/s/√Hz the floor is below it). Last, rest phases in a task: the
+simulator's robot tool path (moves ending in pauses of 0.5-2 s, the MTi's bias), RMS total (9D)
+and inclination (6D) error.
 """
 
 from __future__ import annotations
@@ -36,6 +39,10 @@ RATE_HZ = 100.0
 MAX_BIAS_DPS = 5.0
 RANDOM_WALK = 1e-4   # rad/s/√s: a slow drift (temperature)
 CONSUMER_SIGMA_INIT_DPS = 2.5  # half the bias bound: the prior for a gyro specified at ±5 °/s
+MTI_NOISE_DPS = 0.05  # °/s/√Hz, the simulator's MTi (sim.SensorModel)
+# The rest figure with the MTi's gyro noise, whose floor is above the 0.02 °/s target, and with a
+# gyro a fifth as noisy (the floor then below it)
+REST_NOISES_DPS = (MTI_NOISE_DPS, 0.01)
 
 
 def _bias(rng):
@@ -66,6 +73,24 @@ def _coahrs_consumer(m, sixd=False):
     return _coahrs(m, sixd, bias_sigma_init_dps=CONSUMER_SIGMA_INIT_DPS)
 
 
+def _robot_with_pauses(args, methods):
+    """Rest phases in a real task: the simulator's robot tool path (the paper's IRB 2400 test: moves
+    of up to 20 °/s and 1 m/s, each ending in a pause of 0.5-2 s; the MTi's bias, 1 °/s per axis),
+    RMS errors after 5 s, median / max over the seeds."""
+    after = int(5 * RATE_HZ)
+    cells = {n: ([], []) for n in methods}
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
+        r = sim.make_recording("robot", args.duration, RATE_HZ, frame="ENU", seed=seed)
+        for n, f in methods.items():
+            cells[n][0].append(_rms_after(f(r)[0], r, "total", after))
+            cells[n][1].append(_rms_after(f(r, sixd=True)[0], r, "inclination", after))
+    print(f"Robot tool path with pauses ({args.duration:g} s, moves up to 20 deg/s, pauses 0.5-2 s, MTi bias), "
+          "RMS after 5 s (deg)")
+    for j, name in enumerate(("  9D total", "  6D inclination")):
+        print(f"{name:22s} " + " ".join(
+            f"{np.median(cells[n][j]):7.3f} / {np.max(cells[n][j]):7.3f}".rjust(18) for n in methods))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=8)
@@ -82,8 +107,8 @@ def main(argv=None) -> int:
     except ImportError:
         print("vqf not installed (pip install vqf): its column is left out", file=sys.stderr)
     rows = {n: [] for n in methods}
-    rest_rows = {n: [] for n in methods}
-    floor_rows = []
+    rest_rows = {noise: {n: [] for n in methods} for noise in REST_NOISES_DPS}
+    floor_rows = {noise: [] for noise in REST_NOISES_DPS}
     after = int(30 * RATE_HZ)
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         rng = np.random.default_rng([seed, 17])
@@ -101,16 +126,18 @@ def main(argv=None) -> int:
             i6, i6f = _rms_after(q6, m, "inclination", after), _rms_after(f6, free, "inclination", after)
             idx = [min(int(s * RATE_HZ), len(be) - 1) for s in (10, 30, 60)]
             rows[n].append([*be[idx], t9, t9f, t9 - t9f, i6, i6f, i6 - i6f])
-        # with rest: 20 s of motion, then still
+        # with rest: 20 s of motion, then still; the MTi's gyro noise and a quieter one
         still = sim.with_rest(sim.random_rotation(20.0, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=90.0),
                               after_s=10.0)
-        ms = sim.simulate(still, seed=seed, sensor=sim.SensorModel(gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK))
         k0, k = int(20.1 * RATE_HZ), int(23 * RATE_HZ)   # the rest's start (the last rate before it left out), 3 s in
-        for n, f in methods.items():
-            _, b = f(ms)
-            rest_rows[n].append(float(np.degrees(np.linalg.norm(b[k] - ms.gyr_bias[k]))))
-        # the floor: the mean rate over those 3 s, knowing when the rest began (no estimator does better)
-        floor_rows.append(float(np.degrees(np.linalg.norm(ms.gyr[k0:k].mean(axis=0) - ms.gyr_bias[k]))))
+        for noise in REST_NOISES_DPS:
+            ms = sim.simulate(still, seed=seed, sensor=sim.SensorModel(
+                gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK, gyr_noise_rps_per_sqrthz=np.radians(noise)))
+            for n, f in methods.items():
+                _, b = f(ms)
+                rest_rows[noise][n].append(float(np.degrees(np.linalg.norm(b[k] - ms.gyr_bias[k]))))
+            # the floor: the mean rate over those 3 s, knowing when the rest began (no estimator does better)
+            floor_rows[noise].append(float(np.degrees(np.linalg.norm(ms.gyr[k0:k].mean(axis=0) - ms.gyr_bias[k]))))
     names = ["bias err 10 s", "bias err 30 s", "bias err 60 s", "9D RMS", "9D bias-free", "9D excess",
              "6D incl RMS", "6D incl bias-free", "6D excess"]
     print(f"Continuous motion ({args.duration:g} s at {RATE_HZ:g} Hz, up to 90 deg/s, MTi noise), bias of random "
@@ -123,10 +150,14 @@ def main(argv=None) -> int:
             v = np.array([r[j] for r in rows[n]])
             cells.append(f"{np.median(v):7.3f} / {v.max():7.3f}")
         print(f"{name:22s} " + " ".join(f"{c:>18s}" for c in cells))
-    print(f"{'bias err, 3 s at rest':22s} " + " ".join(
-        f"{np.median(rest_rows[n]):7.3f} / {np.max(rest_rows[n]):7.3f}".rjust(18) for n in methods))
-    print(f"{'  floor: mean of 3 s':22s} " + f"{np.median(floor_rows):7.3f} / {np.max(floor_rows):7.3f}".rjust(18)
-          + "   (the rate's mean over those 3 s of rest: the gyro noise's limit)")
+    for noise in REST_NOISES_DPS:
+        print(f"bias err, 3 s at rest, gyro noise {noise:g} deg/s/sqrt(Hz)" + (" (the MTi's)" if noise == MTI_NOISE_DPS else ""))
+        print(f"{'  estimate':22s} " + " ".join(
+            f"{np.median(rest_rows[noise][n]):7.3f} / {np.max(rest_rows[noise][n]):7.3f}".rjust(18) for n in methods))
+        print(f"{'  floor: mean of 3 s':22s} " + f"{np.median(floor_rows[noise]):7.3f} / "
+              f"{np.max(floor_rows[noise]):7.3f}".rjust(18)
+              + "   (the rate's mean over those 3 s of rest: the gyro noise's and the drift's limit)")
+    _robot_with_pauses(args, methods)
     print(f"  (targets: 9D excess <= 0.3, 6D excess <= 0.2, bias err 60 s <= 0.05, at rest <= 0.02; "
           f"{time.time() - t0:.0f} s; coahrs {coahrs.__version__})")
     return 0
