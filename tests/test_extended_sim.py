@@ -39,9 +39,10 @@ NEW_FIELD_S = PARAMS["mag_new_field_time_s"]
 REST_S = 10.0                   # rest at the start of the recording
 REST_REQ_DPS = 0.05             # the requirement, per axis, at the end of the rest (xfail, see test)
 REST_SEEDS = range(40)
-REST_RMS_DPS = 0.2              # per-axis RMS error over REST_SEEDS (bias_rest_tau_s = 3.0 s; 0.148 with
-                                # the BROAD-tuned 6.1 s, where 10 s of rest is < 2 time constants)
-REST_MEDIAN_DPS = 0.25          # median of the worst axis over REST_SEEDS
+REST_RMS_DPS = 0.06             # per-axis RMS error over REST_SEEDS: measured 0.020 (bias_rest_tau_s = 3.0 s,
+                                # the rest flagged rest_min_time_s into it; 0.148 with the BROAD-tuned 6.1 s
+                                # and the rest flagged ~4 s into it)
+REST_MEDIAN_DPS = 0.08          # median of the worst axis over REST_SEEDS: measured 0.026
 REST_LONG_S = 20.0              # a longer rest, checked as a property over random seeds and biases
 REST_LONG_DPS = 0.12            # worst axis after 20 s: measured 0.086 (max over 300 seeds)
 
@@ -134,9 +135,10 @@ OFFLINE_MEDIAN_RATIO = 0.7      # total RMS offline / extended: median measured 
 # 6. Extra outputs.
 LINACC_RMS_MPS2 = 0.25          # |â − a| RMS after 20 s, random rotation + 0.3 m translation: measured median
                                 # 0.17, max 0.32 (xfail on the max)
-REST_FLAG_SETTLED = 0.6         # flagged fraction of the rest >= 2.5 s into each pause: measured 0.79
-REST_FLAG_REQ = 0.95            # requirement (xfail)
-REST_FLAG_MOVING = 0.07         # flagged fraction of clear motion (> 5 °/s or > 0.5 m/s²): measured 0.028-0.066
+REST_FLAG_REQ = 0.95            # flagged fraction of the rest >= 2.5 s into each pause, the requirement: measured
+                                # 1.0 on every seed (0.80-0.96 while the detector's filters remembered the
+                                # motion before the pause: a rest flagged ~4 s into it)
+REST_FLAG_MOVING = 0.07         # flagged fraction of clear motion (> 5 °/s or > 0.5 m/s²): measured 0.027-0.066
                                 # (0.026-0.055 when the rate was tested raw, not against the bias estimate)
 
 fast = examples(15)
@@ -303,9 +305,11 @@ def taps(seed, **params):
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    f"defaults: the BROAD-tuned rest average (bias_rest_tau_s = {PARAMS['bias_rest_tau_s']} s) has not "
-    "converged 10 s into a rest (rest detected after rest_min_time_s, then < 1.5 time constants): "
-    "97 % of the seeds miss 0.05 °/s (worst 0.27 °/s); 20 s of rest give 0.086 °/s at worst"))
+    f"defaults: 10 s into a rest the bias is the rest average over bias_rest_tau_s = "
+    f"{PARAMS['bias_rest_tau_s']} s (after a running mean for its first {PARAMS['bias_rest_tau_s']} s), "
+    "as noisy as a 6-s mean of the MTi's rate (0.02 °/s per axis): 1 seed of 40 misses 0.05 °/s "
+    "(0.064 °/s; median 0.026; 97 % of the seeds and 0.27 °/s at worst while the rest detector "
+    "flagged a rest ~4 s after the motion stopped, not rest_min_time_s after)"))
 def test_bias_at_rest_meets_requirement_on_every_seed():
     worst = [np.max(np.abs(bias_error_at_end_of_rest(s))) for s in REST_SEEDS]
     assert max(worst) < REST_REQ_DPS
@@ -713,18 +717,8 @@ def _robot_rest(seed):
 def test_rest_flags_follow_the_motion():
     for s in range(6):
         at_rest, in_motion = _robot_rest(s)
-        assert at_rest > REST_FLAG_SETTLED
+        assert at_rest > REST_FLAG_REQ
         assert in_motion < REST_FLAG_MOVING
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    f"defaults: the rest detector restarts its {PARAMS['rest_min_time_s']} s timer whenever one raw "
-    f"sample departs from the low-passed rate by rest_gyr_th_dps ({PARAMS['rest_gyr_th_dps']:.3g} °/s); "
-    "MTi noise (0.5 °/s per axis) does so in ~0.1 % of samples, so 4–20 % of the settled rest is "
-    "not flagged (measured fraction flagged 0.80–0.96)"))
-def test_rest_flags_meet_requirement():
-    for s in range(6):
-        assert _robot_rest(s)[0] > REST_FLAG_REQ
 
 
 # ----------------------------------------------------------------------------------------------

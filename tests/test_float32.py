@@ -2,11 +2,14 @@
 
 ``_core_f`` is the same binding source built on the core with COAHRS_USE_FLOAT (top-level
 CMakeLists.txt). Tolerances against float64, measured on these simulated recordings (60 s at
-100 Hz, 12 of them, 2026-12): the attitude difference (the angle of q64* ⊗ q32) stays below
-0.003° in paper mode, and below 0.11° (mean 0.04°) in the extended and offline variants, whose
-large inclination gain, rest detector and bias integral let the two roundings drift apart a
-little (the error against the truth is the same in both, to ±0.02°). The bounds below leave
-about a factor of three.
+100 Hz, 12 of them: robot, human, random, static, seeds 0-2; 2026-12): the attitude difference
+(the angle of q64* ⊗ q32) stays below 0.001° in paper mode, and below 0.018° (mean 0.006°) in the
+extended and offline variants, whose large inclination gain and bias integral let the two
+roundings drift apart a little. Their rest detector decides alike in both precisions (its timer
+completes rest_min_time to half a step: before that, float flagged a rest a sample later than
+double, and a rest that ended on that sample was one precision's only, its bias learned from
+the quiet stretch in one and not the other: 0.62° apart for 1.5 s in the offline variant). The
+bounds below leave about a factor of three.
 """
 
 import pickle
@@ -20,7 +23,7 @@ from coahrs.quaternion import quat_conj, quat_mul
 
 RATE = 100.0
 #: (max, mean) attitude difference float32 vs float64 (deg) allowed per variant.
-TOL_DEG = {"paper": (0.01, 0.004), "extended": (0.3, 0.12), "offline": (0.3, 0.15)}
+TOL_DEG = {"paper": (0.003, 0.0015), "extended": (0.05, 0.015), "offline": (0.05, 0.015)}
 
 
 def angle_deg(q1, q2):

@@ -41,7 +41,12 @@ def test_a_still_start_gives_the_bias_and_the_first_seconds_right(seed, bias_dps
         err[start] = np.degrees(np.sqrt(np.mean(attitude_errors(est.quat, m.quat).total[first] ** 2)))
         if start == "still":
             assert np.degrees(np.max(np.abs(est.gyr_bias[0] - _true_bias(m)))) < 0.3
-    assert err["still"] < err[None] and err["still"] < 1.5
+    # The defaults find the rest 1.5 s in and learn the bias from it too, so where the still start
+    # is longer both are right, within the observer's own spread; the still start keeps those
+    # first 1.5 s from drifting (the heading's error then taught the defaults up to 0.2 °/s of
+    # wrong bias in motion: 2.2° over those 10 s, 0.17° from "still"). Measured over 110 draws
+    # and this test's examples: "still" at most 0.58°, at most 0.23° worse than the defaults.
+    assert err["still"] < 1.0 and err["still"] < err[None] + 0.3
 
 
 def test_a_given_bias_is_the_start_and_reset_goes_back_to_it():

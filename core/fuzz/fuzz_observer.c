@@ -645,6 +645,7 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(rest.gyr_lp, k);
     FZ_NO_NAN(rest.acc_lp, k);
     FZ_NO_NAN(rest.dev, k);
+    FZ_NO_NAN(rest.weight, k);
     FZ_NO_NAN(rest.time, k);
     FZ_NO_NAN(rest.acc_norm_ref, k);
     FZ_NO_NAN(mag_monitor.norm_ref, k);

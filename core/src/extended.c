@@ -257,8 +257,12 @@ COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, co
         coahrs_rest_learn_gravity(&s->rest, x->acc_norm, x->dt_acc == dt ? k : lowpass_gain(x->dt_acc, p->bias_rest_tau));
     }
     if (p->bias_at_rest && !(flags & COAHRS_FLAG_GYR_SATURATED)) {
-        /* The bias: the running mean from the rest's start, until bias_rest_tau's average weighs
-         * more (a rest of 3 s after motion left a third of a 4 °/s bias with the average alone) */
+        /* The bias: the running mean of the low-passed rate from the rest's start, until
+         * bias_rest_tau's average weighs more (a rest of 3 s after motion left a third of a 4 °/s
+         * bias with the average alone). Not the plain mean of the quiet stretch: its first samples
+         * are often a movement's slow end (the simulator's robot, pauses of 0.5-2 s after moves
+         * with smooth ends: the bias 0.275 °/s off in the median against 0.147; 3 s into a rest
+         * 0.049 °/s against 0.057, the noise's floor 0.052; bench/bias_motion.py) */
         const coahrs_real k_mean = dt / (s->rest.time - p->rest_min_time + dt);
         coahrs_bias_learn_at_rest(&s->bias, p, s->rest.gyr_lp, k_mean > k ? k_mean : k, dt);
     }

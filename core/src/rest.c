@@ -14,6 +14,8 @@ void coahrs_rest_reset(CoahrsRest *rest) {
     }
     rest->dev[0] = COAHRS_R(0.0);
     rest->dev[1] = COAHRS_R(0.0);
+    rest->weight[0] = COAHRS_R(0.0);
+    rest->weight[1] = COAHRS_R(0.0);
     rest->time = COAHRS_R(0.0);
     rest->acc_norm_ref = COAHRS_R(0.0);
 }
@@ -24,6 +26,8 @@ void coahrs_rest_start(CoahrsRest *rest, const coahrs_real *gyr, const coahrs_re
         rest->acc_lp[i] = acc[i];
         rest->gyr_lp[i] = gyr != NULL ? gyr[i] : COAHRS_R(0.0);
     }
+    rest->weight[0] = COAHRS_R(0.0);
+    rest->weight[1] = COAHRS_R(0.0);
     if (rest->acc_norm_ref <= COAHRS_R(0.0)) {
         rest->acc_norm_ref = acc_norm;
     }

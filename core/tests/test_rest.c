@@ -2,8 +2,8 @@
  * Unit tests of the rest detector (rest.h) on its own, both precisions: rest is declared after
  * rest_min_time of quiet data and not before; a gyro bias below the threshold is still rest;
  * rotation, the start of a motion and a shaking accelerometer are not; an unusable gyro sample
- * ends rest; a sample whose square overflows leaves the filters as they were (no Inf or NaN in
- * them); g_ref is learned.
+ * ends rest; after motion a rest is found rest_min_time into it, its low-passed rate the rest's
+ * own; a sample whose square overflows leaves no Inf or NaN in the filters; g_ref is learned.
  */
 #include <math.h>
 #include <string.h>
@@ -130,11 +130,12 @@ static void test_overflow_keeps_filters(void) {
     (void)run(&rest, &p, &r, 300, still, 0.05 * CHECK_DEG, 0.01, &last);
     before = rest;
     /* (the verdict is then that of the filters as they were: the sample is as if not seen) */
-    (void)coahrs_rest_update(&rest, &p, gyr, acc, gain(&p), gain(&p), (coahrs_real)DT, g_bias, g_margin);
+    CHECK(coahrs_rest_update(&rest, &p, gyr, acc, gain(&p), gain(&p), (coahrs_real)DT, g_bias, g_margin) == 0);
     CHECK(check_all_finite(rest.gyr_lp, 3) && check_all_finite(rest.dev, 2));
     CHECK(memcmp(rest.gyr_lp, before.gyr_lp, sizeof rest.gyr_lp) == 0);
     CHECK(memcmp(rest.acc_lp, before.acc_lp, sizeof rest.acc_lp) == 0);
-    CHECK(memcmp(rest.dev, before.dev, sizeof rest.dev) == 0);
+    /* not rest: the quiet stretch starts again */
+    CHECK(rest.time == COAHRS_R(0.0) && rest.weight[0] == COAHRS_R(0.0) && rest.weight[1] == COAHRS_R(0.0));
     /* and rest comes back after rest_min_time */
     CHECK(run(&rest, &p, &r, 300, still, 0.05 * CHECK_DEG, 0.01, &last) >= 0);
 }
@@ -184,8 +185,42 @@ static void test_rest_relative_to_bias(void) {
     g_margin = 0;
 }
 
+/* After motion (random rates 20–300 °/s for 0.5–5 s, the accelerometer shaken), a rest is found
+ * rest_min_time into it, not later: the filters remember only the quiet stretch (a filter that
+ * remembered a turn at 90 °/s took 4 s to forget it); their rate is
+ * then the rest's bias, with nothing of the motion in it. */
+static void test_rest_found_after_motion(void) {
+    const CoahrsParams p = coahrs_params_extended_default;
+    const long n_min = (long)ceil((double)p.rest_min_time / DT);
+    CheckRng r = check_rng(5);
+    int trial;
+    for (trial = 0; trial < 20; ++trial) {
+        double w[3], b[3];
+        const double speed = check_rng_range(&r, 20.0, 300.0) * CHECK_DEG;
+        const long n_motion = (long)(check_rng_range(&r, 0.5, 5.0) / DT);
+        CoahrsRest rest;
+        int last, i;
+        long first;
+        check_context("trial %d", trial);
+        for (i = 0; i < 3; ++i) {
+            w[i] = speed * check_rng_normal(&r) / 1.7320508;
+            b[i] = check_rng_range(&r, -1.0, 1.0) * CHECK_DEG;
+        }
+        start(&rest, b);
+        (void)run(&rest, &p, &r, n_motion, w, 0.5 * CHECK_DEG, 1.0, &last);
+        first = run(&rest, &p, &r, 3 * n_min, b, 0.05 * CHECK_DEG, 0.01, &last);
+        CHECK_MSG(first >= n_min - 2 && first <= n_min + 1, "first rest sample %ld after the motion, expected about %ld",
+                  first, n_min);
+        for (i = 0; i < 3; ++i) {
+            CHECK_NEAR(rest.gyr_lp[i], b[i], 0.05 * CHECK_DEG);
+        }
+    }
+    check_context("");
+}
+
 int main(void) {
     test_rest_after_min_time();
+    test_rest_found_after_motion();
     test_rest_relative_to_bias();
     test_not_rest_in_motion();
     test_overflow_keeps_filters();

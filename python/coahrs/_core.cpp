@@ -507,6 +507,7 @@ const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("rest_acc_lp", rest.acc_lp, 3),
     COAHRS_STATE_FIELD("rest_time", rest.time, 1),
     COAHRS_STATE_FIELD("rest_dev", rest.dev, 2),
+    COAHRS_STATE_FIELD("rest_weight", rest.weight, 2),
     COAHRS_STATE_FIELD("acc_norm_ref", rest.acc_norm_ref, 1),
     COAHRS_STATE_FIELD("mag_norm_ref", mag_monitor.norm_ref, 1),
     COAHRS_STATE_FIELD("mag_dip_ref", mag_monitor.dip_ref, 1),

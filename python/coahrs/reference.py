@@ -415,7 +415,7 @@ EXTENDED_STATE_FIELDS = {
     "last_flags": None,
     "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_wide_gyr": 3, "bias_wide_p": 9,
     "bias_wide": 1, "bias_rest_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
-    "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2,
+    "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2, "rest_weight": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
     "acc_elapsed": 1, "mag_elapsed": 1, "acc_interval": 1, "mag_interval": 1,
@@ -827,6 +827,7 @@ class ExtendedReferenceObserver:
         self.mag_warm_field = np.zeros(3)
         self.rest_time = 0.0
         self.rest_dev = np.zeros(2)
+        self.rest_weight = np.zeros(2)  # the share of each filter's memory in the current quiet stretch
         self.acc_norm_ref = 0.0
         self.mag_norm_ref = 0.0
         self.mag_dip_ref = self.p["mag_inclination"]
@@ -921,6 +922,7 @@ class ExtendedReferenceObserver:
             self.mag_warm_field = _rotate(self.quat, h_b)
         self.rest_acc_lp = acc.copy()
         self.rest_gyr_lp = gyr.copy() if np.all(np.isfinite(gyr)) else np.zeros(3)
+        self.rest_weight = np.zeros(2)
         if self.acc_norm_ref <= 0.0:
             self.acc_norm_ref = acc_norm
         self.initialised = True
@@ -1001,16 +1003,25 @@ class ExtendedReferenceObserver:
         k_g = lowpass_gain(dt, p["rest_filter_tau"])
         k_a = lowpass_gain(dt_acc, p["rest_filter_tau"])
         saved = (self.rest_gyr_lp, self.rest_acc_lp, self.rest_dev)
-        self.rest_gyr_lp = self.rest_gyr_lp + k_g * (gyr - self.rest_gyr_lp)
+        # Each filter's gain k / w, w its weight since the quiet stretch began (w ← w + k (1 − w)): the
+        # mean of the stretch's samples until they fill the filter's memory, so that motion before
+        # the stretch is not remembered (after a turn at 90 °/s that took 4 s to forget).
+        weight = self.rest_weight.copy()
+        weight[0] += k_g * (1.0 - weight[0])
+        g = k_g / weight[0] if weight[0] > 0.0 else 0.0
+        self.rest_gyr_lp = self.rest_gyr_lp + g * (gyr - self.rest_gyr_lp)
         dev_g = gyr - self.rest_gyr_lp
         # Mean squared deviations over the same τ: one noisy sample does not end a rest.
         rest_dev = self.rest_dev.copy()
-        rest_dev[0] = rest_dev[0] + k_g * (float(dev_g @ dev_g) - rest_dev[0])
+        rest_dev[0] = rest_dev[0] + g * (float(dev_g @ dev_g) - rest_dev[0])
         if acc is not None:
-            self.rest_acc_lp = self.rest_acc_lp + k_a * (acc - self.rest_acc_lp)
+            weight[1] += k_a * (1.0 - weight[1])
+            g = k_a / weight[1] if weight[1] > 0.0 else 0.0
+            self.rest_acc_lp = self.rest_acc_lp + g * (acc - self.rest_acc_lp)
             dev_a = acc - self.rest_acc_lp
-            rest_dev[1] = rest_dev[1] + k_a * (float(dev_a @ dev_a) - rest_dev[1])
+            rest_dev[1] = rest_dev[1] + g * (float(dev_a @ dev_a) - rest_dev[1])
         self.rest_dev = rest_dev
+        self.rest_weight = weight
         finite = (np.all(np.isfinite(self.rest_dev)) and np.all(np.isfinite(self.rest_gyr_lp))
                   and np.all(np.isfinite(self.rest_acc_lp)))
         if not finite:
@@ -1032,14 +1043,27 @@ class ExtendedReferenceObserver:
         if finite and self.rest_dev[0] < p["rest_gyr_th"] ** 2 and small and self.rest_dev[1] < th_a * th_a:
             self.rest_time += dt
         else:
-            self.rest_time = 0.0
-        return self.rest_time > 0.0 and self.rest_time >= p["rest_min_time"]
+            self.restart_rest()
+        return self.at_rest(dt)
+
+    def at_rest(self, dt):
+        """The conditions hold on this sample and have held for ``rest_min_time``, to half a step
+        (the sample that completes it, whichever way the sum of the steps rounds)."""
+        return self.rest_time > 0.0 and self.rest_time + 0.5 * dt >= self.p["rest_min_time"]
+
+    def restart_rest(self):
+        """Not quiet: the rest's time, the filters' weights and the deviations start again, so the
+        next sample begins a new quiet stretch (``coahrs_rest_update``)."""
+        self.rest_time = 0.0
+        self.rest_weight = np.zeros(2)
+        self.rest_dev = np.zeros(2)
 
     def learn_at_rest(self, acc_norm, dt, dt_acc, gyr_saturated=False):
         """At rest the specific force is g and the rate is the bias: ``‖g‖`` (``acc_norm_ref``) follows
         ``‖acc‖`` (when there is one, over ``dt_acc``) and, with ``bias_at_rest``, the bias follows the
-        rest detector's low-passed rate (over ``dt``), both with τ = ``bias_rest_tau``; each bias
-        component bounded by ``bias_max``; no bias from a saturated gyro sample."""
+        rest detector's low-passed rate (over ``dt``), both with τ = ``bias_rest_tau`` (the bias's,
+        the running mean's from the rest's start while that weighs more); each bias component
+        bounded by ``bias_max``; no bias from a saturated gyro sample."""
         p = self.p
         if acc_norm is not None:
             self.acc_norm_ref += lowpass_gain(dt_acc, p["bias_rest_tau"]) * (acc_norm - self.acc_norm_ref)
@@ -1471,8 +1495,8 @@ class ExtendedReferenceObserver:
         if have_gyr:
             self.detect_rest(gyr, acc if have_acc else None, dt, dt_acc)
         else:
-            self.rest_time = 0.0
-        at_rest = self.rest_time > 0.0 and self.rest_time >= p["rest_min_time"]
+            self.restart_rest()
+        at_rest = self.at_rest(dt)
         if at_rest:
             flags |= FLAG_REST
             self.bias_rested = 1.0  # the bias is learned: the warm-up gains end
