@@ -777,7 +777,17 @@ def test_extended_accelerometer_outage_does_not_kick_the_bias():
             a = r.acc.copy()
             a[1500:1500 + length] = np.nan
             est = coahrs.estimate(r.gyr, a, r.mag, rate_hz=RATE, variant="extended", full_output=True)
-            step = np.degrees(np.abs(est.gyr_bias[1500 + length] - est.gyr_bias[1500 + length - 1]).max())
+            j = 1500 + length
+            if est.rest[j - 1] and not est.rest[j]:
+                # A rest (declared on the gyroscope while the accelerometer was out) ended with the
+                # outage: its last samples are taken back (coahrs_bias_rest_end), to a bias it had
+                # (robot seed 1, 100 samples: 0.35 °/s back), never to a new one: within this
+                # sample's own step of one it had since the sample before the rest.
+                before = j - 1 - int(np.argmin(est.rest[:j][::-1]))   # the last sample not at rest
+                back = np.degrees(np.abs(est.gyr_bias[before:j] - est.gyr_bias[j]).max(axis=1)).min()
+                assert back <= 0.05, (kind, seed, length, back)
+                continue
+            step = np.degrees(np.abs(est.gyr_bias[j] - est.gyr_bias[j - 1]).max())
             worst = max(worst, step)
     assert worst <= 0.05, worst  # deg/s, outages of 0.1-3 s: measured 0.0048 (a normal sample: ~0.01)
 

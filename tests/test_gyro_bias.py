@@ -154,3 +154,23 @@ def test_consumer_gyro_at_rest_is_detected_relative_to_the_bias(seed, prior):
     assert _worst_axis_error_dps(est, rec)[rest_end] < 0.1  # measured 0.01-0.04 (the narrow margin alone: up to 1.8)
     tot = np.degrees(attitude_errors(est.quat, rec.quat).total)
     assert tot[rest_end:].mean() < 1.0                  # measured 0.13-0.64
+
+
+def test_a_rest_that_ends_in_a_slow_start_keeps_the_bias_from_before_it():
+    # The simulator's robot: a 3-s pause, then a move that starts smoothly (cycloidal profile), whose
+    # first samples pass the rest detector's tests until its low-passes see the deviation; the
+    # rest's end takes back what they taught (coahrs_bias_rest_end). Measured over these 12 seeds:
+    # the bias 0.5 s after the rest's end at most 0.087 °/s further from the truth than 0.6 s before
+    # the end (median 0.00); without the take-back up to 0.265 (seed 9) and 0.092 (seed 5).
+    worse = []
+    for seed in range(12):
+        traj = sim.robot_path(12.0, RATE, frame="ENU", seed=seed, pause_s=(3.0, 3.0))
+        m = sim.simulate(traj, seed=seed)
+        est = coahrs.estimate(m.gyr, m.acc, None, rate_hz=RATE, frame="ENU", full_output=True)
+        rest = np.asarray(est.rest, dtype=bool)
+        ends = np.nonzero(rest[:-1] & ~rest[1:])[0]
+        assert len(ends), f"seed {seed}: the 3-s pause was not found at rest"
+        k = int(ends[0]) + 1
+        err = np.degrees(np.linalg.norm(est.gyr_bias - m.gyr_bias, axis=1))
+        worse.append(err[k + 50] - err[k - 60])
+    assert max(worse) < 0.12, np.round(worse, 3)

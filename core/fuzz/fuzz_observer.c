@@ -635,6 +635,9 @@ static void fz_check_state_no_nan(const CoahrsState *s, long k) {
     FZ_NO_NAN(mag_interval, k);
     FZ_NO_NAN(last_error, k);
     FZ_NO_NAN(bias.gyr, k);
+    FZ_NO_NAN(bias.back_gyr, k);
+    FZ_NO_NAN(bias.mark_gyr, k);
+    FZ_NO_NAN(bias.mark_age, k);
     FZ_NO_NAN(acc_filter.quat_gyr, k);
     FZ_NO_NAN(acc_filter.z, k);
     FZ_NO_NAN(acc_filter.dt, k);

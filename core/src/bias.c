@@ -38,6 +38,11 @@ void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p) {
         bias->rb_lp[i] = COAHRS_R(0.0);
     }
     bias->rest_age = COAHRS_R(1e30);
+    for (i = 0; i < 3; ++i) {
+        bias->back_gyr[i] = COAHRS_R(0.0);
+        bias->mark_gyr[i] = COAHRS_R(0.0);
+    }
+    bias->mark_age = COAHRS_R(0.0);
 }
 
 static coahrs_real diagonal_max(const coahrs_real v[9]) {
@@ -224,6 +229,34 @@ static void rest_variance_step(CoahrsBias *bias, coahrs_real w) {
         for (i = 0; i < 9; ++i) {
             bias->p[i] = pn[i];
         }
+    }
+}
+
+void coahrs_bias_rest_mark(CoahrsBias *bias, int first, coahrs_real period, coahrs_real dt) {
+    int i;
+    if (first) {
+        for (i = 0; i < 3; ++i) {
+            bias->back_gyr[i] = bias->gyr[i];
+            bias->mark_gyr[i] = bias->gyr[i];
+        }
+        bias->mark_age = COAHRS_R(0.0);
+    }
+    if (dt > COAHRS_R(0.0) && dt <= COAHRS_REAL_MAX) {
+        bias->mark_age += dt;
+    }
+    if (bias->mark_age >= period) {
+        for (i = 0; i < 3; ++i) {
+            bias->back_gyr[i] = bias->mark_gyr[i];
+            bias->mark_gyr[i] = bias->gyr[i];
+        }
+        bias->mark_age = COAHRS_R(0.0);
+    }
+}
+
+void coahrs_bias_rest_end(CoahrsBias *bias) {
+    int i;
+    for (i = 0; i < 3; ++i) {
+        bias->gyr[i] = bias->back_gyr[i];
     }
 }
 

@@ -246,6 +246,10 @@ COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, co
     }
     if (!coahrs_rest_update(&s->rest, p, x->have_gyr ? x->gyr : NULL, x->have_acc ? x->acc : NULL, k_g, k_a, dt,
                             s->bias.gyr, margin)) {
+        if (s->bias.rest_age == COAHRS_R(0.0)) {
+            /* the rest ended: its last samples were the movement's slow start (bias.h) */
+            coahrs_bias_rest_end(&s->bias);
+        }
         if (s->bias.rest_age < COAHRS_R(1e30) && dt > COAHRS_R(0.0) && dt <= COAHRS_REAL_MAX) {
             s->bias.rest_age += dt;
         }
@@ -264,6 +268,7 @@ COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, co
          * with smooth ends: the bias 0.275 °/s off in the median against 0.147; 3 s into a rest
          * 0.049 °/s against 0.057, the noise's floor 0.052; bench/bias_motion.py) */
         const coahrs_real k_mean = dt / (s->rest.time - p->rest_min_time + dt);
+        coahrs_bias_rest_mark(&s->bias, s->bias.rest_age != COAHRS_R(0.0), COAHRS_R(0.5) * p->rest_filter_tau, dt);
         coahrs_bias_learn_at_rest(&s->bias, p, s->rest.gyr_lp, k_mean > k ? k_mean : k, dt);
     }
     return 1;

@@ -4,7 +4,7 @@
  * variance and makes the estimate converged for bias_forgetting_time; the integral action in motion
  * steps against the error with the gains of docs/algorithm.md (2·bias_gain·Δt on the inclination,
  * 2·bias_gain_head·Δt on the heading, only while the field is trusted), not after an outage, and
- * never stores a non-finite bias.
+ * never stores a non-finite bias; a rest's end restores the bias of one to two mark periods before.
  */
 #include <math.h>
 #include <string.h>
@@ -269,8 +269,61 @@ static void test_wide_prior(void) {
     }
 }
 
+/* A rest's marks: with random periods and steps, and the bias stepped by random amounts on each
+ * rest sample (as the average at rest does after the mark), the end of the rest restores the bias
+ * of one to two periods before it; a rest shorter than a period goes back to its start's bias;
+ * a new rest starts the marks again. */
+static void test_rest_end_takes_back_the_marks(void) {
+    CheckRng r = check_rng(11);
+    int trial;
+    for (trial = 0; trial < 200; ++trial) {
+        const CoahrsParams p = coahrs_params_extended_default;
+        const double period = check_rng_range(&r, 0.05, 0.5);
+        const double dt = check_rng_range(&r, 0.002, 0.03);
+        const long n = 1 + (long)check_rng_range(&r, 0.0, 3.0 / dt);
+        double hist[400][3]; /* the bias before each rest sample's step */
+        CoahrsBias b;
+        long k, j;
+        int i;
+        check_context("trial %d (period %.3f s, dt %.4f s, %ld samples)", trial, period, dt, n);
+        coahrs_bias_reset(&b, &p);
+        for (i = 0; i < 3; ++i) {
+            b.gyr[i] = (coahrs_real)(check_rng_range(&r, -0.02, 0.02));
+        }
+        for (k = 0; k < n && k < 400; ++k) {
+            coahrs_bias_rest_mark(&b, k == 0, (coahrs_real)period, (coahrs_real)dt);
+            for (i = 0; i < 3; ++i) {
+                hist[k][i] = (double)b.gyr[i];
+                b.gyr[i] += (coahrs_real)check_rng_range(&r, -1e-4, 1e-4);
+            }
+        }
+        coahrs_bias_rest_end(&b);
+        /* the restored bias is one of those before a step, between one and two periods before the
+         * end (or the first, for a rest shorter than a period), to a step's rounding */
+        {
+            const long last = (n < 400 ? n : 400) - 1;
+            int found = 0;
+            for (j = 0; j <= last && !found; ++j) {
+                const double age = (double)(last - j + 1) * dt;
+                /* marks are whole steps apart: at most period + dt */
+                const int in_window = (age >= period - 1.5 * dt && age <= 2.0 * (period + dt) + 1.5 * dt) || j == 0;
+                if (in_window && fabs(hist[j][0] - (double)b.gyr[0]) <= 1e-12 && fabs(hist[j][1] - (double)b.gyr[1]) <= 1e-12 &&
+                    fabs(hist[j][2] - (double)b.gyr[2]) <= 1e-12) {
+                    found = 1;
+                    if (j == 0) {
+                        CHECK_MSG((double)last * dt < 2.0 * (period + dt) + 1.5 * dt, "back to the start after %.3f s", (double)last * dt);
+                    }
+                }
+            }
+            CHECK_MSG(found, "the restored bias is none of one to two periods before the end");
+        }
+    }
+    check_context("");
+}
+
 int main(void) {
     test_at_rest();
+    test_rest_end_takes_back_the_marks();
     test_wide_prior();
     test_in_motion();
     test_filter_in_motion();

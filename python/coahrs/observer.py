@@ -736,9 +736,9 @@ def _average_quat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _negate_rates(state: dict) -> dict:
     """A saved state for running time backwards: the gyro reads −ω, so its bias is −b (the wide
-    prior's filter's too, and the bias filter's low-passed R b̂ is −LP(R b̂))."""
+    prior's filter's too, the rest's marks, and the bias filter's low-passed R b̂ is −LP(R b̂))."""
     st = dict(state)
-    for key in ("gyr_bias", "bias_wide_gyr", "rest_gyr_lp", "bias_rb_lp"):
+    for key in ("gyr_bias", "bias_wide_gyr", "bias_back_gyr", "bias_mark_gyr", "rest_gyr_lp", "bias_rb_lp"):
         st[key] = -np.asarray(st[key], dtype=float)
     return st
 

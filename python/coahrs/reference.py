@@ -414,7 +414,7 @@ EXTENDED_STATE_FIELDS = {
     "quat": 4, "mag_ref": 3, "initialised": None, "mag_ref_set": None, "heading_pending": None, "last_error": 3,
     "last_flags": None,
     "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_wide_gyr": 3, "bias_wide_p": 9,
-    "bias_wide": 1, "bias_rest_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
+    "bias_wide": 1, "bias_rest_age": 1, "bias_back_gyr": 3, "bias_mark_gyr": 3, "bias_mark_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
     "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2, "rest_weight": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
@@ -804,6 +804,10 @@ class ExtendedReferenceObserver:
         s0 = self.p["bias_sigma_init"]
         self.bias_p = [s0 * s0 if i % 4 == 0 else 0.0 for i in range(9)]
         self.bias_rest_age = 1e30  # since the bias was last averaged at a rest (s)
+        # a rest's end takes back what its last samples taught (bias_rest_mark, bias_rest_end)
+        self.bias_back_gyr = np.zeros(3)
+        self.bias_mark_gyr = np.zeros(3)
+        self.bias_mark_age = 0.0
         self.bias_r_lp = [0.0] * 12
         self.bias_rb_lp = [0.0] * 4
         # until the first rest, the same filter from the wide prior bias_max / 2 (bias_filter_step)
@@ -1068,6 +1072,7 @@ class ExtendedReferenceObserver:
         if acc_norm is not None:
             self.acc_norm_ref += lowpass_gain(dt_acc, p["bias_rest_tau"]) * (acc_norm - self.acc_norm_ref)
         if p["bias_at_rest"] and not gyr_saturated:
+            self.bias_rest_mark(self.bias_rest_age != 0.0, 0.5 * p["rest_filter_tau"], dt)
             # the running mean from the rest's start, until bias_rest_tau's average weighs more
             k = lowpass_gain(dt, p["bias_rest_tau"])
             k_mean = dt / (self.rest_time - p["rest_min_time"] + dt)
@@ -1080,6 +1085,26 @@ class ExtendedReferenceObserver:
             if p["bias_sigma_motion"] > 0.0 and dt > 0.0 and dt <= _REAL_MAX:
                 self.rest_variance_step(_steady_variance(_BIAS_SIGMA_REST,
                                                          _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]))
+
+    def bias_rest_mark(self, first, period, dt):
+        """At each rest sample, before it is averaged: the bias marked every ``period`` s (the rest's
+        first sample's as both marks), so that ``bias_back_gyr`` is the bias one to two periods ago
+        (``coahrs_bias_rest_mark``)."""
+        if first:
+            self.bias_back_gyr = self.gyr_bias.copy()
+            self.bias_mark_gyr = self.gyr_bias.copy()
+            self.bias_mark_age = 0.0
+        if dt > 0.0 and dt <= _REAL_MAX:
+            self.bias_mark_age += dt
+        if self.bias_mark_age >= period:
+            self.bias_back_gyr = self.bias_mark_gyr
+            self.bias_mark_gyr = self.gyr_bias.copy()
+            self.bias_mark_age = 0.0
+
+    def bias_rest_end(self):
+        """The first sample after a rest: its last samples were a movement's slow start, which the
+        detector's low-passes see only later; the bias goes back to ``bias_back_gyr``."""
+        self.gyr_bias = self.bias_back_gyr.copy()
 
     def rest_variance_step(self, w):
         """``P ← P − P (P + w I)⁻¹ P``: a rest measures the bias directly, for the filter's variance
@@ -1501,8 +1526,11 @@ class ExtendedReferenceObserver:
             flags |= FLAG_REST
             self.bias_rested = 1.0  # the bias is learned: the warm-up gains end
             self.learn_at_rest(acc_norm if have_acc else None, dt, dt_acc, bool(flags & FLAG_GYR_SATURATED))
-        elif self.bias_rest_age < 1e30 and dt <= _REAL_MAX:
-            self.bias_rest_age += dt
+        else:
+            if self.bias_rest_age == 0.0:
+                self.bias_rest_end()  # the rest ended: take back its last samples
+            if self.bias_rest_age < 1e30 and dt <= _REAL_MAX:
+                self.bias_rest_age += dt
 
         # Inclination: the LMA on the accelerometer alone (rejected, filtered).
         incl_ok = have_acc

@@ -41,6 +41,10 @@ typedef struct {
     coahrs_real wide;        /**< 1 while it runs: bias_sigma_init < bias_max / 2, no rest yet, not adopted. */
     coahrs_real rest_age;   /**< time since the bias was last averaged at a rest (s; 1e30: never since the
                                  reset): the estimate counts as converged for bias_forgetting_time after. */
+    /* A rest's end takes back what its last samples taught (coahrs_bias_rest_mark, _rest_end): */
+    coahrs_real back_gyr[3]; /**< the bias as it was one to two mark periods ago in this rest (rad/s). */
+    coahrs_real mark_gyr[3]; /**< the bias at the last mark (rad/s). */
+    coahrs_real mark_age;    /**< time since the last mark (s). */
 } CoahrsBias;
 
 /** The largest of the Kalman filter's variances on the three body axes (rad²/s²); while the wide
@@ -100,6 +104,22 @@ void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p);
  */
 void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const coahrs_real rate_lp[3], coahrs_real k,
                                coahrs_real dt);
+
+/**
+ * @brief At each sample of a rest, before it is averaged: marks the bias every `period` seconds
+ *        (first: the rest's first sample, whose bias is then both marks), so that back_gyr is the
+ *        bias one to two periods ago (period: rest_filter_tau / 2, s; dt the step, s).
+ *
+ * A movement starts slowly: its first samples pass the rest detector's tests, whose low-passes
+ * see a deviation only some rest_filter_tau later, and the bias averaged them (the simulator's
+ * robot, moves ending and starting smoothly with pauses of 0.5-2 s: 6D inclination 1.13° in the
+ * median of 16 seeds, the bias 0.149 °/s off, VQF 0.82°; with the rest's end taken back 0.80° and
+ * 0.083 °/s; docs/algorithm.md). One to two periods of τ/2: τ/5 left 0.85°, τ/3 0.83°, 0.7 τ 0.83°.
+ */
+void coahrs_bias_rest_mark(CoahrsBias *bias, int first, coahrs_real period, coahrs_real dt);
+
+/** @brief The first sample after a rest: the bias goes back to back_gyr (coahrs_bias_rest_mark). */
+void coahrs_bias_rest_end(CoahrsBias *bias);
 
 /**
  * @brief In motion: one step of the integral action on the observer's error.
