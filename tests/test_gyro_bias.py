@@ -174,3 +174,22 @@ def test_a_rest_that_ends_in_a_slow_start_keeps_the_bias_from_before_it():
         err = np.degrees(np.linalg.norm(est.gyr_bias - m.gyr_bias, axis=1))
         worse.append(err[k + 50] - err[k - 60])
     assert max(worse) < 0.12, np.round(worse, 3)
+
+
+@pytest.mark.parametrize("variant_kw", [{}, {"bias_sigma_init_dps": 2.5}])
+def test_the_first_rest_sample_does_not_overshoot_the_rate(variant_kw):
+    # The rest timer completes rest_min_time to half a step, so with irregular steps the rest's
+    # first sample can come dt/2 early; the running mean's gain dt / (t − rest_min_time + dt) was
+    # then above 1 (4/3 for these steps: the bias 1.33 times the rate) and the bias overshot the
+    # rate it averages.
+    b = np.deg2rad([0.8, -0.5, 0.3])
+    dt = np.full(200, 0.01)
+    dt[150] = 0.008   # the sample that completes 1.5 s to half a step
+    n = len(dt)
+    gyr = np.tile(b, (n, 1))
+    acc = np.tile([0.0, 0.0, 9.81], (n, 1))
+    est = coahrs.Observer(None, frame="ENU", **variant_kw).process(gyr, acc, None, dt_s=dt, full_output=True)
+    first = int(np.argmax(est.rest))
+    assert est.rest[first] and first == 150
+    np.testing.assert_allclose(est.gyr_bias[first], b, rtol=1e-9, atol=1e-12)
+    assert np.all(np.abs(est.gyr_bias) <= np.abs(b) * (1 + 1e-9))

@@ -267,7 +267,10 @@ COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, co
          * are often a movement's slow end (the simulator's robot, pauses of 0.5-2 s after moves
          * with smooth ends: the bias 0.275 °/s off in the median against 0.147; 3 s into a rest
          * 0.049 °/s against 0.057, the noise's floor 0.052; bench/bias_motion.py) */
-        const coahrs_real k_mean = dt / (s->rest.time - p->rest_min_time + dt);
+        /* at most 1: the timer completes rest_min_time to half a step (rest.h), so on the rest's
+         * first sample rest.time − rest_min_time + dt may be as little as dt / 2 */
+        const coahrs_real k_run = dt / (s->rest.time - p->rest_min_time + dt);
+        const coahrs_real k_mean = k_run > COAHRS_R(1.0) ? COAHRS_R(1.0) : k_run;
         coahrs_bias_rest_mark(&s->bias, s->bias.rest_age != COAHRS_R(0.0), COAHRS_R(0.5) * p->rest_filter_tau, dt);
         coahrs_bias_learn_at_rest(&s->bias, p, s->rest.gyr_lp, k_mean > k ? k_mean : k, dt);
     }

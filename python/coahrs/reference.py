@@ -1075,7 +1075,10 @@ class ExtendedReferenceObserver:
             self.bias_rest_mark(self.bias_rest_age != 0.0, 0.5 * p["rest_filter_tau"], dt)
             # the running mean from the rest's start, until bias_rest_tau's average weighs more
             k = lowpass_gain(dt, p["bias_rest_tau"])
+            # at most 1: the timer completes rest_min_time to half a step (at_rest)
             k_mean = dt / (self.rest_time - p["rest_min_time"] + dt)
+            if k_mean > 1.0:
+                k_mean = 1.0
             if k_mean > k:
                 k = k_mean
             self.gyr_bias = clamp(self.gyr_bias + k * (self.rest_gyr_lp - self.gyr_bias), -p["bias_max"],
