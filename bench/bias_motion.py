@@ -19,8 +19,8 @@ at rest. That last figure twice, with the MTi's gyro noise and with a gyro a fif
 (0.01 °/s/√Hz), each next to its floor, the mean rate over those 3 s of rest with its start known
 (MTi noise of 0.05 °/s/√Hz leaves about 0.03 °/s per axis after 3 s, 0.05 °/s in norm: the
 target is below it; at 0.01 °/s/√Hz the floor is below it). Last, rest phases in a task: the
-simulator's robot tool path (moves ending in pauses of 0.5-2 s, the MTi's bias), RMS total (9D)
-and inclination (6D) error.
+simulator's robot tool path (moves ending in pauses of 0.5-2 s, the MTi's bias and a consumer
+gyro's of 3-5 °/s), RMS total (9D) and inclination (6D) error.
 """
 
 from __future__ import annotations
@@ -73,22 +73,32 @@ def _coahrs_consumer(m, sixd=False):
     return _coahrs(m, sixd, bias_sigma_init_dps=CONSUMER_SIGMA_INIT_DPS)
 
 
+def _consumer_bias(seed):
+    """A consumer gyro's bias: 3-5 °/s in a random direction (rad/s)."""
+    rng = np.random.default_rng([seed, 99])
+    d = rng.normal(size=3)
+    return tuple(np.radians(rng.uniform(3.0, 5.0)) * d / np.linalg.norm(d))
+
+
 def _robot_with_pauses(args, methods):
     """Rest phases in a real task: the simulator's robot tool path (the paper's IRB 2400 test: moves
-    of up to 20 °/s and 1 m/s, each ending in a pause of 0.5-2 s; the MTi's bias, 1 °/s per axis),
-    RMS errors after 5 s, median / max over the seeds."""
+    of up to 20 °/s and 1 m/s, each ending in a pause of 0.5-2 s), with the MTi's bias (1 °/s per
+    axis) and with a consumer gyro's (3-5 °/s); RMS errors after 5 s, median / max over the seeds."""
     after = int(5 * RATE_HZ)
-    cells = {n: ([], []) for n in methods}
-    for seed in range(args.first_seed, args.first_seed + args.seeds):
-        r = sim.make_recording("robot", args.duration, RATE_HZ, frame="ENU", seed=seed)
-        for n, f in methods.items():
-            cells[n][0].append(_rms_after(f(r)[0], r, "total", after))
-            cells[n][1].append(_rms_after(f(r, sixd=True)[0], r, "inclination", after))
-    print(f"Robot tool path with pauses ({args.duration:g} s, moves up to 20 deg/s, pauses 0.5-2 s, MTi bias), "
-          "RMS after 5 s (deg)")
-    for j, name in enumerate(("  9D total", "  6D inclination")):
-        print(f"{name:22s} " + " ".join(
-            f"{np.median(cells[n][j]):7.3f} / {np.max(cells[n][j]):7.3f}".rjust(18) for n in methods))
+    for label, sensor in (("MTi bias", lambda seed: {}),
+                          ("consumer gyro, bias 3-5 deg/s",
+                           lambda seed: {"sensor": sim.SensorModel(gyr_bias_rps=_consumer_bias(seed))})):
+        cells = {n: ([], []) for n in methods}
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
+            r = sim.make_recording("robot", args.duration, RATE_HZ, frame="ENU", seed=seed, **sensor(seed))
+            for n, f in methods.items():
+                cells[n][0].append(_rms_after(f(r)[0], r, "total", after))
+                cells[n][1].append(_rms_after(f(r, sixd=True)[0], r, "inclination", after))
+        print(f"Robot tool path with pauses ({args.duration:g} s, moves up to 20 deg/s, pauses 0.5-2 s, {label}), "
+              "RMS after 5 s (deg)")
+        for j, name in enumerate(("  9D total", "  6D inclination")):
+            print(f"{name:22s} " + " ".join(
+                f"{np.median(cells[n][j]):7.3f} / {np.max(cells[n][j]):7.3f}".rjust(18) for n in methods))
 
 
 def main(argv=None) -> int:
