@@ -160,7 +160,7 @@ def test_a_rest_that_ends_in_a_slow_start_keeps_the_bias_from_before_it():
     # The simulator's robot: a 3-s pause, then a move that starts smoothly (cycloidal profile), whose
     # first samples pass the rest detector's tests until its low-passes see the deviation; the
     # rest's end takes back what they taught (coahrs_bias_rest_end). Measured over these 12 seeds:
-    # the bias 0.5 s after the rest's end at most 0.087 °/s further from the truth than 0.6 s before
+    # the bias 0.5 s after the rest's end at most 0.091 °/s further from the truth than 0.6 s before
     # the end (median 0.00); without the take-back up to 0.265 (seed 9) and 0.092 (seed 5).
     worse = []
     for seed in range(12):
@@ -193,3 +193,23 @@ def test_the_first_rest_sample_does_not_overshoot_the_rate(variant_kw):
     assert est.rest[first] and first == 150
     np.testing.assert_allclose(est.gyr_bias[first], b, rtol=1e-9, atol=1e-12)
     assert np.all(np.abs(est.gyr_bias) <= np.abs(b) * (1 + 1e-9))
+
+
+def test_a_consumer_gyro_learns_its_bias_at_short_pauses():
+    # The robot tool path (pauses of 0.5-2 s) with a consumer gyro's bias of 3-5 °/s: the first
+    # sample of a rest takes the low-passed rate in full, and a rest's end takes back only what came
+    # after it. Taken back to the bias from before the rest, such a bias was never learned where
+    # the rests are short (9D 6.2° in the median of 16 seeds, up to 52°). Measured over these 8
+    # seeds: median 9D total after 5 s 1.26°, worst 4.2°; the bias off by 0.095 °/s in the median.
+    total, bias_err = [], []
+    for seed in range(8):
+        rng = np.random.default_rng([seed, 99])
+        d = rng.normal(size=3)
+        bias = np.radians(rng.uniform(3.0, 5.0)) * d / np.linalg.norm(d)
+        m = sim.simulate(sim.robot_path(60.0, RATE, frame="ENU", seed=seed), seed=seed,
+                         sensor=sim.SensorModel(gyr_bias_rps=tuple(bias)))
+        est = coahrs.estimate(m.gyr, m.acc, m.mag, rate_hz=RATE, frame="ENU", full_output=True)
+        total.append(np.degrees(np.sqrt(np.mean(attitude_errors(est.quat, m.quat).total[500:] ** 2))))
+        bias_err.append(np.median(np.degrees(np.linalg.norm(est.gyr_bias - m.gyr_bias, axis=1))[1000:]))
+    assert np.median(total) < 2.0 and max(total) < 8.0, np.round(total, 2)
+    assert np.median(bias_err) < 0.2, np.round(bias_err, 3)

@@ -271,8 +271,9 @@ COAHRS_NOINLINE static int rest_step(CoahrsObserver *obs, const ExtSample *x, co
          * first sample rest.time − rest_min_time + dt may be as little as dt / 2 */
         const coahrs_real k_run = dt / (s->rest.time - p->rest_min_time + dt);
         const coahrs_real k_mean = k_run > COAHRS_R(1.0) ? COAHRS_R(1.0) : k_run;
-        coahrs_bias_rest_mark(&s->bias, s->bias.rest_age != COAHRS_R(0.0), COAHRS_R(0.5) * p->rest_filter_tau, dt);
+        const int first = s->bias.rest_age != COAHRS_R(0.0); /* the rest's first sample */
         coahrs_bias_learn_at_rest(&s->bias, p, s->rest.gyr_lp, k_mean > k ? k_mean : k, dt);
+        coahrs_bias_rest_mark(&s->bias, first, COAHRS_R(0.5) * p->rest_filter_tau, dt);
     }
     return 1;
 }

@@ -270,9 +270,10 @@ static void test_wide_prior(void) {
 }
 
 /* A rest's marks: with random periods and steps, and the bias stepped by random amounts on each
- * rest sample (as the average at rest does after the mark), the end of the rest restores the bias
- * of one to two periods before it; a rest shorter than a period goes back to its start's bias;
- * a new rest starts the marks again. */
+ * rest sample before its mark (as the observer averages, then marks), the end of the rest
+ * restores the bias of one to two periods before it; a rest shorter than that goes back to the
+ * bias after its first sample, never to the one from before it; a new rest starts the marks
+ * again. */
 static void test_rest_end_takes_back_the_marks(void) {
     CheckRng r = check_rng(11);
     int trial;
@@ -281,7 +282,7 @@ static void test_rest_end_takes_back_the_marks(void) {
         const double period = check_rng_range(&r, 0.05, 0.5);
         const double dt = check_rng_range(&r, 0.002, 0.03);
         const long n = 1 + (long)check_rng_range(&r, 0.0, 3.0 / dt);
-        double hist[400][3]; /* the bias before each rest sample's step */
+        double hist[400][3]; /* the bias after each rest sample's step */
         CoahrsBias b;
         long k, j;
         int i;
@@ -291,20 +292,20 @@ static void test_rest_end_takes_back_the_marks(void) {
             b.gyr[i] = (coahrs_real)(check_rng_range(&r, -0.02, 0.02));
         }
         for (k = 0; k < n && k < 400; ++k) {
-            coahrs_bias_rest_mark(&b, k == 0, (coahrs_real)period, (coahrs_real)dt);
             for (i = 0; i < 3; ++i) {
-                hist[k][i] = (double)b.gyr[i];
                 b.gyr[i] += (coahrs_real)check_rng_range(&r, -1e-4, 1e-4);
+                hist[k][i] = (double)b.gyr[i];
             }
+            coahrs_bias_rest_mark(&b, k == 0, (coahrs_real)period, (coahrs_real)dt);
         }
         coahrs_bias_rest_end(&b);
-        /* the restored bias is one of those before a step, between one and two periods before the
-         * end (or the first, for a rest shorter than a period), to a step's rounding */
+        /* the restored bias is one of those after a step, between one and two periods before the
+         * end (or the first sample's, for a short rest), to a step's rounding */
         {
             const long last = (n < 400 ? n : 400) - 1;
             int found = 0;
             for (j = 0; j <= last && !found; ++j) {
-                const double age = (double)(last - j + 1) * dt;
+                const double age = (double)(last - j) * dt;
                 /* marks are whole steps apart: at most period + dt */
                 const int in_window = (age >= period - 1.5 * dt && age <= 2.0 * (period + dt) + 1.5 * dt) || j == 0;
                 if (in_window && fabs(hist[j][0] - (double)b.gyr[0]) <= 1e-12 && fabs(hist[j][1] - (double)b.gyr[1]) <= 1e-12 &&

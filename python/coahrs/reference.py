@@ -1072,7 +1072,7 @@ class ExtendedReferenceObserver:
         if acc_norm is not None:
             self.acc_norm_ref += lowpass_gain(dt_acc, p["bias_rest_tau"]) * (acc_norm - self.acc_norm_ref)
         if p["bias_at_rest"] and not gyr_saturated:
-            self.bias_rest_mark(self.bias_rest_age != 0.0, 0.5 * p["rest_filter_tau"], dt)
+            first = self.bias_rest_age != 0.0  # the rest's first sample
             # the running mean from the rest's start, until bias_rest_tau's average weighs more
             k = lowpass_gain(dt, p["bias_rest_tau"])
             # at most 1: the timer completes rest_min_time to half a step (at_rest)
@@ -1084,15 +1084,16 @@ class ExtendedReferenceObserver:
             self.gyr_bias = clamp(self.gyr_bias + k * (self.rest_gyr_lp - self.gyr_bias), -p["bias_max"],
                                   p["bias_max"])
             self.bias_rest_age = 0.0
+            self.bias_rest_mark(first, 0.5 * p["rest_filter_tau"], dt)
             self.bias_wide = 0.0  # the bias measured: the prior no longer matters
             if p["bias_sigma_motion"] > 0.0 and dt > 0.0 and dt <= _REAL_MAX:
                 self.rest_variance_step(_steady_variance(_BIAS_SIGMA_REST,
                                                          _BIAS_DRIFT * _BIAS_DRIFT * dt / p["bias_forgetting_time"]))
 
     def bias_rest_mark(self, first, period, dt):
-        """At each rest sample, before it is averaged: the bias marked every ``period`` s (the rest's
-        first sample's as both marks), so that ``bias_back_gyr`` is the bias one to two periods ago
-        (``coahrs_bias_rest_mark``)."""
+        """At each rest sample, after it is averaged: the bias marked every ``period`` s (the rest's
+        first sample's as both marks), so that ``bias_back_gyr`` is the bias one to two periods ago,
+        never the one from before the rest (``coahrs_bias_rest_mark``)."""
         if first:
             self.bias_back_gyr = self.gyr_bias.copy()
             self.bias_mark_gyr = self.gyr_bias.copy()

@@ -106,15 +106,20 @@ void coahrs_bias_learn_at_rest(CoahrsBias *bias, const CoahrsParams *p, const co
                                coahrs_real dt);
 
 /**
- * @brief At each sample of a rest, before it is averaged: marks the bias every `period` seconds
- *        (first: the rest's first sample, whose bias is then both marks), so that back_gyr is the
- *        bias one to two periods ago (period: rest_filter_tau / 2, s; dt the step, s).
+ * @brief At each sample of a rest, after it is averaged: marks the bias every `period` seconds
+ *        (first: the rest's first sample, whose averaged bias is then both marks), so that back_gyr
+ *        is the bias one to two periods ago, and never the bias from before the rest (period:
+ *        rest_filter_tau / 2, s; dt the step, s).
  *
  * A movement starts slowly: its first samples pass the rest detector's tests, whose low-passes
  * see a deviation only some rest_filter_tau later, and the bias averaged them (the simulator's
  * robot, moves ending and starting smoothly with pauses of 0.5-2 s: 6D inclination 1.13° in the
- * median of 16 seeds, the bias 0.149 °/s off, VQF 0.82°; with the rest's end taken back 0.80° and
- * 0.083 °/s; docs/algorithm.md). One to two periods of τ/2: τ/5 left 0.85°, τ/3 0.83°, 0.7 τ 0.83°.
+ * median of 16 seeds, the bias 0.149 °/s off, VQF 0.82°; with the rest's end taken back 0.72° and
+ * 0.091 °/s; docs/algorithm.md). One to two periods of τ/2: τ/5 left 0.85°, τ/3 0.83°, 0.7 τ 0.83°
+ * (τ/2 0.80°; measured with the marks before the averaging).
+ * The rest's first sample keeps what it learned (the running mean takes the low-passed rate in
+ * full there): taken back to the bias from before the rest, a consumer gyro's 3-5 °/s bias on the
+ * same path was never learned at a short pause (9D 6.2° in the median against 1.1°).
  */
 void coahrs_bias_rest_mark(CoahrsBias *bias, int first, coahrs_real period, coahrs_real dt);
 
