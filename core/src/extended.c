@@ -107,7 +107,7 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
     if (x->have_mag && relearn && obs->params.acc_filter_tau > COAHRS_R(0.0)) {
         coahrs_quat_rotate(s->quat, x->h_b, s->mag_monitor.warm_field);
     }
-    coahrs_rest_start(&s->rest, all_finite3(x->gyr) ? x->gyr : NULL, x->acc, x->acc_norm);
+    coahrs_rest_start(&s->rest, x->acc_norm);
     s->start_time = s->acc_filter.warm_time; /* this sample's step, or none after a gap */
     s->initialised = 1;
 }
@@ -623,9 +623,9 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
     }
     coahrs_acc_filter_tick(&s->acc_filter, dt); /* the warm-up's clock */
     if (x.have_acc && s->rest.acc_norm_ref <= COAHRS_R(0.0)) {
-        /* initialised from an explicit quaternion: the rest detector's filters start at this sample,
-         * as at a start from data (from zero they took 7 s to see a sensor at rest) */
-        coahrs_rest_start(&s->rest, x.have_gyr ? x.gyr : NULL, x.acc, x.acc_norm);
+        /* initialised from an explicit quaternion: the rest detector's filters start afresh and
+         * g_ref is this sample's, as at a start from data */
+        coahrs_rest_start(&s->rest, x.acc_norm);
     }
     /* Sensors slower than the gyroscope (or missing samples) give NaN rows in between: each
      * correction, filter and timer of a sensor then steps over the time since its previous sample

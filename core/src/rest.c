@@ -20,15 +20,8 @@ void coahrs_rest_reset(CoahrsRest *rest) {
     rest->acc_norm_ref = COAHRS_R(0.0);
 }
 
-void coahrs_rest_start(CoahrsRest *rest, const coahrs_real *gyr, const coahrs_real acc[3], coahrs_real acc_norm) {
-    int i;
-    for (i = 0; i < 3; ++i) {
-        rest->acc_lp[i] = acc[i];
-        rest->gyr_lp[i] = gyr != NULL ? gyr[i] : COAHRS_R(0.0);
-    }
+void coahrs_rest_start(CoahrsRest *rest, coahrs_real acc_norm) {
     rest->weight[0] = COAHRS_R(0.0);
     rest->weight[1] = COAHRS_R(0.0);
-    if (rest->acc_norm_ref <= COAHRS_R(0.0)) {
-        rest->acc_norm_ref = acc_norm;
-    }
+    coahrs_rest_gravity_if_unknown(rest, acc_norm);
 }

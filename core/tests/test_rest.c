@@ -52,11 +52,9 @@ static long run(CoahrsRest *rest, const CoahrsParams *p, CheckRng *r, long n, co
     return first;
 }
 
-static void start(CoahrsRest *rest, const double w[3]) {
-    const coahrs_real gyr[3] = {(coahrs_real)w[0], (coahrs_real)w[1], (coahrs_real)w[2]};
-    const coahrs_real acc[3] = {COAHRS_R(0.0), COAHRS_R(0.0), (coahrs_real)-G};
+static void start(CoahrsRest *rest) {
     coahrs_rest_reset(rest);
-    coahrs_rest_start(rest, gyr, acc, (coahrs_real)G);
+    coahrs_rest_start(rest, (coahrs_real)G);
 }
 
 static void test_rest_after_min_time(void) {
@@ -68,7 +66,7 @@ static void test_rest_after_min_time(void) {
     CoahrsRest rest;
     int last;
     long first;
-    start(&rest, w);
+    start(&rest);
     CHECK_NEAR(rest.acc_norm_ref, G, 1e-6);
     first = run(&rest, &p, &r, 3 * n_min, w, 0.05 * CHECK_DEG, 0.01, &last);
     /* rest_time adds DT per quiet sample: the first rest sample is the one that reaches
@@ -89,13 +87,13 @@ static void test_not_rest_in_motion(void) {
     CoahrsRest rest;
     int last;
     /* a steady turn: its deviation is small, its low-passed rate is not */
-    start(&rest, turning);
+    start(&rest);
     CHECK_EQ_INT(run(&rest, &p, &r, 1000, turning, 0.05 * CHECK_DEG, 0.01, &last), -1);
     /* a shaking accelerometer (RMS 0.5 m/s², threshold 0.02475 g = 0.24 m/s²) */
-    start(&rest, still);
+    start(&rest);
     CHECK_EQ_INT(run(&rest, &p, &r, 1000, still, 0.05 * CHECK_DEG, 0.5, &last), -1);
     /* the first sample of a motion ends rest at once (the deviation grows before the mean) */
-    start(&rest, still);
+    start(&rest);
     (void)run(&rest, &p, &r, 400, still, 0.05 * CHECK_DEG, 0.01, &last);
     CHECK(last == 1);
     {
@@ -104,7 +102,7 @@ static void test_not_rest_in_motion(void) {
         CHECK(rest.time == COAHRS_R(0.0));
     }
     /* no usable gyro sample: not rest */
-    start(&rest, still);
+    start(&rest);
     (void)run(&rest, &p, &r, 400, still, 0.05 * CHECK_DEG, 0.01, &last);
     CHECK(last == 1);
     CHECK(coahrs_rest_update(&rest, &p, NULL, NULL, gain(&p), gain(&p), (coahrs_real)DT, g_bias, g_margin) == 0);
@@ -126,7 +124,7 @@ static void test_overflow_keeps_filters(void) {
     CoahrsRest rest;
     CoahrsRest before;
     int last;
-    start(&rest, still);
+    start(&rest);
     (void)run(&rest, &p, &r, 300, still, 0.05 * CHECK_DEG, 0.01, &last);
     before = rest;
     /* (the verdict is then that of the filters as they were: the sample is as if not seen) */
@@ -163,22 +161,22 @@ static void test_rest_relative_to_bias(void) {
     CheckRng r = check_rng(4);
     CoahrsRest rest;
     int last;
-    start(&rest, w);
+    start(&rest);
     CHECK_EQ_INT(run(&rest, &p, &r, 3 * n_min, w, 0.05 * CHECK_DEG, 0.01, &last), -1);
     /* the bias not learned yet (0), but known to be within 3 °/s of it: 4 < 2 + 3 */
     g_margin = (coahrs_real)(3.0 * CHECK_DEG);
-    start(&rest, w);
+    start(&rest);
     CHECK(run(&rest, &p, &r, 3 * n_min, w, 0.05 * CHECK_DEG, 0.01, &last) >= 0);
     CHECK(last == 1);
     /* learned: 3.9 °/s, a small margin */
     g_bias[0] = (coahrs_real)(3.9 * CHECK_DEG);
     g_margin = (coahrs_real)(0.1 * CHECK_DEG);
-    start(&rest, w);
+    start(&rest);
     CHECK(run(&rest, &p, &r, 3 * n_min, w, 0.05 * CHECK_DEG, 0.01, &last) >= 0);
     /* a steady turn of 7 °/s about that axis is 3.1 °/s off the estimate: not rest */
     {
         const double turn[3] = {7.0 * CHECK_DEG, 0.0, 0.0};
-        start(&rest, turn);
+        start(&rest);
         CHECK_EQ_INT(run(&rest, &p, &r, 3 * n_min, turn, 0.05 * CHECK_DEG, 0.01, &last), -1);
     }
     g_bias[0] = 0;
@@ -206,7 +204,7 @@ static void test_rest_found_after_motion(void) {
             w[i] = speed * check_rng_normal(&r) / 1.7320508;
             b[i] = check_rng_range(&r, -1.0, 1.0) * CHECK_DEG;
         }
-        start(&rest, b);
+        start(&rest);
         (void)run(&rest, &p, &r, n_motion, w, 0.5 * CHECK_DEG, 1.0, &last);
         first = run(&rest, &p, &r, 3 * n_min, b, 0.05 * CHECK_DEG, 0.01, &last);
         CHECK_MSG(first >= n_min - 2 && first <= n_min + 1, "first rest sample %ld after the motion, expected about %ld",

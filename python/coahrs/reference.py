@@ -883,7 +883,7 @@ class ExtendedReferenceObserver:
         return self.last_flags
 
     # -- the algorithm ---------------------------------------------------------------------------
-    def init_extended(self, acc, acc_norm, f_b, mag, mag_norm, h_b, gyr, dt):
+    def init_extended(self, acc, acc_norm, f_b, mag, mag_norm, h_b, dt):
         """Initialisation (docs/algorithm.md, per-sample step 2, and "Extended variant"): the
         closed-form attitude of the first usable sample, and the extended state started from it.
 
@@ -891,7 +891,7 @@ class ExtendedReferenceObserver:
         its norm ``mag_norm_ref``; the TRIAD attitude uses the reference field of that dip (eq. 16).
         The gyro-integrated frame starts at the attitude, the accelerometer filter (when on) in its
         steady state for this specific force in that frame (:func:`acc_filter_init`), the rest
-        filters at this sample; ``‖g‖`` at ``‖acc‖``.
+        filters afresh from the next sample; ``‖g‖`` at ``‖acc‖`` where unknown.
 
         The warm-up starts here (its clock ``acc_warm_time`` at this sample's step, the mean
         ``acc_warm_mean`` of the specific force in the gyro frame at this sample): for the first
@@ -924,9 +924,7 @@ class ExtendedReferenceObserver:
         self.mag_warm_field = np.zeros(3)
         if mag is not None and relearn and p["acc_filter_tau"] > 0.0:
             self.mag_warm_field = _rotate(self.quat, h_b)
-        self.rest_acc_lp = acc.copy()
-        self.rest_gyr_lp = gyr.copy() if np.all(np.isfinite(gyr)) else np.zeros(3)
-        self.rest_weight = np.zeros(2)
+        self.rest_weight = np.zeros(2)  # the rest detector's filters start afresh at the next sample
         if self.acc_norm_ref <= 0.0:
             self.acc_norm_ref = acc_norm
         self.initialised = True
@@ -1480,7 +1478,7 @@ class ExtendedReferenceObserver:
                 flags |= FLAG_UNINITIALISED
             else:
                 self.init_extended(acc, acc_norm, f_b, mag if have_mag else None, mag_norm,
-                                   h_b if have_mag else None, gyr, dt)
+                                   h_b if have_mag else None, dt)
                 flags |= FLAG_INITIALISED
             self.last_flags = flags
             return flags

@@ -39,11 +39,11 @@ typedef struct {
 void coahrs_rest_reset(CoahrsRest *rest);
 
 /**
- * @brief Start the filters at this sample (the observer's initialisation; g_ref is kept if known).
- * @param gyr rate (rad/s) or NULL when not finite (the rate filter then starts at 0).
- * @param acc specific force, acc_norm its norm (> 0).
+ * @brief Start the filters afresh (the observer's initialisation): their weights to 0, so the next
+ *        sample is the first of their memory; g_ref from acc_norm (> 0, the specific force's norm)
+ *        where none is known.
  */
-void coahrs_rest_start(CoahrsRest *rest, const coahrs_real *gyr, const coahrs_real acc[3], coahrs_real acc_norm);
+void coahrs_rest_start(CoahrsRest *rest, coahrs_real acc_norm);
 
 /* The per-sample pieces are inline (like quaternion.h and lma.h), so that the observer's loop
  * inlines them. */
