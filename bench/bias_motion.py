@@ -39,15 +39,16 @@ RATE_HZ = 100.0
 MAX_BIAS_DPS = 5.0
 RANDOM_WALK = 1e-4   # rad/s/√s: a slow drift (temperature)
 CONSUMER_SIGMA_INIT_DPS = 2.5  # half the bias bound: the prior for a gyro specified at ±5 °/s
-MTI_NOISE_DPS = 0.05  # °/s/√Hz, the simulator's MTi (sim.SensorModel)
+MTI_NOISE = sim.SensorModel().gyr_noise_rps_per_sqrthz  # rad/s/√Hz, the simulator's MTi
 # The rest figure with the MTi's gyro noise, whose floor is above the 0.02 °/s target, and with a
-# gyro a fifth as noisy (the floor then below it)
-REST_NOISES_DPS = (MTI_NOISE_DPS, 0.01)
+# gyro a fifth as noisy (the floor then below it); rad/s/√Hz
+REST_NOISES = (MTI_NOISE, np.radians(0.01))
 
 
-def _bias(rng):
+def _bias(rng, lo_dps=0.0, hi_dps=MAX_BIAS_DPS):
+    """A constant bias of random direction and a size uniform in [lo_dps, hi_dps] °/s (rad/s)."""
     d = rng.normal(size=3)
-    return tuple(np.radians(rng.uniform(0.0, MAX_BIAS_DPS)) * d / np.linalg.norm(d))
+    return tuple(np.radians(rng.uniform(lo_dps, hi_dps)) * d / np.linalg.norm(d))
 
 
 def _vqf(m, sixd=False):
@@ -73,21 +74,16 @@ def _coahrs_consumer(m, sixd=False):
     return _coahrs(m, sixd, bias_sigma_init_dps=CONSUMER_SIGMA_INIT_DPS)
 
 
-def _consumer_bias(seed):
-    """A consumer gyro's bias: 3-5 °/s in a random direction (rad/s)."""
-    rng = np.random.default_rng([seed, 99])
-    d = rng.normal(size=3)
-    return tuple(np.radians(rng.uniform(3.0, 5.0)) * d / np.linalg.norm(d))
-
-
 def _robot_with_pauses(args, methods):
     """Rest phases in a real task: the simulator's robot tool path (the paper's IRB 2400 test: moves
     of up to 20 °/s and 1 m/s, each ending in a pause of 0.5-2 s), with the MTi's bias (1 °/s per
     axis) and with a consumer gyro's (3-5 °/s); RMS errors after 5 s, median / max over the seeds."""
     after = int(5 * RATE_HZ)
-    for label, sensor in (("MTi bias", lambda seed: {}),
-                          ("consumer gyro, bias 3-5 deg/s",
-                           lambda seed: {"sensor": sim.SensorModel(gyr_bias_rps=_consumer_bias(seed))})):
+    sensors = (("MTi bias", lambda seed: {}),
+               ("consumer gyro, bias 3-5 deg/s",
+                lambda seed: {"sensor": sim.SensorModel(
+                    gyr_bias_rps=_bias(np.random.default_rng([seed, 99]), 3.0, 5.0))}))
+    for label, sensor in sensors:
         cells = {n: ([], []) for n in methods}
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             r = sim.make_recording("robot", args.duration, RATE_HZ, frame="ENU", seed=seed, **sensor(seed))
@@ -117,8 +113,8 @@ def main(argv=None) -> int:
     except ImportError:
         print("vqf not installed (pip install vqf): its column is left out", file=sys.stderr)
     rows = {n: [] for n in methods}
-    rest_rows = {noise: {n: [] for n in methods} for noise in REST_NOISES_DPS}
-    floor_rows = {noise: [] for noise in REST_NOISES_DPS}
+    rest_rows = {noise: {n: [] for n in methods} for noise in REST_NOISES}
+    floor_rows = {noise: [] for noise in REST_NOISES}
     after = int(30 * RATE_HZ)
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         rng = np.random.default_rng([seed, 17])
@@ -140,9 +136,9 @@ def main(argv=None) -> int:
         still = sim.with_rest(sim.random_rotation(20.0, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=90.0),
                               after_s=10.0)
         k0, k = int(20.1 * RATE_HZ), int(23 * RATE_HZ)   # the rest's start (the last rate before it left out), 3 s in
-        for noise in REST_NOISES_DPS:
+        for noise in REST_NOISES:
             ms = sim.simulate(still, seed=seed, sensor=sim.SensorModel(
-                gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK, gyr_noise_rps_per_sqrthz=np.radians(noise)))
+                gyr_bias_rps=bias, gyr_bias_rw_rps_per_sqrts=RANDOM_WALK, gyr_noise_rps_per_sqrthz=noise))
             for n, f in methods.items():
                 _, b = f(ms)
                 rest_rows[noise][n].append(float(np.degrees(np.linalg.norm(b[k] - ms.gyr_bias[k]))))
@@ -160,8 +156,8 @@ def main(argv=None) -> int:
             v = np.array([r[j] for r in rows[n]])
             cells.append(f"{np.median(v):7.3f} / {v.max():7.3f}")
         print(f"{name:22s} " + " ".join(f"{c:>18s}" for c in cells))
-    for noise in REST_NOISES_DPS:
-        print(f"bias err, 3 s at rest, gyro noise {noise:g} deg/s/sqrt(Hz)" + (" (the MTi's)" if noise == MTI_NOISE_DPS else ""))
+    for noise in REST_NOISES:
+        print(f"bias err, 3 s at rest, gyro noise {np.degrees(noise):g} deg/s/sqrt(Hz)" + (" (the MTi's)" if noise == MTI_NOISE else ""))
         print(f"{'  estimate':22s} " + " ".join(
             f"{np.median(rest_rows[noise][n]):7.3f} / {np.max(rest_rows[noise][n]):7.3f}".rjust(18) for n in methods))
         print(f"{'  floor: mean of 3 s':22s} " + f"{np.median(floor_rows[noise]):7.3f} / "
