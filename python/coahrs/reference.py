@@ -993,8 +993,9 @@ class ExtendedReferenceObserver:
         return _qmul(q, dq), omega, True
 
     def detect_rest(self, gyr, acc, dt, dt_acc):
-        """Rest detection: rate and accelerometer both quiet for ``rest_min_time``.  Quiet means close
-        to their own low-passed values (τ = ``rest_filter_tau``), measured as the low-passed squared
+        """Rest detection: rate and accelerometer both quiet for ``rest_min_time`` (to half a step).
+        Quiet means close to their own low-passed values (τ = ``rest_filter_tau``; the filters
+        remember only the current quiet stretch: ``rest_weight``, :meth:`restart_rest`), measured as the low-passed squared
         deviation (same τ: one noisy sample does not end a rest, and the test does not depend on the
         sampling rate) — the rate's RMS within ``rest_gyr_th``, the accelerometer's within
         ``rest_acc_th·‖g‖`` — and a low-passed rate below ``rest_gyr_th``; on this sample too
@@ -1046,12 +1047,9 @@ class ExtendedReferenceObserver:
             self.rest_time += dt
         else:
             self.restart_rest()
-        return self.at_rest(dt)
-
-    def at_rest(self, dt):
-        """The conditions hold on this sample and have held for ``rest_min_time``, to half a step
-        (the sample that completes it, whichever way the sum of the steps rounds)."""
-        return self.rest_time > 0.0 and self.rest_time + 0.5 * dt >= self.p["rest_min_time"]
+        # Held for rest_min_time to half a step: the sample that completes it, whichever way the sum
+        # of the steps rounds (coahrs_rest_update).
+        return self.rest_time > 0.0 and self.rest_time + 0.5 * dt >= p["rest_min_time"]
 
     def restart_rest(self):
         """Not quiet: the rest's time, the filters' weights and the deviations start again, so the
@@ -1520,10 +1518,10 @@ class ExtendedReferenceObserver:
 
         # Rest detection, and what is learned at rest.
         if have_gyr:
-            self.detect_rest(gyr, acc if have_acc else None, dt, dt_acc)
+            at_rest = self.detect_rest(gyr, acc if have_acc else None, dt, dt_acc)
         else:
             self.restart_rest()
-        at_rest = self.at_rest(dt)
+            at_rest = False
         if at_rest:
             flags |= FLAG_REST
             self.bias_rested = 1.0  # the bias is learned: the warm-up gains end
