@@ -4,6 +4,7 @@ sensors: the broken time syncs found, the relative orientation's hinge angle nea
 import numpy as np
 import pytest
 
+import coahrs
 from openaxes_fixture import FOLDER, SKIP_REASON, oa
 
 pytestmark = pytest.mark.skipif(FOLDER is None, reason=SKIP_REASON)
@@ -40,3 +41,25 @@ def test_hinge_angle_of_a_synchronised_scenario():
     _, rotation = oa.hinge_angle_errors(q, oa.truth_rel(FOLDER, "circle-200", len(bad)),
                                         bad.recordings[oa.PARENT].gyr, bad.recordings[oa.CHILD].gyr)
     assert rotation > 10.0
+
+
+def test_calibrated_gyros_in_6d_keep_the_narrow_prior_at_a_start_in_motion():
+    # Without a field the bias filter's low-passes run on through the accelerometer filter's warm-up
+    # (coahrs_bias_filter_restart, bias.h), so its first measurements confirm the prior. Restarted
+    # there as with a field, the robot's first accelerations parted the wide prior's filter from
+    # the narrow one's by up to 1.02 deg/s, half the sensors took it over, and the relative
+    # rotation angle went from 1.41 to 2.17 deg. Measured: every synchronised sensor at most
+    # 0.27 deg/s before its first rest (0.65-1.18 deg/s on half of them with the restart).
+    peaks = []
+    for sc in oa.scenarios(FOLDER):
+        session = oa.read_session(FOLDER, sc)
+        if not all(c.ok for c in oa.check_sync(session, FOLDER, sc)):
+            continue
+        for name in (oa.PARENT, oa.CHILD):
+            r = session.recordings[name]
+            est = coahrs.estimate(r.gyr, r.acc, None, timestamps_s=session.t_s, frame="ENU", full_output=True)
+            rest = est.rest
+            first = int(np.argmax(rest)) if rest.any() else len(rest)
+            peaks.append(float(np.degrees(np.linalg.norm(est.gyr_bias[:max(first, 1)], axis=1)).max()))
+    assert len(peaks) == 12
+    assert max(peaks) < 0.4, peaks

@@ -85,3 +85,18 @@ def test_init_time_is_refused_where_it_does_not_belong():
         coahrs.estimate(m.gyr, m.acc, m.mag, rate_hz=RATE, init_time_s=3.0)
     with pytest.raises(ValueError, match="init_time_s"):
         coahrs.estimate(m.gyr, m.acc, m.mag, rate_hz=RATE, variant="paper", init_time_s=-1.0)
+
+
+# A start from data in motion. The accelerometer filter's warm-up holds the running mean of the
+# specific force for its first acc_filter_tau, then runs from it held steady; the bias filter's
+# low-passes, which model that filter, start there again (coahrs_bias_filter_restart). Run through
+# the warm-up instead, they claimed part of a drift the filter did not show yet, its first
+# measurements taught the filter that there was no bias, and the MTi's bias of 1 °/s per axis held
+# the estimate near 5° until 10-11 s. Measured on these 15-s recordings: largest error 5.14°
+# (5.9° before), largest after 9 s 3.50° (5.75°; over 5° on seeds 2, 8, 10, 12, 13 and 14).
+@pytest.mark.parametrize("seed", range(16))
+def test_a_start_from_data_in_motion_learns_the_bias_within_seconds(seed):
+    m = sim.simulate(sim.random_rotation(15.0, RATE, frame="ENU", seed=seed, max_rate_dps=90.0), seed=seed)
+    e = _errors_deg(coahrs.estimate(m.gyr, m.acc, m.mag, rate_hz=RATE, frame="ENU"), m)
+    assert e.max() < 5.5, f"{e.max():.2f} deg at {np.argmax(e) / RATE:.1f} s"
+    assert e[int(9 * RATE):].max() < 4.0, f"{e[int(9 * RATE):].max():.2f} deg after 9 s"

@@ -121,9 +121,12 @@ TAP_DEG = 0.5                   # inclination error from the first tap on: measu
 # Measured over 1800 random seeds (2026-12-20): the excess at most 0.18 (ratio 6D/9D up to 1.26,
 # largest where 9D is best: a ratio bound of 1.2 failed in the explore run on seed 376078, 0.537 vs
 # 0.433), the 6D RMS at most 1.79.
-SIX_D_EXCESS_DEG = 0.3          # inclination RMS 6D minus 9D (9D learns the vertical bias from the
-                                # heading error too, and a better bias helps the tilt)
-SIX_D_INCL_RMS_DEG = 2.5        # inclination RMS, 6D
+SIX_D_EXCESS_DEG = 0.45         # inclination RMS 6D minus 9D (9D learns the vertical bias from the
+                                # heading error too, and a better bias helps the tilt; and with a field
+                                # the bias filter's low-passes restart after the warm-up, without one
+                                # on purpose not, bias.h: 0.38 at most over 30 seeds and frames,
+                                # median 0.075; 0.022 at most before the restart, with 6D unchanged)
+SIX_D_INCL_RMS_DEG = 1.0        # inclination RMS, 6D: measured 0.61 at most over those 30
 SIX_D_HEADING_KEEP_DEG = 2.0    # a wrong initial heading stays wrong within this: measured 1.7
 
 # 5. Offline, random rotation with a constant bias up to 1 °/s per axis.
@@ -845,7 +848,9 @@ def test_start_in_motion_random_rotations_never_resting():
 # warmup_k_lin_head and the heading's bias gain at least warmup_bias_gain_head. Random rotations
 # (never at rest), 60 s, seeds 0-5, mean total error: 5.58 deg with those off, 1.45 with them
 # (warmup_bias_gain_head 0.01 and a 5° gate on the heading error); 5.00 and 0.90 with 0.03 and the
-# 20° gate; 3.55 and 0.78 since the wide prior's bias filter (bias.h) learns the larger biases.
+# 20° gate; 3.55 and 0.78 since the wide prior's bias filter (bias.h) learns the larger biases;
+# 2.60 and 0.53 since the bias filter's low-passes restart after the accelerometer filter's warm-up
+# (coahrs_bias_filter_restart).
 
 
 def test_never_resting_recording_learns_the_bias_from_the_heading():
@@ -855,8 +860,8 @@ def test_never_resting_recording_learns_the_bias_from_the_heading():
         for out, kw in ((on, {}), (off, {"warmup_k_lin_head": 0.0, "warmup_bias_gain_head": 0.0})):
             est = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame="ENU", **kw)
             out.append(np.degrees(attitude_errors(est, rec.quat).total).mean())
-    assert np.mean(on) < 1.5
-    assert np.mean(off) > 3.0  # the scenario does test the warm-up gains
+    assert np.mean(on) < 1.0
+    assert np.mean(off) > np.mean(on) + 1.5  # the scenario does test the warm-up gains
 
 
 def test_warm_up_gains_end_at_the_first_rest():

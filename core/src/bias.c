@@ -31,18 +31,23 @@ void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p) {
         bias->wide_p[i] = i % 4 == 0 ? sw * sw : COAHRS_R(0.0);
     }
     bias->wide = s0 < sw ? COAHRS_R(1.0) : COAHRS_R(0.0);
-    for (i = 0; i < 12; ++i) {
-        bias->r_lp[i] = COAHRS_R(0.0);
-    }
-    for (i = 0; i < 4; ++i) {
-        bias->rb_lp[i] = COAHRS_R(0.0);
-    }
+    coahrs_bias_filter_restart(bias);
     bias->rest_age = COAHRS_R(1e30);
     for (i = 0; i < 3; ++i) {
         bias->back_gyr[i] = COAHRS_R(0.0);
         bias->mark_gyr[i] = COAHRS_R(0.0);
     }
     bias->mark_age = COAHRS_R(0.0);
+}
+
+void coahrs_bias_filter_restart(CoahrsBias *bias) {
+    int i;
+    for (i = 0; i < 12; ++i) {
+        bias->r_lp[i] = COAHRS_R(0.0);
+    }
+    for (i = 0; i < 4; ++i) {
+        bias->rb_lp[i] = COAHRS_R(0.0);
+    }
 }
 
 static coahrs_real diagonal_max(const coahrs_real v[9]) {

@@ -95,6 +95,7 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
     s->outage_tilt = COAHRS_R(0.0);
     relevel_window_clear(s);
     coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, s->quat, x->acc, dt);
+    coahrs_bias_filter_restart(&s->bias);
     if (again) {
         /* No warm-up after a gap: the bias and the field are learned, and in motion the running
          * mean of a few samples' specific force tilted the estimate more than the one-sample start
@@ -211,6 +212,7 @@ static int relevel_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt,
             }
             rotate_inverse(q, g_n, g_b);
             coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, q, g_b, dt);
+            coahrs_bias_filter_restart(&s->bias);
             s->acc_filter.warm_time = COAHRS_R(1e30); /* no warm-up, as after a gap */
             levelled = 1;
         }
@@ -540,7 +542,7 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
  * output is a running mean then, not the low-pass the filter models). The correction's rate: the rotation from
  * the predicted attitude q_pred to the corrected q, in the earth frame. */
 static void bias_filter_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real q_pred[4], const coahrs_real q[4],
-                             const coahrs_real e[3], int incl_ok, int at_rest, uint32_t flags) {
+                             const coahrs_real e[3], int incl_ok, int head_trusted, int at_rest, uint32_t flags) {
     CoahrsState *s = &obs->state;
     const CoahrsParams *p = &obs->params;
     coahrs_real qc[4], d[4], rate[2];
@@ -553,6 +555,11 @@ static void bias_filter_step(CoahrsObserver *obs, const ExtSample *x, const coah
      * with it, 1.60° without; BROAD 1.81° and 1.80°) */
     measure = measure && !(coahrs_vec_norm(x->omega) > p->bias_gyr_max);
     measure = measure && !(e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.001902650954127234));
+    if (head_trusted && coahrs_acc_filter_warming(&s->acc_filter, p->acc_filter_tau)) {
+        /* the warm-up's running mean is not the low-pass the filter models: its low-passes start
+         * with the low-pass (coahrs_bias_filter_restart); without a field they run on (bias.h) */
+        coahrs_bias_filter_restart(&s->bias);
+    }
     qc[0] = q_pred[0];
     qc[1] = -q_pred[1];
     qc[2] = -q_pred[2];
@@ -668,7 +675,7 @@ uint32_t coahrs_update_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3],
         }
     }
     if (p->bias_sigma_motion > COAHRS_R(0.0) && x.have_acc && p->acc_filter_tau > COAHRS_R(0.0) && s->acc_filter.dt > COAHRS_R(0.0)) {
-        bias_filter_step(obs, &x, q_pred, q, e, incl_ok, at_rest, flags); /* 8. the bias's Kalman filter */
+        bias_filter_step(obs, &x, q_pred, q, e, incl_ok, head.trusted, at_rest, flags); /* 8. the bias's Kalman filter */
     }
     if (coahrs_bias_converged(&s->bias, p)) {
         flags |= COAHRS_FLAG_BIAS_CONVERGED;

@@ -808,8 +808,7 @@ class ExtendedReferenceObserver:
         self.bias_back_gyr = np.zeros(3)
         self.bias_mark_gyr = np.zeros(3)
         self.bias_mark_age = 0.0
-        self.bias_r_lp = [0.0] * 12
-        self.bias_rb_lp = [0.0] * 4
+        self.bias_filter_restart()
         # until the first rest, the same filter from the wide prior bias_max / 2 (bias_filter_step)
         sw = _wide_sigma(self.p)
         self.bias_wide_gyr = np.zeros(3)
@@ -918,6 +917,7 @@ class ExtendedReferenceObserver:
         self.outage_tilt = 0.0
         self.relevel_window_clear()
         self.start_acc_filter(self.quat, acc, dt)
+        self.bias_filter_restart()
         if again:
             self.acc_warm_time = 1e30  # no warm-up after a gap (as coahrs_update_extended)
         self.start_time = self.acc_warm_time
@@ -971,6 +971,7 @@ class ExtendedReferenceObserver:
                 q = qn
                 # steady at gravity seen from the levelled attitude (not this sample's specific force)
                 self.start_acc_filter(q, rotate_inverse(q, up * self.acc_norm_ref), dt)
+                self.bias_filter_restart()
                 self.acc_warm_time = 1e30  # no warm-up, as after a gap
                 levelled = True
         self.outage_tilt = 0.0
@@ -1304,6 +1305,13 @@ class ExtendedReferenceObserver:
                                           self.bias_wide_gyr)
         self.gyr_bias = np.where(np.isfinite(b), b, self.gyr_bias)  # clamp lets NaN through
 
+    def bias_filter_restart(self):
+        """``coahrs_bias_filter_restart``: the accelerometer filter starts from a steady state (a
+        gap's or a levelling's sample, the end of its warm-up's running mean), and the low-passes
+        that model it start from zero there too."""
+        self.bias_r_lp = [0.0] * 12
+        self.bias_rb_lp = [0.0] * 4
+
     def bias_filter_step(self, q, rate, measure, dt):
         """The bias in motion as a Kalman filter (``coahrs_bias_filter_step``, as VQF's): a bias error
         turns the attitude at ``R (b − b̂)``, which the accelerometer filter low-passes and the
@@ -1626,6 +1634,9 @@ class ExtendedReferenceObserver:
                        and not (self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30))
             measure = measure and not (_norm(omega) > p["bias_gyr_max"])
             measure = measure and not (e[0] * e[0] + e[1] * e[1] > 0.001902650954127234)
+            if head_trusted and self.acc_warm_time < p["acc_filter_tau"]:
+                # the warm-up's running mean is not the modelled low-pass; without a field they run on
+                self.bias_filter_restart()
             d = _qmul(q, np.array([q_pred[0], -q_pred[1], -q_pred[2], -q_pred[3]]))
             d1, d2 = (-d[1], -d[2]) if d[0] < 0.0 else (d[1], d[2])
             self.bias_filter_step(q, (2.0 * d1 / dt_acc, 2.0 * d2 / dt_acc), measure, dt_acc)

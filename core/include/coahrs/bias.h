@@ -69,7 +69,8 @@ int coahrs_bias_converged(const CoahrsBias *bias, const CoahrsParams *p);
  * heading's integral does). The low-passes start at zero, not steady: the drift acts from the
  * accelerometer filter's start, so H grows over its time constant and the first measurements
  * count for little (started steady, they counted in full while the filter showed only part of the
- * drift: the filter believed a third of a 4.5 °/s bias for 10 s). Its error is bias_sigma_motion;
+ * drift: the filter believed a third of a 4.5 °/s bias for 10 s); and they start again wherever
+ * that filter starts again from a steady state (coahrs_bias_filter_restart). Its error is bias_sigma_motion;
  * the variance grows by (0.1 °/s)² per bias_forgetting_time (VQF's), starts at σ₀² =
  * bias_sigma_init², and each innovation is clipped to ±bias_max (no bias is larger). 2×2 per sample.
  *
@@ -91,6 +92,24 @@ void coahrs_bias_filter_step(CoahrsBias *bias, const CoahrsParams *p, const coah
 
 /** Zero bias, the filter's variance at σ₀². */
 void coahrs_bias_reset(CoahrsBias *bias, const CoahrsParams *p);
+
+/**
+ * @brief The accelerometer filter starts from a steady state (at a gap's or a levelling's sample,
+ *        and where its warm-up's running mean ends): the low-passes that model it, H = LP(R) and
+ *        LP(R b̂), start from zero there too, as at the reset.
+ *
+ * A filter held steady at a level and then fed a drift shows that drift from then on, through its
+ * own step response; low-passes that had run through the warm-up claimed part of it at once, and
+ * the first measurements, which showed none yet, taught the filter that there was no bias (a
+ * start from data in motion, the MTi's bias: 5.9° off 8 s in and 0.6 °/s left after 10 s,
+ * against 4.4° and 0.3 °/s with the restart; bench/convergence.py). The caller restarts them at
+ * the warm-up only on samples with a trusted field (core/src/extended.c): without one, those
+ * first measurements confirm the prior, and the prior is what a start in motion needs there, where
+ * no field brings back the heading that the vertical part of a wrong bias turns (OpenAXES, 6D,
+ * the robot's first accelerations: with the restart half the sensors took them for a bias of
+ * 0.65-1.18 °/s, and the relative rotation angle went from 1.41° to 2.17°; docs/algorithm.md).
+ */
+void coahrs_bias_filter_restart(CoahrsBias *bias);
 
 /**
  * @brief At rest: b ← clamp(b + k (ω_lp − b), ±bias_max), the rest detector's low-passed rate
