@@ -322,11 +322,62 @@ static void test_rest_end_takes_back_the_marks(void) {
     check_context("");
 }
 
+/* coahrs_bias_filter_restart: the low-passes start from zero as at the reset, so a filter whose
+ * low-passes ran through any history and were restarted takes, from then on, bit for bit the steps
+ * of a reset filter with the same bias and variances (random attitudes, rates and steps, 20 trials);
+ * without the restart the history shows (the check that the property can fail). */
+static void test_filter_restart(void) {
+    const CoahrsParams p = coahrs_params_extended_default;
+    CheckRng r = check_rng(29);
+    coahrs_real coef[5];
+    int trial, k, i, differs = 0;
+    void coahrs_acc_filter_coeffs(coahrs_real tau, coahrs_real dt_, coahrs_real c[5]);
+    for (trial = 0; trial < 20; ++trial) {
+        const coahrs_real dt = (coahrs_real)check_rng_range(&r, 0.002, 0.05);
+        CoahrsBias a, fresh, kept;
+        coahrs_acc_filter_coeffs(p.acc_filter_tau, dt, coef);
+        coahrs_bias_reset(&a, &p);
+        for (k = 0; k < 300; ++k) { /* a history: turning, with corrections */
+            coahrs_real q[4], rate[2];
+            check_rand_quat(&r, q);
+            rate[0] = (coahrs_real)check_rng_range(&r, -0.02, 0.02);
+            rate[1] = (coahrs_real)check_rng_range(&r, -0.02, 0.02);
+            coahrs_bias_filter_step(&a, &p, q, coef, rate, k % 3 != 0, dt);
+        }
+        memcpy(&kept, &a, sizeof a);
+        coahrs_bias_filter_restart(&a);
+        coahrs_bias_reset(&fresh, &p);
+        memcpy(fresh.gyr, a.gyr, sizeof a.gyr);
+        memcpy(fresh.p, a.p, sizeof a.p);
+        memcpy(fresh.wide_gyr, a.wide_gyr, sizeof a.wide_gyr);
+        memcpy(fresh.wide_p, a.wide_p, sizeof a.wide_p);
+        fresh.wide = a.wide;
+        for (k = 0; k < 200; ++k) {
+            coahrs_real q[4], rate[2];
+            check_rand_quat(&r, q);
+            rate[0] = (coahrs_real)check_rng_range(&r, -0.02, 0.02);
+            rate[1] = (coahrs_real)check_rng_range(&r, -0.02, 0.02);
+            coahrs_bias_filter_step(&a, &p, q, coef, rate, 1, dt);
+            coahrs_bias_filter_step(&fresh, &p, q, coef, rate, 1, dt);
+            coahrs_bias_filter_step(&kept, &p, q, coef, rate, 1, dt);
+        }
+        for (i = 0; i < 3; ++i) {
+            CHECK(a.gyr[i] == fresh.gyr[i]);
+            differs = differs || kept.gyr[i] != a.gyr[i];
+        }
+        for (i = 0; i < 12; ++i) {
+            CHECK(a.r_lp[i] == fresh.r_lp[i]);
+        }
+    }
+    CHECK(differs);
+}
+
 int main(void) {
     test_at_rest();
     test_rest_end_takes_back_the_marks();
     test_wide_prior();
     test_in_motion();
     test_filter_in_motion();
+    test_filter_restart();
     return check_report("test_bias");
 }
