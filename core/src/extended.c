@@ -74,6 +74,13 @@ static uint32_t read_extended(CoahrsObserver *obs, const coahrs_real gyr_s[3], c
     return flags;
 }
 
+/* The accelerometer filter started steady at attitude q and specific force acc (an initialisation,
+ * a levelling), and with it the bias filter's low-passes that model it (coahrs_bias_filter_restart). */
+static void start_acc_filter(CoahrsObserver *obs, const coahrs_real q[4], const coahrs_real acc[3], coahrs_real dt) {
+    coahrs_acc_filter_start(&obs->state.acc_filter, obs->params.acc_filter_tau, q, acc, dt);
+    coahrs_bias_filter_restart(&obs->state.bias);
+}
+
 /* Step 2, initialisation (first usable accelerometer sample, or after a gap): the TRIAD attitude
  * with the learned (or fixed) field, and every filter started at this sample. */
 static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt) {
@@ -94,8 +101,7 @@ static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real d
     s->heading_pending = !x->have_mag; /* gravity alone: the heading is arbitrary */
     s->outage_tilt = COAHRS_R(0.0);
     relevel_window_clear(s);
-    coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, s->quat, x->acc, dt);
-    coahrs_bias_filter_restart(&s->bias);
+    start_acc_filter(obs, s->quat, x->acc, dt);
     if (again) {
         /* No warm-up after a gap: the bias and the field are learned, and in motion the running
          * mean of a few samples' specific force tilted the estimate more than the one-sample start
@@ -211,8 +217,7 @@ static int relevel_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt,
                 g_n[i] = up[i] * s->rest.acc_norm_ref;
             }
             rotate_inverse(q, g_n, g_b);
-            coahrs_acc_filter_start(&s->acc_filter, obs->params.acc_filter_tau, q, g_b, dt);
-            coahrs_bias_filter_restart(&s->bias);
+            start_acc_filter(obs, q, g_b, dt);
             s->acc_filter.warm_time = COAHRS_R(1e30); /* no warm-up, as after a gap */
             levelled = 1;
         }

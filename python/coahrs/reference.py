@@ -917,7 +917,6 @@ class ExtendedReferenceObserver:
         self.outage_tilt = 0.0
         self.relevel_window_clear()
         self.start_acc_filter(self.quat, acc, dt)
-        self.bias_filter_restart()
         if again:
             self.acc_warm_time = 1e30  # no warm-up after a gap (as coahrs_update_extended)
         self.start_time = self.acc_warm_time
@@ -930,8 +929,10 @@ class ExtendedReferenceObserver:
         self.initialised = True
 
     def start_acc_filter(self, q, acc, dt):
-        """``coahrs_acc_filter_start``: the gyro frame at ``q``, the filter steady at this sample's
-        specific force there, the warm-up's mean at it (its clock at one step)."""
+        """``start_acc_filter`` of extended.c (``coahrs_acc_filter_start``): the gyro frame at ``q``,
+        the filter steady at this sample's specific force there, the warm-up's mean at it (its clock
+        at one step); and the bias filter's low-passes that model it from zero
+        (:meth:`bias_filter_restart`)."""
         self.quat_gyr = q.copy()
         a_i = _rotate(self.quat_gyr, acc)
         self.acc_warm_time = dt if dt > 0.0 else 0.01  # the first sample is the first of the means
@@ -941,6 +942,7 @@ class ExtendedReferenceObserver:
             self.acc_filter_dt = dt if dt > 0.0 else 0.01
             self.acc_filter_coef = butterworth_coeffs(self.p["acc_filter_tau"], self.acc_filter_dt)
             self.acc_lp = acc_filter_init(a_i)
+        self.bias_filter_restart()
 
     def relevel_window_clear(self):
         """``relevel_window_clear``: the levelling's window starts afresh."""
@@ -971,7 +973,6 @@ class ExtendedReferenceObserver:
                 q = qn
                 # steady at gravity seen from the levelled attitude (not this sample's specific force)
                 self.start_acc_filter(q, rotate_inverse(q, up * self.acc_norm_ref), dt)
-                self.bias_filter_restart()
                 self.acc_warm_time = 1e30  # no warm-up, as after a gap
                 levelled = True
         self.outage_tilt = 0.0
@@ -1072,7 +1073,7 @@ class ExtendedReferenceObserver:
             first = self.bias_rest_age != 0.0  # the rest's first sample
             # the running mean from the rest's start, until bias_rest_tau's average weighs more
             k = lowpass_gain(dt, p["bias_rest_tau"])
-            # at most 1: the timer completes rest_min_time to half a step (at_rest)
+            # at most 1: the timer completes rest_min_time to half a step (detect_rest)
             k_mean = dt / (self.rest_time - p["rest_min_time"] + dt)
             if k_mean > 1.0:
                 k_mean = 1.0
