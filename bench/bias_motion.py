@@ -10,7 +10,8 @@ for a calibrated sensor, and until the first rest a second filter from the wide 
 over where the data put the bias outside the first's) and the wide prior given by hand
 (``bias_sigma_init_dps=2.5``, half the ±5 °/s bound). The defaults were chosen on seeds 0-7;
 ``--first-seed 8`` gives eight more that no choice was made on.
-Printed, median / max over the seeds: the bias error (°/s) after 10, 30 and 60 s (9D); the RMS
+Printed, median / max over the seeds: the bias error (°/s) after 10, 30 and 60 s (9D), the 60-s one
+next to its floor (the true rate known on every sample: the gyro noise and the drift alone); the RMS
 attitude error (9D, total) and inclination error (6D) after 30 s, with the bias and without, and
 their excess over the bias-free run. Then with rest: 5 s still after 20 s of motion, the bias
 error after 3 s at rest. The issue-17 targets: after 30 s within the bias-free error + 0.3° (9D)
@@ -49,6 +50,24 @@ def _bias(rng, lo_dps=0.0, hi_dps=MAX_BIAS_DPS):
     """A constant bias of random direction and a size uniform in [lo_dps, hi_dps] °/s (rad/s)."""
     d = rng.normal(size=3)
     return tuple(np.radians(rng.uniform(lo_dps, hi_dps)) * d / np.linalg.norm(d))
+
+
+def _rate_known_floor(m, traj, noise_rps_per_sqrthz, k):
+    """The bias error (°/s) at sample ``k`` of the best estimate from the gyro's own error, the true
+    rate known on every sample: per axis the Kalman filter of a random walk (``RANDOM_WALK``) seen
+    in white noise (the gyro's), from a prior as wide as the bound. No estimator that must take the
+    rate from the attitude (through the accelerometer and magnetometer) does better."""
+    y = m.gyr[: k + 1] - traj.gyr[: k + 1]
+    dt = 1.0 / RATE_HZ
+    r = noise_rps_per_sqrthz ** 2 / dt            # the noise's variance per sample
+    q = RANDOM_WALK ** 2 * dt                      # the drift's per sample
+    b, p = np.zeros(3), np.radians(MAX_BIAS_DPS) ** 2
+    for yi in y:
+        p += q
+        gain = p / (p + r)
+        b += gain * (yi - b)
+        p *= 1.0 - gain
+    return float(np.degrees(np.linalg.norm(b - m.gyr_bias[k])))
 
 
 def _vqf(m, sixd=False):
@@ -115,6 +134,7 @@ def main(argv=None) -> int:
     rows = {n: [] for n in methods}
     rest_rows = {noise: {n: [] for n in methods} for noise in REST_NOISES}
     floor_rows = {noise: [] for noise in REST_NOISES}
+    floor_60 = []
     after = int(30 * RATE_HZ)
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         rng = np.random.default_rng([seed, 17])
@@ -132,6 +152,7 @@ def main(argv=None) -> int:
             i6, i6f = _rms_after(q6, m, "inclination", after), _rms_after(f6, free, "inclination", after)
             idx = [min(int(s * RATE_HZ), len(be) - 1) for s in (10, 30, 60)]
             rows[n].append([*be[idx], t9, t9f, t9 - t9f, i6, i6f, i6 - i6f])
+        floor_60.append(_rate_known_floor(m, traj, MTI_NOISE, min(int(60 * RATE_HZ), len(m.gyr) - 1)))
         # with rest: 20 s of motion, then still; the MTi's gyro noise and a quieter one
         still = sim.with_rest(sim.random_rotation(20.0, RATE_HZ, frame="ENU", seed=seed, max_rate_dps=90.0),
                               after_s=10.0)
@@ -156,6 +177,9 @@ def main(argv=None) -> int:
             v = np.array([r[j] for r in rows[n]])
             cells.append(f"{np.median(v):7.3f} / {v.max():7.3f}")
         print(f"{name:22s} " + " ".join(f"{c:>18s}" for c in cells))
+        if name == "bias err 60 s":
+            print(f"{'  floor: rate known':22s} " + f"{np.median(floor_60):7.3f} / {np.max(floor_60):7.3f}".rjust(18)
+                  + "   (the true rate known on every sample: the gyro noise's and the drift's limit)")
     for noise in REST_NOISES:
         print(f"bias err, 3 s at rest, gyro noise {np.degrees(noise):g} deg/s/sqrt(Hz)" + (" (the MTi's)" if noise == MTI_NOISE else ""))
         print(f"{'  estimate':22s} " + " ".join(
