@@ -558,6 +558,10 @@ static void bias_filter_step(CoahrsObserver *obs, const ExtSample *x, const coah
     /* (no bias_acc_tol test: the filter models the low-pass that the accelerations go through, and a
      * norm test blocked the lever-arm swings where the bias matters most: pendulum inclination 2.36°
      * with it, 1.60° without; BROAD 1.81° and 1.80°) */
+    /* Nor while a levelling is due (relevel_step's window after an outage or a saturation): the
+     * accelerometer filter's frame missed the outage's rotation, and the corrections that follow
+     * show that, not a bias */
+    measure = measure && !(s->outage_tilt > RELEVEL_MIN_ANGLE);
     measure = measure && !(coahrs_vec_norm(x->omega) > p->bias_gyr_max);
     measure = measure && !(e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.001902650954127234));
     if (head_trusted && coahrs_acc_filter_warming(&s->acc_filter, p->acc_filter_tau)) {

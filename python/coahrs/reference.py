@@ -1633,6 +1633,8 @@ class ExtendedReferenceObserver:
                        and not flags & FLAG_GYR_SATURATED and not after_sat
                        and not self.acc_warm_time < p["acc_filter_tau"]
                        and not (self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30))
+            # nor while a levelling is due: the filter's frame missed the outage's rotation
+            measure = measure and not self.outage_tilt > RELEVEL_MIN_ANGLE
             measure = measure and not (_norm(omega) > p["bias_gyr_max"])
             measure = measure and not (e[0] * e[0] + e[1] * e[1] > 0.001902650954127234)
             if head_trusted and self.acc_warm_time < p["acc_filter_tau"]:
