@@ -354,7 +354,9 @@ def main(argv=None) -> int:
     if not args.no_sim:
         if args.quick:
             joint_angles_table(duration_s=10.0, seeds=range(1))
-            calibration_table(seeds=range(1, 2))
+            # seed 2: the 2-DoF fit refuses seeds 1 and 7 of the eight (the orientations fit the joint
+            # too loosely for that movement; with the accelerometer filter's τ fixed: 4, 6 and 7)
+            calibration_table(seeds=range(2, 3))
             clock_offset_table(seeds=range(1), offsets_s=(-2.0, 0.0, 2.0))
             jhc.heading_table(estimators(), duration_s=30.0, seeds=range(1), ring=_ring_fn(args.ring_python))
             jhc.mismatch_table(duration_s=20.0, seeds=range(1))

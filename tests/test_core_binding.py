@@ -37,6 +37,7 @@ PARAM_KEYS = {
     "mag_disturbed_gain", "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error",
     "mag_hard_iron_max_residual", "gyr_range", "max_dt", "init_time", "bias_sigma_motion", "bias_forgetting_time", "bias_sigma_init",
+    "acc_filter_tau_clean", "acc_clean_tol",
     "k_sat",
     "k_lin",
     "boundary_layer",

@@ -78,14 +78,16 @@ MAG_FLAG_FRAC = 0.5             # flagged fraction of the window, every seed: me
 MAG_FLAG_MEDIAN = 0.75          # median over seeds: measured 0.80 (sensor axes), 1.00 (earth, 15 s)
 MAG_HEAD_REQ_DEG = 5.0          # requirement: worst heading error from the window on, every seed (xfail)
 MAG_HEAD_BOUND = {              # what the defaults guarantee: (median, max) over the seeds of the worst
-    "magnet_sensor_axes": (12.0, 70.0),  # heading error from the window on: measured 8.1, 62.5
-    "magnet_earth_axes": (5.0, 10.0),    # measured 2.9, 8.0
+    "magnet_sensor_axes": (12.0, 70.0),  # heading error from the window on: measured 4.3, 52.2 (8.1, 62.5
+                                         # with the accelerometer filter's τ fixed)
+    "magnet_earth_axes": (5.0, 10.0),    # measured 0.6, 1.8 (2.9, 8.0 with τ fixed)
 }
-MAG_HEAD_HELD_DEG = 5.0         # earth axes, 15 s, mag_disturbed_gain=0: measured 7.9 (xfail)
+MAG_HEAD_HELD_DEG = 5.0         # earth axes, 15 s, mag_disturbed_gain=0: measured 1.6 (7.9 with τ fixed)
 MAG_HEAD_MEDIAN_DEG = 10.0      # sensor axes, mag_disturbed_gain=0, median: measured 8.4
 MAG_RECOVER_HELD_S = 10.0       # after the window, heading error back below (clean run's worst + 0.5°) within
-                                # this, mag_disturbed_gain=0, earth axes, 15 s: not by the end of the
-                                # recording (55 s) on some seeds (xfail); with the defaults: median 31 s
+                                # this, mag_disturbed_gain=0, earth axes, 15 s: measured 9.3 s at worst,
+                                # median 1.8 s (with τ fixed: not by the end of the recording, 55 s, on
+                                # some seeds)
 MAG_NO_REJECTION_FACTOR = 2.0   # median worst heading error, mag_rejection=False / defaults (24 seeds):
                                 # measured 25/9.0 = 2.8 (sensor), 8.5/3.3 = 2.5 (earth, 15 s)
 
@@ -466,11 +468,13 @@ def test_magnet_heading_meets_requirement(which, request):
     assert max(r["head"] for r in request.getfixturevalue(which)) < MAG_HEAD_REQ_DEG
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'the heading drifts on the gyro alone while the field is flagged (worst 8.7 deg over 15 s) and, with '
-    'the BROAD-tuned heading gain k_lin_head 0.026 /s, takes up to 55 s to recover after the window'))
 def test_magnet_in_earth_axes_held_without_partial_gain():
-    """With no heading correction while flagged, a fixed disturbance shorter than mag_new_field_time_s is harmless."""
+    """With no heading correction while flagged, a fixed disturbance shorter than mag_new_field_time_s is harmless.
+
+    It was a known limit (xfail) until the accelerometer filter's time constant followed the data:
+    the heading drifted on the gyro alone while the field was flagged (worst 8.7° over 15 s) and took
+    up to 55 s to recover at the BROAD-tuned k_lin_head; with the bias now learned in the rotation
+    before the window, 1.6° and 9.3 s at worst."""
     for s in MAG_SEEDS:
         r = magnet(s, "earth", MAG_SHORT_WINDOW_S, mag_disturbed_gain=0.0)
         assert r["flagged"] == 1.0 and not r["new_field"]
@@ -850,7 +854,9 @@ def test_start_in_motion_random_rotations_never_resting():
 # (warmup_bias_gain_head 0.01 and a 5° gate on the heading error); 5.00 and 0.90 with 0.03 and the
 # 20° gate; 3.55 and 0.78 since the wide prior's bias filter (bias.h) learns the larger biases;
 # 2.60 and 0.53 since the bias filter's low-passes restart after the accelerometer filter's warm-up
-# (coahrs_bias_filter_restart).
+# (coahrs_bias_filter_restart); 0.94 and 0.38 since the accelerometer filter's time constant follows
+# the data (coahrs_acc_filter_adapt: in rotation alone the inclination rows learn most of the bias
+# themselves, and the heading's share is smaller).
 
 
 def test_never_resting_recording_learns_the_bias_from_the_heading():
@@ -860,8 +866,8 @@ def test_never_resting_recording_learns_the_bias_from_the_heading():
         for out, kw in ((on, {}), (off, {"warmup_k_lin_head": 0.0, "warmup_bias_gain_head": 0.0})):
             est = coahrs.estimate(rec.gyr, rec.acc, rec.mag, rate_hz=100.0, frame="ENU", **kw)
             out.append(np.degrees(attitude_errors(est, rec.quat).total).mean())
-    assert np.mean(on) < 1.0
-    assert np.mean(off) > np.mean(on) + 1.5  # the scenario does test the warm-up gains
+    assert np.mean(on) < 0.6
+    assert np.mean(off) > np.mean(on) + 0.4  # the scenario does test the warm-up gains
 
 
 def test_warm_up_gains_end_at_the_first_rest():

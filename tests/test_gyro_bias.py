@@ -69,10 +69,14 @@ def test_bias_converged_is_cleared_once_the_rest_is_forgotten():
     rec, est = _rest_then_motion(0, 8.0, forget_s + 40.0, [0.6, -0.8, 0.3])
     flag = _converged(est)
     last_rest = len(est.rest) - 1 - int(np.argmax(est.rest[::-1]))
-    last_set = len(flag) - 1 - int(np.argmax(flag[::-1]))
+    drops = np.nonzero(flag[:-1] & ~flag[1:])[0]
     # measured: set until exactly bias_forgetting_time_s after the last rest sample, then cleared
-    assert abs((last_set - last_rest) / RATE - forget_s) < 0.05
-    assert not flag[-1]
+    # (108 s); set again at 122 s, where the Kalman filter's own variance in motion has come under
+    # (0.2 °/s)² on every axis, its error then 0.03 °/s (with the accelerometer filter's time
+    # constant fixed, coahrs_acc_filter_adapt off, the filter learned too little for that and the
+    # flag stayed clear)
+    assert len(drops) >= 1 and abs((drops[0] - last_rest) / RATE - forget_s) < 0.05
+    assert not flag[drops[0] + 1]
     assert _worst_axis_error_dps(est, rec)[flag].max() < CONVERGED_ERROR_DPS
 
 

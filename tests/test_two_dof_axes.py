@@ -307,8 +307,9 @@ def test_a_fault_at_one_sensor_leaves_the_fitted_joint_as_accurate_as_before(kin
     # (INITIALISED), the joint restarts its offset and the fit its window there
     # (coahrs_joint_heading_restart, coahrs_two_dof_axes_restart), and from 20 s after the fault
     # the joint angle is within 1° of the clean run's and within 1.5° of the same chain's with the
-    # true axes given (seeds 0-2: 0.47-1.36° against 0.53-0.98° clean; before the levelling and
-    # the restarts 1.4-7.1°).
+    # true axes given (seeds 0-2: 0.35-0.93° against 0.38-0.66° clean; 0.47-1.36° against
+    # 0.53-0.98° before the bias filter stopped measuring over the levelling's window; before the
+    # levelling and the restarts 1.4-7.1°).
     ins, (j1, j2), mountings, angles, clean = elbows[0]
     gyr = [s[0].copy() for s in ins]
     acc = [s[1] for s in ins]

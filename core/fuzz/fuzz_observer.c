@@ -280,6 +280,8 @@ static const FzField fz_fields[] = {
     FZ_R(bias_sigma_motion, 0.0, 1e3),
     FZ_R(bias_forgetting_time, 1e-3, 1e9),
     FZ_R(bias_sigma_init, 1e-9, 100.0),
+    FZ_R(acc_filter_tau_clean, 0.0, 1e4),
+    FZ_R(acc_clean_tol, 1e-6, 100.0),
     /* Append new fields here (not in struct order): a field's index is its selector, and the
      * committed corpus and regression inputs select fields by index. */
 };

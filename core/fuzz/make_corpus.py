@@ -32,7 +32,7 @@ F = {name: i for i, name in enumerate(
     "rest_min_time rest_filter_tau bias_rest_tau bias_in_motion bias_gain bias_max mag_rejection mag_norm_tol "
     "mag_dip_tol mag_ref_tau mag_disturbed_gain mag_recover_time mag_new_field_time mag_hard_iron_tracking "
     "mag_hard_iron_tau mag_hard_iron_min_spread mag_hard_iron_max_error mag_hard_iron_max_residual gyr_range max_dt "
-    "bias_gain_head warmup_k_lin_head warmup_bias_gain_head bias_acc_tol init_time bias_sigma_motion bias_forgetting_time bias_sigma_init"
+    "bias_gain_head warmup_k_lin_head warmup_bias_gain_head bias_acc_tol init_time bias_sigma_motion bias_forgetting_time bias_sigma_init acc_filter_tau_clean acc_clean_tol"
     .split())}
 REPEATS = [1, 1, 2, 4, 16, 64, 128, 256]
 

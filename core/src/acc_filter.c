@@ -39,6 +39,8 @@ void coahrs_acc_filter_reset(CoahrsAccFilter *f, const coahrs_real q[4]) {
         f->coef[i] = COAHRS_R(0.0);
     }
     f->warm_time = COAHRS_R(1e30); /* an explicit attitude needs no warm-up */
+    f->dev2 = COAHRS_R(-1.0);
+    f->tau_now = COAHRS_R(0.0);
     f->warm_n = COAHRS_R(0.0);
     for (i = 0; i < 3; ++i) {
         f->warm_mean[i] = COAHRS_R(0.0);
@@ -63,12 +65,55 @@ void coahrs_acc_filter_start(CoahrsAccFilter *f, coahrs_real tau, const coahrs_r
         f->dt = dt > COAHRS_R(0.0) ? dt : COAHRS_R(0.01);
         coahrs_acc_filter_coeffs(tau, f->dt, f->coef);
         coahrs_acc_filter_init_(a_i, f->z);
+        f->tau_now = tau;
     }
+    f->dev2 = COAHRS_R(-1.0);
 }
 
 void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau) {
     if (f->dt > COAHRS_R(0.0)) {
         coahrs_acc_filter_coeffs(tau, f->dt, f->coef);
+        f->tau_now = tau;
+    }
+}
+
+/* The departure's averaging time (s): 0.5 s and 1 s gave the same on the simulator (6D excess
+ * 0.116 / 0.117° at a tolerance of 3 %); a shorter one lets noise peaks switch τ. */
+#define ACC_CLEAN_AVERAGE COAHRS_R(1.0)
+/* A new τ within this fraction of the coefficients' keeps them. */
+#define ACC_TAU_STEP COAHRS_R(0.01)
+
+void coahrs_acc_filter_adapt(CoahrsAccFilter *f, coahrs_real tau, coahrs_real tau_clean, coahrs_real clean_tol,
+                             const coahrs_real acc[3], coahrs_real g_ref, coahrs_real dt_acc) {
+    coahrs_real a_i[3];
+    coahrs_real d2 = COAHRS_R(0.0);
+    coahrs_real k, x, t;
+    int i;
+    if (!(tau_clean > COAHRS_R(0.0)) || !(tau_clean < tau) || !(g_ref > COAHRS_R(0.0)) || !(f->dt > COAHRS_R(0.0)) ||
+        !(dt_acc > COAHRS_R(0.0)) || coahrs_acc_filter_warming(f, tau)) {
+        return;
+    }
+    coahrs_quat_rotate(f->quat_gyr, acc, a_i);
+    for (i = 0; i < 3; ++i) {
+        const coahrs_real d = (a_i[i] - f->z[6 + i]) / g_ref;
+        d2 += d * d;
+    }
+    if (!(d2 <= COAHRS_REAL_MAX)) {
+        return; /* a non-finite or overflowing sample is left out, as the filter leaves it out */
+    }
+    if (f->dev2 < COAHRS_R(0.0)) {
+        f->dev2 = clean_tol * clean_tol; /* the first departure measured: from the tolerance on */
+    }
+    k = dt_acc < ACC_CLEAN_AVERAGE ? dt_acc / ACC_CLEAN_AVERAGE : COAHRS_R(1.0);
+    f->dev2 += k * (d2 - f->dev2);
+    x = COAHRS_SQRT(f->dev2) / clean_tol;
+    t = x < COAHRS_R(1.0) ? tau_clean + (tau - tau_clean) * x : tau;
+    if (t != f->tau_now &&
+        (t == tau || t == tau_clean || COAHRS_FABS(t - f->tau_now) > ACC_TAU_STEP * f->tau_now)) {
+        f->tau_now = t;
+        if (dt_acc == f->dt) {
+            coahrs_acc_filter_coeffs(t, f->dt, f->coef);
+        } /* else coahrs_acc_filter_update's new step computes them for tau_now */
     }
 }
 
@@ -85,7 +130,10 @@ void coahrs_acc_filter_new_step_(CoahrsAccFilter *f, coahrs_real tau, const coah
         /* Never seeded (started from an explicit attitude): from this sample. */
         level[i] = f->dt > COAHRS_R(0.0) ? coahrs_acc_filter_level_(f->coef, f->z, i) : a_i[i];
     }
-    coahrs_acc_filter_coeffs(tau, dt_acc, f->coef);
+    if (!(f->tau_now > COAHRS_R(0.0))) {
+        f->tau_now = tau;
+    }
+    coahrs_acc_filter_coeffs(f->tau_now, dt_acc, f->coef);
     f->dt = dt_acc;
     if (!jitter) {
         coahrs_acc_filter_init_(level, f->z);

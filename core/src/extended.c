@@ -307,6 +307,14 @@ static int inclination_error(CoahrsObserver *obs, const ExtSample *x, const coah
         }
     }
     if (x->have_acc && p->acc_filter_tau > COAHRS_R(0.0)) {
+        /* Not over the warm-up of an explicit start, where the bias is not learned either (bias_step):
+         * the filter that the bias filter models starts from acc_filter_tau, as after a start from
+         * data (adapting there, one trajectory in 100 wrong starts in motion left 5° again for 9 s,
+         * the two prior filters 0.49 °/s apart instead of the 0.5 that switches; bench/convergence.py) */
+        if (!(s->start_time < p->acc_filter_tau && s->acc_filter.warm_time >= COAHRS_R(1e30))) {
+            coahrs_acc_filter_adapt(&s->acc_filter, p->acc_filter_tau, p->acc_filter_tau_clean, p->acc_clean_tol, x->acc,
+                                    s->rest.acc_norm_ref, x->dt_acc);
+        }
         if (!coahrs_acc_filter_update(&s->acc_filter, p->acc_filter_tau, q, x->acc, x->dt_acc, f_n0)) {
             incl_ok = 0;
         }

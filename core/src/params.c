@@ -54,6 +54,8 @@
     COAHRS_R(0.0017453292519943296), /* bias_sigma_motion, rad/s (0.1 deg/s: docs/algorithm.md) */   \
     COAHRS_R(100.0),             /* bias_forgetting_time, s */                                    \
     COAHRS_R(0.008726646259971648), /* bias_sigma_init, rad/s (0.5 deg/s: docs/algorithm.md) */      \
+    COAHRS_R(0.5),               /* acc_filter_tau_clean, s (docs/algorithm.md) */                 \
+    COAHRS_R(0.03),              /* acc_clean_tol, fraction of g (docs/algorithm.md) */            \
     COAHRS_R(0.0)                /* init_time, s: off (paper variant; the published behaviour) */
 
 /* Defaults: chosen by bench/tune_defaults.py (one set for all BROAD trials, with the paper's robot
@@ -193,6 +195,8 @@ CoahrsParamCheck coahrs_params_check(const CoahrsParams *p) {
     COAHRS_CHECK("mount_mag", rotation_defect(p->mount_mag), 0.0, 1e-6);
     COAHRS_CHECK("variant", (int)p->variant, 0.0, 1.0);
     COAHRS_CHECK("acc_filter_tau", p->acc_filter_tau, 0.0, 1e4);
+    COAHRS_CHECK("acc_filter_tau_clean", p->acc_filter_tau_clean, 0.0, 1e4);
+    COAHRS_CHECK("acc_clean_tol", p->acc_clean_tol, 1e-6, 100.0);
     COAHRS_CHECK("acc_rejection", p->acc_rejection, 0.0, 1.0);
     COAHRS_CHECK("acc_rejection_norm", p->acc_rejection_norm, 1e-6, 100.0);
     COAHRS_CHECK("acc_rejection_gyr", p->acc_rejection_gyr, 1e-6, 1e4);

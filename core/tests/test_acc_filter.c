@@ -3,7 +3,9 @@
  * Butterworth coefficients have DC gain 1 and are finite for any step; a steady input comes out
  * exactly; the step response is the continuous second-order Butterworth one (corner √2/(2πτ));
  * gravity seen by a rotating body comes out without lag (the filter runs in the gyro-integrated
- * frame); a step of 2τ or more is not filtered; a new τ recomputes the coefficients.
+ * frame); a step of 2τ or more is not filtered; a new τ recomputes the coefficients; the time
+ * constant that follows the data falls to tau_clean on a clean input and is tau again where the
+ * input departs from the filtered gravity (in direction alone too), and is off where it should be.
  */
 #include <math.h>
 #include <string.h>
@@ -196,11 +198,77 @@ static void test_long_step_and_retune(void) {
     CHECK(f.coef[0] == COAHRS_R(0.0) && f.dt == COAHRS_R(0.0));
 }
 
+/* Runs n samples of x through adapt and update, as the extended variant does (identity frame). */
+static void run_adapt(CoahrsAccFilter *f, coahrs_real tau, coahrs_real tau_clean, const coahrs_real x[3], coahrs_real dt,
+                      long n) {
+    const coahrs_real q[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+    long k;
+    for (k = 0; k < n; ++k) {
+        coahrs_real u[3];
+        coahrs_acc_filter_tick(f, dt);
+        coahrs_acc_filter_adapt(f, tau, tau_clean, COAHRS_R(0.03), x, COAHRS_R(9.81), dt);
+        (void)coahrs_acc_filter_update(f, tau, q, x, dt, u);
+    }
+}
+
+static void test_adapt(void) {
+    const coahrs_real id[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
+    const coahrs_real tau = COAHRS_R(3.0);
+    const coahrs_real tau_clean = COAHRS_R(0.5);
+    const coahrs_real dt = COAHRS_R(0.01);
+    const coahrs_real g[3] = {COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(9.81)};
+    /* 1 m/s² across gravity: the norm changes by 0.5 %, the direction by 5.8° */
+    const coahrs_real tilted[3] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(9.759)};
+    const coahrs_real nan3[3] = {(coahrs_real)NAN, COAHRS_R(0.0), COAHRS_R(9.81)};
+    coahrs_real c[5];
+    coahrs_real dev2;
+    CoahrsAccFilter f;
+    coahrs_acc_filter_reset(&f, id);
+    coahrs_acc_filter_start(&f, tau, id, g, dt);
+    CHECK(f.tau_now == tau && f.dev2 < COAHRS_R(0.0));
+    /* over the warm-up (τ from the start): nothing measured, τ kept */
+    run_adapt(&f, tau, tau_clean, g, dt, 250);
+    CHECK(f.tau_now == tau && f.dev2 < COAHRS_R(0.0));
+    /* gravity alone: the departure falls from the tolerance (√D halves every 1.4 s), τ to tau_clean,
+     * the coefficients its own */
+    run_adapt(&f, tau, tau_clean, g, dt, 500);
+    CHECK(f.tau_now < COAHRS_R(0.5) * (tau + tau_clean) && f.tau_now > tau_clean * COAHRS_R(1.02));
+    run_adapt(&f, tau, tau_clean, g, dt, 2500);
+    CHECK(f.dev2 >= COAHRS_R(0.0) && f.dev2 < COAHRS_R(1e-12));
+    CHECK(f.tau_now < tau_clean * COAHRS_R(1.02) && f.tau_now >= tau_clean);
+    coahrs_acc_filter_coeffs(f.tau_now, dt, c);
+    CHECK(memcmp(c, f.coef, sizeof c) == 0);
+    /* an acceleration across g: τ back at tau exactly within about a second */
+    run_adapt(&f, tau, tau_clean, tilted, dt, 150);
+    CHECK(f.tau_now == tau);
+    coahrs_acc_filter_coeffs(tau, dt, c);
+    CHECK(memcmp(c, f.coef, sizeof c) == 0);
+    /* a non-finite sample changes nothing */
+    dev2 = f.dev2;
+    coahrs_acc_filter_adapt(&f, tau, tau_clean, COAHRS_R(0.03), nan3, COAHRS_R(9.81), dt);
+    CHECK(f.dev2 == dev2 && f.tau_now == tau);
+    /* off: tau_clean 0 or not below tau, g not known, no step */
+    coahrs_acc_filter_start(&f, tau, id, g, dt);
+    run_adapt(&f, tau, COAHRS_R(0.0), g, dt, 1500);
+    CHECK(f.tau_now == tau && f.dev2 < COAHRS_R(0.0));
+    run_adapt(&f, tau, tau, g, dt, 100);
+    CHECK(f.tau_now == tau && f.dev2 < COAHRS_R(0.0));
+    coahrs_acc_filter_adapt(&f, tau, tau_clean, COAHRS_R(0.03), g, COAHRS_R(0.0), dt);
+    coahrs_acc_filter_adapt(&f, tau, tau_clean, COAHRS_R(0.03), g, COAHRS_R(9.81), COAHRS_R(0.0));
+    CHECK(f.tau_now == tau && f.dev2 < COAHRS_R(0.0));
+    /* a retune starts from the new τ */
+    run_adapt(&f, tau, tau_clean, g, dt, 500);
+    CHECK(f.tau_now < tau);
+    coahrs_acc_filter_retune(&f, COAHRS_R(2.0));
+    CHECK(f.tau_now == COAHRS_R(2.0));
+}
+
 int main(void) {
     test_coefficients();
     test_steady_and_step();
     test_warm_up();
     test_rotating_body_no_lag();
     test_long_step_and_retune();
+    test_adapt();
     return check_report("test_acc_filter");
 }

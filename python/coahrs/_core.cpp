@@ -290,6 +290,7 @@ const ScalarField kScalarFields[] = {
     // the paper variant's initialisation phase
     COAHRS_FIELD(init_time, Real),
     COAHRS_FIELD(bias_sigma_motion, Real), COAHRS_FIELD(bias_forgetting_time, Real), COAHRS_FIELD(bias_sigma_init, Real),
+    COAHRS_FIELD(acc_filter_tau_clean, Real), COAHRS_FIELD(acc_clean_tol, Real),
 };
 #undef COAHRS_FIELD
 
@@ -506,6 +507,8 @@ const StateVector kStateVectors[] = {
     COAHRS_STATE_FIELD("start_time", start_time, 1),
     COAHRS_STATE_FIELD("acc_warm_n", acc_filter.warm_n, 1),
     COAHRS_STATE_FIELD("acc_warm_mean", acc_filter.warm_mean, 3),
+    COAHRS_STATE_FIELD("acc_dev2", acc_filter.dev2, 1),
+    COAHRS_STATE_FIELD("acc_tau_now", acc_filter.tau_now, 1),
     COAHRS_STATE_FIELD("rest_gyr_lp", rest.gyr_lp, 3),
     COAHRS_STATE_FIELD("rest_acc_lp", rest.acc_lp, 3),
     COAHRS_STATE_FIELD("rest_time", rest.time, 1),

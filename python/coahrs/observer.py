@@ -81,6 +81,13 @@ _EXTENDED = {
     "k_lin_head": ("k_lin", (2,), "gain", "linear gain on the heading error (1/s)"),
     "acc_filter_tau_s": ("acc_filter_tau", 1.0, "real",
                          "time constant of the accelerometer low-pass in the gyro-integrated frame (s); 0 = raw"),
+    "acc_filter_tau_clean_s": ("acc_filter_tau_clean", 1.0, "real",
+                               "the same while the specific force stays within acc_clean_tol of the filtered gravity "
+                               "(rotation without acceleration), acc_filter_tau_s from there on (s); 0 = a fixed "
+                               "time constant"),
+    "acc_clean_tol": ("acc_clean_tol", 1.0, "real",
+                      "RMS departure of the specific force from the filtered gravity, over about 1 s, at which the "
+                      "accelerometer filter's time constant is acc_filter_tau_s again (fraction of g)"),
     "acc_rejection": ("acc_rejection", 1, "switch", "skip the inclination correction on out-of-bounds samples"),
     "acc_rejection_norm": ("acc_rejection_norm", 1.0, "real", "tolerated | |a|/g - 1 | (dimensionless)"),
     "acc_rejection_gyr_dps": ("acc_rejection_gyr", _DEG, "real", "tolerated rotation rate (deg/s)"),

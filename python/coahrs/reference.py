@@ -401,6 +401,7 @@ EXTENDED_PARAM_FIELDS = (
     "mag_recover_time", "mag_new_field_time",
     "mag_hard_iron_tracking", "mag_hard_iron_tau", "mag_hard_iron_min_spread", "mag_hard_iron_max_error", "mag_hard_iron_max_residual",
     "gyr_range", "max_dt", "init_time", "bias_sigma_motion", "bias_forgetting_time", "bias_sigma_init",
+    "acc_filter_tau_clean", "acc_clean_tol",
 )
 _SWITCH_FIELDS = ("mag_inclination_from_data", "acc_rejection", "bias_at_rest", "bias_in_motion", "mag_rejection",
                   "mag_hard_iron_tracking")
@@ -415,7 +416,7 @@ EXTENDED_STATE_FIELDS = {
     "last_flags": None,
     "gyr_bias": 3, "bias_rested": 1, "bias_p": 9, "bias_r_lp": 12, "bias_rb_lp": 4, "bias_wide_gyr": 3, "bias_wide_p": 9,
     "bias_wide": 1, "bias_rest_age": 1, "bias_back_gyr": 3, "bias_mark_gyr": 3, "bias_mark_age": 1, "quat_gyr": 4, "acc_lp": 9, "acc_filter_dt": 1, "acc_filter_coef": 5,
-    "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2, "rest_weight": 2,
+    "acc_warm_time": 1, "start_time": 1, "acc_warm_n": 1, "acc_warm_mean": 3, "acc_dev2": 1, "acc_tau_now": 1, "rest_gyr_lp": 3, "rest_acc_lp": 3, "rest_time": 1, "rest_dev": 2, "rest_weight": 2,
     "acc_norm_ref": 1, "mag_norm_ref": 1, "mag_dip_ref": 1, "mag_cand_norm": 1, "mag_cand_dip": 1,
     "mag_cand_time": 1, "mag_ok_time": 1, "mag_warm_field": 3, "mag_hard_iron": 3, "mag_hi_scale": 1, "mag_hi_radius": 1, "mag_hi_sums": 15,
     "acc_elapsed": 1, "mag_elapsed": 1, "acc_interval": 1, "mag_interval": 1,
@@ -662,6 +663,10 @@ def earth_correction_quaternions(e, k_sat, k_lin, boundary_layer, dt, head_scale
 #: How much longer than its previous interval a sensor's interval may stand for (jitter, one missed
 #: sample); the accelerometer filter keeps its state within the same factor.  C: COAHRS_INTERVAL_GROWTH.
 INTERVAL_GROWTH = 2.5
+#: The accelerometer filter's departure from gravity is averaged over this time (s), and a new time
+#: constant within this fraction of the coefficients' keeps them.  C: ACC_CLEAN_AVERAGE, ACC_TAU_STEP.
+ACC_CLEAN_AVERAGE = 1.0
+ACC_TAU_STEP = 0.01
 
 
 def sensor_step(elapsed, interval, have, dt) -> tuple[float, float, float]:
@@ -822,6 +827,8 @@ class ExtendedReferenceObserver:
         self.acc_filter_dt = 0.0
         self.acc_filter_coef = np.zeros(5)
         self.acc_warm_time = 1e30  # an explicit attitude needs no warm-up
+        self.acc_dev2 = -1.0  # the time constant that follows the data (adapt_acc_filter): none measured yet
+        self.acc_tau_now = 0.0
         # but its heading is a start: in 9D it is replaced by the first field used, then by their
         # running mean, as after a start from data (the clock counts the fields used)
         self.start_time = 0.0 if self.initialised else 1e30
@@ -942,6 +949,8 @@ class ExtendedReferenceObserver:
             self.acc_filter_dt = dt if dt > 0.0 else 0.01
             self.acc_filter_coef = butterworth_coeffs(self.p["acc_filter_tau"], self.acc_filter_dt)
             self.acc_lp = acc_filter_init(a_i)
+            self.acc_tau_now = self.p["acc_filter_tau"]
+        self.acc_dev2 = -1.0
         self.bias_filter_restart()
 
     def relevel_window_clear(self):
@@ -1170,6 +1179,8 @@ class ExtendedReferenceObserver:
                 self.acc_warm_mean = mean
             self.acc_lp = acc_filter_init(self.acc_warm_mean)
             return _vec_normalize(rotate_inverse(self.quat_gyr, self.acc_warm_mean))
+        if not (self.start_time < tau and self.acc_warm_time >= 1e30):  # not over an explicit start's warm-up
+            self.adapt_acc_filter(a_i, dt)
         # Coefficients for this step, computed again when the step changes. Jitter and a missing
         # sample or two (within a factor 2.5) keep the states; a larger change re-seeds them, steady, at the level the filter
         # holds, z0/(1 − b0).
@@ -1177,7 +1188,9 @@ class ExtendedReferenceObserver:
             jitter = dt <= INTERVAL_GROWTH * self.acc_filter_dt and dt >= self.acc_filter_dt / INTERVAL_GROWTH
             # never seeded (started from an explicit attitude): from this sample
             level = acc_filter_level(self.acc_filter_coef, self.acc_lp) if self.acc_filter_dt > 0.0 else a_i
-            self.acc_filter_coef = butterworth_coeffs(tau, dt)
+            if not self.acc_tau_now > 0.0:
+                self.acc_tau_now = tau
+            self.acc_filter_coef = butterworth_coeffs(self.acc_tau_now, dt)
             self.acc_filter_dt = dt
             if not jitter:
                 self.acc_lp = acc_filter_init(level)
@@ -1188,6 +1201,36 @@ class ExtendedReferenceObserver:
         else:
             a_f, self.acc_lp = acc_filter_step(self.acc_filter_coef, a_i, self.acc_lp)
         return _vec_normalize(rotate_inverse(self.quat_gyr, a_f))
+
+    def adapt_acc_filter(self, a_i, dt):
+        """``coahrs_acc_filter_adapt`` (acc_filter.c), once the filter runs: the time constant for this
+        sample.  ``d² = ‖a_I − ā_I‖² / g²`` (``a_i`` this sample in the filter's frame, ``ā_I`` the
+        filter's last output) averaged over about 1 s into ``acc_dev2``, and
+        ``τ = τ_clean + (τ − τ_clean) min(1, √D / acc_clean_tol)``: the accelerometer's noise alone
+        (rotation without acceleration) gives the short ``acc_filter_tau_clean``, an acceleration
+        (which departs from gravity in direction as well as norm) the full ``acc_filter_tau``.  A new
+        τ within 1 % of the coefficients' keeps them, except at the two ends."""
+        p = self.p
+        tau, tau_clean, g = p["acc_filter_tau"], p["acc_filter_tau_clean"], self.acc_norm_ref
+        if not (tau_clean > 0.0 and tau_clean < tau and g > 0.0 and self.acc_filter_dt > 0.0 and dt > 0.0):
+            return
+        d2 = 0.0
+        for i in range(3):
+            d = (a_i[i] - self.acc_lp[6 + i]) / g
+            d2 += d * d
+        if not d2 <= _REAL_MAX:
+            return  # a non-finite or overflowing sample is left out, as the filter leaves it out
+        if self.acc_dev2 < 0.0:
+            self.acc_dev2 = p["acc_clean_tol"] * p["acc_clean_tol"]  # the first measured: from the tolerance on
+        k = dt / ACC_CLEAN_AVERAGE if dt < ACC_CLEAN_AVERAGE else 1.0
+        self.acc_dev2 += k * (d2 - self.acc_dev2)
+        x = math.sqrt(self.acc_dev2) / p["acc_clean_tol"]
+        t = tau_clean + (tau - tau_clean) * x if x < 1.0 else tau
+        if t != self.acc_tau_now and (t == tau or t == tau_clean
+                                      or abs(t - self.acc_tau_now) > ACC_TAU_STEP * self.acc_tau_now):
+            self.acc_tau_now = t
+            if dt == self.acc_filter_dt:
+                self.acc_filter_coef = butterworth_coeffs(t, self.acc_filter_dt)
 
     def inclination_error(self, q, f_b):
         """Inclination: the LMA (Section II-C, steps 1–7) on the accelerometer alone, linearised at

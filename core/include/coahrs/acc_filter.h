@@ -8,7 +8,12 @@
  * It is low-passed there by a second-order Butterworth filter and taken back to body axes through
  * the same frame, so it carries no lag with respect to the motion.
  *
- * Settings (CoahrsParams, params.h): acc_filter_tau (s; 0: no filter, the raw accelerometer).
+ * Its time constant follows the data (coahrs_acc_filter_adapt): acc_filter_tau where the specific
+ * force departs from the filtered gravity (accelerations), down to acc_filter_tau_clean where it
+ * stays within acc_clean_tol of it (rotation alone).
+ *
+ * Settings (CoahrsParams, params.h): acc_filter_tau (s; 0: no filter, the raw accelerometer),
+ * acc_filter_tau_clean (s; 0: a fixed τ), acc_clean_tol (fraction of g).
  */
 #ifndef COAHRS_ACC_FILTER_H
 #define COAHRS_ACC_FILTER_H
@@ -38,6 +43,12 @@ typedef struct {
                                    counted as its own (1e30: started from an explicit attitude). */
     coahrs_real warm_n;       /**< number of samples in warm_mean. */
     coahrs_real warm_mean[3]; /**< their mean in the filter's frame (same unit as acc). */
+    /* The time constant that follows the data (coahrs_acc_filter_adapt): */
+    coahrs_real dev2;    /**< ‖a_I − ā_I‖² / g², the specific force's squared departure from the filter's
+                              last output in its frame, averaged over about 1 s; −1 at a reset and a
+                              start: none measured yet, the first starts the average at acc_clean_tol²,
+                              the boundary, so that the data must show they are clean. */
+    coahrs_real tau_now; /**< the time constant (s) coef is computed for; 0: none yet. */
 } CoahrsAccFilter;
 
 /** Frame at attitude q [w,x,y,z], no coefficients, states zero. */
@@ -63,8 +74,31 @@ static inline int coahrs_acc_filter_warming(const CoahrsAccFilter *f, coahrs_rea
     return f->warm_time < tau;
 }
 
-/** After a change of τ (s): the coefficients for the step they were computed for, if any. */
+/** After a change of τ (s): the coefficients for the step they were computed for, if any (and the
+ *  time constant that follows the data starts again from τ). */
 void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau);
+
+/**
+ * @brief Before coahrs_acc_filter_update, once the filter runs (not over its warm-up): the time
+ *        constant for this sample, from how far the specific force acc (body axes) departs from
+ *        the filter's last output.
+ *
+ * d² = ‖a_I − ā_I‖² / g_ref² (a_I: acc in the filter's frame; g_ref: the norm of gravity, same unit)
+ * is averaged over about 1 s into D, and τ = tau_clean + (tau − tau_clean) min(1, √D / clean_tol).
+ * Without accelerations a_I departs from the filtered gravity by the accelerometer's noise alone,
+ * and a shorter filter follows the inclination closer, and so shows the bias filter more of a
+ * gyro bias's drift (H = LP(R) of a turning body keeps more of R: bias.h). An acceleration departs
+ * from it in direction, where the norm alone misses the horizontal part (2 m/s² across g change
+ * the norm by 2 %): clean_tol (3 % of g) is 1.7° of tilt. The simulator's random rotation, 6D
+ * with biases up to 5 °/s: inclination RMS over the bias-free run's 0.25° → 0.06°, the 60-s bias
+ * error 0.061 → 0.044 °/s (9D); horizontal accelerations of 0.1-2 m/s² lasting 1-3 s: as with
+ * the fixed τ or better in the mean, 3 % worse at worst; BROAD, OpenAXES, swinging limbs: within
+ * 0.005° (docs/algorithm.md).
+ * A new τ within 1 % of the coefficients' keeps them (a tan per sample otherwise), except at the
+ * two ends. Off where tau_clean is 0 or not below tau, g_ref is not known or dt_acc is not positive.
+ */
+void coahrs_acc_filter_adapt(CoahrsAccFilter *f, coahrs_real tau, coahrs_real tau_clean, coahrs_real clean_tol,
+                             const coahrs_real acc[3], coahrs_real g_ref, coahrs_real dt_acc);
 
 /** Predict the frame with the gyro's increment dq (eq. 1): q_g ← normalise(q_g ⊗ dq). */
 static inline void coahrs_acc_filter_predict(CoahrsAccFilter *f, const coahrs_real dq[4]) {

@@ -114,6 +114,15 @@ typedef struct {
                                         prior runs until the first rest and is taken over where the two differ by
                                         more than this (bias.h): a consumer MEMS gyro needs no setting; half its
                                         datasheet's zero-rate offset starts there at once (docs/algorithm.md). */
+    /* ---- Extended variant: the accelerometer filter's time constant follows the data (acc_filter.h). ---- */
+    coahrs_real acc_filter_tau_clean; /**< s, ≥ 0: the accelerometer filter's time constant while the specific
+                                        force stays within acc_clean_tol of the filtered gravity (rotation without
+                                        acceleration: a shorter filter follows the inclination, and the bias filter
+                                        sees more of it); acc_filter_tau from that tolerance on, linear between.
+                                        0, or not below acc_filter_tau: off. Default 0.5 s (docs/algorithm.md). */
+    coahrs_real acc_clean_tol;     /**< fraction of g, > 0: the RMS deviation ‖a_I − ā_I‖/g of the specific force
+                                        from the filter's output (over about 1 s) at which the time constant is
+                                        acc_filter_tau again. Default 0.03 (1.7° of tilt, or 3 % of the norm). */
 
     coahrs_real init_time;         /**< s, ≥ 0: for this long after each initialisation (from data, an explicit
                                         attitude, after a gap) the linear gains are at least 20/s·(1 − t/init_time)
