@@ -27,7 +27,7 @@ import functools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, strategies as st
+from hypothesis import HealthCheck, example, given, strategies as st
 from profiles import examples
 
 import coahrs
@@ -242,8 +242,12 @@ def check_sensor_faults(rec, variant, dtype, faults):
         # both accelerometer and magnetometer (the heading error alone feeds the vertical part).
         # At rest the bias is the low-passed rate, learned from the gyro alone (rest.h: a missing
         # accelerometer sample holds its deviation), so a rest sample is not held.
+        # The first sample after a rest restores the bias from before the rest's last samples
+        # (coahrs_bias_rest_end): not learned from that sample, so it is not held either
+        # (test_a_bad_gyro_sample_that_ends_a_rest_takes_back_its_last_samples).
         rest = bits(est.flags, coahrs.FLAG_REST)
-        held = (bad["gyr"] | (bad["acc"] & no_mag & ~rest))[1:]
+        rest_end = np.r_[False, rest[:-1] & ~rest[1:]]
+        held = (bad["gyr"] | (bad["acc"] & no_mag & ~rest))[1:] & ~rest_end[1:]
         b = np.asarray(est.gyr_bias, dtype=np.float64)
         np.testing.assert_array_equal(b[1:][held], b[:-1][held])
         # ... and a bias that did move on a sample without accelerometer and magnetometer moved
@@ -258,6 +262,20 @@ def check_sensor_faults(rec, variant, dtype, faults):
 def test_sensor_faults_are_flagged_exactly_and_the_output_stays_unit(rec, variant, dtype, data):
     r = recording(*rec, FLAG_DUR_S)
     check_sensor_faults(rec, variant, dtype, data.draw(sensor_faults(len(r))))
+
+
+def test_a_bad_gyro_sample_that_ends_a_rest_takes_back_its_last_samples():
+    """Found by an explore run of the property above: on the robot's path (seed 0) a rest of two
+    samples (150, 151) ends at a NaN gyro sample (152), which is not rest; the rest's end restores
+    the bias from before its last samples, as any sample ending a rest does. The property now
+    leaves the rest's end out of the samples whose bias must be held."""
+    r = recording("robot", 0, "NED", FLAG_DUR_S)
+    g = r.gyr.copy()
+    g[152, 0] = np.nan
+    est = coahrs.estimate(g, r.acc, r.mag, rate_hz=RATE, frame="NED", variant="extended", full_output=True)
+    assert list(est.rest[149:153]) == [False, True, True, False]
+    np.testing.assert_array_equal(est.gyr_bias[152], est.gyr_bias[150])   # taken back
+    assert np.any(est.gyr_bias[151] != est.gyr_bias[150])                  # what the rest had taught
 
 
 def test_bias_at_rest_is_learned_without_accelerometer_and_magnetometer():
@@ -698,6 +716,10 @@ def test_extended_gap_keeps_the_learned_field():
 @given(rec=recordings, variant=st.sampled_from(["paper", "extended"]), dtype=st.sampled_from(DTYPES),
        start=st.integers(1, int(FLAG_DUR_S * RATE) - 2), length=st.integers(1, 1000),
        fraction=st.floats(0.2, 1.2))
+# Found by an explore run: the range at the second sample's peak flags about 1 600 samples of the
+# robot's path, three of them the first after a rest, where the rest's end takes back what its last
+# samples taught (coahrs_bias_rest_end): a bias restored, not one learned from the clipped sample.
+@example(rec=("robot", 0, "NED"), variant="extended", dtype=np.float64, start=1, length=1, fraction=1.0)
 def test_saturated_gyro_is_flagged_exactly_and_learns_no_bias(rec, variant, dtype, start, length, fraction):
     r = recording(*rec, FLAG_DUR_S)
     g = r.gyr.copy()
@@ -716,7 +738,9 @@ def test_saturated_gyro_is_flagged_exactly_and_learns_no_bias(rec, variant, dtyp
     assert not np.any(bits(est.flags, coahrs.FLAG_BAD_GYR))
     if variant == "extended":
         b = np.asarray(est.gyr_bias, dtype=np.float64)
-        sat = expected[1:]
+        # the first sample after a rest takes back the rest's last samples (not this sample's)
+        rest_end = est.rest[:-1] & ~est.rest[1:]
+        sat = expected[1:] & ~rest_end
         np.testing.assert_array_equal(b[1:][sat], b[:-1][sat])
     # Without a range (the default 0 = unknown) nothing is flagged.
     f0 = coahrs.estimate(g, r.acc, r.mag, rate_hz=RATE, variant=variant, dtype=dtype, return_flags=True)[1]
