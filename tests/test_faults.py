@@ -695,6 +695,23 @@ def test_extended_levels_itself_after_a_gyro_outage_in_motion(fault, sixd):
     assert incl[end:].max() <= incl_clean[int(WARM_S * RATE):].max() + 1.0
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_an_outage_not_levelled_does_not_teach_the_bias(seed):
+    """A 0.5-s gyroscope outage on the simulator's human recording (6D) whose window after it shows
+    the specific force within 10° of up: q is not levelled, but the accelerometer filter starts
+    again at the window's mean (its gyro frame missed the outage's rotation too; relevel_step).
+    Before, its memory of the samples before the outage, in that turned frame, tilted its output
+    for seconds, and the bias filter took the corrections for a bias: seed 1 went from 0.135 °/s
+    off before the outage to 1.31 °/s, seed 3 from 0.14 to 0.25. Measured now: at most 0.06 °/s
+    over the error before the outage, from 15 s on (the outage ends at 12.5 s)."""
+    rec = sim.make_recording("human", 60.0, RATE, frame="ENU", seed=seed)
+    g = rec.gyr.copy()
+    g[1200:1250] = np.nan
+    est = coahrs.estimate(g, rec.acc, None, rate_hz=RATE, frame="ENU", full_output=True)
+    err = np.degrees(np.linalg.norm(est.gyr_bias - rec.gyr_bias, axis=1))
+    assert err[int(15 * RATE):].max() <= err[1190] + 0.1, (err[1190], err[int(15 * RATE):].max())
+
+
 def test_extended_gap_keeps_the_learned_field():
     r = recording("robot", 0, "NED", FLAG_DUR_S)
     obs = coahrs.Observer(RATE, variant="extended")

@@ -185,7 +185,23 @@ static int relevel_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt,
     if (s->relevel_time < RELEVEL_WINDOW || !x->have_acc) {
         return 0; /* the window ends on a sample with an accelerometer (the filter starts from it) */
     }
-    if (coahrs_vec_normalize(s->relevel_sum, m) && coahrs_vec_dot(m, up) < RELEVEL_TILT_COS) {
+    if (!coahrs_vec_normalize(s->relevel_sum, m)) {
+        /* no mean: nothing to level from */
+    } else if (coahrs_vec_dot(m, up) >= RELEVEL_TILT_COS) {
+        /* Within 10° of up: q is not levelled, but the accelerometer filter, whose gyro frame missed
+         * the outage's rotation as well, starts again at the window's mean specific force: its
+         * memory of the samples before the outage, in a frame turned by what the outage missed,
+         * tilted its output for seconds, and the bias filter took the corrections that followed
+         * for a bias (the simulator's human recording, 0.5 s without gyro: 9.6° of inclination error
+         * decaying over 5 s, the bias 0.12 -> 1.0 °/s off). */
+        coahrs_real g_n[3], g_b[3];
+        for (i = 0; i < 3; ++i) {
+            g_n[i] = m[i] * s->rest.acc_norm_ref;
+        }
+        rotate_inverse(q, g_n, g_b);
+        start_acc_filter(obs, q, g_b, dt);
+        s->acc_filter.warm_time = COAHRS_R(1e30); /* no warm-up, as after a gap */
+    } else {
         /* towards up about m × up (an earth-frame left factor, as the corrections), by the tilt the
          * mean shows but no more than the outage can have caused: beyond it, the mean's tilt is the
          * linear accelerations' */

@@ -970,7 +970,12 @@ class ExtendedReferenceObserver:
             return q, levelled
         m = _vec_normalize(self.relevel_sum)
         up = self.acc_ref
-        if m is not None and float(m @ up) < RELEVEL_TILT_COS:
+        if m is not None and float(m @ up) >= RELEVEL_TILT_COS:
+            # not levelled, but the filter, whose frame missed the outage's rotation too, starts
+            # again at the window's mean specific force
+            self.start_acc_filter(q, rotate_inverse(q, m * self.acc_norm_ref), dt)
+            self.acc_warm_time = 1e30
+        elif m is not None:
             # towards up about m × up, by the mean's tilt but no more than the outage can have caused
             angle = min(math.acos(max(float(m @ up), -1.0)), RELEVEL_CAP * self.outage_tilt)
             axis = _vec_normalize(_cross(m, up))
