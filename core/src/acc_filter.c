@@ -84,16 +84,14 @@ void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau) {
 #define ACC_TAU_STEP COAHRS_R(0.01)
 
 void coahrs_acc_filter_adapt(CoahrsAccFilter *f, coahrs_real tau, coahrs_real tau_clean, coahrs_real clean_tol,
-                             const coahrs_real acc[3], coahrs_real g_ref, coahrs_real dt_acc) {
-    coahrs_real a_i[3];
+                             const coahrs_real a_i[3], coahrs_real g_ref, coahrs_real dt_acc) {
     coahrs_real d2 = COAHRS_R(0.0);
     coahrs_real k, x, t;
     int i;
     if (!(tau_clean > COAHRS_R(0.0)) || !(tau_clean < tau) || !(g_ref > COAHRS_R(0.0)) || !(f->dt > COAHRS_R(0.0)) ||
-        !(dt_acc > COAHRS_R(0.0)) || coahrs_acc_filter_warming(f, tau)) {
+        !(dt_acc > COAHRS_R(0.0))) {
         return;
     }
-    coahrs_quat_rotate(f->quat_gyr, acc, a_i);
     for (i = 0; i < 3; ++i) {
         const coahrs_real d = (a_i[i] - f->z[6 + i]) / g_ref;
         d2 += d * d;

@@ -81,6 +81,26 @@ static void start_acc_filter(CoahrsObserver *obs, const coahrs_real q[4], const 
     coahrs_bias_filter_restart(&obs->state.bias);
 }
 
+/* The same after a levelling's window: steady at the specific force g_ref·up_n (up_n a unit vector,
+ * earth axes) seen from q, not at one sample's, and with no warm-up, as after a gap. */
+static void restart_acc_filter(CoahrsObserver *obs, const coahrs_real q[4], const coahrs_real up_n[3], coahrs_real dt) {
+    CoahrsState *s = &obs->state;
+    coahrs_real g_n[3], g_b[3];
+    int i;
+    for (i = 0; i < 3; ++i) {
+        g_n[i] = up_n[i] * s->rest.acc_norm_ref;
+    }
+    rotate_inverse(q, g_n, g_b);
+    start_acc_filter(obs, q, g_b, dt);
+    s->acc_filter.warm_time = COAHRS_R(1e30);
+}
+
+/* 1 over the warm-up of an explicit start: the first acc_filter_tau of fields used, its
+ * accelerometer filter without one (acc_warm_time = 1e30). */
+static int explicit_start_warming(const CoahrsObserver *obs) {
+    return obs->state.start_time < obs->params.acc_filter_tau && obs->state.acc_filter.warm_time >= COAHRS_R(1e30);
+}
+
 /* Step 2, initialisation (first usable accelerometer sample, or after a gap): the TRIAD attitude
  * with the learned (or fixed) field, and every filter started at this sample. */
 static void init_extended(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt) {
@@ -194,13 +214,7 @@ static int relevel_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt,
          * tilted its output for seconds, and the bias filter took the corrections that followed
          * for a bias (the simulator's human recording, 0.5 s without gyro: 9.6° of inclination error
          * decaying over 5 s, the bias 0.12 -> 1.0 °/s off). */
-        coahrs_real g_n[3], g_b[3];
-        for (i = 0; i < 3; ++i) {
-            g_n[i] = m[i] * s->rest.acc_norm_ref;
-        }
-        rotate_inverse(q, g_n, g_b);
-        start_acc_filter(obs, q, g_b, dt);
-        s->acc_filter.warm_time = COAHRS_R(1e30); /* no warm-up, as after a gap */
+        restart_acc_filter(obs, q, m, dt);
     } else {
         /* towards up about m × up (an earth-frame left factor, as the corrections), by the tilt the
          * mean shows but no more than the outage can have caused: beyond it, the mean's tilt is the
@@ -228,13 +242,7 @@ static int relevel_step(CoahrsObserver *obs, const ExtSample *x, coahrs_real dt,
             }
             /* steady at gravity seen from the levelled attitude: this one sample's specific force
              * would carry its linear acceleration into the filter's memory */
-            coahrs_real g_n[3], g_b[3];
-            for (i = 0; i < 3; ++i) {
-                g_n[i] = up[i] * s->rest.acc_norm_ref;
-            }
-            rotate_inverse(q, g_n, g_b);
-            start_acc_filter(obs, q, g_b, dt);
-            s->acc_filter.warm_time = COAHRS_R(1e30); /* no warm-up, as after a gap */
+            restart_acc_filter(obs, q, up, dt);
             levelled = 1;
         }
     }
@@ -327,11 +335,9 @@ static int inclination_error(CoahrsObserver *obs, const ExtSample *x, const coah
          * the filter that the bias filter models starts from acc_filter_tau, as after a start from
          * data (adapting there, one trajectory in 100 wrong starts in motion left 5° again for 9 s,
          * the two prior filters 0.49 °/s apart instead of the 0.5 that switches; bench/convergence.py) */
-        if (!(s->start_time < p->acc_filter_tau && s->acc_filter.warm_time >= COAHRS_R(1e30))) {
-            coahrs_acc_filter_adapt(&s->acc_filter, p->acc_filter_tau, p->acc_filter_tau_clean, p->acc_clean_tol, x->acc,
-                                    s->rest.acc_norm_ref, x->dt_acc);
-        }
-        if (!coahrs_acc_filter_update(&s->acc_filter, p->acc_filter_tau, q, x->acc, x->dt_acc, f_n0)) {
+        const coahrs_real tau_clean = explicit_start_warming(obs) ? COAHRS_R(0.0) : p->acc_filter_tau_clean;
+        if (!coahrs_acc_filter_update(&s->acc_filter, p->acc_filter_tau, tau_clean, p->acc_clean_tol, s->rest.acc_norm_ref,
+                                      q, x->acc, x->dt_acc, f_n0)) {
             incl_ok = 0;
         }
     } else if (x->have_acc) {
@@ -402,8 +408,7 @@ COAHRS_NOINLINE static ExtHeading heading_step(CoahrsObserver *obs, const ExtSam
     h.use = coahrs_mag_monitor_update(&obs->state.mag_monitor, &obs->params, x->mag_norm,
                                       coahrs_mag_dip(obs->coeffs.acc_ref, m_e, x->mag_norm), x->dt_mag, k, flags,
                                       &h.trusted, &h.scale, warm);
-    if (h.use && obs->state.start_time < obs->params.acc_filter_tau && obs->state.acc_filter.warm_time >= COAHRS_R(1e30)
-        && e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.007596123493895969)) {
+    if (h.use && explicit_start_warming(obs) && e[0] * e[0] + e[1] * e[1] > COAHRS_R(0.007596123493895969)) {
         /* An explicit start whose inclination is still more than 10° off (a half-angle component of
          * sin 5°): the heading measured through it is wrong too, and the running mean would keep it
          * (a start 123° off: 5.4° after 3 s); those so far are forgotten, and the first field used
@@ -511,7 +516,7 @@ static void bias_step(CoahrsObserver *obs, const ExtSample *x, const coahrs_real
      * accelerometer has none, acc_warm_time = 1e30): the errors of its convergence are its own, not
      * a bias (a start 64° off learned −0.35 °/s against a bias of +0.95 and drifted 5° off before
      * the rest's average put it right; a start from data is close from its first sample) */
-    if (s->start_time < obs->params.acc_filter_tau && s->acc_filter.warm_time >= COAHRS_R(1e30)) {
+    if (explicit_start_warming(obs)) {
         return;
     }
     /* Not the inclination part on a sample whose specific force departs from g by more than
@@ -577,8 +582,7 @@ static void bias_filter_step(CoahrsObserver *obs, const ExtSample *x, const coah
     coahrs_real qc[4], d[4], rate[2];
     int measure = incl_ok && p->bias_in_motion && !at_rest && x->have_gyr && !(flags & COAHRS_FLAG_GYR_SATURATED) &&
                   !(s->heading_pending && s->mag_monitor.norm_ref > COAHRS_R(0.0)) &&
-                  !coahrs_acc_filter_warming(&s->acc_filter, p->acc_filter_tau) &&
-                  !(s->start_time < p->acc_filter_tau && s->acc_filter.warm_time >= COAHRS_R(1e30));
+                  !coahrs_acc_filter_warming(&s->acc_filter, p->acc_filter_tau) && !explicit_start_warming(obs);
     /* (no bias_acc_tol test: the filter models the low-pass that the accelerations go through, and a
      * norm test blocked the lever-arm swings where the bias matters most: pendulum inclination 2.36°
      * with it, 1.60° without; BROAD 1.81° and 1.80°) */

@@ -48,7 +48,7 @@ static void run_fixed(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real x[3
     long k;
     for (k = 0; k < n; ++k) {
         coahrs_real u[3];
-        (void)coahrs_acc_filter_update(f, tau, q, x, dt, u);
+        (void)coahrs_acc_filter_update(f, tau, COAHRS_R(0.0), COAHRS_R(0.03), COAHRS_R(0.0), q, x, dt, u);
         out[0] = f->z[6];
         out[1] = f->z[7];
         out[2] = f->z[8];
@@ -114,7 +114,7 @@ static void test_warm_up(void) {
         const double norm = sqrt(mean_x * mean_x + 9.8 * 9.8);
         coahrs_acc_filter_tick(&f, dt);
         CHECK(coahrs_acc_filter_warming(&f, tau));
-        CHECK(coahrs_acc_filter_update(&f, tau, id, x1, dt, f_n));
+        CHECK(coahrs_acc_filter_update(&f, tau, COAHRS_R(0.0), COAHRS_R(0.03), COAHRS_R(0.0), id, x1, dt, f_n));
         worst = fabs((double)f_n[0] - mean_x / norm) > worst ? fabs((double)f_n[0] - mean_x / norm) : worst;
     }
     check_detail("warm-up: worst |f − running mean| %.3g", worst);
@@ -122,7 +122,7 @@ static void test_warm_up(void) {
     /* after τ: the filter runs on from the mean, steady there, towards x1 */
     coahrs_acc_filter_tick(&f, dt);
     CHECK(!coahrs_acc_filter_warming(&f, tau));
-    CHECK(coahrs_acc_filter_update(&f, tau, id, x1, dt, f_n));
+    CHECK(coahrs_acc_filter_update(&f, tau, COAHRS_R(0.0), COAHRS_R(0.03), COAHRS_R(0.0), id, x1, dt, f_n));
     /* between the mean's direction (x = −0.92: −0.0935) and x1's (−0.1015) */
     CHECK(f_n[0] < COAHRS_R(-0.0934) && f_n[0] > COAHRS_R(-0.1016));
 }
@@ -164,7 +164,7 @@ static void test_rotating_body_no_lag(void) {
         coahrs_acc_filter_predict(&f, dq);
         coahrs_quat_conj(q, qc);
         coahrs_quat_rotate(qc, up, acc); /* what the accelerometer reads */
-        CHECK(coahrs_acc_filter_update(&f, tau, q, acc, dt, f_n));
+        CHECK(coahrs_acc_filter_update(&f, tau, COAHRS_R(0.0), COAHRS_R(0.03), COAHRS_R(0.0), q, acc, dt, f_n));
         for (i = 0; i < 3; ++i) {
             const double d = fabs((double)f_n[i] - (i == 2 ? -1.0 : 0.0));
             worst = d > worst ? d : worst;
@@ -185,7 +185,7 @@ static void test_long_step_and_retune(void) {
     coahrs_acc_filter_start(&f, COAHRS_R(0.1), id, x0, COAHRS_R(0.01));
     f.warm_time = COAHRS_R(1e30); /* after the warm-up (test_warm_up) */
     /* a step of 2τ or more: not filtered, the output is this sample */
-    CHECK(coahrs_acc_filter_update(&f, COAHRS_R(0.1), id, x1, COAHRS_R(0.25), f_n));
+    CHECK(coahrs_acc_filter_update(&f, COAHRS_R(0.1), COAHRS_R(0.0), COAHRS_R(0.03), COAHRS_R(0.0), id, x1, COAHRS_R(0.25), f_n));
     CHECK_NEAR(f_n[1], 1.0, CHECK_TOL(1e-15, 1e-7));
     CHECK(check_all_finite(f.coef, 5));
     /* a new τ: the coefficients of the step in use, for that τ */
@@ -198,7 +198,8 @@ static void test_long_step_and_retune(void) {
     CHECK(f.coef[0] == COAHRS_R(0.0) && f.dt == COAHRS_R(0.0));
 }
 
-/* Runs n samples of x through adapt and update, as the extended variant does (identity frame). */
+/* Runs n samples of x through the filter with its time constant following the data, as the
+ * extended variant does (identity frame: the filter's frame is body axes). */
 static void run_adapt(CoahrsAccFilter *f, coahrs_real tau, coahrs_real tau_clean, const coahrs_real x[3], coahrs_real dt,
                       long n) {
     const coahrs_real q[4] = {COAHRS_R(1.0), COAHRS_R(0.0), COAHRS_R(0.0), COAHRS_R(0.0)};
@@ -206,8 +207,7 @@ static void run_adapt(CoahrsAccFilter *f, coahrs_real tau, coahrs_real tau_clean
     for (k = 0; k < n; ++k) {
         coahrs_real u[3];
         coahrs_acc_filter_tick(f, dt);
-        coahrs_acc_filter_adapt(f, tau, tau_clean, COAHRS_R(0.03), x, COAHRS_R(9.81), dt);
-        (void)coahrs_acc_filter_update(f, tau, q, x, dt, u);
+        (void)coahrs_acc_filter_update(f, tau, tau_clean, COAHRS_R(0.03), COAHRS_R(9.81), q, x, dt, u);
     }
 }
 

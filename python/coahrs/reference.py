@@ -953,6 +953,17 @@ class ExtendedReferenceObserver:
         self.acc_dev2 = -1.0
         self.bias_filter_restart()
 
+    def restart_acc_filter(self, q, up_n, dt):
+        """``restart_acc_filter`` of extended.c, after a levelling's window: :meth:`start_acc_filter`
+        steady at the specific force ``g_ref·up_n`` (earth axes) seen from ``q``, no warm-up."""
+        self.start_acc_filter(q, rotate_inverse(q, up_n * self.acc_norm_ref), dt)
+        self.acc_warm_time = 1e30
+
+    def explicit_start_warming(self):
+        """``explicit_start_warming``: over the first ``acc_filter_tau`` of fields used after an
+        explicit start (its accelerometer filter has no warm-up, ``acc_warm_time`` = 1e30)."""
+        return self.start_time < self.p["acc_filter_tau"] and self.acc_warm_time >= 1e30
+
     def relevel_window_clear(self):
         """``relevel_window_clear``: the levelling's window starts afresh."""
         self.relevel_time = 0.0
@@ -973,8 +984,7 @@ class ExtendedReferenceObserver:
         if m is not None and float(m @ up) >= RELEVEL_TILT_COS:
             # not levelled, but the filter, whose frame missed the outage's rotation too, starts
             # again at the window's mean specific force
-            self.start_acc_filter(q, rotate_inverse(q, m * self.acc_norm_ref), dt)
-            self.acc_warm_time = 1e30
+            self.restart_acc_filter(q, m, dt)
         elif m is not None:
             # towards up about m × up, by the mean's tilt but no more than the outage can have caused
             angle = min(math.acos(max(float(m @ up), -1.0)), RELEVEL_CAP * self.outage_tilt)
@@ -986,8 +996,7 @@ class ExtendedReferenceObserver:
             if ok:
                 q = qn
                 # steady at gravity seen from the levelled attitude (not this sample's specific force)
-                self.start_acc_filter(q, rotate_inverse(q, up * self.acc_norm_ref), dt)
-                self.acc_warm_time = 1e30  # no warm-up, as after a gap
+                self.restart_acc_filter(q, up, dt)
                 levelled = True
         self.outage_tilt = 0.0
         self.relevel_window_clear()
@@ -1184,7 +1193,7 @@ class ExtendedReferenceObserver:
                 self.acc_warm_mean = mean
             self.acc_lp = acc_filter_init(self.acc_warm_mean)
             return _vec_normalize(rotate_inverse(self.quat_gyr, self.acc_warm_mean))
-        if not (self.start_time < tau and self.acc_warm_time >= 1e30):  # not over an explicit start's warm-up
+        if not self.explicit_start_warming():  # not over an explicit start's warm-up
             self.adapt_acc_filter(a_i, dt)
         # Coefficients for this step, computed again when the step changes. Jitter and a missing
         # sample or two (within a factor 2.5) keep the states; a larger change re-seeds them, steady, at the level the filter
@@ -1614,8 +1623,7 @@ class ExtendedReferenceObserver:
             m_e = _rotate(q, mag)  # for the disturbance test and the heading alike
             head_ok, head_scale, mag_flags, head_trusted = self.check_field(m_e, mag_norm, dt_mag, h_b)
             flags |= mag_flags
-            if (head_ok and self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30
-                    and e[0] * e[0] + e[1] * e[1] > 0.007596123493895969):
+            if head_ok and self.explicit_start_warming() and e[0] * e[0] + e[1] * e[1] > 0.007596123493895969:
                 # An explicit start whose inclination is still more than 10° off: the heading
                 # measured through it is wrong too; those so far are forgotten, and the first field
                 # used once the inclination is right replaces the heading.
@@ -1666,7 +1674,7 @@ class ExtendedReferenceObserver:
             head_bias = head_trusted and not (e[2] * e[2] > 0.030153689607045803)
             # And not over the warm-up of an explicit start (its accelerometer has none): the
             # errors of its convergence are its own, not a bias.
-            explicit_warming = self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30
+            explicit_warming = self.explicit_start_warming()
             if p["bias_sigma_motion"] > 0.0 and p["acc_filter_tau"] > 0.0:
                 incl_bias = False  # the inclination part is the Kalman filter's (bias_filter_step)
             if (p["bias_in_motion"] and not at_rest and have_gyr and (incl_bias or head_bias)
@@ -1680,7 +1688,7 @@ class ExtendedReferenceObserver:
             measure = (incl_ok and p["bias_in_motion"] and not at_rest and have_gyr
                        and not flags & FLAG_GYR_SATURATED and not after_sat
                        and not self.acc_warm_time < p["acc_filter_tau"]
-                       and not (self.start_time < p["acc_filter_tau"] and self.acc_warm_time >= 1e30))
+                       and not self.explicit_start_warming())
             # nor while a levelling is due: the filter's frame missed the outage's rotation
             measure = measure and not self.outage_tilt > RELEVEL_MIN_ANGLE
             measure = measure and not (_norm(omega) > p["bias_gyr_max"])

@@ -79,11 +79,11 @@ static inline int coahrs_acc_filter_warming(const CoahrsAccFilter *f, coahrs_rea
 void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau);
 
 /**
- * @brief Before coahrs_acc_filter_update, once the filter runs (not over its warm-up): the time
- *        constant for this sample, from how far the specific force acc (body axes) departs from
- *        the filter's last output.
+ * @brief In coahrs_acc_filter_update, once the filter runs (not over its warm-up): the time
+ *        constant for this sample, from how far the specific force a_i (in the filter's frame)
+ *        departs from the filter's last output.
  *
- * d² = ‖a_I − ā_I‖² / g_ref² (a_I: acc in the filter's frame; g_ref: the norm of gravity, same unit)
+ * d² = ‖a_I − ā_I‖² / g_ref² (a_I = a_i; g_ref: the norm of gravity, same unit)
  * is averaged over about 1 s into D, and τ = tau_clean + (tau − tau_clean) min(1, √D / clean_tol).
  * Without accelerations a_I departs from the filtered gravity by the accelerometer's noise alone,
  * and a shorter filter follows the inclination closer, and so shows the bias filter more of a
@@ -98,7 +98,7 @@ void coahrs_acc_filter_retune(CoahrsAccFilter *f, coahrs_real tau);
  * two ends. Off where tau_clean is 0 or not below tau, g_ref is not known or dt_acc is not positive.
  */
 void coahrs_acc_filter_adapt(CoahrsAccFilter *f, coahrs_real tau, coahrs_real tau_clean, coahrs_real clean_tol,
-                             const coahrs_real acc[3], coahrs_real g_ref, coahrs_real dt_acc);
+                             const coahrs_real a_i[3], coahrs_real g_ref, coahrs_real dt_acc);
 
 /** Predict the frame with the gyro's increment dq (eq. 1): q_g ← normalise(q_g ⊗ dq). */
 static inline void coahrs_acc_filter_predict(CoahrsAccFilter *f, const coahrs_real dq[4]) {
@@ -148,15 +148,18 @@ static inline coahrs_real coahrs_acc_filter_level_(const coahrs_real coef[5], co
 }
 
 /**
- * @brief One accelerometer sample through the filter (tau > 0).
+ * @brief One accelerometer sample through the filter (tau > 0), its time constant following the
+ *        data once the filter runs (coahrs_acc_filter_adapt: tau_clean, clean_tol, g_ref; tau_clean
+ *        0 keeps tau).
  * @param q      the predicted attitude [w,x,y,z].
  * @param acc    specific force (body axes, any unit).
  * @param dt_acc time since the previous accelerometer sample (s).
  * @param f_n    the filtered specific force's unit direction in earth axes (through q ⊗ q̄_g).
  * @return 0 when that direction does not exist (zero or non-finite).
  */
-static inline int coahrs_acc_filter_update(CoahrsAccFilter *f, coahrs_real tau, const coahrs_real q[4], const coahrs_real acc[3],
-                             coahrs_real dt_acc, coahrs_real f_n[3]) {
+static inline int coahrs_acc_filter_update(CoahrsAccFilter *f, coahrs_real tau, coahrs_real tau_clean, coahrs_real clean_tol,
+                                           coahrs_real g_ref, const coahrs_real q[4], const coahrs_real acc[3],
+                                           coahrs_real dt_acc, coahrs_real f_n[3]) {
     coahrs_real a_i[3];
     coahrs_real a_f[3];
     int i;
@@ -181,6 +184,7 @@ static inline int coahrs_acc_filter_update(CoahrsAccFilter *f, coahrs_real tau, 
         }
         coahrs_acc_filter_init_(a_f, f->z);
     } else {
+        coahrs_acc_filter_adapt(f, tau, tau_clean, clean_tol, a_i, g_ref, dt_acc);
         if (dt_acc != f->dt) {
             coahrs_acc_filter_new_step_(f, tau, a_i, dt_acc);
         }
